@@ -1,0 +1,126 @@
+# Makefile - the whole build of impactd, in one non-recursive file.
+#
+#   make            build/impactd and build/impactctl
+#   make deps       install the Debian packages the build needs (apt-get, as root)
+#   make demo       replay a generated fixture through the whole pipeline
+#   make test       unit + end-to-end tests, then the same tests under ASan/UBSan
+#   make bench      replay speed and memory against a bare libsndfile decode
+#
+# User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
+# never drops the warnings or the pkg-config flags.
+
+PREFIX     ?= /usr/local
+BINDIR     ?= $(PREFIX)/bin
+SBINDIR    ?= $(PREFIX)/sbin
+PKG_CONFIG ?= pkg-config
+WITH_IIO   ?= 0
+B          ?= build
+VERSION     = 0.1.0
+GIT_REV    := $(shell git describe --always --dirty 2>/dev/null || echo unknown)
+
+CFLAGS ?= -O2 -g
+
+ifneq ($(SANITIZE),)
+B         := $(B)-san
+SAN_FLAGS  = -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=all
+endif
+
+# Debian packages: build dependencies, and the tools the tests call.
+DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
+           libinih-dev nettle-dev libcmocka-dev libsystemd-dev sqlite3 \
+           $(if $(filter 1,$(WITH_IIO)),libiio-dev)
+
+PKGS = fftw3 sndfile sqlite3 inih nettle $(if $(filter 1,$(WITH_IIO)),libiio)
+
+# Recursively expanded on purpose: pkg-config runs when a recipe needs the
+# flags, which is after `deps` has had the chance to install the packages.
+ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) \
+               -DIMPACTD_VERSION=\"$(VERSION)\" -DIMPACTD_REV=\"$(GIT_REV)\" -MMD -MP $(CPPFLAGS)
+ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
+               -Wmissing-prototypes -pthread \
+               $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
+ALL_LDFLAGS  = -pthread $(SAN_FLAGS) $(LDFLAGS)
+ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lm $(LDLIBS)
+TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka)
+
+CORE_SRC = $(filter-out src/impactd.c src/impactctl.c,$(wildcard src/*.c)) $(wildcard drivers/*.c)
+CORE     = $(patsubst %.c,$(B)/%.o,$(CORE_SRC))
+TESTS    = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
+TOOLS    = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench
+
+all: $(B)/impactd $(B)/impactctl
+
+$(B)/impactd: $(B)/src/impactd.o $(CORE)
+	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+$(B)/impactctl: $(B)/src/impactctl.o $(CORE)
+	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+
+$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(CORE)
+	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
+$(B)/tools/%: $(B)/tools/%.o $(CORE)
+	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+
+$(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
+	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \
+	-DSHARED_DIR=\"$(CURDIR)/../shared\"
+$(B)/tests/%.o: ALL_CFLAGS += $(shell $(PKG_CONFIG) --cflags cmocka)
+
+$(B)/%.o: %.c | $(B)/.deps-ok
+	@mkdir -p $(@D)
+	$(CC) $(ALL_CPPFLAGS) $(ALL_CFLAGS) -c -o $@ $<
+
+# --- Debian packages -------------------------------------------------------
+# Checked once per build tree; installs what is missing when run as root.
+$(B)/.deps-ok:
+	@missing=""; for p in $(DEB_PKGS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "deps: installing$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null || exit 1; \
+	  else \
+	    echo "deps: missing Debian packages:$$missing" >&2; \
+	    echo "deps: run 'sudo make deps' or 'sudo apt-get install$$missing'" >&2; exit 1; \
+	  fi; \
+	fi
+	@mkdir -p $(@D) && touch $@
+deps:
+	@rm -f $(B)/.deps-ok
+	@$(MAKE) --no-print-directory $(B)/.deps-ok
+
+# --- fixtures, demo, tests, bench -----------------------------------------
+# Fixtures are generated from known modal parameters (tools/genfix.c and
+# fixtures/*.fix); they are rebuilt whenever the generator or a spec changes.
+FIX_SPECS = $(wildcard fixtures/*.fix)
+$(B)/fixtures/.stamp: $(B)/tools/genfix $(FIX_SPECS)
+	@mkdir -p $(@D)
+	$(B)/tools/genfix -o $(B)/fixtures $(FIX_SPECS)
+	@touch $@
+fixtures: $(B)/fixtures/.stamp
+
+demo: all $(B)/fixtures/.stamp
+	@rm -f $(B)/demo.db
+	$(B)/impactd --replay $(B)/fixtures/wheel_2acc_51k2.flac \
+	    --config fixtures/wheel_2acc_51k2.conf --db $(B)/demo.db --wheel W-DEMO
+	@echo
+	$(B)/impactctl --db $(B)/demo.db peaks 1
+
+check: all $(TESTS) $(B)/fixtures/.stamp
+	@fail=0; pass=0; for t in $(TESTS); do \
+	  if ./$$t; then pass=$$((pass+1)); else fail=$$((fail+1)); echo "FAILED: $$t"; fi; \
+	done; \
+	echo "test binaries ($(B)): $$pass passed, $$fail failed"; [ $$fail = 0 ]
+
+test: check
+	@$(MAKE) --no-print-directory SANITIZE=address,undefined check
+
+bench: all $(TOOLS)
+	$(B)/tools/bench $(B)
+
+clean:
+	rm -rf build build-san
+
+.SECONDARY:
+.PHONY: all deps demo check test bench fixtures clean
+-include $(shell find $(B) -name '*.d' 2>/dev/null)

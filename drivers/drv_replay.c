@@ -1,0 +1,195 @@
+/*
+ * drv_replay.c - replay of a recorded file through libsndfile.
+ *
+ * Reads any format libsndfile reads (WAV, W64, RF64, FLAC, ...) in chunks,
+ * never the whole file, and converts each sample to physical units:
+ * PCM full scale +-1.0 is +-range_v volts, a float file holds volts, then
+ * volts / sensitivity. It checks the channel count and the sample rate
+ * against the configuration, and refuses NaN/Inf samples and files that end
+ * early, naming the file and the frame.
+ */
+#include "drv.h"
+#include "cfg.h"
+#include "log.h"
+
+#include <errno.h>
+#include <math.h>
+#include <sndfile.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define REPLAY_CHUNK 4096	/* frames per libsndfile read */
+
+struct replay {
+	SNDFILE *sf;
+	SF_INFO info;
+	size_t nfile;			/* channels in the file */
+	int col[64];			/* file column of each configured channel */
+	double gain[64];		/* sample -> physical unit, per configured channel */
+	float *buf;			/* [REPLAY_CHUNK * nfile] */
+	sf_count_t pos;			/* frames delivered so far */
+	struct timespec t0;		/* realtime pacing origin */
+};
+
+static int replay_open(struct drv *d, const struct cfg *c)
+{
+	struct replay *r;
+	int maxcol = 0, sub;
+	double volts_per_unit;
+
+	if (c->acq.file[0] == '\0') {
+		log_err("driver 'replay': no file to replay ([acquisition] file or --replay FILE)");
+		return -EINVAL;
+	}
+	snprintf(d->source, sizeof(d->source), "%s", c->acq.file);
+	r = calloc(1, sizeof(*r));
+	if (r == NULL)
+		return -ENOMEM;
+	r->sf = sf_open(c->acq.file, SFM_READ, &r->info);
+	if (r->sf == NULL) {
+		int err = errno;
+		FILE *f = fopen(c->acq.file, "rb");
+
+		if (f == NULL) {
+			log_err("%s: cannot open: %s", c->acq.file, strerror(err ? err : ENOENT));
+		} else {
+			fclose(f);
+			log_err("%s: not a recording libsndfile can read: %s", c->acq.file, sf_strerror(NULL));
+		}
+		free(r);
+		return f == NULL ? -ENOENT : -EINVAL;
+	}
+	r->nfile = (size_t)r->info.channels;
+	for (size_t i = 0; i < c->nch; i++)
+		if (c->ch[i].index > maxcol)
+			maxcol = c->ch[i].index;
+	if ((size_t)maxcol >= r->nfile) {
+		for (size_t i = 0; i < c->nch; i++)
+			if (c->ch[i].index == maxcol)
+				log_err("%s: has %zu channel%s, but [channel %s] index = %d needs %d",
+					c->acq.file, r->nfile, r->nfile == 1 ? "" : "s",
+					c->ch[i].name, maxcol, maxcol + 1);
+		goto fail;
+	}
+	if (fabs((double)r->info.samplerate - c->acq.sample_rate) > 1e-6 * c->acq.sample_rate) {
+		log_err("%s: sample rate is %d Hz, but [acquisition] sample_rate = %g Hz",
+			c->acq.file, r->info.samplerate, c->acq.sample_rate);
+		goto fail;
+	}
+	if (r->info.frames <= 0) {
+		log_err("%s: holds no samples", c->acq.file);
+		goto fail;
+	}
+	sub = r->info.format & SF_FORMAT_SUBMASK;
+	volts_per_unit = (sub == SF_FORMAT_FLOAT || sub == SF_FORMAT_DOUBLE) ? 1.0 : c->acq.range_v;
+	for (size_t i = 0; i < c->nch; i++) {
+		r->col[i] = c->ch[i].index;
+		r->gain[i] = volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]);
+	}
+	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
+	if (r->buf == NULL)
+		goto fail;
+	d->rate = r->info.samplerate;
+	d->priv = r;
+	return 0;
+fail:
+	sf_close(r->sf);
+	free(r->buf);
+	free(r);
+	return -EINVAL;
+}
+
+static int replay_start(struct drv *d)
+{
+	struct replay *r = d->priv;
+
+	clock_gettime(CLOCK_MONOTONIC, &r->t0);
+	return 0;
+}
+
+/* Sleep until frame `pos` is due, so replay behaves like a live device. */
+static void replay_pace(const struct drv *d, const struct replay *r)
+{
+	double due = (double)r->pos / d->rate;
+	struct timespec t = r->t0;
+
+	t.tv_sec += (time_t)due;
+	t.tv_nsec += (long)((due - floor(due)) * 1e9);
+	if (t.tv_nsec >= 1000000000L) {
+		t.tv_sec++;
+		t.tv_nsec -= 1000000000L;
+	}
+	while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, NULL) == EINTR)
+		;
+}
+
+static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
+{
+	struct replay *r = d->priv;
+	sf_count_t want = max_frames < REPLAY_CHUNK ? (sf_count_t)max_frames : REPLAY_CHUNK;
+	sf_count_t got;
+
+	if (r->pos >= r->info.frames)
+		return -ENODATA;
+	if (d->realtime) {
+		/* deliver at most ~10 ms per call, on time */
+		sf_count_t step = (sf_count_t)(d->rate / 100) + 1;
+
+		if (want > step)
+			want = step;
+		replay_pace(d, r);
+	}
+	got = sf_readf_float(r->sf, r->buf, want);
+	if (got <= 0 || sf_error(r->sf) != SF_ERR_NO_ERROR) {
+		log_err("%s: truncated or unreadable at frame %lld of %lld: %s", d->source,
+			(long long)r->pos, (long long)r->info.frames,
+			sf_error(r->sf) ? sf_strerror(r->sf) : "file ends early");
+		return -EIO;
+	}
+	for (sf_count_t i = 0; i < got; i++) {
+		const float *in = r->buf + (size_t)i * r->nfile;
+		float *out = frames + (size_t)i * d->nch;
+
+		for (size_t c = 0; c < d->nch; c++) {
+			float x = in[r->col[c]];
+
+			if (!isfinite(x)) {
+				log_err("%s: frame %lld, file channel %d: sample is %s", d->source,
+					(long long)(r->pos + i), r->col[c], isnan(x) ? "NaN" : "infinite");
+				return -EINVAL;
+			}
+			out[c] = (float)(x * r->gain[c]);
+		}
+	}
+	r->pos += got;
+	return (ssize_t)got;
+}
+
+static int replay_stop(struct drv *d)
+{
+	(void)d;
+	return 0;
+}
+
+static void replay_close(struct drv *d)
+{
+	struct replay *r = d->priv;
+
+	if (r == NULL)
+		return;
+	sf_close(r->sf);
+	free(r->buf);
+	free(r);
+	d->priv = NULL;
+}
+
+const struct drv_ops drv_replay_ops = {
+	.name = "replay",
+	.open = replay_open,
+	.start = replay_start,
+	.read = replay_read,
+	.stop = replay_stop,
+	.close = replay_close,
+};

@@ -1,0 +1,144 @@
+/*
+ * cfg.h - the configuration: embedded defaults, INI files, validation.
+ *
+ * cfg owns the meaning of every configuration key: its type, its range and
+ * its default. It parses INI text with libinih, checks every value once and
+ * reports the first problem as "FILE:LINE: [section] key: what is wrong".
+ * It does not open devices or files named by the configuration; it only
+ * checks relations it can see (an fmax above Nyquist, a pretrigger longer
+ * than the block, a trigger on a channel that does not exist).
+ *
+ * Invariant: a struct cfg that cfg_load/cfg_defaults/cfg_finish returned 0
+ * for is complete and valid; later stages never re-validate user values.
+ */
+#ifndef IMPACTD_CFG_H
+#define IMPACTD_CFG_H
+
+#include <stddef.h>
+
+#define CFG_MAX_CHANNELS 16
+#define CFG_NAME_MAX 32
+#define CFG_PATH_MAX 1024
+
+#define CFG_G0 9.80665		/* standard gravity [m/s^2], for mV/g */
+
+enum cfg_chan_kind {
+	CFG_CHAN_ACCEL,		/* accelerometer, m/s^2, sensitivity in mV/g */
+	CFG_CHAN_FORCE,		/* instrumented hammer, N, sensitivity in mV/N */
+};
+
+enum cfg_window {
+	CFG_WIN_RECT,		/* no window */
+	CFG_WIN_EXP,		/* exponential on responses (and force), end value exp_end */
+};
+
+struct cfg_channel {
+	char name[CFG_NAME_MAX];	/* free name: radial, axial, force, ... */
+	int index;			/* column in the file / scan index on the device */
+	enum cfg_chan_kind kind;
+	double sensitivity;		/* mV/g (accel) or mV/N (force) */
+	int line;			/* config line of its section (0 = default) */
+};
+
+struct cfg_wheel {
+	double radius;			/* mean tread radius r [m] */
+	double tread_width;		/* axial width b of the tread section [m] */
+	double tread_thickness;		/* radial thickness h of the tread section [m] */
+	double web_thickness;		/* average disc thickness d [m] */
+	double youngs_modulus;		/* E [Pa] */
+	double poisson_ratio;		/* nu, 0 < nu < 0.5 */
+	double density;			/* rho [kg/m^3] */
+	double hub_mass;		/* M_b, hub + 1/3 axle [kg] */
+	double loss_factor;		/* structural damping eta of every mode */
+	int modes;			/* highest mode number n computed, >= 2 */
+};
+
+struct cfg {
+	char origin[CFG_PATH_MAX];	/* file the values came from, or "<defaults>" */
+
+	struct {
+		char driver[CFG_NAME_MAX];	/* "replay" or "iio" */
+		char file[CFG_PATH_MAX];	/* replay: recording to read ("" = from the command line) */
+		double sample_rate;		/* [Hz] expected of the file / asked of the device */
+		double range_v;			/* [V] PCM full scale +-1.0 maps to +-range_v */
+		char uri[256];			/* iio: context URI */
+		char device[64];		/* iio: device name or id */
+	} acq;
+
+	size_t nch;				/* number of configured channels, >= 1 */
+	struct cfg_channel ch[CFG_MAX_CHANNELS];	/* in pipeline order */
+
+	struct {
+		char channel[CFG_NAME_MAX];	/* trigger channel name */
+		int ch;				/* its position in ch[] (resolved) */
+		double level;			/* [m/s^2 or N], rising |x| crossing */
+		double pretrigger;		/* [s] kept before the crossing */
+		double holdoff;			/* [s] minimum time between two triggers */
+	} trig;
+
+	struct {
+		size_t block;			/* record and FFT length [frames] */
+		int averages;			/* accepted hits per run; 0 = all in the file */
+		enum cfg_window window;
+		double exp_end;			/* exponential window value at the last sample, (0, 1] */
+		double force_window;		/* [s] unity part of the force window after the trigger */
+		double fmin, fmax;		/* [Hz] peak search band */
+		double peak_prominence_db;	/* [dB] minimum prominence of a peak/antiresonance */
+	} an;
+
+	struct {
+		char db[CFG_PATH_MAX];		/* SQLite database path */
+	} store;
+
+	struct cfg_wheel wheel;
+
+	int force_ch;				/* position of the force channel in ch[], or -1 */
+	int set_line[64];			/* private: line each scalar key was set on (0 = default) */
+};
+
+/*
+ * Fill c with the embedded defaults (2 accelerometers radial=0, axial=1 at
+ * 10 mV/g, +-5 V, trigger on radial). Always returns 0.
+ */
+int cfg_defaults(struct cfg *c);
+
+/*
+ * Defaults, then the INI file at path on top, then validation.
+ * Returns 0, -ENOENT/-EACCES if the file cannot be read, or -EINVAL after
+ * logging "path:line: ..." for the first bad entry. c is undefined on error.
+ */
+int cfg_load(struct cfg *c, const char *path);
+
+/*
+ * Apply one "section.key=value" override on top of c (for --set), then
+ * validate. "channel NAME.key" addresses a channel. Returns 0 or -EINVAL
+ * (logged, naming the override).
+ */
+int cfg_set(struct cfg *c, const char *assignment);
+
+/*
+ * Re-validate c and resolve derived fields (trigger channel, force channel).
+ * Returns 0 or -EINVAL (logged).
+ */
+int cfg_finish(struct cfg *c);
+
+/*
+ * Write c as INI text that cfg_load reads back into an equal configuration.
+ * buf: output [size: len]. Returns the length written (excluding NUL), or
+ * -ENOSPC if len is too small.
+ */
+int cfg_format(const struct cfg *c, char *buf, size_t len);
+
+/* Physical units per volt of channel i: (m/s^2)/V or N/V. */
+double cfg_channel_units_per_volt(const struct cfg_channel *ch);
+
+/* Unit string of a channel: "m/s^2" or "N". */
+const char *cfg_channel_unit(const struct cfg_channel *ch);
+
+/* Position of the channel named name in c->ch[], or -1. */
+int cfg_find_channel(const struct cfg *c, const char *name);
+
+/* Name of a window type: "rect" or "exponential". */
+const char *cfg_window_name(enum cfg_window w);
+
+#endif

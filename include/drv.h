@@ -1,0 +1,72 @@
+/*
+ * drv.h - the driver layer: one interface in front of every data source.
+ *
+ * A driver delivers interleaved frames of the configured channels, in the
+ * order of cfg->ch[], already converted to physical units (m/s^2 or N): the
+ * backend applies the PCM scaling, range and sensitivity, so the pipeline
+ * never knows whether data came from a file or a device. Backends are a
+ * const ops table plus private state, chosen by [acquisition] driver.
+ * It does not detect, buffer or analyse anything.
+ *
+ * Data contract of read: returns the number of frames written (> 0), 0 when
+ * no data is ready yet, -ENODATA at the end of a recording, or another
+ * negative errno on failure (already logged with the file or device name).
+ * Frames are never dropped or reordered by a backend.
+ */
+#ifndef IMPACTD_DRV_H
+#define IMPACTD_DRV_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <sys/types.h>
+
+struct cfg;
+struct drv;
+
+struct drv_ops {
+	const char *name;				/* "replay", "iio" */
+	int     (*open)(struct drv *d, const struct cfg *c);
+	int     (*start)(struct drv *d);
+	ssize_t (*read)(struct drv *d, float *frames, size_t max_frames);
+	int     (*stop)(struct drv *d);
+	void    (*close)(struct drv *d);		/* frees d->priv */
+};
+
+/* For backends only: the core uses the functions below. */
+struct drv {
+	const struct drv_ops *ops;
+	void *priv;			/* backend state */
+	double rate;			/* [Hz], set by open */
+	size_t nch;			/* channels per frame = cfg->nch */
+	bool realtime;			/* pace delivery at rate (replay) */
+	char source[1024];		/* file path or device URI, for messages and the store */
+};
+
+/* Backends (drivers/drv_*.c). */
+extern const struct drv_ops drv_replay_ops;
+extern const struct drv_ops drv_iio_ops;
+
+/*
+ * Open the backend named by c->acq.driver. realtime: pace at the sample rate.
+ * On success *out owns the driver; free it with drv_close. On failure *out is
+ * untouched and the error was logged. Returns 0 or a negative errno
+ * (-ENOTSUP for a backend that is not compiled in).
+ */
+int drv_open(struct drv **out, const struct cfg *c, bool realtime);
+/* Start delivering data. Returns 0 or a negative errno. */
+int drv_start(struct drv *d);
+/*
+ * Read up to max_frames frames into frames [size: max_frames * nch floats].
+ * Blocks at most about 100 ms. Return convention: see the contract above.
+ */
+ssize_t drv_read(struct drv *d, float *frames, size_t max_frames);
+/* Stop delivering data. Returns 0 or a negative errno. */
+int drv_stop(struct drv *d);
+/* Close and free. NULL is a no-op. */
+void drv_close(struct drv *d);
+
+double drv_get_rate(const struct drv *d);		/* [Hz] */
+size_t drv_get_channels(const struct drv *d);		/* frames' channel count */
+const char *drv_get_source(const struct drv *d);	/* borrowed, lives as long as d */
+
+#endif

@@ -1,0 +1,65 @@
+/*
+ * qc.h - quality checks that decide whether one impact record is usable.
+ *
+ * Pure functions over one channel of one record: overload (clipping), a
+ * second pulse on the hammer channel, and a second impact found from a
+ * response alone through the prediction error of a linear predictor (LPC):
+ * the predictor whitens the ringing of the structure, so each impact stands
+ * out of its residual as a spike. They do not decide the verdict (run.c
+ * combines them) and never allocate.
+ *
+ * Invariant: the checks read the raw, unwindowed record, so a force window
+ * can never hide a second hit.
+ */
+#ifndef IMPACTD_QC_H
+#define IMPACTD_QC_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+#define QC_LPC_ORDER 24		/* predictor order of qc_double_lpc */
+#define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
+#define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
+#define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
+#define QC_LPC_RATIO 0.30	/* second residual spike / first, above which: double hit */
+
+/*
+ * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
+ * at its extreme for QC_FLAT_RUN samples or more while that extreme is at
+ * least a quarter of full scale (clipping ahead of the ADC).
+ * full_scale: in the units of x; > 0.
+ */
+bool qc_overload(const float *x, size_t n, double full_scale);
+
+/*
+ * Second pulse on a hammer record f [size: n] with the trigger at frame
+ * trig, sample rate fs [Hz]. The first pulse is the largest |f| within 10 ms
+ * of the trigger; it ends where |f| first falls below 5 % of its peak. The
+ * ratio of the largest |f| after the end (plus 0.5 ms) to the first peak is
+ * returned; above QC_FORCE_RATIO it is a double hit. Returns 0 when there is
+ * nothing after the first pulse.
+ */
+double qc_double_force(const float *f, size_t n, size_t trig, double fs);
+
+/* Size of the work array of qc_double_lpc, in doubles, for records of n. */
+size_t qc_lpc_work_size(size_t n);
+
+/*
+ * Second impact on a response record x [size: n], trigger at frame trig,
+ * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the record
+ * (autocorrelation method), takes the prediction error's energy over 0.5 ms
+ * windows, and returns the amplitude ratio of the largest spike at least
+ * 3 ms after the first one to the first one (the largest within 5 ms of the
+ * trigger). Above QC_LPC_RATIO it is a double hit.
+ * work: scratch [size: qc_lpc_work_size(n)]. Returns the ratio (>= 0).
+ */
+double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work);
+
+/*
+ * Levinson-Durbin: predictor a [size: order+1] (a[0] = 1) from the
+ * autocorrelation r [size: order+1], so that e[k] = sum_j a[j] x[k-j] is
+ * the prediction error. Returns 0, or -EDOM when r[0] <= 0 (silence).
+ */
+int qc_levinson(const double *r, double *a, size_t order);
+
+#endif
