@@ -21,7 +21,7 @@
 #define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
 #define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
-#define QC_LPC_RATIO 0.30	/* second residual spike / first, above which: double hit */
+#define QC_LPC_RATIO 0.20	/* second residual spike / first, above which: double hit */
 
 /*
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
@@ -46,8 +46,10 @@ size_t qc_lpc_work_size(size_t n);
 
 /*
  * Second impact on a response record x [size: n], trigger at frame trig,
- * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the record
- * (autocorrelation method), takes the prediction error's energy over 0.5 ms
+ * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the free
+ * decay from 3 ms after the trigger to the end (autocorrelation method, so
+ * the first impact does not bias it), takes the prediction error's energy
+ * over 0.5 ms
  * windows, and returns the amplitude ratio of the largest spike at least
  * 3 ms after the first one to the first one (the largest within 5 ms of the
  * trigger). Above QC_LPC_RATIO it is a double hit.

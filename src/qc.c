@@ -98,12 +98,13 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 
 	if (L < 4)
 		L = 4;
-	if (n < 4 * p || n < 2 * L + guard)
+	if (n < 4 * p || n < trig + 2 * guard + 4 * p)
 		return 0;
+	/* fit the free decay after the impact, so the spike does not bias the fit */
 	for (size_t lag = 0; lag <= p; lag++) {
 		double acc = 0;
 
-		for (size_t k = lag; k < n; k++)
+		for (size_t k = trig + guard + lag; k < n; k++)
 			acc += (double)x[k] * (double)x[k - lag];
 		r[lag] = acc;
 	}

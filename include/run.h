@@ -1,0 +1,67 @@
+/*
+ * run.h - the pipeline: driver -> ring -> detector -> QC -> spectra ->
+ * peaks -> store, for one run.
+ *
+ * run is the only module that knows the whole pipeline. An acquisition
+ * thread reads the driver into a single-producer single-consumer ring (and,
+ * for a replayed file, a third thread hashes the file); the calling thread
+ * consumes the ring, detects hits, judges them and averages the accepted
+ * ones; run_save then finds the peaks and writes the run in one
+ * transaction. The store is opened only when there is a run to write, so
+ * a bad recording never touches the database. It does not parse options or print results (impactd.c,
+ * report.c).
+ *
+ * Invariant: every buffer, FFTW plan and prepared statement is made in
+ * run_create; the per-frame and per-hit path allocates nothing (the hit
+ * list grows by doubling, a few times per run at most). Replay never drops
+ * a frame: the producer waits when the ring is full.
+ */
+#ifndef IMPACTD_RUN_H
+#define IMPACTD_RUN_H
+
+#include <signal.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+struct cfg;
+struct store;
+struct run;
+
+struct run_opts {
+	const char *wheel;		/* wheel id stored with the run ("" allowed) */
+	bool realtime;			/* pace replay at the file's sample rate */
+	volatile sig_atomic_t *stop;	/* set (by a signal handler) to abandon the run; may be NULL */
+};
+
+struct run_result {
+	int64_t run_id;			/* stored run */
+	uint64_t frames;		/* frames processed */
+	int hits, accepted, rejected;	/* rejected includes not_used */
+};
+
+/*
+ * Build the pipeline for cfg (borrowed; must outlive the run) and open its
+ * driver. Returns 0 or a negative errno (logged); *out untouched on error.
+ */
+int run_create(struct run **out, const struct cfg *cfg, const struct run_opts *opts);
+/* NULL is a no-op. Stops threads still running. */
+void run_destroy(struct run *r);
+
+/*
+ * Start the acquisition and process the whole stream: every hit judged,
+ * accepted hits averaged. Returns 0, -EINTR when *opts->stop was set, or
+ * another negative errno (logged: a bad sample, a truncated file).
+ */
+int run_execute(struct run *r);
+
+/*
+ * Find the peaks and write the run into st (an open RW store, borrowed) in
+ * one transaction. Call once, after run_execute returned 0. Returns 0, or a
+ * negative errno with nothing stored.
+ */
+int run_save(struct run *r, struct store *st);
+
+/* Counts and the id of the stored run. res: output. */
+void run_get_result(const struct run *r, struct run_result *res);
+
+#endif

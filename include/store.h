@@ -1,0 +1,134 @@
+/*
+ * store.h - the SQLite store of runs: hits, spectra, peaks, provenance.
+ *
+ * store is the only module that speaks SQL. It creates and migrates the
+ * schema (PRAGMA user_version, application_id 'IMPD'), prepares every
+ * statement once at open, writes a run inside one BEGIN IMMEDIATE
+ * transaction and reads runs back for the command line. It does not compute
+ * anything it stores.
+ *
+ * Invariant: a run is visible to readers only after store_commit_run; an
+ * error, store_abort_run or a crash at any point leaves the database as it
+ * was before store_begin_run (WAL journal, one transaction per run).
+ */
+#ifndef IMPACTD_STORE_H
+#define IMPACTD_STORE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define STORE_SCHEMA_VERSION 1
+
+struct store;
+
+enum store_mode { STORE_RW, STORE_RO };
+
+struct store_run {
+	int64_t id;			/* set by store_begin_run / read back */
+	int64_t parent_id;		/* 0 = none */
+	char wheel[128];
+	char started_at[32];		/* ISO 8601 UTC, set by store_begin_run when empty */
+	char source[1024];		/* file replayed, or device URI */
+	char source_sha256[65];		/* hex, "" if unknown */
+	double sample_rate;		/* [Hz] */
+	int64_t block;			/* frames per record */
+	int64_t frames;			/* frames in the stream */
+	char window[16];		/* rect | exponential */
+	double exp_decay;		/* [1/s] decay actually applied, 0 for rect */
+	double force_window;		/* [s], 0 without force channel */
+	int64_t averages_target;	/* 0 = all */
+	int64_t accepted, rejected;	/* hit counts (rejected includes not_used) */
+	const char *config;		/* INI snapshot (borrowed on write; NULL on read) */
+	char program_version[64];
+};
+
+struct store_channel {
+	int position;			/* order in the run */
+	char name[32];
+	int file_index;			/* column / scan index */
+	bool force;			/* force (N) or acceleration (m/s^2) */
+	double sensitivity;		/* mV/N or mV/g */
+	double noise_floor;		/* amplitude noise floor [unit/Hz], NaN if unknown */
+};
+
+struct store_hit {
+	int index;			/* 1-based, in stream order */
+	int64_t sample_index;		/* trigger frame from the first frame */
+	double time_s;			/* [s] */
+	bool accepted;
+	const char *reason;		/* NULL when accepted; double_hit, overload, truncated, not_used */
+	double double_hit_ratio;	/* the QC ratio, NaN when not computed */
+	size_t nch;
+	const double *peak;		/* [nch] max |x| per channel, physical units; NULL if truncated */
+};
+
+struct store_peak {
+	const char *channel;
+	bool antiresonance;
+	double frequency_hz;
+	double level_db;
+	double damping_ratio;		/* NaN = null */
+	double coherence;		/* NaN = null */
+	double prominence_db;
+};
+
+/*
+ * Open (RW: create and migrate) the database at path. RO opens read-only and
+ * refuses a database it did not create. Returns 0, or -ENOENT, -EACCES,
+ * -EPROTO (foreign or newer file), -EIO; logged with the path.
+ */
+int store_open(struct store **out, const char *path, enum store_mode mode);
+/* NULL is a no-op; rolls back a run still open. */
+void store_close(struct store *st);
+
+/*
+ * Begin a run (BEGIN IMMEDIATE + INSERT). r->id is set. Returns 0 or <0.
+ * Every store_add_* until store_commit_run belongs to this run.
+ */
+int store_begin_run(struct store *st, struct store_run *r);
+int store_add_channel(struct store *st, int64_t run, const struct store_channel *c);
+/* Hit, with per-channel peaks named by channel positions 0..nch-1. */
+int store_add_hit(struct store *st, int64_t run, const struct store_hit *h);
+/*
+ * One spectrum: bins 0..nb-1 at k*df [Hz]. mag [size: nb]; phase_deg and
+ * coherence [size: nb] or NULL (stored as null). A bin whose magnitude is
+ * not finite is not stored (the quantity is undefined there).
+ */
+int store_add_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
+		       size_t nb, double df, const double *mag, const double *phase_deg,
+		       const double *coherence);
+int store_add_peak(struct store *st, int64_t run, const struct store_peak *p);
+/* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
+int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);
+/* Roll back the open run. */
+void store_abort_run(struct store *st);
+
+/* ---- reading ---------------------------------------------------------- */
+
+/* Callbacks return 0 to go on, non-zero to stop (returned by the iterator). */
+typedef int (*store_run_cb)(void *ctx, const struct store_run *r);
+typedef int (*store_hit_cb)(void *ctx, const struct store_hit *h);
+typedef int (*store_peak_cb)(void *ctx, const struct store_peak *p);
+typedef int (*store_line_cb)(void *ctx, double f, double mag, double phase_deg, double coherence);
+
+/* Every run, by id. Returns 0, the callback's non-zero value, or <0. */
+int store_foreach_run(struct store *st, store_run_cb cb, void *ctx);
+/* One run; -ENOENT if there is none with that id. r->config is NULL. */
+int store_get_run(struct store *st, int64_t id, struct store_run *r);
+/* The run's configuration snapshot: copied into buf [size: len]. */
+int store_get_config(struct store *st, int64_t id, char *buf, size_t len);
+/* Channels of a run, in order; returns the count (<= max) or <0. */
+int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max);
+/* Hits of a run (peak is NULL in the callback). */
+int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx);
+/* Peaks of a run, by channel then frequency; channel NULL = all. */
+int store_foreach_peak(struct store *st, int64_t run, const char *channel, store_peak_cb cb,
+		       void *ctx);
+/* Lines of one spectrum with flo <= f <= fhi; NaN phase/coherence = null. */
+int store_foreach_line(struct store *st, int64_t run, const char *channel, const char *quantity,
+		       double flo, double fhi, store_line_cb cb, void *ctx);
+/* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */
+int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity);
+
+#endif

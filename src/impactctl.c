@@ -1,0 +1,161 @@
+/*
+ * impactctl.c - query stored runs: runs, impacts, peaks, spectra.
+ *
+ * Opens the database read-only (it works while impactd writes, under WAL)
+ * and prints through report.c. Exit status: 0, 1 when the query failed
+ * (no such run, channel or quantity; a foreign file), 2 for bad usage.
+ */
+#include "log.h"
+#include "report.h"
+#include "store.h"
+
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static void usage(FILE *f)
+{
+	fputs("usage: impactctl --db F runs [--json|--csv]\n"
+	      "       impactctl --db F impacts RUN [--json|--csv]\n"
+	      "       impactctl --db F peaks RUN [--json|--csv]\n"
+	      "       impactctl --db F spectrum RUN --channel NAME [--quantity Q]\n"
+	      "                 [--band LO:HI] [--csv|--json]\n"
+	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
+	      "            receptance_h1, force_spectrum\n", f);
+}
+
+static int parse_run(const char *s, int64_t *out)
+{
+	char *end;
+	long long v;
+
+	errno = 0;
+	v = strtoll(s, &end, 10);
+	if (errno || end == s || *end || v <= 0) {
+		log_err("'%s' is not a run id (a positive whole number)", s);
+		return -EINVAL;
+	}
+	*out = v;
+	return 0;
+}
+
+static int parse_band(const char *s, double *lo, double *hi)
+{
+	char *end;
+
+	*lo = strtod(s, &end);
+	if (end == s || *end != ':')
+		goto bad;
+	s = end + 1;
+	*hi = strtod(s, &end);
+	if (end == s || *end || !isfinite(*lo) || !isfinite(*hi) || *lo < 0 || *hi <= *lo)
+		goto bad;
+	return 0;
+bad:
+	log_err("--band %s: expected LO:HI in Hz with 0 <= LO < HI", s);
+	return -EINVAL;
+}
+
+int main(int argc, char **argv)
+{
+	static const struct option opts[] = {
+		{ "db", required_argument, NULL, 'd' },
+		{ "json", no_argument, NULL, 'j' },
+		{ "csv", no_argument, NULL, 'c' },
+		{ "channel", required_argument, NULL, 'C' },
+		{ "quantity", required_argument, NULL, 'q' },
+		{ "band", required_argument, NULL, 'b' },
+		{ "help", no_argument, NULL, 'h' },
+		{ 0 }
+	};
+	static const char *const quantities[] = {
+		"acceleration_spectrum", "accelerance_h1", "accelerance_h2", "receptance_h1",
+		"force_spectrum",
+	};
+	const char *db = NULL, *channel = NULL, *quantity = NULL, *cmd;
+	enum report_fmt fmt = REPORT_TABLE;
+	double lo = 0, hi = INFINITY;
+	struct store *st;
+	int64_t run = 0;
+	int opt, rc;
+
+	log_init("impactctl");
+	while ((opt = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+		switch (opt) {
+		case 'd': db = optarg; break;
+		case 'j': fmt = REPORT_JSON; break;
+		case 'c': fmt = REPORT_CSV; break;
+		case 'C': channel = optarg; break;
+		case 'q': quantity = optarg; break;
+		case 'b':
+			if (parse_band(optarg, &lo, &hi) < 0)
+				return 2;
+			break;
+		case 'h': usage(stdout); return 0;
+		default: usage(stderr); return 2;
+		}
+	}
+	if (optind >= argc) {
+		usage(stderr);
+		return 2;
+	}
+	cmd = argv[optind++];
+	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
+	    strcmp(cmd, "spectrum") != 0) {
+		log_err("unknown command '%s'", cmd);
+		usage(stderr);
+		return 2;
+	}
+	if (strcmp(cmd, "runs") != 0) {
+		if (optind >= argc) {
+			log_err("%s: needs a run id", cmd);
+			return 2;
+		}
+		if (parse_run(argv[optind++], &run) < 0)
+			return 2;
+	}
+	if (optind < argc) {
+		log_err("unexpected argument '%s'", argv[optind]);
+		return 2;
+	}
+	if (db == NULL) {
+		log_err("--db FILE is required");
+		return 2;
+	}
+	if (strcmp(cmd, "spectrum") == 0) {
+		bool known = quantity == NULL;
+
+		if (channel == NULL) {
+			log_err("spectrum: --channel NAME is required");
+			return 2;
+		}
+		for (size_t i = 0; quantity && i < sizeof(quantities) / sizeof(quantities[0]); i++)
+			known |= strcmp(quantity, quantities[i]) == 0;
+		if (!known) {
+			log_err("--quantity %s: unknown (acceleration_spectrum, accelerance_h1, "
+				"accelerance_h2, receptance_h1, force_spectrum)", quantity);
+			return 2;
+		}
+		if (fmt == REPORT_TABLE)
+			fmt = REPORT_CSV;	/* a spectrum is a column of numbers */
+	}
+	if (store_open(&st, db, STORE_RO) < 0)
+		return 1;
+	if (strcmp(cmd, "runs") == 0)
+		rc = report_runs(st, fmt, stdout);
+	else if (strcmp(cmd, "impacts") == 0)
+		rc = report_impacts(st, run, fmt, stdout);
+	else if (strcmp(cmd, "peaks") == 0)
+		rc = report_peaks(st, run, fmt, stdout);
+	else
+		rc = report_spectrum(st, run, channel, quantity, lo, hi, fmt, stdout);
+	store_close(st);
+	if (fflush(stdout) != 0) {
+		log_err("cannot write the output");
+		return 1;
+	}
+	return rc < 0 ? 1 : 0;
+}

@@ -1,0 +1,514 @@
+/*
+ * run.c - the pipeline for one run (see run.h).
+ *
+ * Order of work:
+ *   run_execute 1. start the acquisition thread (driver -> ring) and the hash thread
+ *               2. consume the ring: detector -> QC verdict -> spectra of accepted hits
+ *   run_save    3. spectra -> peaks, in one transaction with the run, channels, hits
+ */
+#include "run.h"
+#include "cfg.h"
+#include "detect.h"
+#include "drv.h"
+#include "hash.h"
+#include "log.h"
+#include "peaks.h"
+#include "qc.h"
+#include "ring.h"
+#include "spec.h"
+#include "store.h"
+
+#include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define RUN_RING_FRAMES 65536		/* ~1.3 s at 51.2 kS/s */
+#define RUN_CHUNK 4096			/* frames per driver read / ring read */
+#define RUN_MAX_PEAKS 512		/* per channel */
+
+struct hit_rec {
+	int64_t frame;
+	double time_s;
+	const char *reason;		/* NULL = accepted */
+	double ratio;			/* double-hit QC ratio, NaN if not computed */
+	double peak[CFG_MAX_CHANNELS];	/* max |x| per channel */
+	bool has_peak;
+};
+
+struct run {
+	const struct cfg *cfg;
+	struct store *st;
+	struct run_opts opts;
+	struct drv *drv;
+	struct ring *ring;
+	struct detect *det;
+	struct spec *spec;
+	size_t nch, block, pre, nb;
+	double rate;
+
+	float *acq_buf;			/* [RUN_CHUNK * nch] acquisition thread */
+	float *proc_buf;		/* [RUN_CHUNK * nch] processing side */
+	double *qc_work;		/* [qc_lpc_work_size(block)] */
+	double full_scale[CFG_MAX_CHANNELS];	/* physical units */
+
+	struct hit_rec *hits;
+	size_t nhits, cap_hits;
+	int accepted, rejected;
+
+	pthread_t acq_thread, hash_thread;
+	bool acq_started, hash_started;
+	atomic_int acq_done;		/* 0 running, 1 finished */
+	atomic_int acq_status;		/* 0 end of data, <0 error */
+	atomic_int acq_quit;		/* ask the acquisition thread to stop */
+	int hash_rc;
+	char sha256[65];
+
+	/* results, sized once */
+	double *mag, *phase, *coh, *floor_;
+	double complex *frf;
+	struct peaks_item *items;
+	int64_t run_id;
+	uint64_t frames;
+};
+
+/* ---- threads ----------------------------------------------------------- */
+
+static void nap(long usec)
+{
+	struct timespec t = { 0, usec * 1000 };
+
+	nanosleep(&t, NULL);
+}
+
+static void *acq_main(void *arg)
+{
+	struct run *r = arg;
+	int status = 0;
+
+	for (;;) {
+		ssize_t n = drv_read(r->drv, r->acq_buf, RUN_CHUNK);
+		size_t off = 0;
+
+		if (n == -ENODATA)
+			break;
+		if (n < 0) {
+			status = (int)n;
+			break;
+		}
+		while (off < (size_t)n) {	/* replay never drops: wait for room */
+			off += ring_write(r->ring, r->acq_buf + off * r->nch, (size_t)n - off);
+			if (off < (size_t)n) {
+				if (atomic_load(&r->acq_quit))
+					goto out;
+				nap(200);
+			}
+		}
+		if (atomic_load(&r->acq_quit))
+			break;
+	}
+out:
+	atomic_store(&r->acq_status, status);
+	atomic_store(&r->acq_done, 1);
+	return NULL;
+}
+
+static void *hash_main(void *arg)
+{
+	struct run *r = arg;
+
+	r->hash_rc = hash_file_sha256(r->cfg->acq.file, r->sha256);
+	return NULL;
+}
+
+/* ---- lifecycle --------------------------------------------------------- */
+
+int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
+{
+	struct run *r;
+	struct detect_params dp;
+	struct spec_params sp;
+	int rc;
+
+	r = calloc(1, sizeof(*r));
+	if (r == NULL)
+		return -ENOMEM;
+	r->cfg = c;
+	r->opts = *o;
+	r->nch = c->nch;
+	r->block = c->an.block;
+	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
+	if ((rc = drv_open(&r->drv, c, o->realtime)) < 0)
+		goto fail;
+	r->rate = drv_get_rate(r->drv);
+	rc = -ENOMEM;
+	if (ring_create(&r->ring, r->nch, RUN_RING_FRAMES) < 0)
+		goto fail;
+	dp = (struct detect_params){
+		.nch = r->nch, .trig_ch = (size_t)c->trig.ch, .level = c->trig.level,
+		.block = r->block, .pre = r->pre,
+		.holdoff = (size_t)llround(c->trig.holdoff * r->rate), .rate = r->rate,
+	};
+	if ((rc = detect_create(&r->det, &dp)) < 0)
+		goto fail;
+	sp = (struct spec_params){
+		.nfft = r->block, .rate = r->rate, .nch = r->nch, .force_ch = c->force_ch,
+		.pre = r->pre, .window = c->an.window == CFG_WIN_EXP ? SPEC_WIN_EXP : SPEC_WIN_RECT,
+		.exp_end = c->an.exp_end, .force_window = c->force_ch >= 0 ? c->an.force_window : 0,
+	};
+	if ((rc = spec_create(&r->spec, &sp)) < 0)
+		goto fail;
+	r->nb = spec_get_bins(r->spec);
+	rc = -ENOMEM;
+	r->acq_buf = malloc(sizeof(float) * RUN_CHUNK * r->nch);
+	r->proc_buf = malloc(sizeof(float) * RUN_CHUNK * r->nch);
+	r->qc_work = malloc(sizeof(double) * qc_lpc_work_size(r->block));
+	r->mag = malloc(sizeof(double) * r->nb);
+	r->phase = malloc(sizeof(double) * r->nb);
+	r->coh = malloc(sizeof(double) * r->nb);
+	r->floor_ = malloc(sizeof(double) * r->nb);
+	r->frf = malloc(sizeof(double complex) * r->nb);
+	r->items = malloc(sizeof(*r->items) * RUN_MAX_PEAKS);
+	r->cap_hits = 1024;
+	r->hits = malloc(sizeof(*r->hits) * r->cap_hits);
+	if (!r->acq_buf || !r->proc_buf || !r->qc_work || !r->mag || !r->phase || !r->coh ||
+	    !r->floor_ || !r->frf || !r->items || !r->hits)
+		goto fail;
+	for (size_t i = 0; i < r->nch; i++)	/* PCM full scale, or range_v of a float file */
+		r->full_scale[i] = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+	atomic_init(&r->acq_done, 0);
+	atomic_init(&r->acq_status, 0);
+	atomic_init(&r->acq_quit, 0);
+	*out = r;
+	return 0;
+fail:
+	run_destroy(r);
+	return rc;
+}
+
+static void run_join(struct run *r)
+{
+	if (r->acq_started) {
+		atomic_store(&r->acq_quit, 1);
+		pthread_join(r->acq_thread, NULL);
+		r->acq_started = false;
+		drv_stop(r->drv);
+	}
+	if (r->hash_started) {
+		pthread_join(r->hash_thread, NULL);
+		r->hash_started = false;
+	}
+}
+
+void run_destroy(struct run *r)
+{
+	if (r == NULL)
+		return;
+	run_join(r);
+	drv_close(r->drv);
+	ring_destroy(r->ring);
+	detect_destroy(r->det);
+	spec_destroy(r->spec);
+	free(r->acq_buf);
+	free(r->proc_buf);
+	free(r->qc_work);
+	free(r->mag);
+	free(r->phase);
+	free(r->coh);
+	free(r->floor_);
+	free(r->frf);
+	free(r->items);
+	free(r->hits);
+	free(r);
+}
+
+/* ---- per hit ------------------------------------------------------------ */
+
+/* Verdict of one complete record: NULL (accepted) or a reason. */
+static const char *judge(struct run *r, const float *rec, struct hit_rec *h)
+{
+	const struct cfg *c = r->cfg;
+	bool overload = false;
+
+	for (size_t ch = 0; ch < r->nch; ch++) {
+		const float *x = rec + ch * r->block;
+		float m = 0;
+
+		for (size_t k = 0; k < r->block; k++)
+			if (fabsf(x[k]) > m)
+				m = fabsf(x[k]);
+		h->peak[ch] = m;
+		if (qc_overload(x, r->block, r->full_scale[ch]))
+			overload = true;
+	}
+	h->has_peak = true;
+	if (overload)
+		return "overload";
+	if (c->force_ch >= 0) {
+		h->ratio = qc_double_force(rec + (size_t)c->force_ch * r->block, r->block, r->pre, r->rate);
+		return h->ratio > QC_FORCE_RATIO ? "double_hit" : NULL;
+	}
+	/* no force: the trigger channel, which the impact excites most directly */
+	h->ratio = qc_double_lpc(rec + (size_t)c->trig.ch * r->block, r->block, r->pre, r->rate,
+				 r->qc_work);
+	return h->ratio > QC_LPC_RATIO ? "double_hit" : NULL;
+}
+
+static int on_hit(struct run *r, const struct detect_hit *dh)
+{
+	struct hit_rec *h;
+	int target = r->cfg->an.averages;
+
+	if (r->nhits == r->cap_hits) {		/* rare: doubles a few times per run */
+		struct hit_rec *n = realloc(r->hits, sizeof(*n) * r->cap_hits * 2);
+
+		if (n == NULL)
+			return -ENOMEM;
+		r->hits = n;
+		r->cap_hits *= 2;
+	}
+	h = &r->hits[r->nhits++];
+	memset(h, 0, sizeof(*h));
+	h->frame = (int64_t)dh->trigger_frame;
+	h->time_s = dh->time_s;
+	h->ratio = NAN;
+	if (dh->truncated)
+		h->reason = "truncated";
+	else
+		h->reason = judge(r, dh->data, h);
+	if (h->reason == NULL && target > 0 && r->accepted >= target)
+		h->reason = "not_used";		/* the run had reached its target */
+	if (h->reason == NULL) {
+		spec_add(r->spec, dh->data);
+		r->accepted++;
+	} else {
+		r->rejected++;
+	}
+	log_debug("hit %zu at %.4f s: %s", r->nhits, h->time_s, h->reason ? h->reason : "accepted");
+	return 0;
+}
+
+/* Feed frames to the detector, handling every hit they complete. */
+static int feed(struct run *r, const float *frames, size_t n)
+{
+	size_t off = 0, used;
+	struct detect_hit dh;
+	int rc;
+
+	while (off < n) {
+		if (detect_push(r->det, frames + off * r->nch, n - off, &used) == 1) {
+			detect_get_hit(r->det, &dh);
+			if ((rc = on_hit(r, &dh)) < 0)
+				return rc;
+		}
+		off += used;
+	}
+	return 0;
+}
+
+/* ---- end of stream: spectra, peaks, store ------------------------------- */
+
+static int store_channel_results(struct run *r, size_t ch)
+{
+	const struct cfg *c = r->cfg;
+	const char *name = c->ch[ch].name;
+	double df = spec_get_df(r->spec);
+	bool frf = c->force_ch >= 0;
+	struct peaks_params pp = {
+		.df = df, .fmin = c->an.fmin, .fmax = c->an.fmax,
+		.prominence_db = c->an.peak_prominence_db, .decay_rate = spec_get_decay_rate(r->spec),
+	};
+	int rc, n;
+
+	if ((int)ch == c->force_ch) {
+		spec_get_amplitude(r->spec, ch, r->mag);
+		return store_add_spectrum(r->st, r->run_id, name, "force_spectrum", r->nb, df, r->mag,
+					  NULL, NULL);
+	}
+	spec_get_amplitude(r->spec, ch, r->mag);
+	if ((rc = store_add_spectrum(r->st, r->run_id, name, "acceleration_spectrum", r->nb, df,
+				     r->mag, NULL, NULL)) < 0)
+		return rc;
+	if (frf) {
+		spec_get_coherence(r->spec, ch, r->coh);
+		spec_get_h2(r->spec, ch, r->frf);
+		for (size_t k = 0; k < r->nb; k++) {
+			r->mag[k] = cabs(r->frf[k]);
+			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
+		}
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h2", r->nb, df,
+					     r->mag, r->phase, r->coh)) < 0)
+			return rc;
+		spec_get_h1(r->spec, ch, r->frf);
+		for (size_t k = 0; k < r->nb; k++) {	/* receptance = H1 / (-omega^2) */
+			double w = 2.0 * M_PI * df * (double)k;
+			double complex x = k ? r->frf[k] / (-w * w) : NAN;
+
+			r->mag[k] = k ? cabs(x) : NAN;
+			r->phase[k] = k ? carg(x) * 180.0 / M_PI : NAN;
+		}
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "receptance_h1", r->nb, df,
+					     r->mag, r->phase, r->coh)) < 0)
+			return rc;
+		for (size_t k = 0; k < r->nb; k++) {
+			r->mag[k] = cabs(r->frf[k]);
+			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
+		}
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h1", r->nb, df,
+					     r->mag, r->phase, r->coh)) < 0)
+			return rc;
+	}
+	/* r->mag now holds the spectrum searched: |H1| with a force channel, else A */
+	spec_get_noise_floor(r->spec, ch, frf, r->floor_);
+	n = peaks_find(r->mag, r->floor_, r->nb, &pp, r->items, RUN_MAX_PEAKS);
+	if (n < 0)
+		return n;
+	for (int i = 0; i < n; i++) {
+		const struct peaks_item *it = &r->items[i];
+		struct store_peak p = {
+			.channel = name, .antiresonance = it->kind == PEAKS_ANTI,
+			.frequency_hz = it->frequency, .level_db = it->level_db,
+			.damping_ratio = it->damping, .coherence = frf ? r->coh[it->bin] : NAN,
+			.prominence_db = it->prominence_db,
+		};
+
+		if ((rc = store_add_peak(r->st, r->run_id, &p)) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+static int store_run(struct run *r)
+{
+	const struct cfg *c = r->cfg;
+	struct store_run sr;
+	static char cfgtext[16384];
+	int rc;
+
+	memset(&sr, 0, sizeof(sr));
+	snprintf(sr.wheel, sizeof(sr.wheel), "%s", r->opts.wheel ? r->opts.wheel : "");
+	snprintf(sr.source, sizeof(sr.source), "%s", drv_get_source(r->drv));
+	if (r->hash_rc == 0)
+		snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->sha256);
+	sr.sample_rate = r->rate;
+	sr.block = (int64_t)r->block;
+	sr.frames = (int64_t)r->frames;
+	snprintf(sr.window, sizeof(sr.window), "%s", cfg_window_name(c->an.window));
+	sr.exp_decay = spec_get_decay_rate(r->spec);
+	sr.force_window = c->force_ch >= 0 ? c->an.force_window : 0;
+	sr.averages_target = c->an.averages;
+	if (cfg_format(c, cfgtext, sizeof(cfgtext)) < 0)
+		return -ENOSPC;
+	sr.config = cfgtext;
+	snprintf(sr.program_version, sizeof(sr.program_version), "impactd %s (%s)", IMPACTD_VERSION,
+		 IMPACTD_REV);
+
+	if ((rc = store_begin_run(r->st, &sr)) < 0)
+		return rc;
+	r->run_id = sr.id;
+	for (size_t i = 0; i < r->nch; i++) {
+		struct store_channel sc = {
+			.position = (int)i, .file_index = c->ch[i].index,
+			.force = c->ch[i].kind == CFG_CHAN_FORCE, .sensitivity = c->ch[i].sensitivity,
+			.noise_floor = NAN,
+		};
+
+		snprintf(sc.name, sizeof(sc.name), "%s", c->ch[i].name);
+		if (spec_get_count(r->spec) > 0 && spec_get_noise_floor(r->spec, i, 0, r->floor_) == 0)
+			sc.noise_floor = r->floor_[0];
+		if ((rc = store_add_channel(r->st, r->run_id, &sc)) < 0)
+			goto fail;
+	}
+	for (size_t i = 0; i < r->nhits; i++) {
+		const struct hit_rec *h = &r->hits[i];
+		struct store_hit sh = {
+			.index = (int)i + 1, .sample_index = h->frame, .time_s = h->time_s,
+			.accepted = h->reason == NULL, .reason = h->reason,
+			.double_hit_ratio = h->ratio, .nch = r->nch,
+			.peak = h->has_peak ? h->peak : NULL,
+		};
+
+		if ((rc = store_add_hit(r->st, r->run_id, &sh)) < 0)
+			goto fail;
+	}
+	if (spec_get_count(r->spec) > 0)
+		for (size_t i = 0; i < r->nch; i++)
+			if ((rc = store_channel_results(r, i)) < 0)
+				goto fail;
+	return store_commit_run(r->st, r->run_id, r->accepted, r->rejected);
+fail:
+	store_abort_run(r->st);
+	r->run_id = 0;
+	return rc;
+}
+
+int run_execute(struct run *r)
+{
+	int rc;
+
+	if ((rc = drv_start(r->drv)) < 0)
+		return rc;
+	if (pthread_create(&r->acq_thread, NULL, acq_main, r) != 0)
+		return -EAGAIN;
+	r->acq_started = true;
+	if (strcmp(r->cfg->acq.driver, "replay") == 0 &&
+	    pthread_create(&r->hash_thread, NULL, hash_main, r) == 0)
+		r->hash_started = true;
+	else
+		r->hash_rc = -ENOTSUP;
+
+	for (;;) {
+		size_t n = ring_read(r->ring, r->proc_buf, RUN_CHUNK);
+
+		if (r->opts.stop && *r->opts.stop) {
+			run_join(r);
+			return -EINTR;
+		}
+		if (n == 0) {
+			if (atomic_load(&r->acq_done) && ring_get_fill(r->ring) == 0)
+				break;
+			nap(200);
+			continue;
+		}
+		r->frames += n;
+		if ((rc = feed(r, r->proc_buf, n)) < 0) {
+			run_join(r);
+			return rc;
+		}
+	}
+	run_join(r);
+	if ((rc = atomic_load(&r->acq_status)) < 0)
+		return rc;	/* the driver logged what went wrong; nothing is stored */
+	if (detect_finish(r->det) == 1) {
+		struct detect_hit dh;
+
+		detect_get_hit(r->det, &dh);
+		if ((rc = on_hit(r, &dh)) < 0)
+			return rc;
+	}
+	if (r->hash_rc < 0 && r->hash_rc != -ENOTSUP)
+		log_warn("%s: cannot hash the source file: %s", r->cfg->acq.file, strerror(-r->hash_rc));
+	if (r->accepted == 0)
+		log_warn("%s: no accepted hit: the run holds its verdicts but no spectra",
+			 drv_get_source(r->drv));
+	return 0;
+}
+
+int run_save(struct run *r, struct store *st)
+{
+	r->st = st;
+	return store_run(r);
+}
+
+void run_get_result(const struct run *r, struct run_result *res)
+{
+	res->run_id = r->run_id;
+	res->frames = r->frames;
+	res->hits = (int)r->nhits;
+	res->accepted = r->accepted;
+	res->rejected = r->rejected;
+}

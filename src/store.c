@@ -1,0 +1,639 @@
+/*
+ * store.c - the SQLite store of runs (see store.h).
+ *
+ * Every statement is prepared once in store_open (SQLITE_PREPARE_PERSISTENT)
+ * and reset after each use; SQLite's codes become negative errnos in
+ * store_fail, the one place that reads sqlite3_errmsg.
+ */
+#include "store.h"
+#include "log.h"
+
+#include <errno.h>
+#include <math.h>
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#define STORE_APP_ID 0x494d5044	/* 'IMPD' */
+
+static const char schema_v1[] =
+	"CREATE TABLE runs ("
+	" id INTEGER PRIMARY KEY,"
+	" parent_run_id INTEGER REFERENCES runs(id),"
+	" wheel TEXT NOT NULL,"
+	" started_at TEXT NOT NULL,"
+	" source TEXT NOT NULL,"
+	" source_sha256 TEXT,"
+	" sample_rate REAL NOT NULL,"
+	" block INTEGER NOT NULL,"
+	" frames INTEGER NOT NULL,"
+	" window TEXT NOT NULL,"
+	" exp_decay_per_s REAL NOT NULL,"
+	" force_window_s REAL NOT NULL,"
+	" averages_target INTEGER NOT NULL,"
+	" accepted INTEGER NOT NULL,"
+	" rejected INTEGER NOT NULL,"
+	" config TEXT NOT NULL,"
+	" program_version TEXT NOT NULL) STRICT;"
+	"CREATE INDEX runs_wheel ON runs(wheel, started_at);"
+	"CREATE TABLE channels ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" position INTEGER NOT NULL,"
+	" name TEXT NOT NULL,"
+	" file_index INTEGER NOT NULL,"
+	" kind TEXT NOT NULL CHECK (kind IN ('acceleration', 'force')),"
+	" unit TEXT NOT NULL,"
+	" sensitivity REAL NOT NULL,"
+	" sensitivity_unit TEXT NOT NULL,"
+	" noise_floor REAL,"
+	" PRIMARY KEY (run_id, position),"
+	" UNIQUE (run_id, name)) STRICT;"
+	"CREATE TABLE hits ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" idx INTEGER NOT NULL,"
+	" sample_index INTEGER NOT NULL,"
+	" time_s REAL NOT NULL,"
+	" status TEXT NOT NULL CHECK (status IN ('accepted', 'rejected')),"
+	" reason TEXT,"
+	" double_hit_ratio REAL,"
+	" PRIMARY KEY (run_id, idx)) STRICT;"
+	"CREATE TABLE hit_channels ("
+	" run_id INTEGER NOT NULL,"
+	" hit_idx INTEGER NOT NULL,"
+	" position INTEGER NOT NULL,"
+	" peak REAL NOT NULL,"
+	" PRIMARY KEY (run_id, hit_idx, position),"
+	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;"
+	"CREATE TABLE spectra ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" channel TEXT NOT NULL,"
+	" quantity TEXT NOT NULL,"
+	" bin INTEGER NOT NULL,"
+	" frequency_hz REAL NOT NULL,"
+	" magnitude REAL NOT NULL,"
+	" phase_deg REAL,"
+	" coherence REAL,"
+	" PRIMARY KEY (run_id, channel, quantity, bin)) STRICT, WITHOUT ROWID;"
+	"CREATE TABLE peaks ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" channel TEXT NOT NULL,"
+	" kind TEXT NOT NULL CHECK (kind IN ('peak', 'antiresonance')),"
+	" frequency_hz REAL NOT NULL,"
+	" level_db REAL NOT NULL,"
+	" damping_ratio REAL,"
+	" coherence REAL,"
+	" prominence_db REAL NOT NULL) STRICT;"
+	"CREATE INDEX peaks_run ON peaks(run_id, channel, frequency_hz);";
+
+enum {
+	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_LINE_INS, Q_PEAK_INS,
+	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
+	Q_LINE_SEL, Q_LINE_HAS, Q_COUNT
+};
+
+static const char *const sql[Q_COUNT] = {
+	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
+		      " sample_rate, block, frames, window, exp_decay_per_s, force_window_s,"
+		      " averages_target, accepted, rejected, config, program_version)"
+		      " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?)",
+	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
+	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
+	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?)",
+	[Q_HITCH_INS] = "INSERT INTO hit_channels VALUES (?,?,?,?)",
+	[Q_LINE_INS] = "INSERT INTO spectra VALUES (?,?,?,?,?,?,?,?)",
+	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
+#define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
+		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
+		 "averages_target, accepted, rejected, program_version"
+	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs ORDER BY id",
+	[Q_RUN_ONE] = "SELECT " RUN_COLS " FROM runs WHERE id = ?",
+	[Q_RUN_CFG] = "SELECT config FROM runs WHERE id = ?",
+	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
+		       " noise_floor FROM channels WHERE run_id = ? ORDER BY position",
+	[Q_HIT_SEL] = "SELECT idx, sample_index, time_s, status = 'accepted', reason,"
+		      " double_hit_ratio FROM hits WHERE run_id = ? ORDER BY idx",
+	[Q_PEAK_SEL] = "SELECT p.channel, p.kind = 'antiresonance', p.frequency_hz, p.level_db,"
+		       " p.damping_ratio, p.coherence, p.prominence_db FROM peaks p JOIN channels c"
+		       " ON c.run_id = p.run_id AND c.name = p.channel"
+		       " WHERE p.run_id = ? ORDER BY c.position, p.frequency_hz",
+	[Q_PEAK_SEL_CH] = "SELECT channel, kind = 'antiresonance', frequency_hz, level_db,"
+			  " damping_ratio, coherence, prominence_db FROM peaks"
+			  " WHERE run_id = ? AND channel = ? ORDER BY frequency_hz",
+	[Q_LINE_SEL] = "SELECT frequency_hz, magnitude, phase_deg, coherence FROM spectra"
+		       " WHERE run_id = ? AND channel = ? AND quantity = ?"
+		       " AND frequency_hz BETWEEN ? AND ? ORDER BY bin",
+	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ? LIMIT 1",
+};
+
+struct store {
+	sqlite3 *db;
+	char path[1024];
+	enum store_mode mode;
+	bool in_run;
+	sqlite3_stmt *q[Q_COUNT];
+};
+
+static int store_fail(struct store *st, int rc, const char *what)
+{
+	log_err("%s: %s: %s", st->path, what, sqlite3_errmsg(st->db));
+	switch (rc & 0xff) {
+	case SQLITE_BUSY:
+	case SQLITE_LOCKED:
+		return -EBUSY;
+	case SQLITE_NOMEM:
+		return -ENOMEM;
+	case SQLITE_READONLY:
+	case SQLITE_PERM:
+	case SQLITE_AUTH:
+		return -EACCES;
+	case SQLITE_CANTOPEN:
+		return -ENOENT;
+	case SQLITE_NOTADB:
+	case SQLITE_CORRUPT:
+		return -EPROTO;
+	case SQLITE_FULL:
+		return -ENOSPC;
+	default:
+		return -EIO;
+	}
+}
+
+static int exec(struct store *st, const char *s)
+{
+	int rc = sqlite3_exec(st->db, s, NULL, NULL, NULL);
+
+	return rc == SQLITE_OK ? 0 : store_fail(st, rc, s);
+}
+
+static int pragma_int(struct store *st, const char *pragma, int *out)
+{
+	sqlite3_stmt *q;
+	int rc = sqlite3_prepare_v2(st->db, pragma, -1, &q, NULL);
+
+	if (rc != SQLITE_OK)
+		return store_fail(st, rc, "cannot read the database header");
+	rc = sqlite3_step(q);
+	if (rc != SQLITE_ROW) {
+		rc = store_fail(st, rc, "cannot read the database header");
+		sqlite3_finalize(q);
+		return rc;
+	}
+	*out = sqlite3_column_int(q, 0);
+	sqlite3_finalize(q);
+	return 0;
+}
+
+/* Create the schema in an empty database, or check an existing one. */
+static int migrate(struct store *st)
+{
+	int version, app, tables, rc;
+	char buf[128];
+
+	if ((rc = pragma_int(st, "PRAGMA user_version", &version)) < 0 ||
+	    (rc = pragma_int(st, "PRAGMA application_id", &app)) < 0 ||
+	    (rc = pragma_int(st, "SELECT count(*) FROM sqlite_schema", &tables)) < 0)
+		return rc;
+	if (tables > 0 && app != STORE_APP_ID) {
+		log_err("%s: not an impactd database (it holds other tables)", st->path);
+		return -EPROTO;
+	}
+	if (version > STORE_SCHEMA_VERSION) {
+		log_err("%s: schema version %d is newer than this program's (%d)", st->path, version,
+			STORE_SCHEMA_VERSION);
+		return -EPROTO;
+	}
+	if (version == STORE_SCHEMA_VERSION)
+		return 0;
+	if (st->mode == STORE_RO) {
+		log_err("%s: not an impactd database (no schema)", st->path);
+		return -EPROTO;
+	}
+	/* version 0: a new database */
+	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
+		return rc;
+	snprintf(buf, sizeof(buf), "PRAGMA application_id = %d; PRAGMA user_version = %d;",
+		 STORE_APP_ID, STORE_SCHEMA_VERSION);
+	if ((rc = exec(st, schema_v1)) < 0 || (rc = exec(st, buf)) < 0) {
+		sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+		return rc;
+	}
+	return exec(st, "COMMIT");
+}
+
+int store_open(struct store **out, const char *path, enum store_mode mode)
+{
+	struct store *st;
+	int flags, rc;
+
+	if (mode == STORE_RO && access(path, F_OK) != 0) {
+		log_err("%s: no such database", path);
+		return -ENOENT;
+	}
+	st = calloc(1, sizeof(*st));
+	if (st == NULL)
+		return -ENOMEM;
+	snprintf(st->path, sizeof(st->path), "%s", path);
+	st->mode = mode;
+	flags = mode == STORE_RO ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+	rc = sqlite3_open_v2(path, &st->db, flags, NULL);
+	if (rc != SQLITE_OK) {
+		rc = st->db ? store_fail(st, rc, "cannot open database") : -ENOMEM;
+		goto fail;
+	}
+	sqlite3_busy_timeout(st->db, 5000);
+	sqlite3_extended_result_codes(st->db, 1);
+	if ((rc = migrate(st)) < 0)
+		goto fail;
+	if (mode == STORE_RW && (rc = exec(st, "PRAGMA journal_mode = WAL")) < 0)
+		goto fail;
+	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
+		goto fail;
+	for (int i = 0; i < Q_COUNT; i++) {
+		if (mode == STORE_RO && i <= Q_PEAK_INS)
+			continue;
+		rc = sqlite3_prepare_v3(st->db, sql[i], -1, SQLITE_PREPARE_PERSISTENT, &st->q[i], NULL);
+		if (rc != SQLITE_OK) {
+			rc = store_fail(st, rc, "cannot prepare statement");
+			goto fail;
+		}
+	}
+	*out = st;
+	return 0;
+fail:
+	store_close(st);
+	return rc;
+}
+
+void store_close(struct store *st)
+{
+	if (st == NULL)
+		return;
+	if (st->in_run)
+		store_abort_run(st);
+	for (int i = 0; i < Q_COUNT; i++)
+		sqlite3_finalize(st->q[i]);
+	sqlite3_close(st->db);
+	free(st);
+}
+
+/* Step a write statement to completion, then reset it. */
+static int step_done(struct store *st, sqlite3_stmt *q, const char *what)
+{
+	int rc = sqlite3_step(q);
+
+	sqlite3_reset(q);
+	sqlite3_clear_bindings(q);
+	return rc == SQLITE_DONE ? 0 : store_fail(st, rc, what);
+}
+
+static void bind_real_or_null(sqlite3_stmt *q, int i, double v)
+{
+	if (isnan(v))
+		sqlite3_bind_null(q, i);
+	else
+		sqlite3_bind_double(q, i, v);
+}
+
+int store_begin_run(struct store *st, struct store_run *r)
+{
+	sqlite3_stmt *q = st->q[Q_RUN_INS];
+	int rc;
+
+	if (st->mode != STORE_RW || st->in_run)
+		return -EINVAL;
+	if (r->started_at[0] == '\0') {
+		time_t now = time(NULL);
+		struct tm tm;
+
+		gmtime_r(&now, &tm);
+		strftime(r->started_at, sizeof(r->started_at), "%Y-%m-%dT%H:%M:%SZ", &tm);
+	}
+	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
+		return rc;
+	st->in_run = true;
+	if (r->parent_id > 0)
+		sqlite3_bind_int64(q, 1, r->parent_id);
+	sqlite3_bind_text(q, 2, r->wheel, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 3, r->started_at, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 4, r->source, -1, SQLITE_STATIC);
+	if (r->source_sha256[0])
+		sqlite3_bind_text(q, 5, r->source_sha256, -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 6, r->sample_rate);
+	sqlite3_bind_int64(q, 7, r->block);
+	sqlite3_bind_int64(q, 8, r->frames);
+	sqlite3_bind_text(q, 9, r->window, -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 10, r->exp_decay);
+	sqlite3_bind_double(q, 11, r->force_window);
+	sqlite3_bind_int64(q, 12, r->averages_target);
+	sqlite3_bind_text(q, 13, r->config ? r->config : "", -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 14, r->program_version, -1, SQLITE_STATIC);
+	if ((rc = step_done(st, q, "cannot store the run")) < 0) {
+		store_abort_run(st);
+		return rc;
+	}
+	r->id = sqlite3_last_insert_rowid(st->db);
+	return 0;
+}
+
+int store_add_channel(struct store *st, int64_t run, const struct store_channel *c)
+{
+	sqlite3_stmt *q = st->q[Q_CHAN_INS];
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_int(q, 2, c->position);
+	sqlite3_bind_text(q, 3, c->name, -1, SQLITE_STATIC);
+	sqlite3_bind_int(q, 4, c->file_index);
+	sqlite3_bind_text(q, 5, c->force ? "force" : "acceleration", -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 6, c->force ? "N" : "m/s^2", -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 7, c->sensitivity);
+	sqlite3_bind_text(q, 8, c->force ? "mV/N" : "mV/g", -1, SQLITE_STATIC);
+	bind_real_or_null(q, 9, c->noise_floor);
+	return step_done(st, q, "cannot store a channel");
+}
+
+int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
+{
+	sqlite3_stmt *q = st->q[Q_HIT_INS];
+	int rc;
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_int(q, 2, h->index);
+	sqlite3_bind_int64(q, 3, h->sample_index);
+	sqlite3_bind_double(q, 4, h->time_s);
+	sqlite3_bind_text(q, 5, h->accepted ? "accepted" : "rejected", -1, SQLITE_STATIC);
+	if (h->reason)
+		sqlite3_bind_text(q, 6, h->reason, -1, SQLITE_STATIC);
+	bind_real_or_null(q, 7, h->double_hit_ratio);
+	if ((rc = step_done(st, q, "cannot store a hit")) < 0 || h->peak == NULL)
+		return rc;
+	q = st->q[Q_HITCH_INS];
+	for (size_t c = 0; c < h->nch; c++) {
+		sqlite3_bind_int64(q, 1, run);
+		sqlite3_bind_int(q, 2, h->index);
+		sqlite3_bind_int(q, 3, (int)c);
+		sqlite3_bind_double(q, 4, h->peak[c]);
+		if ((rc = step_done(st, q, "cannot store a hit")) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+int store_add_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
+		       size_t nb, double df, const double *mag, const double *phase_deg,
+		       const double *coherence)
+{
+	sqlite3_stmt *q = st->q[Q_LINE_INS];
+	int rc;
+
+	for (size_t k = 0; k < nb; k++) {
+		if (!isfinite(mag[k]))
+			continue;	/* undefined there (a receptance at 0 Hz): no line */
+		sqlite3_bind_int64(q, 1, run);
+		sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
+		sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
+		sqlite3_bind_int64(q, 4, (sqlite3_int64)k);
+		sqlite3_bind_double(q, 5, (double)k * df);
+		sqlite3_bind_double(q, 6, mag[k]);
+		if (phase_deg)
+			bind_real_or_null(q, 7, phase_deg[k]);
+		if (coherence)
+			bind_real_or_null(q, 8, coherence[k]);
+		if ((rc = step_done(st, q, "cannot store a spectrum")) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+int store_add_peak(struct store *st, int64_t run, const struct store_peak *p)
+{
+	sqlite3_stmt *q = st->q[Q_PEAK_INS];
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_text(q, 2, p->channel, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 3, p->antiresonance ? "antiresonance" : "peak", -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 4, p->frequency_hz);
+	sqlite3_bind_double(q, 5, p->level_db);
+	bind_real_or_null(q, 6, p->damping_ratio);
+	bind_real_or_null(q, 7, p->coherence);
+	sqlite3_bind_double(q, 8, p->prominence_db);
+	return step_done(st, q, "cannot store a peak");
+}
+
+int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected)
+{
+	sqlite3_stmt *q = st->q[Q_RUN_FIN];
+	int rc;
+
+	if (!st->in_run)
+		return -EINVAL;
+	sqlite3_bind_int64(q, 1, accepted);
+	sqlite3_bind_int64(q, 2, rejected);
+	sqlite3_bind_int64(q, 3, run);
+	if ((rc = step_done(st, q, "cannot store the run")) < 0 || (rc = exec(st, "COMMIT")) < 0) {
+		store_abort_run(st);
+		return rc;
+	}
+	st->in_run = false;
+	return 0;
+}
+
+void store_abort_run(struct store *st)
+{
+	if (st->in_run)
+		sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+	st->in_run = false;
+}
+
+/* ---- reading ---------------------------------------------------------- */
+
+static void text_col(sqlite3_stmt *q, int i, char *dst, size_t len)
+{
+	const unsigned char *t = sqlite3_column_text(q, i);
+
+	snprintf(dst, len, "%s", t ? (const char *)t : "");
+}
+
+static double real_col(sqlite3_stmt *q, int i)
+{
+	return sqlite3_column_type(q, i) == SQLITE_NULL ? NAN : sqlite3_column_double(q, i);
+}
+
+static void read_run(sqlite3_stmt *q, struct store_run *r)
+{
+	memset(r, 0, sizeof(*r));
+	r->id = sqlite3_column_int64(q, 0);
+	r->parent_id = sqlite3_column_int64(q, 1);
+	text_col(q, 2, r->wheel, sizeof(r->wheel));
+	text_col(q, 3, r->started_at, sizeof(r->started_at));
+	text_col(q, 4, r->source, sizeof(r->source));
+	text_col(q, 5, r->source_sha256, sizeof(r->source_sha256));
+	r->sample_rate = sqlite3_column_double(q, 6);
+	r->block = sqlite3_column_int64(q, 7);
+	r->frames = sqlite3_column_int64(q, 8);
+	text_col(q, 9, r->window, sizeof(r->window));
+	r->exp_decay = sqlite3_column_double(q, 10);
+	r->force_window = sqlite3_column_double(q, 11);
+	r->averages_target = sqlite3_column_int64(q, 12);
+	r->accepted = sqlite3_column_int64(q, 13);
+	r->rejected = sqlite3_column_int64(q, 14);
+	text_col(q, 15, r->program_version, sizeof(r->program_version));
+}
+
+/* Finish a read loop: reset, and map the last step code. */
+static int read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)
+{
+	sqlite3_reset(q);
+	sqlite3_clear_bindings(q);
+	if (stop)
+		return stop;
+	return rc == SQLITE_DONE ? 0 : store_fail(st, rc, "cannot read");
+}
+
+int store_foreach_run(struct store *st, store_run_cb cb, void *ctx)
+{
+	sqlite3_stmt *q = st->q[Q_RUN_ALL];
+	struct store_run r;
+	int rc, stop = 0;
+
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+		read_run(q, &r);
+		stop = cb(ctx, &r);
+	}
+	return read_end(st, q, rc, stop);
+}
+
+int store_get_run(struct store *st, int64_t id, struct store_run *r)
+{
+	sqlite3_stmt *q = st->q[Q_RUN_ONE];
+	int rc;
+
+	sqlite3_bind_int64(q, 1, id);
+	rc = sqlite3_step(q);
+	if (rc == SQLITE_ROW) {
+		read_run(q, r);
+		return read_end(st, q, SQLITE_DONE, 0);
+	}
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : -ENOENT;
+}
+
+int store_get_config(struct store *st, int64_t id, char *buf, size_t len)
+{
+	sqlite3_stmt *q = st->q[Q_RUN_CFG];
+	int rc;
+
+	sqlite3_bind_int64(q, 1, id);
+	rc = sqlite3_step(q);
+	if (rc == SQLITE_ROW) {
+		text_col(q, 0, buf, len);
+		return read_end(st, q, SQLITE_DONE, 0);
+	}
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : -ENOENT;
+}
+
+int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max)
+{
+	sqlite3_stmt *q = st->q[Q_CHAN_SEL];
+	size_t n = 0;
+	int rc;
+
+	sqlite3_bind_int64(q, 1, run);
+	while ((rc = sqlite3_step(q)) == SQLITE_ROW && n < max) {
+		struct store_channel *c = &out[n++];
+
+		c->position = sqlite3_column_int(q, 0);
+		text_col(q, 1, c->name, sizeof(c->name));
+		c->file_index = sqlite3_column_int(q, 2);
+		c->force = sqlite3_column_int(q, 3) != 0;
+		c->sensitivity = sqlite3_column_double(q, 4);
+		c->noise_floor = real_col(q, 5);
+	}
+	if (rc == SQLITE_ROW)
+		rc = SQLITE_DONE;
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : (int)n;
+}
+
+int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
+{
+	sqlite3_stmt *q = st->q[Q_HIT_SEL];
+	int rc, stop = 0;
+	char reason[32];
+
+	sqlite3_bind_int64(q, 1, run);
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+		struct store_hit h = { 0 };
+
+		h.index = sqlite3_column_int(q, 0);
+		h.sample_index = sqlite3_column_int64(q, 1);
+		h.time_s = sqlite3_column_double(q, 2);
+		h.accepted = sqlite3_column_int(q, 3) != 0;
+		text_col(q, 4, reason, sizeof(reason));
+		h.reason = sqlite3_column_type(q, 4) == SQLITE_NULL ? NULL : reason;
+		h.double_hit_ratio = real_col(q, 5);
+		stop = cb(ctx, &h);
+	}
+	return read_end(st, q, rc, stop);
+}
+
+int store_foreach_peak(struct store *st, int64_t run, const char *channel, store_peak_cb cb,
+		       void *ctx)
+{
+	sqlite3_stmt *q = st->q[channel ? Q_PEAK_SEL_CH : Q_PEAK_SEL];
+	int rc, stop = 0;
+	char name[64];
+
+	sqlite3_bind_int64(q, 1, run);
+	if (channel)
+		sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+		struct store_peak p;
+
+		text_col(q, 0, name, sizeof(name));
+		p.channel = name;
+		p.antiresonance = sqlite3_column_int(q, 1) != 0;
+		p.frequency_hz = sqlite3_column_double(q, 2);
+		p.level_db = sqlite3_column_double(q, 3);
+		p.damping_ratio = real_col(q, 4);
+		p.coherence = real_col(q, 5);
+		p.prominence_db = sqlite3_column_double(q, 6);
+		stop = cb(ctx, &p);
+	}
+	return read_end(st, q, rc, stop);
+}
+
+int store_foreach_line(struct store *st, int64_t run, const char *channel, const char *quantity,
+		       double flo, double fhi, store_line_cb cb, void *ctx)
+{
+	sqlite3_stmt *q = st->q[Q_LINE_SEL];
+	int rc, stop = 0;
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 4, flo);
+	sqlite3_bind_double(q, 5, fhi);
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW)
+		stop = cb(ctx, sqlite3_column_double(q, 0), sqlite3_column_double(q, 1),
+			  real_col(q, 2), real_col(q, 3));
+	return read_end(st, q, rc, stop);
+}
+
+int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity)
+{
+	sqlite3_stmt *q = st->q[Q_LINE_HAS];
+	int rc;
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
+	rc = sqlite3_step(q);
+	if (rc == SQLITE_ROW)
+		return read_end(st, q, SQLITE_DONE, 0) < 0 ? -EIO : 1;
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : 0;
+}
