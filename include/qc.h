@@ -21,7 +21,8 @@
 #define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
 #define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
-#define QC_LPC_RATIO 0.20	/* second residual spike / first, above which: double hit */
+#define QC_LPC_RATIO 0.25	/* second residual spike / first, above which: double hit */
+#define QC_LPC_MIN_Z 15.0	/* ... if it also stands this many RMS above the error */
 
 /*
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
@@ -48,14 +49,17 @@ size_t qc_lpc_work_size(size_t n);
  * Second impact on a response record x [size: n], trigger at frame trig,
  * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the free
  * decay from 3 ms after the trigger to the end (autocorrelation method, so
- * the first impact does not bias it), takes the prediction error's energy
- * over 0.5 ms
- * windows, and returns the amplitude ratio of the largest spike at least
- * 3 ms after the first one to the first one (the largest within 5 ms of the
- * trigger). Above QC_LPC_RATIO it is a double hit.
- * work: scratch [size: qc_lpc_work_size(n)]. Returns the ratio (>= 0).
+ * the first impact does not bias it). The first impact is the most
+ * energetic 0.5 ms of prediction error within 5 ms of the trigger; the
+ * error from 3 ms after it on is correlated with that spike (a matched
+ * filter: a second impact has the same shape). Returns the largest
+ * correlation relative to the first spike's energy: about the amplitude
+ * ratio of the second impact to the first. *z: that correlation in units
+ * of the correlation's RMS, so that noise is told from a spike.
+ * A double hit is ratio > QC_LPC_RATIO and *z > QC_LPC_MIN_Z.
+ * work: scratch [size: qc_lpc_work_size(n)].
  */
-double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work);
+double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work, double *z);
 
 /*
  * Levinson-Durbin: predictor a [size: order+1] (a[0] = 1) from the

@@ -58,7 +58,7 @@ double qc_double_force(const float *f, size_t n, size_t trig, double fs)
 
 size_t qc_lpc_work_size(size_t n)
 {
-	return n + 1 + 2 * (QC_LPC_ORDER + 1);
+	return 2 * n + 1 + 2 * (QC_LPC_ORDER + 1);
 }
 
 int qc_levinson(const double *r, double *a, size_t order)
@@ -88,14 +88,16 @@ int qc_levinson(const double *r, double *a, size_t order)
 	return 0;
 }
 
-double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work)
+double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work,
+		     double *z)
 {
 	const size_t p = QC_LPC_ORDER;
-	double *r = work, *a = work + (p + 1), *cum = work + 2 * (p + 1);
+	double *r = work, *a = work + (p + 1), *e = work + 2 * (p + 1), *cum = e + n;
 	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.003 * fs), near = (size_t)(0.005 * fs);
-	size_t k1 = 0, lo, hi;
-	double e1 = 0, e2 = 0;
+	size_t k1 = 0, lo, hi, cnt = 0;
+	double e1 = 0, c1, c2 = 0, sum2 = 0;
 
+	*z = 0;
 	if (L < 4)
 		L = 4;
 	if (n < 4 * p || n < trig + 2 * guard + 4 * p)
@@ -111,29 +113,41 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 	r[0] *= 1.0 + 1e-9;	/* white-noise floor: keeps the recursion stable */
 	if (qc_levinson(r, a, p) < 0)
 		return 0;
-	/* cumulative energy of the prediction error */
+	/* prediction error, and its cumulative energy */
 	cum[0] = 0;
 	for (size_t k = 0; k < n; k++) {
-		double e = 0;
+		double acc = 0;
 
 		if (k >= p)
 			for (size_t j = 0; j <= p; j++)
-				e += a[j] * (double)x[k - j];
-		cum[k + 1] = cum[k] + e * e;
+				acc += a[j] * (double)x[k - j];
+		e[k] = acc;
+		cum[k + 1] = cum[k] + acc * acc;
 	}
-#define ENERGY(k) (cum[(k) + L] - cum[(k)])
+	/* the first impact: the most energetic window near the trigger */
 	lo = trig > near ? trig - near : 0;
 	hi = trig + near;
 	for (size_t k = lo; k <= hi && k + L <= n; k++)
-		if (ENERGY(k) > e1) {
-			e1 = ENERGY(k);
+		if (cum[k + L] - cum[k] > e1) {
+			e1 = cum[k + L] - cum[k];
 			k1 = k;
 		}
 	if (!(e1 > 0))
 		return 0;
-	for (size_t k = k1 + guard; k + L <= n; k++)
-		if (ENERGY(k) > e2)
-			e2 = ENERGY(k);
-#undef ENERGY
-	return sqrt(e2 / e1);
+	/* matched filter: correlate the rest of the error with the first spike */
+	c1 = e1;
+	for (size_t k = k1 + guard; k + L <= n; k++) {
+		double c = 0;
+
+		for (size_t j = 0; j < L; j++)
+			c += e[k + j] * e[k1 + j];
+		sum2 += c * c;
+		cnt++;
+		if (fabs(c) > c2)
+			c2 = fabs(c);
+	}
+	if (cnt == 0)
+		return 0;
+	*z = sum2 > 0 ? c2 / sqrt(sum2 / (double)cnt) : 0;
+	return c2 / c1;
 }

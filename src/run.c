@@ -233,6 +233,7 @@ static const char *judge(struct run *r, const float *rec, struct hit_rec *h)
 {
 	const struct cfg *c = r->cfg;
 	bool overload = false;
+	double z;
 
 	for (size_t ch = 0; ch < r->nch; ch++) {
 		const float *x = rec + ch * r->block;
@@ -254,8 +255,9 @@ static const char *judge(struct run *r, const float *rec, struct hit_rec *h)
 	}
 	/* no force: the trigger channel, which the impact excites most directly */
 	h->ratio = qc_double_lpc(rec + (size_t)c->trig.ch * r->block, r->block, r->pre, r->rate,
-				 r->qc_work);
-	return h->ratio > QC_LPC_RATIO ? "double_hit" : NULL;
+				 r->qc_work, &z);
+	log_debug("double-hit check: ratio %.3f, %.1f RMS", h->ratio, z);
+	return h->ratio > QC_LPC_RATIO && z > QC_LPC_MIN_Z ? "double_hit" : NULL;
 }
 
 static int on_hit(struct run *r, const struct detect_hit *dh)

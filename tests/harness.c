@@ -1,0 +1,204 @@
+/*
+ * harness.c - shared helpers of the cmocka tests (see harness.h).
+ */
+#include "harness.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <ini.h>
+#include <spawn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char **environ;
+
+const char *h_tmpdir(void)
+{
+	static char slots[8][64];
+	static int next;
+	char *d = slots[next++ % 8];
+
+	snprintf(d, 64, "/tmp/impactd-test-XXXXXX");
+	if (mkdtemp(d) == NULL)
+		fail_msg("mkdtemp: %s", strerror(errno));
+	return d;
+}
+
+void h_rmdir(const char *dir)
+{
+	char cmd[512];
+
+	if (dir == NULL || strncmp(dir, "/tmp/impactd-test-", 18) != 0)
+		return;
+	snprintf(cmd, sizeof(cmd), "rm -rf '%s'", dir);
+	if (system(cmd) != 0)
+		fprintf(stderr, "warning: could not remove %s\n", dir);
+}
+
+int h_run(char *const argv[], const char *out_path, const char *err_path)
+{
+	posix_spawn_file_actions_t fa;
+	pid_t pid;
+	int st, rc;
+
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_addopen(&fa, 1, out_path ? out_path : "/dev/null",
+					 O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	posix_spawn_file_actions_addopen(&fa, 2, err_path ? err_path : "/dev/null",
+					 O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	rc = posix_spawn(&pid, argv[0], &fa, NULL, argv, environ);
+	posix_spawn_file_actions_destroy(&fa);
+	if (rc != 0)
+		fail_msg("spawn %s: %s", argv[0], strerror(rc));
+	while (waitpid(pid, &st, 0) < 0)
+		if (errno != EINTR)
+			fail_msg("waitpid: %s", strerror(errno));
+	return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+char *h_slurp(const char *path)
+{
+	FILE *f = fopen(path, "rb");
+	char *buf;
+	long n;
+
+	if (f == NULL)
+		return NULL;
+	fseek(f, 0, SEEK_END);
+	n = ftell(f);
+	fseek(f, 0, SEEK_SET);
+	buf = malloc((size_t)n + 1);
+	if (buf == NULL || fread(buf, 1, (size_t)n, f) != (size_t)n) {
+		fclose(f);
+		free(buf);
+		return NULL;
+	}
+	buf[n] = '\0';
+	fclose(f);
+	return buf;
+}
+
+int h_exists(const char *path)
+{
+	struct stat sb;
+
+	return stat(path, &sb) == 0;
+}
+
+static int saved_fd = -1;
+static char cap_path[64];
+
+void h_stderr_begin(void)
+{
+	int fd;
+
+	snprintf(cap_path, sizeof(cap_path), "/tmp/impactd-stderr-XXXXXX");
+	fd = mkstemp(cap_path);
+	if (fd < 0)
+		fail_msg("mkstemp: %s", strerror(errno));
+	fflush(stderr);
+	saved_fd = dup(2);
+	dup2(fd, 2);
+	close(fd);
+}
+
+const char *h_stderr_end(void)
+{
+	static char text[8192];
+	char *s;
+
+	fflush(stderr);
+	dup2(saved_fd, 2);
+	close(saved_fd);
+	s = h_slurp(cap_path);
+	unlink(cap_path);
+	snprintf(text, sizeof(text), "%s", s ? s : "");
+	free(s);
+	return text;
+}
+
+/* ---- fixture truth ---------------------------------------------------- */
+
+int h_fix_channel(const struct h_fix *f, const char *name)
+{
+	for (int i = 0; i < f->nch; i++)
+		if (strcmp(f->ch[i], name) == 0)
+			return i;
+	return -1;
+}
+
+static int fix_handler(void *user, const char *sec, const char *key, const char *val)
+{
+	struct h_fix *f = user;
+
+	if (strcmp(sec, "fixture") == 0) {
+		if (!strcmp(key, "output"))
+			snprintf(f->output, sizeof(f->output), "%s", val);
+		else if (!strcmp(key, "sample_rate"))
+			f->rate = atof(val);
+	} else if (strncmp(sec, "channel ", 8) == 0) {
+		int i = h_fix_channel(f, sec + 8);
+
+		if (i < 0) {
+			i = f->nch++;
+			snprintf(f->ch[i], sizeof(f->ch[i]), "%s", sec + 8);
+		}
+		if (!strcmp(key, "sensitivity_mv_n"))
+			f->force[i] = 1;
+	} else if (strncmp(sec, "mode ", 5) == 0) {
+		struct h_mode *m = f->nm ? &f->m[f->nm - 1] : NULL;
+		int c;
+
+		if (m == NULL || strcmp(m->id, sec + 5) != 0) {
+			m = &f->m[f->nm++];
+			snprintf(m->id, sizeof(m->id), "%s", sec + 5);
+		}
+		if (!strcmp(key, "frequency"))
+			m->f = atof(val);
+		else if (!strcmp(key, "damping"))
+			m->zeta = atof(val);
+		else if (!strcmp(key, "visible")) {
+			char buf[256], *tok, *save;
+
+			snprintf(buf, sizeof(buf), "%s", val);
+			for (tok = strtok_r(buf, " ,", &save); tok; tok = strtok_r(NULL, " ,", &save))
+				if ((c = h_fix_channel(f, tok)) >= 0)
+					m->visible[c] = 1;
+		} else if ((c = h_fix_channel(f, key)) >= 0)
+			m->res[c] = atof(val);
+	} else if (strncmp(sec, "hit ", 4) == 0) {
+		static char last[32];
+		struct h_hit *h;
+
+		if (f->nh == 0 || strcmp(last, sec + 4) != 0) {
+			snprintf(last, sizeof(last), "%s", sec + 4);
+			h = &f->h[f->nh++];
+			h->width = 0.0002;
+		}
+		h = &f->h[f->nh - 1];
+		if (!strcmp(key, "time"))
+			h->t = atof(val);
+		else if (!strcmp(key, "force"))
+			h->force = atof(val);
+		else if (!strcmp(key, "width"))
+			h->width = atof(val);
+		else if (!strcmp(key, "expect"))
+			snprintf(h->expect, sizeof(h->expect), "%s", val);
+	}
+	return 1;
+}
+
+int h_fix_load(struct h_fix *f, const char *name)
+{
+	char path[1024];
+
+	memset(f, 0, sizeof(*f));
+	snprintf(path, sizeof(path), "%s/%s.fix", FIXTURE_DIR, name);
+	if (ini_parse(path, fix_handler, f) != 0)
+		fail_msg("cannot read fixture spec %s", path);
+	return 0;
+}

@@ -1,0 +1,80 @@
+/*
+ * harness.h - shared helpers of the cmocka tests.
+ *
+ * Numeric asserts (cmocka 1.1.5 has none for doubles), temporary
+ * directories, running the built programs, capturing stderr, and reading a
+ * fixture spec (fixtures/NAME.fix) as the truth a test checks results against.
+ */
+#ifndef IMPACTD_TEST_HARNESS_H
+#define IMPACTD_TEST_HARNESS_H
+
+#include <math.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <setjmp.h>
+#include <cmocka.h>
+
+#define assert_near(a, b, tol) do {                                           \
+		double a_ = (a), b_ = (b), t_ = (tol);                        \
+		if (!(fabs(a_ - b_) <= t_))                                   \
+			fail_msg("%s = %.17g, expected %.17g +/- %g", #a, a_, b_, t_); \
+	} while (0)
+
+/* Make a fresh temporary directory; returns its path (static storage per call slot). */
+const char *h_tmpdir(void);
+/* rm -rf a directory made by h_tmpdir. */
+void h_rmdir(const char *dir);
+
+/*
+ * Run argv[0] with argv (NULL-terminated), stdout to out_path and stderr to
+ * err_path (either may be NULL = /dev/null). Returns the exit status, or
+ * 128 + signal.
+ */
+int h_run(char *const argv[], const char *out_path, const char *err_path);
+/* Read a whole file into a malloc'ed NUL-terminated string (NULL if absent). */
+char *h_slurp(const char *path);
+/* Whether the file exists. */
+int h_exists(const char *path);
+
+/* Capture this process's stderr into a buffer between begin and end. */
+void h_stderr_begin(void);
+/* Returns the captured text (static buffer, valid until the next begin). */
+const char *h_stderr_end(void);
+
+/* ---- fixture truth ---------------------------------------------------- */
+
+#define H_MAXM 32
+#define H_MAXH 64
+#define H_MAXC 8
+
+struct h_mode {
+	char id[32];
+	double f, zeta;
+	double res[H_MAXC];	/* by channel position in the spec */
+	int visible[H_MAXC];
+};
+
+struct h_hit {
+	double t, force, width;
+	char expect[32];	/* accepted, double_hit, overload, truncated, below */
+};
+
+struct h_fix {
+	char output[256];
+	double rate;
+	int nch;
+	char ch[H_MAXC][32];
+	int force[H_MAXC];
+	struct h_mode m[H_MAXM];
+	int nm;
+	struct h_hit h[H_MAXH];
+	int nh;
+};
+
+/* Parse fixtures/NAME.fix. Returns 0 or fails the test. */
+int h_fix_load(struct h_fix *f, const char *name);
+/* Position of a channel in the spec, or -1. */
+int h_fix_channel(const struct h_fix *f, const char *name);
+
+#endif

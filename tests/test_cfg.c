@@ -1,0 +1,193 @@
+/*
+ * test_cfg.c - configuration: defaults, the shipped file, errors with
+ * file:line:key, overrides, and the snapshot round trip.
+ */
+#include "harness.h"
+
+#include "cfg.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const char *write_conf(const char *text)
+{
+	static char path[256];
+	FILE *f;
+
+	snprintf(path, sizeof(path), "/tmp/impactd-cfg-%d.conf", (int)getpid());
+	f = fopen(path, "w");
+	assert_non_null(f);
+	fputs(text, f);
+	fclose(f);
+	return path;
+}
+
+/* Load text; expect -EINVAL and a message containing every needle. */
+static void expect_error(const char *text, const char *n1, const char *n2)
+{
+	static struct cfg c;
+	const char *path = write_conf(text), *err;
+	int rc;
+
+	h_stderr_begin();
+	rc = cfg_load(&c, path);
+	err = h_stderr_end();
+	unlink(path);
+	assert_int_equal(rc, -EINVAL);
+	if (strstr(err, n1) == NULL || (n2 && strstr(err, n2) == NULL))
+		fail_msg("error message '%s' lacks '%s' / '%s'", err, n1, n2 ? n2 : "");
+}
+
+static void test_defaults(void **s)
+{
+	struct cfg c;
+
+	(void)s;
+	assert_int_equal(cfg_defaults(&c), 0);
+	assert_int_equal(c.nch, 2);
+	assert_string_equal(c.ch[0].name, "radial");
+	assert_int_equal(c.ch[0].index, 0);
+	assert_string_equal(c.ch[1].name, "axial");
+	assert_int_equal(c.ch[1].index, 1);
+	assert_near(c.ch[0].sensitivity, 10.0, 0);
+	assert_near(c.acq.range_v, 5.0, 0);
+	assert_int_equal(c.trig.ch, 0);
+	assert_int_equal(c.force_ch, -1);
+	/* 10 mV/g: 1 V is 100 g */
+	assert_near(cfg_channel_units_per_volt(&c.ch[0]), 100.0 * CFG_G0, 1e-9);
+}
+
+/* The shipped config/impactd.conf is the embedded default, key for key. */
+static void test_shipped_file_is_the_default(void **s)
+{
+	static struct cfg a, b;
+	static char ta[16384], tb[16384];
+	char path[512];
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/../config/impactd.conf", FIXTURE_DIR);
+	assert_int_equal(cfg_load(&a, path), 0);
+	cfg_defaults(&b);
+	assert_true(cfg_format(&a, ta, sizeof(ta)) > 0);
+	assert_true(cfg_format(&b, tb, sizeof(tb)) > 0);
+	assert_string_equal(ta, tb);
+}
+
+static void test_force_channel_is_default_trigger(void **s)
+{
+	static struct cfg c;
+	const char *p = write_conf("[channel acc]\nindex = 1\nsensitivity_mv_g = 100\n"
+				   "[channel hammer]\nindex = 0\nsensitivity_mv_n = 2.25\n");
+
+	(void)s;
+	assert_int_equal(cfg_load(&c, p), 0);
+	unlink(p);
+	assert_int_equal(c.nch, 2);		/* the file's channels replace the defaults */
+	assert_int_equal(c.force_ch, 1);
+	assert_int_equal(c.trig.ch, 1);
+	assert_int_equal(c.ch[1].kind, CFG_CHAN_FORCE);
+	assert_near(cfg_channel_units_per_volt(&c.ch[1]), 1000.0 / 2.25, 1e-9);
+}
+
+static void test_errors_name_file_line_key(void **s)
+{
+	(void)s;
+	expect_error("[analysis]\n\nblock = -5\n", ":3:", "block");
+	expect_error("[trigger]\nlevel = abc\n", ":2:", "'abc' is not a number");
+	expect_error("[analysis]\nwindow = hann\n", ":2:", "window");
+	expect_error("[analysis]\nblocksize = 1024\n", ":2:", "unknown key");
+	expect_error("[acquisiton]\nsample_rate = 1\n", ":2:", "unknown section");
+	expect_error("[trigger]\nlevel = 0\n", ":2:", "out of range");
+	expect_error("[analysis]\nblock = 1001\n", "block", "even");
+	expect_error("[analysis]\nfmax = 30000\n", ":2:", "Nyquist");
+	expect_error("[analysis]\nfmin = 6000\n", "fmin", "below fmax");
+	expect_error("[trigger]\nchannel = hammer\n", ":2:", "no channel named 'hammer'");
+	expect_error("[trigger]\npretrigger = 0.5\n", ":2:", "pretrigger");
+	expect_error("[channel a]\nindex = 0\nsensitivity_mv_g = 10\n"
+		     "[channel b]\nindex = 0\nsensitivity_mv_g = 10\n", "[channel b]", "already used");
+	expect_error("[channel a]\nindex = 0\n", "[channel a]", "sensitivity");
+	expect_error("[channel a]\nindex = 0\nsensitivity_mv_g = 10\nsensitivity_mv_n = 1\n", ":4:",
+		     "not both");
+	expect_error("[channel f]\nindex = 0\nsensitivity_mv_n = 1\n", "no accelerometer", NULL);
+	expect_error("[wheel]\npoisson_ratio = 0.7\n", ":2:", "poisson_ratio");
+	expect_error("[wheel]\nmodes = 1\n", ":2:", "modes");
+	expect_error("[wheel]\nradius = -0.4\n", ":2:", "radius");
+	expect_error("just text\n", ":1:", "syntax");
+}
+
+static void test_missing_file(void **s)
+{
+	static struct cfg c;
+	const char *err;
+	int rc;
+
+	(void)s;
+	h_stderr_begin();
+	rc = cfg_load(&c, "/nonexistent/impactd.conf");
+	err = h_stderr_end();
+	assert_int_equal(rc, -ENOENT);
+	assert_non_null(strstr(err, "/nonexistent/impactd.conf"));
+}
+
+static void test_set_override(void **s)
+{
+	static struct cfg c;
+
+	(void)s;
+	cfg_defaults(&c);
+	assert_int_equal(cfg_set(&c, "analysis.window=rect"), 0);
+	assert_int_equal(c.an.window, CFG_WIN_RECT);
+	assert_int_equal(cfg_set(&c, "channel axial.sensitivity_mv_g=98.5"), 0);
+	assert_near(c.ch[1].sensitivity, 98.5, 0);
+	assert_int_equal(c.nch, 2);
+	h_stderr_begin();
+	assert_int_equal(cfg_set(&c, "analysis.block=abc"), -EINVAL);
+	assert_int_equal(cfg_set(&c, "nodot=1"), -EINVAL);
+	h_stderr_end();
+}
+
+/* cfg_format output loads back to the same configuration. */
+static void test_format_round_trip(void **s)
+{
+	static struct cfg a, b;
+	static char ta[16384], tb[16384];
+	const char *p = write_conf("[acquisition]\nsample_rate = 25600\nrange_v = 10\n"
+				   "[channel z]\nindex = 2\nsensitivity_mv_g = 100.25\n"
+				   "[channel h]\nindex = 0\nsensitivity_mv_n = 2.25\n"
+				   "[analysis]\nblock = 8192\nwindow = rect\nfmax = 9000\naverages = 5\n"
+				   "[wheel]\nradius = 0.46\n");
+
+	(void)s;
+	assert_int_equal(cfg_load(&a, p), 0);
+	assert_true(cfg_format(&a, ta, sizeof(ta)) > 0);
+	unlink(p);
+	p = write_conf(ta);
+	assert_int_equal(cfg_load(&b, p), 0);
+	unlink(p);
+	assert_true(cfg_format(&b, tb, sizeof(tb)) > 0);
+	assert_string_equal(ta, tb);
+	assert_near(b.acq.sample_rate, 25600, 0);
+	assert_near(b.wheel.radius, 0.46, 0);
+	assert_int_equal(b.an.averages, 5);
+	assert_int_equal(b.force_ch, 1);
+	/* too small a buffer is reported, not truncated silently */
+	assert_int_equal(cfg_format(&a, ta, 16), -ENOSPC);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_defaults),
+		cmocka_unit_test(test_shipped_file_is_the_default),
+		cmocka_unit_test(test_force_channel_is_default_trigger),
+		cmocka_unit_test(test_errors_name_file_line_key),
+		cmocka_unit_test(test_missing_file),
+		cmocka_unit_test(test_set_override),
+		cmocka_unit_test(test_format_round_trip),
+	};
+
+	return cmocka_run_group_tests_name("cfg", tests, NULL, NULL);
+}
