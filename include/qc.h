@@ -50,7 +50,7 @@ size_t qc_lpc_work_size(size_t n);
  * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the free
  * decay from 3 ms after the trigger to the end (autocorrelation method, so
  * the first impact does not bias it). The first impact is the most
- * energetic 0.5 ms of prediction error within 5 ms of the trigger; the
+ * energetic 0.5 ms of prediction error within 1 ms of the trigger; the
  * error from 3 ms after it on is correlated with that spike (a matched
  * filter: a second impact has the same shape). Returns the largest
  * correlation relative to the first spike's energy: about the amplitude

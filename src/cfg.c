@@ -207,7 +207,7 @@ static int set_number(struct parse *p, const char *sec, const char *key, const c
 		return bad(p, sec, key, "'%s' is not a number", value);
 	}
 	if (v < lo || (lo_open && v == lo) || v > hi)
-		return bad(p, sec, key, "%s is out of range: must be %s %g and <= %g", value,
+		return bad(p, sec, key, "%s is out of range: must be %s %.10g and <= %.10g", value,
 			   lo_open ? ">" : ">=", lo, hi);
 	*out = v;
 	return 1;

@@ -93,7 +93,7 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 {
 	const size_t p = QC_LPC_ORDER;
 	double *r = work, *a = work + (p + 1), *e = work + 2 * (p + 1), *cum = e + n;
-	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.003 * fs), near = (size_t)(0.005 * fs);
+	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.003 * fs), near = (size_t)(0.001 * fs);
 	size_t k1 = 0, lo, hi, cnt = 0;
 	double e1 = 0, c1, c2 = 0, sum2 = 0;
 
