@@ -140,6 +140,8 @@ static int fix_handler(void *user, const char *sec, const char *key, const char 
 			snprintf(f->output, sizeof(f->output), "%s", val);
 		else if (!strcmp(key, "sample_rate"))
 			f->rate = atof(val);
+		else if (!strcmp(key, "noise_v"))
+			f->noise_v = atof(val);
 	} else if (strncmp(sec, "channel ", 8) == 0) {
 		int i = h_fix_channel(f, sec + 8);
 
@@ -149,6 +151,8 @@ static int fix_handler(void *user, const char *sec, const char *key, const char 
 		}
 		if (!strcmp(key, "sensitivity_mv_n"))
 			f->force[i] = 1;
+		if (!strncmp(key, "sensitivity_mv_", 15))
+			f->sens[i] = atof(val);
 	} else if (strncmp(sec, "mode ", 5) == 0) {
 		struct h_mode *m = f->nm ? &f->m[f->nm - 1] : NULL;
 		int c;

@@ -63,9 +63,11 @@ struct h_hit {
 struct h_fix {
 	char output[256];
 	double rate;
+	double noise_v;		/* white noise rms [V] on every channel */
 	int nch;
 	char ch[H_MAXC][32];
 	int force[H_MAXC];
+	double sens[H_MAXC];	/* mV/g or mV/N */
 	struct h_mode m[H_MAXM];
 	int nm;
 	struct h_hit h[H_MAXH];
