@@ -1,0 +1,351 @@
+/*
+ * test_cli.c - the command-line contract and bad input.
+ *
+ * Every bad input gets a non-zero exit and a message naming the problem,
+ * and leaves the database byte for byte as it was. The JSON outputs are
+ * valid JSON (checked with SQLite's json_valid, an independent parser) and
+ * carry the contract's keys.
+ */
+#include "harness.h"
+
+#include <sndfile.h>
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+struct ctx {
+	const char *dir;
+	char db[512];
+	char *db_bytes;		/* the database before the bad input */
+	long db_len;
+};
+
+static char impactd[512], impactctl[512];
+
+static char *read_bytes(const char *path, long *len)
+{
+	FILE *f = fopen(path, "rb");
+	char *b;
+
+	if (f == NULL)
+		return NULL;
+	fseek(f, 0, SEEK_END);
+	*len = ftell(f);
+	fseek(f, 0, SEEK_SET);
+	b = malloc((size_t)*len + 1);
+	if (fread(b, 1, (size_t)*len, f) != (size_t)*len)
+		fail_msg("short read of %s", path);
+	fclose(f);
+	return b;
+}
+
+static void write_bytes(const char *path, const void *b, size_t n)
+{
+	FILE *f = fopen(path, "wb");
+
+	assert_non_null(f);
+	assert_int_equal(fwrite(b, 1, n, f), n);
+	fclose(f);
+}
+
+static int replay_ok(const char *db)
+{
+	char file[1024], conf[1024];
+	char *argv[] = { impactd, "--replay", file, "--config", conf, "--db", (char *)db,
+			 "--wheel", "W-1", NULL };
+
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
+	return h_run(argv, NULL, NULL);
+}
+
+/* A database holding one good run, and a copy of its bytes. */
+static int setup(void **state)
+{
+	static struct ctx c;
+
+	snprintf(impactd, sizeof(impactd), "%s/impactd", BUILD_DIR);
+	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
+	c.dir = h_tmpdir();
+	snprintf(c.db, sizeof(c.db), "%s/runs.db", c.dir);
+	if (replay_ok(c.db) != 0)
+		return -1;
+	c.db_bytes = read_bytes(c.db, &c.db_len);
+	*state = &c;
+	return 0;
+}
+
+static int teardown(void **state)
+{
+	struct ctx *c = *state;
+
+	free(c->db_bytes);
+	h_rmdir(c->dir);
+	return 0;
+}
+
+static void assert_db_unchanged(const struct ctx *c)
+{
+	long len;
+	char *now = read_bytes(c->db, &len);
+	char wal[600];
+
+	assert_non_null(now);
+	assert_int_equal(len, c->db_len);
+	assert_memory_equal(now, c->db_bytes, (size_t)len);
+	free(now);
+	/* nothing pending either: a reader may leave an empty WAL behind, never frames */
+	snprintf(wal, sizeof(wal), "%s-wal", c->db);
+	if (h_exists(wal)) {
+		free(read_bytes(wal, &len));
+		assert_int_equal(len, 0);
+	}
+}
+
+/*
+ * impactd --replay file [--config conf]: expect exit status `want` and
+ * stderr containing n1 (and n2), and an unchanged database.
+ */
+static void expect_bad(struct ctx *c, const char *file, const char *conf, int want,
+		       const char *n1, const char *n2)
+{
+	char err[600];
+	char *argv[] = { impactd, "--replay", (char *)file, "--db", c->db, "--config",
+			 (char *)conf, NULL };
+	char *text;
+	int rc;
+
+	if (conf == NULL)
+		argv[5] = NULL;
+	snprintf(err, sizeof(err), "%s/stderr", c->dir);
+	rc = h_run(argv, NULL, err);
+	text = h_slurp(err);
+	if (rc != want)
+		fail_msg("%s: exit %d, expected %d; stderr: %s", file, rc, want, text);
+	if (strstr(text, n1) == NULL || (n2 && strstr(text, n2) == NULL))
+		fail_msg("%s: stderr '%s' lacks '%s' / '%s'", file, text, n1, n2 ? n2 : "");
+	free(text);
+	assert_db_unchanged(c);
+}
+
+static void test_bad_recordings(void **state)
+{
+	struct ctx *c = *state;
+	char path[600], src[1024];
+	char *bytes;
+	long len;
+
+	/* a missing file */
+	snprintf(path, sizeof(path), "%s/missing.flac", c->dir);
+	expect_bad(c, path, NULL, 1, path, "cannot open");
+
+	/* an empty file */
+	snprintf(path, sizeof(path), "%s/empty.wav", c->dir);
+	write_bytes(path, "", 0);
+	expect_bad(c, path, NULL, 1, path, "not a recording");
+
+	/* random bytes */
+	{
+		unsigned char junk[65536];
+		uint32_t x = 12345;
+
+		for (size_t i = 0; i < sizeof(junk); i++) {
+			x = x * 1103515245u + 12345u;
+			junk[i] = (unsigned char)(x >> 16);
+		}
+		snprintf(path, sizeof(path), "%s/random.flac", c->dir);
+		write_bytes(path, junk, sizeof(junk));
+		expect_bad(c, path, NULL, 1, path, "not a recording");
+	}
+
+	/* a FLAC cut at 40 % of its bytes */
+	snprintf(src, sizeof(src), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	bytes = read_bytes(src, &len);
+	assert_non_null(bytes);
+	snprintf(path, sizeof(path), "%s/cut.flac", c->dir);
+	write_bytes(path, bytes, (size_t)(len * 4 / 10));
+	free(bytes);
+	expect_bad(c, path, NULL, 1, path, "truncated");
+
+	/* a sample-rate mismatch: a 25.6 kHz file, the default 51.2 kHz configuration */
+	snprintf(path, sizeof(path), "%s/wheel_noisy_2acc_25k6.flac", GEN_DIR);
+	expect_bad(c, path, NULL, 1, "sample rate is 25600 Hz", "sample_rate = 51200");
+}
+
+/* Write a float WAV of nch channels, n frames, rate; nan_at >= 0 puts a NaN there. */
+static void write_wav(const char *path, int nch, int n, int rate, int nan_at)
+{
+	SF_INFO info = { .samplerate = rate, .channels = nch, .format = SF_FORMAT_WAV | SF_FORMAT_FLOAT };
+	SNDFILE *sf = sf_open(path, SFM_WRITE, &info);
+	float *b = calloc((size_t)(n * nch), sizeof(float));
+
+	assert_non_null(sf);
+	for (int k = 0; k < n * nch; k++)
+		b[k] = (float)(0.001 * sin(0.01 * k));
+	if (nan_at >= 0)
+		b[nan_at * nch] = NAN;
+	assert_int_equal(sf_writef_float(sf, b, n), n);
+	sf_close(sf);
+	free(b);
+}
+
+static void test_bad_content(void **state)
+{
+	struct ctx *c = *state;
+	char path[600];
+
+	snprintf(path, sizeof(path), "%s/mono.wav", c->dir);
+	write_wav(path, 1, 51200, 51200, -1);
+	expect_bad(c, path, NULL, 1, "has 1 channel", "[channel axial] index = 1");
+
+	snprintf(path, sizeof(path), "%s/nan.wav", c->dir);
+	write_wav(path, 2, 100000, 51200, 70000);
+	expect_bad(c, path, NULL, 1, "frame 70000", "NaN");
+}
+
+static void test_bad_configuration(void **state)
+{
+	struct ctx *c = *state;
+	char conf[600], file[1024];
+	static const struct { const char *text, *n1, *n2; } cases[] = {
+		{ "[analysis]\nfoo = 1\n", ":2: [analysis] foo", "unknown key" },
+		{ "[analysis]\n\nblock = -4096\n", ":3: [analysis] block", "out of range" },
+		{ "[trigger]\nlevel = loud\n", ":2: [trigger] level", "'loud' is not a number" },
+	};
+
+	snprintf(file, sizeof(file), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/bad.conf", c->dir);
+	for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); i++) {
+		write_bytes(conf, cases[i].text, strlen(cases[i].text));
+		expect_bad(c, file, conf, 2, cases[i].n1, cases[i].n2);
+	}
+	/* --check-config reports the same, and accepts the shipped file */
+	{
+		char *argv[] = { impactd, "--check-config", conf, NULL };
+		char shipped[600];
+
+		assert_int_equal(h_run(argv, NULL, NULL), 2);
+		snprintf(shipped, sizeof(shipped), "%s/../config/impactd.conf", FIXTURE_DIR);
+		argv[2] = shipped;
+		assert_int_equal(h_run(argv, NULL, NULL), 0);
+	}
+}
+
+/* ---- impactctl ----------------------------------------------------------- */
+
+static int ctl(struct ctx *c, const char *out, char *a1, char *a2, char *a3, char *a4, char *a5)
+{
+	char *argv[] = { impactctl, "--db", c->db, a1, a2, a3, a4, a5, NULL };
+
+	return h_run(argv, out, NULL);
+}
+
+static void assert_json(const char *text)
+{
+	sqlite3 *db;
+	sqlite3_stmt *st;
+
+	sqlite3_open(":memory:", &db);
+	sqlite3_prepare_v2(db, "SELECT json_valid(?)", -1, &st, NULL);
+	sqlite3_bind_text(st, 1, text, -1, SQLITE_STATIC);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	if (sqlite3_column_int(st, 0) != 1)
+		fail_msg("not valid JSON: %.300s", text);
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+}
+
+static void test_impactctl_contract(void **state)
+{
+	struct ctx *c = *state;
+	char out[600];
+	char *t;
+
+	snprintf(out, sizeof(out), "%s/out", c->dir);
+	assert_int_equal(ctl(c, out, "runs", "--json", NULL, NULL, NULL), 0);
+	t = h_slurp(out);
+	assert_json(t);
+	for (const char *k = "\"id\"\0\"wheel\"\0\"source\"\0\"sample_rate\"\0\"block\"\0\"accepted\"\0"
+			     "\"rejected\"\0"; *k; k += strlen(k) + 1)
+		assert_non_null(strstr(t, k));
+	assert_non_null(strstr(t, "\"wheel\": \"W-1\""));
+	free(t);
+
+	assert_int_equal(ctl(c, out, "impacts", "1", "--json", NULL, NULL), 0);
+	t = h_slurp(out);
+	assert_json(t);
+	assert_non_null(strstr(t, "\"status\": \"accepted\""));
+	assert_non_null(strstr(t, "\"reason\": \"double_hit\""));
+	assert_non_null(strstr(t, "\"reason\": null"));
+	assert_non_null(strstr(t, "\"time_s\""));
+	assert_non_null(strstr(t, "\"index\": 1"));
+	free(t);
+
+	assert_int_equal(ctl(c, out, "peaks", "1", "--json", NULL, NULL), 0);
+	t = h_slurp(out);
+	assert_json(t);
+	assert_non_null(strstr(t, "\"kind\": \"peak\""));
+	assert_non_null(strstr(t, "\"kind\": \"antiresonance\""));
+	assert_non_null(strstr(t, "\"damping_ratio\""));
+	assert_non_null(strstr(t, "\"channel\": \"radial\""));
+	free(t);
+
+	/* with a force channel the default spectrum is H1, with phase and coherence */
+	assert_int_equal(ctl(c, out, "spectrum", "1", "--channel", "radial", "--csv"), 0);
+	t = h_slurp(out);
+	assert_memory_equal(t, "frequency_hz,magnitude,phase_deg,coherence\n", 43);
+	free(t);
+	assert_int_equal(ctl(c, out, "spectrum", "1", "--channel", "radial", "--json"), 0);
+	t = h_slurp(out);
+	assert_json(t);
+	free(t);
+
+	/* a human table by default */
+	assert_int_equal(ctl(c, out, "peaks", "1", NULL, NULL, NULL), 0);
+	t = h_slurp(out);
+	assert_non_null(strstr(t, "frequency [Hz]"));
+	free(t);
+}
+
+static void test_impactctl_errors(void **state)
+{
+	struct ctx *c = *state;
+	char err[600], *t;
+	char *argv_missing[] = { impactctl, "--db", "/nonexistent/x.db", "runs", NULL };
+
+	snprintf(err, sizeof(err), "%s/err", c->dir);
+	assert_int_equal(ctl(c, NULL, "impacts", "99", NULL, NULL, NULL), 1);	/* no such run */
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "nope", NULL), 1);
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", NULL), 0);
+	assert_int_equal(ctl(c, NULL, "impacts", "x1", NULL, NULL, NULL), 2);	/* not a run id */
+	assert_int_equal(ctl(c, NULL, "frobnicate", NULL, NULL, NULL, NULL), 2);
+	assert_int_equal(h_run(argv_missing, NULL, err), 1);
+	t = h_slurp(err);
+	assert_non_null(strstr(t, "/nonexistent/x.db"));
+	free(t);
+	/* a file that is not an impactd database */
+	{
+		char foreign[600];
+		char *argv[] = { impactctl, "--db", foreign, "runs", NULL };
+
+		snprintf(foreign, sizeof(foreign), "%s/foreign.db", c->dir);
+		write_bytes(foreign, "hello, this is not SQLite at all, just some text\n", 50);
+		assert_int_equal(h_run(argv, NULL, err), 1);
+	}
+	assert_db_unchanged(c);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_bad_recordings),
+		cmocka_unit_test(test_bad_content),
+		cmocka_unit_test(test_bad_configuration),
+		cmocka_unit_test(test_impactctl_contract),
+		cmocka_unit_test(test_impactctl_errors),
+	};
+
+	return cmocka_run_group_tests_name("cli", tests, setup, teardown);
+}

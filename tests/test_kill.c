@@ -1,0 +1,158 @@
+/*
+ * test_kill.c - SIGKILL while a run is being written leaves no partial run.
+ *
+ * impactd opens the database only once the stream is processed, so a WAL
+ * file left behind by a killed process means it died inside the run's
+ * transaction. The test kills at delays spread over the whole run until it
+ * has seen several such deaths, and after every kill checks that the
+ * database passes integrity_check and that every run in it is complete.
+ */
+#include "harness.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+extern char **environ;
+
+static double now(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static pid_t start(char *const argv[])
+{
+	posix_spawn_file_actions_t fa;
+	pid_t pid;
+
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+	posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0)
+		fail_msg("spawn failed");
+	posix_spawn_file_actions_destroy(&fa);
+	return pid;
+}
+
+static long scalar(sqlite3 *db, const char *sql, long long arg)
+{
+	sqlite3_stmt *st;
+	long v;
+
+	if (sqlite3_prepare_v2(db, sql, -1, &st, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", sql, sqlite3_errmsg(db));
+	if (arg >= 0)
+		sqlite3_bind_int64(st, 1, arg);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	v = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	return v;
+}
+
+/* integrity_check, and every run complete: its hits, spectra and peaks. */
+static long check_consistent(const char *path, long bins)
+{
+	sqlite3 *db;
+	sqlite3_stmt *st;
+	long runs;
+
+	/* read-write, as the next impactd would: recovery of the WAL happens here */
+	if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READWRITE, NULL) != SQLITE_OK)
+		fail_msg("cannot open %s", path);
+	sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, NULL);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_string_equal((const char *)sqlite3_column_text(st, 0), "ok");
+	sqlite3_finalize(st);
+	runs = scalar(db, "SELECT count(*) FROM runs", -1);
+	for (long id = 1; id <= runs; id++) {
+		long hits = scalar(db, "SELECT count(*) FROM hits WHERE run_id = ?", id);
+		long counted = scalar(db, "SELECT accepted + rejected FROM runs WHERE id = ?", id);
+		long lines = scalar(db, "SELECT count(*) FROM spectra WHERE run_id = ?", id);
+		long peaks = scalar(db, "SELECT count(*) FROM peaks WHERE run_id = ?", id);
+
+		assert_int_equal(scalar(db, "SELECT count(*) FROM runs WHERE id = ?", id), 1);
+		assert_true(hits > 0);
+		assert_int_equal(hits, counted);
+		/* force spectrum + 4 quantities on 2 responses (receptance lacks 0 Hz) */
+		assert_int_equal(lines, 9 * bins - 2);
+		assert_true(peaks > 0);
+	}
+	sqlite3_close(db);
+	return runs;
+}
+
+static void test_sigkill_leaves_no_partial_run(void **s)
+{
+	const char *dir = h_tmpdir();
+	char exe[512], file[1024], conf[1024], db[600], wal[700];
+	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+	const long bins = 65536 / 2 + 1;	/* block of the fixture's configuration */
+	long runs = 0, completed;
+	int mid_write = 0, attempts = 0, inside;
+	double t0, full;
+	struct stat sb;
+
+	(void)s;
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_float_51k2.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_float_51k2.conf", FIXTURE_DIR);
+	snprintf(db, sizeof(db), "%s/kill.db", dir);
+	snprintf(wal, sizeof(wal), "%s-wal", db);
+
+	/* one complete run first, timed */
+	t0 = now();
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	full = now() - t0;
+	completed = 1;
+	assert_int_equal(check_consistent(db, bins), 1);
+
+	while (mid_write < 3 && attempts < 80) {
+		/* delays over the second half of the run, where the writing is */
+		double frac = 0.45 + 0.6 * ((attempts * 7) % 20) / 20.0;
+		struct timespec d = { 0, 0 };
+		pid_t pid;
+		int st;
+
+		d.tv_sec = (time_t)(frac * full);
+		d.tv_nsec = (long)((frac * full - (double)d.tv_sec) * 1e9);
+		pid = start(argv);
+		nanosleep(&d, NULL);
+		kill(pid, SIGKILL);
+		while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
+			;
+		attempts++;
+		inside = !(WIFEXITED(st) && WEXITSTATUS(st) == 0) && stat(wal, &sb) == 0 &&
+			 sb.st_size > 0;
+		runs = check_consistent(db, bins);
+		/* a kill after COMMIT leaves a complete run; before it, none */
+		assert_true(runs == completed || runs == completed + 1);
+		if (inside && runs == completed)
+			mid_write++;	/* died inside the run's transaction */
+		completed = runs;
+	}
+	printf("    %d kills, %d inside the run's transaction, %ld runs complete\n", attempts,
+	       mid_write, runs);
+	assert_true(mid_write >= 1);
+	h_rmdir(dir);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_sigkill_leaves_no_partial_run),
+	};
+
+	return cmocka_run_group_tests_name("kill", tests, NULL, NULL);
+}
