@@ -18,7 +18,7 @@ B          ?= build
 VERSION     = 0.1.0
 GIT_REV    := $(shell git describe --always --dirty 2>/dev/null || echo unknown)
 
-CFLAGS ?= -O2 -g
+CFLAGS ?= -O3 -g
 
 ifneq ($(SANITIZE),)
 B         := $(B)-san

@@ -15,6 +15,7 @@
 #include <errno.h>
 #include <math.h>
 #include <sndfile.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,6 +29,7 @@ struct replay {
 	size_t nfile;			/* channels in the file */
 	int col[64];			/* file column of each configured channel */
 	double gain[64];		/* sample -> physical unit, per configured channel */
+	char name[64][32];		/* configured channel names, for messages */
 	float *buf;			/* [REPLAY_CHUNK * nfile] */
 	sf_count_t pos;			/* frames delivered so far */
 	struct timespec t0;		/* realtime pacing origin */
@@ -87,6 +89,7 @@ static int replay_open(struct drv *d, const struct cfg *c)
 	for (size_t i = 0; i < c->nch; i++) {
 		r->col[i] = c->ch[i].index;
 		r->gain[i] = volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]);
+		snprintf(r->name[i], sizeof(r->name[i]), "%s", c->ch[i].name);
 	}
 	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
 	if (r->buf == NULL)
@@ -99,6 +102,20 @@ fail:
 	free(r->buf);
 	free(r);
 	return -EINVAL;
+}
+
+/* No NaN or infinity among x [size: n]: an exponent of all ones, on the bits. */
+static bool replay_finite(const float *x, size_t n)
+{
+	uint32_t bad = 0;
+
+	for (size_t k = 0; k < n; k++) {
+		uint32_t b;
+
+		memcpy(&b, &x[k], sizeof(b));
+		bad |= (~b & 0x7f800000u) == 0;
+	}
+	return bad == 0;
 }
 
 static int replay_start(struct drv *d)
@@ -141,27 +158,30 @@ static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 			want = step;
 		replay_pace(d, r);
 	}
-	got = sf_readf_float(r->sf, r->buf, want);
+	got = sf_readf_float(r->sf, r->buf, want);	/* into a buffer that stays in cache */
 	if (got <= 0 || sf_error(r->sf) != SF_ERR_NO_ERROR) {
 		log_err("%s: truncated or unreadable at frame %lld of %lld: %s", d->source,
 			(long long)r->pos, (long long)r->info.frames,
 			sf_error(r->sf) ? sf_strerror(r->sf) : "file ends early");
 		return -EIO;
 	}
-	for (sf_count_t i = 0; i < got; i++) {
-		const float *in = r->buf + (size_t)i * r->nfile;
-		float *out = frames + (size_t)i * d->nch;
+	for (size_t c = 0; c < d->nch; c++) {	/* column by column: vectorises */
+		const float *in = r->buf + r->col[c];
+		const float g = (float)r->gain[c];
+		float *out = frames + c;
 
-		for (size_t c = 0; c < d->nch; c++) {
-			float x = in[r->col[c]];
-
-			if (!isfinite(x)) {
-				log_err("%s: frame %lld, file channel %d: sample is %s", d->source,
-					(long long)(r->pos + i), r->col[c], isnan(x) ? "NaN" : "infinite");
-				return -EINVAL;
+		for (sf_count_t i = 0; i < got; i++)
+			out[(size_t)i * d->nch] = in[(size_t)i * r->nfile] * g;
+	}
+	if (!replay_finite(frames, (size_t)got * d->nch)) {
+		for (size_t k = 0; k < (size_t)got * d->nch; k++)
+			if (!isfinite(frames[k])) {
+				log_err("%s: frame %lld, channel '%s': sample is %s", d->source,
+					(long long)(r->pos + (sf_count_t)(k / d->nch)),
+					r->name[k % d->nch], isnan(frames[k]) ? "NaN" : "infinite");
+				break;
 			}
-			out[c] = (float)(x * r->gain[c]);
-		}
+		return -EINVAL;
 	}
 	r->pos += got;
 	return (ssize_t)got;

@@ -28,9 +28,9 @@
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
  * at its extreme for QC_FLAT_RUN samples or more while that extreme is at
  * least a quarter of full scale (clipping ahead of the ADC).
- * full_scale: in the units of x; > 0.
+ * full_scale: in the units of x; > 0. *peak: output, max |x|.
  */
-bool qc_overload(const float *x, size_t n, double full_scale);
+bool qc_overload(const float *x, size_t n, double full_scale, float *peak);
 
 /*
  * Second pulse on a hammer record f [size: n] with the trigger at frame

@@ -35,6 +35,24 @@ size_t ring_write(struct ring *r, const float *frames, size_t n);
  */
 size_t ring_read(struct ring *r, float *frames, size_t max);
 
+/*
+ * Producer, without copying: *frames points at up to max free frames that
+ * are contiguous in memory. Returns their count (0 when full). Fill them,
+ * then publish them with ring_commit.
+ */
+size_t ring_reserve(struct ring *r, float **frames, size_t max);
+/* Producer: publish n frames filled after ring_reserve (n <= that count). */
+void ring_commit(struct ring *r, size_t n);
+
+/*
+ * Consumer, without copying: *frames points at up to max stored frames that
+ * are contiguous in memory (a wrap shortens the run). Returns their count
+ * (0 when empty). They stay valid until ring_consume.
+ */
+size_t ring_peek(struct ring *r, const float **frames, size_t max);
+/* Consumer: release n frames returned by ring_peek (n <= that count). */
+void ring_consume(struct ring *r, size_t n);
+
 /* Frames currently stored (a snapshot; exact from either single side). */
 size_t ring_get_fill(const struct ring *r);
 /* Capacity in frames. */

@@ -91,13 +91,14 @@ int store_add_channel(struct store *st, int64_t run, const struct store_channel 
 /* Hit, with per-channel peaks named by channel positions 0..nch-1. */
 int store_add_hit(struct store *st, int64_t run, const struct store_hit *h);
 /*
- * One spectrum: bins 0..nb-1 at k*df [Hz]. mag [size: nb]; phase_deg and
+ * One spectrum of a quantity (acceleration_spectrum, accelerance_h1, ...) in
+ * `unit` ("(m/s^2)/Hz", ...): bins 0..nb-1 at k*df [Hz]. mag [size: nb]; phase_deg and
  * coherence [size: nb] or NULL (stored as null). A bin whose magnitude is
  * not finite is not stored (the quantity is undefined there).
  */
 int store_add_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
-		       size_t nb, double df, const double *mag, const double *phase_deg,
-		       const double *coherence);
+		       const char *unit, size_t nb, double df, const double *mag,
+		       const double *phase_deg, const double *coherence);
 int store_add_peak(struct store *st, int64_t run, const struct store_peak *p);
 /* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);

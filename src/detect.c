@@ -83,48 +83,72 @@ static void detect_emit(struct detect *d, bool truncated)
 	d->hit.data = truncated ? NULL : d->rec;
 }
 
+/* Append frames [size: n * nch] to the history ring in bulk. */
+static void detect_remember(struct detect *d, const float *frames, size_t n)
+{
+	size_t nch = d->p.nch, i = d->pos & (d->cap - 1), first = n < d->cap - i ? n : d->cap - i;
+
+	memcpy(d->hist + i * nch, frames, sizeof(float) * first * nch);
+	memcpy(d->hist, frames + first * nch, sizeof(float) * (n - first) * nch);
+	d->pos += n;
+}
+
 int detect_push(struct detect *d, const float *frames, size_t n, size_t *used)
 {
 	const size_t nch = d->p.nch, tc = d->p.trig_ch;
 	const float level = (float)d->p.level, half = (float)(0.5 * d->p.level);
+	size_t i = 0;
 
-	for (size_t i = 0; i < n; i++) {
-		const float *f = frames + i * nch;
-		float v = fabsf(f[tc]);
-		uint64_t now = d->pos;
+	if (n > d->cap)		/* the history must hold a whole record's worth per call */
+		n = d->cap;
+	while (i < n) {
+		uint64_t now = d->pos + i;
 
-		memcpy(d->hist + (now & (d->cap - 1)) * nch, f, sizeof(float) * nch);
-		d->pos++;
 		switch (d->state) {
 		case DET_HOLDOFF:
-			d->quiet = v < half ? d->quiet + 1 : 0;
-			if (now - d->trig < d->p.holdoff || d->quiet < d->quiet_need)
+			for (; i < n; i++) {
+				now = d->pos + i;
+				d->quiet = fabsf(frames[i * nch + tc]) < half ? d->quiet + 1 : 0;
+				if (now - d->trig >= d->p.holdoff && d->quiet >= d->quiet_need)
+					break;
+			}
+			if (i == n)
 				break;
 			d->state = DET_ARMED;
 			/* this frame may already be the next crossing */
 			__attribute__((fallthrough));
 		case DET_ARMED:
-			if (v >= level) {
-				d->trig = now;
-				d->start = (int64_t)now - (int64_t)d->p.pre;
-				d->state = DET_CAPTURE;
-			}
-			break;
-		case DET_CAPTURE:
-			break;
-		}
-		if (d->state == DET_CAPTURE && (int64_t)now == d->start + (int64_t)d->p.block - 1) {
-			bool early = d->start < 0;
+			for (; i < n; i++)
+				if (fabsf(frames[i * nch + tc]) >= level)
+					break;
+			if (i == n)
+				break;
+			now = d->pos + i;
+			d->trig = now;
+			d->start = (int64_t)now - (int64_t)d->p.pre;
+			d->state = DET_CAPTURE;
+			__attribute__((fallthrough));
+		case DET_CAPTURE: {
+			int64_t last = d->start + (int64_t)d->p.block - 1;	/* the record's last frame */
+			size_t need = (size_t)(last - (int64_t)d->pos);
 
-			if (!early)
+			if (need >= n) {
+				i = n;
+				break;
+			}
+			/* the record completes at frame index `need` of this call */
+			detect_remember(d, frames, need + 1);
+			if (d->start >= 0)
 				detect_copy_record(d);
-			detect_emit(d, early);
+			detect_emit(d, d->start < 0);
 			d->state = DET_HOLDOFF;
 			d->quiet = 0;
-			*used = i + 1;
+			*used = need + 1;
 			return 1;
 		}
+		}
 	}
+	detect_remember(d, frames, n);
 	*used = n;
 	return 0;
 }

@@ -6,20 +6,24 @@
 #include <errno.h>
 #include <math.h>
 
-bool qc_overload(const float *x, size_t n, double full_scale)
+bool qc_overload(const float *x, size_t n, double full_scale, float *peak)
 {
 	float hi = -INFINITY, lo = INFINITY;
 	size_t run_hi = 0, run_lo = 0, best_hi = 0, best_lo = 0;
+	bool flat_hi, flat_lo;
 
 	for (size_t k = 0; k < n; k++) {
-		if (fabs(x[k]) >= QC_OVERLOAD_FRACTION * full_scale)
-			return true;
-		if (x[k] > hi)
-			hi = x[k];
-		if (x[k] < lo)
-			lo = x[k];
+		hi = x[k] > hi ? x[k] : hi;
+		lo = x[k] < lo ? x[k] : lo;
 	}
-	/* second pass: runs of samples equal to the record's extremes */
+	*peak = fabsf(hi) > fabsf(lo) ? fabsf(hi) : fabsf(lo);
+	if (*peak >= QC_OVERLOAD_FRACTION * full_scale)
+		return true;
+	flat_hi = fabsf(hi) >= 0.25 * full_scale;
+	flat_lo = fabsf(lo) >= 0.25 * full_scale;
+	if (!flat_hi && !flat_lo)
+		return false;		/* too small to be clipped: no second pass */
+	/* runs of samples equal to the record's extremes */
 	for (size_t k = 0; k < n; k++) {
 		run_hi = x[k] == hi ? run_hi + 1 : 0;
 		run_lo = x[k] == lo ? run_lo + 1 : 0;
@@ -28,11 +32,7 @@ bool qc_overload(const float *x, size_t n, double full_scale)
 		if (run_lo > best_lo)
 			best_lo = run_lo;
 	}
-	if (best_hi >= QC_FLAT_RUN && fabs(hi) >= 0.25 * full_scale)
-		return true;
-	if (best_lo >= QC_FLAT_RUN && fabs(lo) >= 0.25 * full_scale)
-		return true;
-	return false;
+	return (flat_hi && best_hi >= QC_FLAT_RUN) || (flat_lo && best_lo >= QC_FLAT_RUN);
 }
 
 double qc_double_force(const float *f, size_t n, size_t trig, double fs)
@@ -58,7 +58,7 @@ double qc_double_force(const float *f, size_t n, size_t trig, double fs)
 
 size_t qc_lpc_work_size(size_t n)
 {
-	return 2 * n + 1 + 2 * (QC_LPC_ORDER + 1);
+	return 3 * n + 2 * (QC_LPC_ORDER + 1);
 }
 
 int qc_levinson(const double *r, double *a, size_t order)
@@ -92,62 +92,80 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 		     double *z)
 {
 	const size_t p = QC_LPC_ORDER;
-	double *r = work, *a = work + (p + 1), *e = work + 2 * (p + 1), *cum = e + n;
+	double *r = work, *a = work + (p + 1);
+	/* the error and the correlation in float: twice the SIMD width, ample precision */
+	float *restrict e = (float *)(work + 2 * (p + 1)), *restrict c = e + n;
+	float af[QC_LPC_ORDER + 1];
 	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.003 * fs), near = (size_t)(0.001 * fs);
-	size_t k1 = 0, lo, hi, cnt = 0;
-	double e1 = 0, c1, c2 = 0, sum2 = 0;
+	size_t fit = (size_t)(0.2 * fs), k1 = 0, lo, hi, from, m;
+	double e1 = 0, c2 = 0, sum2 = 0, w = 0;
 
 	*z = 0;
 	if (L < 4)
 		L = 4;
 	if (n < 4 * p || n < trig + 2 * guard + 4 * p)
 		return 0;
-	/* fit the free decay after the impact, so the spike does not bias the fit */
+	/*
+	 * Fit the free decay after the impact (up to 200 ms of it: the ringing
+	 * the predictor must whiten), so the spike does not bias the fit.
+	 */
+	from = trig + guard;
+	if (fit > n - from)
+		fit = n - from;
 	for (size_t lag = 0; lag <= p; lag++) {
-		double acc = 0;
+		double acc[4] = { 0, 0, 0, 0 };	/* four chains: no wait on each add */
+		size_t k = from + lag;
 
-		for (size_t k = trig + guard + lag; k < n; k++)
-			acc += (double)x[k] * (double)x[k - lag];
-		r[lag] = acc;
+		for (; k + 4 <= from + fit; k += 4)
+			for (size_t u = 0; u < 4; u++)
+				acc[u] += (double)x[k + u] * (double)x[k + u - lag];
+		for (; k < from + fit; k++)
+			acc[0] += (double)x[k] * (double)x[k - lag];
+		r[lag] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
 	}
 	r[0] *= 1.0 + 1e-9;	/* white-noise floor: keeps the recursion stable */
 	if (qc_levinson(r, a, p) < 0)
 		return 0;
-	/* prediction error, and its cumulative energy */
-	cum[0] = 0;
-	for (size_t k = 0; k < n; k++) {
-		double acc = 0;
-
-		if (k >= p)
-			for (size_t j = 0; j <= p; j++)
-				acc += a[j] * (double)x[k - j];
-		e[k] = acc;
-		cum[k + 1] = cum[k] + acc * acc;
-	}
+	/* prediction error over the whole record (loops ordered to vectorise) */
+	for (size_t j = 0; j <= p; j++)
+		af[j] = (float)a[j];
+	for (size_t k = 0; k < n; k++)
+		e[k] = k < p ? 0 : x[k];
+	for (size_t j = 1; j <= p; j++)
+		for (size_t k = p; k < n; k++)
+			e[k] += af[j] * x[k - j];
 	/* the first impact: the most energetic window near the trigger */
 	lo = trig > near ? trig - near : 0;
 	hi = trig + near;
-	for (size_t k = lo; k <= hi && k + L <= n; k++)
-		if (cum[k + L] - cum[k] > e1) {
-			e1 = cum[k + L] - cum[k];
-			k1 = k;
-		}
-	if (!(e1 > 0))
-		return 0;
-	/* matched filter: correlate the rest of the error with the first spike */
-	c1 = e1;
-	for (size_t k = k1 + guard; k + L <= n; k++) {
-		double c = 0;
+	for (size_t k = lo; k <= hi && k + L <= n; k++) {
+		double en = 0;
 
 		for (size_t j = 0; j < L; j++)
-			c += e[k + j] * e[k1 + j];
-		sum2 += c * c;
-		cnt++;
-		if (fabs(c) > c2)
-			c2 = fabs(c);
+			en += (double)e[k + j] * e[k + j];
+		if (en > e1) {
+			e1 = en;
+			k1 = k;
+		}
 	}
-	if (cnt == 0)
+	if (!(e1 > 0) || k1 + guard + L > n)
 		return 0;
-	*z = sum2 > 0 ? c2 / sqrt(sum2 / (double)cnt) : 0;
-	return c2 / c1;
+	/* matched filter: correlate the rest of the error with the first spike */
+	from = k1 + guard;
+	m = n - L + 1 - from;		/* positions k = from .. n-L */
+	for (size_t k = 0; k < m; k++)
+		c[k] = 0;
+	for (size_t j = 0; j < L; j++) {
+		float t = e[k1 + j];
+
+		for (size_t k = 0; k < m; k++)
+			c[k] += t * e[from + k + j];
+	}
+	for (size_t k = 0; k < m; k++) {
+		sum2 += (double)c[k] * c[k];
+		if (fabsf(c[k]) > c2)
+			c2 = fabsf(c[k]);
+	}
+	w = sqrt(sum2 / (double)m);
+	*z = w > 0 ? c2 / w : 0;
+	return c2 / e1;
 }

@@ -95,6 +95,48 @@ size_t ring_read(struct ring *r, float *frames, size_t max)
 	return n;
 }
 
+size_t ring_reserve(struct ring *r, float **frames, size_t max)
+{
+	size_t head = atomic_load_explicit(&r->head, memory_order_relaxed);
+	size_t tail = atomic_load_explicit(&r->tail, memory_order_acquire);
+	size_t i = head & (r->cap - 1), n = r->cap - (head - tail);
+
+	if (n > r->cap - i)
+		n = r->cap - i;
+	if (n > max)
+		n = max;
+	*frames = r->data + i * r->nch;
+	return n;
+}
+
+void ring_commit(struct ring *r, size_t n)
+{
+	size_t head = atomic_load_explicit(&r->head, memory_order_relaxed);
+
+	atomic_store_explicit(&r->head, head + n, memory_order_release);
+}
+
+size_t ring_peek(struct ring *r, const float **frames, size_t max)
+{
+	size_t tail = atomic_load_explicit(&r->tail, memory_order_relaxed);
+	size_t head = atomic_load_explicit(&r->head, memory_order_acquire);
+	size_t i = tail & (r->cap - 1), n = head - tail;
+
+	if (n > r->cap - i)
+		n = r->cap - i;
+	if (n > max)
+		n = max;
+	*frames = r->data + i * r->nch;
+	return n;
+}
+
+void ring_consume(struct ring *r, size_t n)
+{
+	size_t tail = atomic_load_explicit(&r->tail, memory_order_relaxed);
+
+	atomic_store_explicit(&r->tail, tail + n, memory_order_release);
+}
+
 size_t ring_get_fill(const struct ring *r)
 {
 	return atomic_load_explicit(&((struct ring *)r)->head, memory_order_acquire) -

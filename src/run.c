@@ -21,13 +21,14 @@
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
+#include <sched.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#define RUN_RING_FRAMES 65536		/* ~1.3 s at 51.2 kS/s */
+#define RUN_RING_BYTES (4u << 20)	/* 4 MiB: 10 s of 2 channels at 51.2 kS/s */
 #define RUN_CHUNK 4096			/* frames per driver read / ring read */
 #define RUN_MAX_PEAKS 512		/* per channel */
 
@@ -51,8 +52,6 @@ struct run {
 	size_t nch, block, pre, nb;
 	double rate;
 
-	float *acq_buf;			/* [RUN_CHUNK * nch] acquisition thread */
-	float *proc_buf;		/* [RUN_CHUNK * nch] processing side */
 	double *qc_work;		/* [qc_lpc_work_size(block)] */
 	double full_scale[CFG_MAX_CHANNELS];	/* physical units */
 
@@ -90,28 +89,25 @@ static void *acq_main(void *arg)
 	struct run *r = arg;
 	int status = 0;
 
-	for (;;) {
-		ssize_t n = drv_read(r->drv, r->acq_buf, RUN_CHUNK);
-		size_t off = 0;
+	/* the driver writes straight into the ring: no copy on the way */
+	while (!atomic_load(&r->acq_quit)) {
+		float *room;
+		size_t n = ring_reserve(r->ring, &room, RUN_CHUNK);
+		ssize_t got;
 
-		if (n == -ENODATA)
+		if (n == 0) {		/* full: wait for the consumer */
+			nap(50);
+			continue;
+		}
+		got = drv_read(r->drv, room, n);
+		if (got == -ENODATA)
 			break;
-		if (n < 0) {
-			status = (int)n;
+		if (got < 0) {
+			status = (int)got;
 			break;
 		}
-		while (off < (size_t)n) {	/* replay never drops: wait for room */
-			off += ring_write(r->ring, r->acq_buf + off * r->nch, (size_t)n - off);
-			if (off < (size_t)n) {
-				if (atomic_load(&r->acq_quit))
-					goto out;
-				nap(200);
-			}
-		}
-		if (atomic_load(&r->acq_quit))
-			break;
+		ring_commit(r->ring, (size_t)got);
 	}
-out:
 	atomic_store(&r->acq_status, status);
 	atomic_store(&r->acq_done, 1);
 	return NULL;
@@ -120,6 +116,10 @@ out:
 static void *hash_main(void *arg)
 {
 	struct run *r = arg;
+	struct sched_param sp = { 0 };
+
+	/* provenance only: run when a core is idle, never ahead of acquisition */
+	pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
 
 	r->hash_rc = hash_file_sha256(r->cfg->acq.file, r->sha256);
 	return NULL;
@@ -146,7 +146,7 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	r->rate = drv_get_rate(r->drv);
 	rc = -ENOMEM;
-	if (ring_create(&r->ring, r->nch, RUN_RING_FRAMES) < 0)
+	if (ring_create(&r->ring, r->nch, RUN_RING_BYTES / (sizeof(float) * r->nch)) < 0)
 		goto fail;
 	dp = (struct detect_params){
 		.nch = r->nch, .trig_ch = (size_t)c->trig.ch, .level = c->trig.level,
@@ -164,8 +164,6 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	r->nb = spec_get_bins(r->spec);
 	rc = -ENOMEM;
-	r->acq_buf = malloc(sizeof(float) * RUN_CHUNK * r->nch);
-	r->proc_buf = malloc(sizeof(float) * RUN_CHUNK * r->nch);
 	r->qc_work = malloc(sizeof(double) * qc_lpc_work_size(r->block));
 	r->mag = malloc(sizeof(double) * r->nb);
 	r->phase = malloc(sizeof(double) * r->nb);
@@ -175,7 +173,7 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	r->items = malloc(sizeof(*r->items) * RUN_MAX_PEAKS);
 	r->cap_hits = 1024;
 	r->hits = malloc(sizeof(*r->hits) * r->cap_hits);
-	if (!r->acq_buf || !r->proc_buf || !r->qc_work || !r->mag || !r->phase || !r->coh ||
+	if (!r->qc_work || !r->mag || !r->phase || !r->coh ||
 	    !r->floor_ || !r->frf || !r->items || !r->hits)
 		goto fail;
 	for (size_t i = 0; i < r->nch; i++)	/* PCM full scale, or range_v of a float file */
@@ -213,8 +211,6 @@ void run_destroy(struct run *r)
 	ring_destroy(r->ring);
 	detect_destroy(r->det);
 	spec_destroy(r->spec);
-	free(r->acq_buf);
-	free(r->proc_buf);
 	free(r->qc_work);
 	free(r->mag);
 	free(r->phase);
@@ -236,15 +232,11 @@ static const char *judge(struct run *r, const float *rec, struct hit_rec *h)
 	double z;
 
 	for (size_t ch = 0; ch < r->nch; ch++) {
-		const float *x = rec + ch * r->block;
-		float m = 0;
+		float m;
 
-		for (size_t k = 0; k < r->block; k++)
-			if (fabsf(x[k]) > m)
-				m = fabsf(x[k]);
-		h->peak[ch] = m;
-		if (qc_overload(x, r->block, r->full_scale[ch]))
+		if (qc_overload(rec + ch * r->block, r->block, r->full_scale[ch], &m))
 			overload = true;
+		h->peak[ch] = m;
 	}
 	h->has_peak = true;
 	if (overload)
@@ -328,12 +320,12 @@ static int store_channel_results(struct run *r, size_t ch)
 
 	if ((int)ch == c->force_ch) {
 		spec_get_amplitude(r->spec, ch, r->mag);
-		return store_add_spectrum(r->st, r->run_id, name, "force_spectrum", r->nb, df, r->mag,
-					  NULL, NULL);
+		return store_add_spectrum(r->st, r->run_id, name, "force_spectrum", "N/Hz", r->nb, df,
+					  r->mag, NULL, NULL);
 	}
 	spec_get_amplitude(r->spec, ch, r->mag);
-	if ((rc = store_add_spectrum(r->st, r->run_id, name, "acceleration_spectrum", r->nb, df,
-				     r->mag, NULL, NULL)) < 0)
+	if ((rc = store_add_spectrum(r->st, r->run_id, name, "acceleration_spectrum", "(m/s^2)/Hz",
+				     r->nb, df, r->mag, NULL, NULL)) < 0)
 		return rc;
 	if (frf) {
 		spec_get_coherence(r->spec, ch, r->coh);
@@ -342,8 +334,8 @@ static int store_channel_results(struct run *r, size_t ch)
 			r->mag[k] = cabs(r->frf[k]);
 			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
 		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h2", r->nb, df,
-					     r->mag, r->phase, r->coh)) < 0)
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h2", "(m/s^2)/N",
+					     r->nb, df, r->mag, r->phase, r->coh)) < 0)
 			return rc;
 		spec_get_h1(r->spec, ch, r->frf);
 		for (size_t k = 0; k < r->nb; k++) {	/* receptance = H1 / (-omega^2) */
@@ -353,15 +345,15 @@ static int store_channel_results(struct run *r, size_t ch)
 			r->mag[k] = k ? cabs(x) : NAN;
 			r->phase[k] = k ? carg(x) * 180.0 / M_PI : NAN;
 		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "receptance_h1", r->nb, df,
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "receptance_h1", "m/N", r->nb, df,
 					     r->mag, r->phase, r->coh)) < 0)
 			return rc;
 		for (size_t k = 0; k < r->nb; k++) {
 			r->mag[k] = cabs(r->frf[k]);
 			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
 		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h1", r->nb, df,
-					     r->mag, r->phase, r->coh)) < 0)
+		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h1", "(m/s^2)/N",
+					     r->nb, df, r->mag, r->phase, r->coh)) < 0)
 			return rc;
 	}
 	/* r->mag now holds the spectrum searched: |H1| with a force channel, else A */
@@ -464,7 +456,8 @@ int run_execute(struct run *r)
 		r->hash_rc = -ENOTSUP;
 
 	for (;;) {
-		size_t n = ring_read(r->ring, r->proc_buf, RUN_CHUNK);
+		const float *frames;
+		size_t n = ring_peek(r->ring, &frames, RUN_CHUNK);
 
 		if (r->opts.stop && *r->opts.stop) {
 			run_join(r);
@@ -473,11 +466,13 @@ int run_execute(struct run *r)
 		if (n == 0) {
 			if (atomic_load(&r->acq_done) && ring_get_fill(r->ring) == 0)
 				break;
-			nap(200);
+			nap(50);
 			continue;
 		}
 		r->frames += n;
-		if ((rc = feed(r, r->proc_buf, n)) < 0) {
+		rc = feed(r, frames, n);
+		ring_consume(r->ring, n);
+		if (rc < 0) {
 			run_join(r);
 			return rc;
 		}

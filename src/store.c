@@ -68,15 +68,25 @@ static const char schema_v1[] =
 	" PRIMARY KEY (run_id, hit_idx, position),"
 	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;"
 	"CREATE TABLE spectra ("
+	" id INTEGER PRIMARY KEY,"
 	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
 	" channel TEXT NOT NULL,"
 	" quantity TEXT NOT NULL,"
+	" df_hz REAL NOT NULL,"
+	" unit TEXT NOT NULL,"
+	" UNIQUE (run_id, channel, quantity)) STRICT;"
+	"CREATE TABLE spectrum_bins ("
+	" spectrum_id INTEGER NOT NULL REFERENCES spectra(id) ON DELETE CASCADE,"
 	" bin INTEGER NOT NULL,"
 	" frequency_hz REAL NOT NULL,"
 	" magnitude REAL NOT NULL,"
 	" phase_deg REAL,"
 	" coherence REAL,"
-	" PRIMARY KEY (run_id, channel, quantity, bin)) STRICT, WITHOUT ROWID;"
+	" PRIMARY KEY (spectrum_id, bin)) STRICT, WITHOUT ROWID;"
+	"CREATE VIEW spectrum_lines AS"
+	" SELECT s.run_id, r.wheel, s.channel, s.quantity, b.frequency_hz, b.magnitude,"
+	" b.phase_deg, b.coherence"
+	" FROM spectrum_bins b JOIN spectra s ON s.id = b.spectrum_id JOIN runs r ON r.id = s.run_id;"
 	"CREATE TABLE peaks ("
 	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
 	" channel TEXT NOT NULL,"
@@ -89,7 +99,7 @@ static const char schema_v1[] =
 	"CREATE INDEX peaks_run ON peaks(run_id, channel, frequency_hz);";
 
 enum {
-	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_LINE_INS, Q_PEAK_INS,
+	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
 	Q_LINE_SEL, Q_LINE_HAS, Q_COUNT
 };
@@ -103,7 +113,8 @@ static const char *const sql[Q_COUNT] = {
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
 	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?)",
 	[Q_HITCH_INS] = "INSERT INTO hit_channels VALUES (?,?,?,?)",
-	[Q_LINE_INS] = "INSERT INTO spectra VALUES (?,?,?,?,?,?,?,?)",
+	[Q_SPEC_INS] = "INSERT INTO spectra (run_id, channel, quantity, df_hz, unit) VALUES (?,?,?,?,?)",
+	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
 	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
@@ -122,10 +133,11 @@ static const char *const sql[Q_COUNT] = {
 	[Q_PEAK_SEL_CH] = "SELECT channel, kind = 'antiresonance', frequency_hz, level_db,"
 			  " damping_ratio, coherence, prominence_db FROM peaks"
 			  " WHERE run_id = ? AND channel = ? ORDER BY frequency_hz",
-	[Q_LINE_SEL] = "SELECT frequency_hz, magnitude, phase_deg, coherence FROM spectra"
-		       " WHERE run_id = ? AND channel = ? AND quantity = ?"
-		       " AND frequency_hz BETWEEN ? AND ? ORDER BY bin",
-	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ? LIMIT 1",
+	[Q_LINE_SEL] = "SELECT b.frequency_hz, b.magnitude, b.phase_deg, b.coherence"
+		       " FROM spectra s JOIN spectrum_bins b ON b.spectrum_id = s.id"
+		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
+		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.bin",
+	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
 };
 
 struct store {
@@ -247,7 +259,13 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	sqlite3_extended_result_codes(st->db, 1);
 	if ((rc = migrate(st)) < 0)
 		goto fail;
-	if (mode == STORE_RW && (rc = exec(st, "PRAGMA journal_mode = WAL")) < 0)
+	/*
+	 * WAL with synchronous = NORMAL: a crash of the process (SIGKILL
+	 * included) loses nothing committed and never shows half a run; only a
+	 * power cut right after a commit can roll that last run back, whole.
+	 */
+	if (mode == STORE_RW &&
+	    (rc = exec(st, "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL")) < 0)
 		goto fail;
 	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
@@ -382,28 +400,39 @@ int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
 }
 
 int store_add_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
-		       size_t nb, double df, const double *mag, const double *phase_deg,
-		       const double *coherence)
+		       const char *unit, size_t nb, double df, const double *mag,
+		       const double *phase_deg, const double *coherence)
 {
-	sqlite3_stmt *q = st->q[Q_LINE_INS];
+	sqlite3_stmt *q = st->q[Q_SPEC_INS];
+	sqlite3_int64 id;
 	int rc;
 
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 4, df);
+	sqlite3_bind_text(q, 5, unit, -1, SQLITE_STATIC);
+	if ((rc = step_done(st, q, "cannot store a spectrum")) < 0)
+		return rc;
+	id = sqlite3_last_insert_rowid(st->db);
+	q = st->q[Q_LINE_INS];
 	for (size_t k = 0; k < nb; k++) {
 		if (!isfinite(mag[k]))
 			continue;	/* undefined there (a receptance at 0 Hz): no line */
-		sqlite3_bind_int64(q, 1, run);
-		sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
-		sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
-		sqlite3_bind_int64(q, 4, (sqlite3_int64)k);
-		sqlite3_bind_double(q, 5, (double)k * df);
-		sqlite3_bind_double(q, 6, mag[k]);
+		sqlite3_bind_int64(q, 1, id);
+		sqlite3_bind_int64(q, 2, (sqlite3_int64)k);
+		sqlite3_bind_double(q, 3, (double)k * df);
+		sqlite3_bind_double(q, 4, mag[k]);
 		if (phase_deg)
-			bind_real_or_null(q, 7, phase_deg[k]);
+			bind_real_or_null(q, 5, phase_deg[k]);
 		if (coherence)
-			bind_real_or_null(q, 8, coherence[k]);
-		if ((rc = step_done(st, q, "cannot store a spectrum")) < 0)
-			return rc;
+			bind_real_or_null(q, 6, coherence[k]);
+		rc = sqlite3_step(q);
+		sqlite3_reset(q);	/* every column is bound again on the next line */
+		if (rc != SQLITE_DONE)
+			return store_fail(st, rc, "cannot store a spectrum");
 	}
+	sqlite3_clear_bindings(q);
 	return 0;
 }
 

@@ -306,8 +306,8 @@ static void test_replay_is_bit_identical(void **state)
 {
 	struct ctx *c = *state;
 	static const char *const sql[] = {
-		"SELECT channel, quantity, bin, frequency_hz, magnitude, phase_deg, coherence"
-		" FROM spectra WHERE run_id = ? ORDER BY channel, quantity, bin",
+		"SELECT channel, quantity, frequency_hz, magnitude, phase_deg, coherence"
+		" FROM spectrum_lines WHERE run_id = ? ORDER BY channel, quantity, frequency_hz",
 		"SELECT channel, kind, frequency_hz, level_db, damping_ratio, coherence"
 		" FROM peaks WHERE run_id = ? ORDER BY channel, frequency_hz",
 		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio"

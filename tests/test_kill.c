@@ -79,13 +79,15 @@ static long check_consistent(const char *path, long bins)
 	for (long id = 1; id <= runs; id++) {
 		long hits = scalar(db, "SELECT count(*) FROM hits WHERE run_id = ?", id);
 		long counted = scalar(db, "SELECT accepted + rejected FROM runs WHERE id = ?", id);
-		long lines = scalar(db, "SELECT count(*) FROM spectra WHERE run_id = ?", id);
+		long lines = scalar(db, "SELECT count(*) FROM spectrum_lines WHERE run_id = ?", id);
+		long spectra = scalar(db, "SELECT count(*) FROM spectra WHERE run_id = ?", id);
 		long peaks = scalar(db, "SELECT count(*) FROM peaks WHERE run_id = ?", id);
 
 		assert_int_equal(scalar(db, "SELECT count(*) FROM runs WHERE id = ?", id), 1);
 		assert_true(hits > 0);
 		assert_int_equal(hits, counted);
 		/* force spectrum + 4 quantities on 2 responses (receptance lacks 0 Hz) */
+		assert_int_equal(spectra, 9);
 		assert_int_equal(lines, 9 * bins - 2);
 		assert_true(peaks > 0);
 	}

@@ -13,7 +13,7 @@
 #define N 16384
 
 static float x[N];
-static double work[2 * N + 128];
+static double *work;	/* [qc_lpc_work_size(N)] */
 static uint64_t rs = 0x2545F4914F6CDD1DULL;
 
 static double grand(void)
@@ -29,23 +29,26 @@ static double grand(void)
 
 static void test_overload(void **s)
 {
+	float pk;
+
 	(void)s;
 	for (int k = 0; k < N; k++)
 		x[k] = (float)(0.995 * 100 * sin(2 * M_PI * 1000 * k / FS));
-	assert_true(qc_overload(x, N, 100));		/* 99.5 % of full scale */
+	assert_true(qc_overload(x, N, 100, &pk));		/* 99.5 % of full scale */
+	assert_near(pk, 99.5, 0.01);				/* the peak comes back */
 	for (int k = 0; k < N; k++)
 		x[k] *= 0.9f;
-	assert_false(qc_overload(x, N, 100));		/* 90 %: fine */
+	assert_false(qc_overload(x, N, 100, &pk));		/* 90 %: fine */
 	for (int k = 0; k < N; k++)			/* clipped at 60 % ahead of the ADC */
 		x[k] = x[k] > 60 ? 60 : x[k] < -60 ? -60 : x[k];
-	assert_true(qc_overload(x, N, 100));
+	assert_true(qc_overload(x, N, 100, &pk));
 	for (int k = 0; k < N; k++)
 		x[k] = (float)(50 * sin(2 * M_PI * 1000 * k / FS));
 	x[200] = x[201] = 55;				/* only 2 at the extreme */
-	assert_false(qc_overload(x, N, 100));
+	assert_false(qc_overload(x, N, 100, &pk));
 	for (int k = 0; k < N; k++)
 		x[k] = 0.01f * (float)(k % 3 == 0);	/* flat but tiny: quantised noise */
-	assert_false(qc_overload(x, N, 100));
+	assert_false(qc_overload(x, N, 100, &pk));
 }
 
 static void pulse(float *f, int k0, double width_s, double amp)
@@ -124,6 +127,8 @@ static void test_double_lpc_grid(void **s)
 	double z, q;
 
 	(void)s;
+	work = malloc(sizeof(double) * qc_lpc_work_size(N));
+	assert_non_null(work);
 	for (size_t ni = 0; ni < 3; ni++) {
 		response(trig, 0, 0, noises[ni]);
 		q = qc_double_lpc(x, N, trig, FS, work, &z);
@@ -138,6 +143,7 @@ static void test_double_lpc_grid(void **s)
 						 delays[di], amps[ai], noises[ni], q, z);
 			}
 	}
+	free(work);
 }
 
 int main(void)

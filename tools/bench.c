@@ -1,1 +1,143 @@
-int main(void) { return 0; }
+/*
+ * bench.c - `make bench`: replay speed and memory.
+ *
+ *   bench BUILD_DIR
+ *
+ * Makes a 1-minute and a 10-minute 2-channel 51.2 kHz 24-bit FLAC with a
+ * hit every 2 s (through genfix), then times a bare libsndfile decode of
+ * each (bench_decode) and impactd --replay of each, interleaved five times, keeping
+ * the fastest, and reads the peak RSS of every child from wait4(2).
+ * Targets: replay <= 1.3 x the decode; peak RSS <= 32 MiB for both files.
+ */
+#include <errno.h>
+#include <signal.h>
+#include <spawn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+#include <fcntl.h>
+
+extern char **environ;
+
+static double now(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Run argv; returns wall seconds, *rss_kib the child's peak RSS. */
+static double run(char *const argv[], long *rss_kib)
+{
+	posix_spawn_file_actions_t fa;
+	struct rusage ru;
+	double t0 = now(), t;
+	pid_t pid;
+	int st;
+
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0) {
+		fprintf(stderr, "bench: cannot run %s\n", argv[0]);
+		exit(1);
+	}
+	posix_spawn_file_actions_destroy(&fa);
+	while (wait4(pid, &st, 0, &ru) < 0 && errno == EINTR)
+		;
+	t = now() - t0;
+	if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
+		fprintf(stderr, "bench: %s failed\n", argv[0]);
+		exit(1);
+	}
+	*rss_kib = ru.ru_maxrss;
+	return t;
+}
+
+static void make_spec(const char *path, const char *out, double seconds)
+{
+	FILE *f = fopen(path, "w");
+	int n = 0;
+
+	if (f == NULL) {
+		perror(path);
+		exit(1);
+	}
+	fprintf(f, "[fixture]\noutput = %s\nformat = flac24\nsample_rate = 51200\n"
+		   "duration = %g\nrange_v = 5\nnoise_v = 0.0002\nseed = 5\n"
+		   "[channel radial]\nindex = 0\nsensitivity_mv_g = 10\n"
+		   "[channel axial]\nindex = 1\nsensitivity_mv_g = 10\n", out, seconds);
+	static const double fm[] = { 392, 1150, 1262, 1805, 2180, 2317, 2922, 3394, 3691, 4662 };
+	for (int m = 0; m < 10; m++)
+		fprintf(f, "[mode m%d]\nfrequency = %g\ndamping = 0.003\nradial = %g\naxial = %g\n", m,
+			fm[m], m % 2 ? 0.02 : 0.006, m % 2 ? 0.006 : 0.02);
+	for (double t = 1.0; t < seconds - 1.0; t += 2.0) {
+		n++;
+		fprintf(f, "[hit %d]\ntime = %g\nforce = %g\n", n, t, 1800.0 + 50.0 * (n % 8));
+	}
+	fclose(f);
+}
+
+int main(int argc, char **argv)
+{
+	const char *b = argc > 1 ? argv[1] : "build";
+	static const struct { const char *name; double seconds; } files[] = {
+		{ "bench_1min.flac", 60 }, { "bench_10min.flac", 600 },
+	};
+	char dir[512], exe[512], dec[512], gen[512], conf[512], db[600];
+	long rss_replay[2] = { 0 }, rss;
+	double t_dec[2], t_rep[2];
+	int ok = 1;
+
+	snprintf(dir, sizeof(dir), "%s/bench", b);
+	mkdir(dir, 0755);
+	snprintf(exe, sizeof(exe), "%s/impactd", b);
+	snprintf(dec, sizeof(dec), "%s/tools/bench_decode", b);
+	snprintf(gen, sizeof(gen), "%s/tools/genfix", b);
+	snprintf(conf, sizeof(conf), "fixtures/wheel_2acc_51k2.conf");
+
+	snprintf(db, sizeof(db), "%s/bench.db", dir);
+	unlink(db);
+	for (int i = 0; i < 2; i++) {
+		char spec[600], file[600];
+		struct stat sb;
+
+		snprintf(spec, sizeof(spec), "%s/%s.fix", dir, files[i].name);
+		snprintf(file, sizeof(file), "%s/%s", dir, files[i].name);
+		if (stat(file, &sb) != 0) {
+			char *g[] = { gen, "-o", dir, spec, NULL };
+
+			printf("bench: generating %s (%g s)...\n", file, files[i].seconds);
+			fflush(stdout);
+			make_spec(spec, files[i].name, files[i].seconds);
+			run(g, &rss);
+		}
+		t_dec[i] = t_rep[i] = 1e30;
+		for (int rep = 0; rep < 5; rep++) {
+			char *d[] = { dec, file, NULL };
+			char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+			double t;
+
+			t = run(d, &rss);
+			if (t < t_dec[i])
+				t_dec[i] = t;
+			t = run(r, &rss);	/* into a database that grows, as in use */
+			if (t < t_rep[i])
+				t_rep[i] = t;
+			if (rss > rss_replay[i])
+				rss_replay[i] = rss;
+		}
+		printf("bench: %-17s decode %7.3f s   replay %7.3f s   ratio %.3f (<= 1.3)   "
+		       "peak RSS %6.1f MiB (<= 32)\n", files[i].name, t_dec[i], t_rep[i],
+		       t_rep[i] / t_dec[i], rss_replay[i] / 1024.0);
+		if (t_rep[i] > 1.3 * t_dec[i] || rss_replay[i] > 32 * 1024)
+			ok = 0;
+	}
+	printf("bench: %s\n", ok ? "all targets met" : "TARGET MISSED");
+	return ok ? 0 : 1;
+}

@@ -25,7 +25,7 @@
 #include <string.h>
 
 #define MAXM 32
-#define MAXH 256
+#define MAXH 4096
 #define MAXC 8
 
 struct gch {
