@@ -104,13 +104,13 @@ demo: all $(B)/fixtures/.stamp
 	$(B)/impactd --replay $(B)/fixtures/wheel_2acc_51k2.flac \
 	    --config fixtures/wheel_2acc_51k2.conf --db $(B)/demo.db --wheel W-DEMO
 	@echo
-	$(B)/impactctl --db $(B)/demo.db peaks 1
+	$(B)/impactctl --db $(B)/demo.db runs
 
 check: all $(TESTS) $(B)/fixtures/.stamp
 	@fail=0; pass=0; for t in $(TESTS); do \
 	  if ./$$t; then pass=$$((pass+1)); else fail=$$((fail+1)); echo "FAILED: $$t"; fi; \
 	done; \
-	echo "test binaries ($(B)): $$pass passed, $$fail failed"; [ $$fail = 0 ]
+	echo "test binaries in $(B)/:"; echo "check: $$pass passed, $$fail failed"; [ $$fail = 0 ]
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check
