@@ -29,7 +29,9 @@
 #include <time.h>
 
 #define RUN_RING_BYTES (4u << 20)	/* 4 MiB: 10 s of 2 channels at 51.2 kS/s */
-#define RUN_CHUNK 4096			/* frames per driver read / ring read */
+#define RUN_CHUNK 4096			/* frames per driver read */
+#define RUN_BATCH 65536			/* frames per ring read at most */
+#define RUN_IDLE_US 500			/* consumer's nap on an empty ring: lets a batch gather */
 #define RUN_MAX_PEAKS 512		/* per channel */
 
 struct hit_rec {
@@ -457,7 +459,7 @@ int run_execute(struct run *r)
 
 	for (;;) {
 		const float *frames;
-		size_t n = ring_peek(r->ring, &frames, RUN_CHUNK);
+		size_t n = ring_peek(r->ring, &frames, RUN_BATCH);
 
 		if (r->opts.stop && *r->opts.stop) {
 			run_join(r);
@@ -466,7 +468,7 @@ int run_execute(struct run *r)
 		if (n == 0) {
 			if (atomic_load(&r->acq_done) && ring_get_fill(r->ring) == 0)
 				break;
-			nap(50);
+			nap(RUN_IDLE_US);
 			continue;
 		}
 		r->frames += n;
