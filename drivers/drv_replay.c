@@ -29,6 +29,8 @@ struct replay {
 	size_t nfile;			/* channels in the file */
 	int col[64];			/* file column of each configured channel */
 	double gain[64];		/* sample -> physical unit, per configured channel */
+	float gainf[64];		/* the same, as applied */
+	bool identity;			/* file columns are the configured channels, in order */
 	char name[64][32];		/* configured channel names, for messages */
 	float *buf;			/* [REPLAY_CHUNK * nfile] */
 	sf_count_t pos;			/* frames delivered so far */
@@ -91,6 +93,11 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		r->gain[i] = volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]);
 		snprintf(r->name[i], sizeof(r->name[i]), "%s", c->ch[i].name);
 	}
+	r->identity = r->nfile == c->nch;
+	for (size_t i = 0; i < c->nch; i++) {
+		r->gainf[i] = (float)r->gain[i];
+		r->identity &= r->col[i] == (int)i;
+	}
 	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
 	if (r->buf == NULL)
 		goto fail;
@@ -104,18 +111,40 @@ fail:
 	return -EINVAL;
 }
 
-/* No NaN or infinity among x [size: n]: an exponent of all ones, on the bits. */
-static bool replay_finite(const float *x, size_t n)
+/*
+ * out[i][c] = buf[i][col[c]] * gain[c] for n frames of nch channels, and
+ * whether every sample was finite (NaN and infinity have an exponent of all
+ * ones: tested on the bits, so the loop vectorises). The common layouts,
+ * file columns in configured order with 2, 3 or 4 channels, get loops with
+ * a constant channel count.
+ */
+static inline bool replay_convert_n(const float *restrict in, float *restrict out, size_t n,
+				    size_t nch, size_t nfile, const int *col, const float *g,
+				    bool identity)
 {
 	uint32_t bad = 0;
 
-	for (size_t k = 0; k < n; k++) {
-		uint32_t b;
+	for (size_t i = 0; i < n; i++)
+		for (size_t c = 0; c < nch; c++) {
+			float x = in[i * nfile + (identity ? c : (size_t)col[c])];
+			uint32_t b;
 
-		memcpy(&b, &x[k], sizeof(b));
-		bad |= (~b & 0x7f800000u) == 0;
-	}
+			memcpy(&b, &x, sizeof(b));
+			bad |= (~b & 0x7f800000u) == 0;
+			out[i * nch + c] = x * g[c];
+		}
 	return bad == 0;
+}
+
+static bool replay_convert(const struct replay *r, float *out, size_t n, size_t nch)
+{
+	if (r->identity && nch == 2)
+		return replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true);
+	if (r->identity && nch == 3)
+		return replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true);
+	if (r->identity && nch == 4)
+		return replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true);
+	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false);
 }
 
 static int replay_start(struct drv *d)
@@ -165,17 +194,9 @@ static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 			sf_error(r->sf) ? sf_strerror(r->sf) : "file ends early");
 		return -EIO;
 	}
-	for (size_t c = 0; c < d->nch; c++) {	/* column by column: vectorises */
-		const float *in = r->buf + r->col[c];
-		const float g = (float)r->gain[c];
-		float *out = frames + c;
-
-		for (sf_count_t i = 0; i < got; i++)
-			out[(size_t)i * d->nch] = in[(size_t)i * r->nfile] * g;
-	}
-	if (!replay_finite(frames, (size_t)got * d->nch)) {
+	if (!replay_convert(r, frames, (size_t)got, d->nch)) {
 		for (size_t k = 0; k < (size_t)got * d->nch; k++)
-			if (!isfinite(frames[k])) {
+			if (!isfinite(frames[k])) {	/* x * gain keeps NaN and infinity */
 				log_err("%s: frame %lld, channel '%s': sample is %s", d->source,
 					(long long)(r->pos + (sf_count_t)(k / d->nch)),
 					r->name[k % d->nch], isnan(frames[k]) ? "NaN" : "infinite");
