@@ -22,7 +22,7 @@
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
 #define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
 #define QC_LPC_RATIO 0.25	/* second residual spike / first, above which: double hit */
-#define QC_LPC_MIN_Z 15.0	/* ... if it also stands this many RMS above the error */
+#define QC_LPC_MIN_Z 8.0	/* ... and jumps this many RMS out of the error before it */
 
 /*
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
@@ -47,17 +47,19 @@ size_t qc_lpc_work_size(size_t n);
 
 /*
  * Second impact on a response record x [size: n], trigger at frame trig,
- * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to the free
- * decay from 3 ms after the trigger to the end (autocorrelation method, so
- * the first impact does not bias it). The first impact is the most
- * energetic 0.5 ms of prediction error within 1 ms of the trigger; the
- * error from 3 ms after it on is correlated with that spike (a matched
- * filter: a second impact has the same shape). Returns the largest
- * correlation relative to the first spike's energy: about the amplitude
- * ratio of the second impact to the first. *z: that correlation in units
- * of the correlation's RMS, so that noise is told from a spike.
- * A double hit is ratio > QC_LPC_RATIO and *z > QC_LPC_MIN_Z.
- * work: scratch [size: qc_lpc_work_size(n)].
+ * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to up to 200 ms
+ * of free decay from 2 ms after the trigger (autocorrelation method, so the
+ * first impact does not bias it). The first impact is the most energetic
+ * 0.5 ms of prediction error within 1 ms of the trigger; the error from
+ * 2 ms after it on is correlated with that spike (a matched filter: a
+ * second impact has the same shape), giving about the amplitude ratio of a
+ * second impact to the first. A candidate must exceed QC_LPC_RATIO; its
+ * *z is the correlation over its RMS in the 10 ms before (a jump, not the
+ * slow decay of a long pulse or an error the predictor left unwhitened).
+ * Returns the ratio of the most significant candidate (or, with none, the
+ * largest ratio seen, and *z = 0). A double hit is ratio > QC_LPC_RATIO
+ * and *z > QC_LPC_MIN_Z. Second impacts less than about 3.5 ms after the
+ * first are not resolved. work: scratch [size: qc_lpc_work_size(n)].
  */
 double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work, double *z);
 

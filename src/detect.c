@@ -93,6 +93,37 @@ static void detect_remember(struct detect *d, const float *frames, size_t n)
 	d->pos += n;
 }
 
+/*
+ * First k in [i, n) with |x[k * stride]| >= level, or n. Blocks of 64 are
+ * skipped on the largest |x| of the block, compared as integers: for
+ * non-negative floats the bit patterns order like the values, and integer
+ * maxima vectorise. NaN never reaches here (the driver refuses it).
+ */
+static size_t detect_scan(const float *x, size_t i, size_t n, size_t stride, float level)
+{
+	uint32_t lv;
+
+	memcpy(&lv, &level, sizeof(lv));
+	while (i + 64 <= n) {
+		uint32_t top = 0;
+
+		for (size_t k = i; k < i + 64; k++) {
+			uint32_t b;
+
+			memcpy(&b, &x[k * stride], sizeof(b));
+			b &= 0x7fffffffu;		/* |x| */
+			top = b > top ? b : top;
+		}
+		if (top >= lv)
+			break;
+		i += 64;
+	}
+	for (; i < n; i++)
+		if (fabsf(x[i * stride]) >= level)
+			return i;
+	return n;
+}
+
 int detect_push(struct detect *d, const float *frames, size_t n, size_t *used)
 {
 	const size_t nch = d->p.nch, tc = d->p.trig_ch;
@@ -118,9 +149,7 @@ int detect_push(struct detect *d, const float *frames, size_t n, size_t *used)
 			/* this frame may already be the next crossing */
 			__attribute__((fallthrough));
 		case DET_ARMED:
-			for (; i < n; i++)
-				if (fabsf(frames[i * nch + tc]) >= level)
-					break;
+			i = detect_scan(frames + tc, i, n, nch, level);
 			if (i == n)
 				break;
 			now = d->pos + i;

@@ -58,7 +58,8 @@ double qc_double_force(const float *f, size_t n, size_t trig, double fs)
 
 size_t qc_lpc_work_size(size_t n)
 {
-	return 3 * n + 2 * (QC_LPC_ORDER + 1);
+	/* r, a; then e and c as floats (n doubles' room), then cum (n + 1) */
+	return 2 * (QC_LPC_ORDER + 1) + n + (n + 1);
 }
 
 int qc_levinson(const double *r, double *a, size_t order)
@@ -95,10 +96,11 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 	double *r = work, *a = work + (p + 1);
 	/* the error and the correlation in float: twice the SIMD width, ample precision */
 	float *restrict e = (float *)(work + 2 * (p + 1)), *restrict c = e + n;
+	double *restrict cum = work + 2 * (p + 1) + n;	/* after e and c (floats) */
 	float af[QC_LPC_ORDER + 1];
-	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.003 * fs), near = (size_t)(0.001 * fs);
+	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.002 * fs), near = (size_t)(0.001 * fs);
 	size_t fit = (size_t)(0.2 * fs), k1 = 0, lo, hi, from, m;
-	double e1 = 0, c2 = 0, sum2 = 0, w = 0;
+	double e1 = 0;
 
 	*z = 0;
 	if (L < 4)
@@ -160,12 +162,45 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 		for (size_t k = 0; k < m; k++)
 			c[k] += t * e[from + k + j];
 	}
-	for (size_t k = 0; k < m; k++) {
-		sum2 += (double)c[k] * c[k];
-		if (fabsf(c[k]) > c2)
-			c2 = fabsf(c[k]);
+	/*
+	 * A second impact is a large spike (ratio) that also jumps out of the
+	 * error just before it (local z): the correlation against its RMS over
+	 * the 10 ms that end 0.5 ms before (1 ms of it at least). A slowly
+	 * decaying error after a long
+	 * first pulse, or a predictor that leaves much unwhitened, is large but
+	 * does not jump.
+	 */
+	{
+		size_t W = (size_t)(0.010 * fs), G = (size_t)(0.0005 * fs) + 1, best = 0;
+		size_t W_min = (size_t)(0.001 * fs) + 1;
+		double acc = 0, bz = -1, bq = 0;
+
+		/* c[k] now holds |c|; cum[k] = sum of c^2 over [0, k) */
+		for (size_t k = 0; k < m; k++) {
+			cum[k] = acc;
+			acc += (double)c[k] * c[k];
+			c[k] = fabsf(c[k]);
+		}
+		cum[m] = acc;
+		for (size_t k = 0; k < m; k++) {
+			double q = c[k] / e1, zk;
+			size_t w0 = k > W ? k - W : 0, w1 = k > G ? k - G : 0;
+
+			if (q > bq && bz < 0)
+				bq = q;		/* the largest ratio, while no candidate is found */
+			if (q <= QC_LPC_RATIO || w1 <= w0 || w1 - w0 < W_min)
+				continue;
+			zk = c[k] / sqrt((cum[w1] - cum[w0]) / (double)(w1 - w0) + 1e-300);
+			if (zk > bz) {
+				bz = zk;
+				best = k;
+			}
+		}
+		if (bz < 0) {
+			*z = 0;
+			return bq;
+		}
+		*z = bz;
+		return c[best] / e1;
 	}
-	w = sqrt(sum2 / (double)m);
-	*z = w > 0 ? c2 / w : 0;
-	return c2 / e1;
 }

@@ -7,6 +7,8 @@
 
 #include "qc.h"
 
+#include <sndfile.h>
+#include <stdio.h>
 #include <stdlib.h>
 
 #define FS 25600.0
@@ -146,6 +148,56 @@ static void test_double_lpc_grid(void **s)
 	free(work);
 }
 
+/*
+ * Measured data (../shared/realdata/pyfrf-5hits, response channel): the
+ * clean hits pass; the same records with a second impact superposed (the
+ * record itself, delayed and scaled: what a linear structure does) do not.
+ */
+static void test_double_lpc_measured(void **s)
+{
+	static const double delays[] = { 0.005, 0.02, 0.1 };
+	static const double amps[] = { 0.5, 1.0 };
+	const char *path = SHARED_DIR "/realdata/pyfrf-5hits/pyfrf_5hits_force_response_25600Hz_f32.wav";
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	float *all, rec[N];
+	double z, q;
+
+	(void)s;
+	sf = sf_open(path, SFM_READ, &info);
+	if (sf == NULL) {
+		printf("    %s absent: skipped\n", path);
+		skip();
+	}
+	all = malloc(sizeof(float) * (size_t)info.frames * 2);
+	assert_int_equal(sf_readf_float(sf, all, info.frames), info.frames);
+	sf_close(sf);
+	work = malloc(sizeof(double) * qc_lpc_work_size(N));
+	for (int hit = 1; hit < 5; hit++) {		/* hits 2..5: 22 samples of lead-in */
+		const int start = hit * 25600, trig = 14;
+
+		for (int k = 0; k < N; k++)
+			rec[k] = all[2 * (start + k) + 1];
+		q = qc_double_lpc(rec, N, trig, 25600, work, &z);
+		if (q > QC_LPC_RATIO && z > QC_LPC_MIN_Z)
+			fail_msg("measured hit %d: clean, but flagged (ratio %.3f, z %.1f)", hit + 1, q, z);
+		for (size_t di = 0; di < 3; di++)
+			for (size_t ai = 0; ai < 2; ai++) {
+				int d = (int)(delays[di] * 25600);
+
+				for (int k = 0; k < N; k++)
+					rec[k] = all[2 * (start + k) + 1] +
+						 (k >= d ? (float)amps[ai] * all[2 * (start + k - d) + 1] : 0);
+				q = qc_double_lpc(rec, N, trig, 25600, work, &z);
+				if (!(q > QC_LPC_RATIO && z > QC_LPC_MIN_Z))
+					fail_msg("measured hit %d + itself at +%g s x%.1f: missed (ratio %.3f, z %.1f)",
+						 hit + 1, delays[di], amps[ai], q, z);
+			}
+	}
+	free(work);
+	free(all);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -153,6 +205,7 @@ int main(void)
 		cmocka_unit_test(test_double_force),
 		cmocka_unit_test(test_levinson_ar1),
 		cmocka_unit_test(test_double_lpc_grid),
+		cmocka_unit_test(test_double_lpc_measured),
 	};
 
 	return cmocka_run_group_tests_name("qc", tests, NULL, NULL);
