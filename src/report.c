@@ -47,6 +47,21 @@ static void json_str_or_null(FILE *out, const char *s)
 		fputs("null", out);
 }
 
+/* A JSON list opens with '['; a table with no rows says so. */
+static void list_begin(const struct ctx *c)
+{
+	if (c->fmt == REPORT_JSON)
+		fputc('[', c->out);
+}
+
+static void list_end(const struct ctx *c, const char *none)
+{
+	if (c->fmt == REPORT_JSON)
+		fputs(c->n ? "\n]\n" : "]\n", c->out);
+	else if (c->fmt == REPORT_TABLE && c->n == 0)
+		fprintf(c->out, "%s\n", none);
+}
+
 /* ---- runs ------------------------------------------------------------ */
 
 static int run_row(void *arg, const struct store_run *r)
@@ -106,13 +121,9 @@ int report_runs(struct store *st, enum report_fmt fmt, FILE *out)
 	struct ctx c = { out, fmt, 0 };
 	int rc;
 
-	if (fmt == REPORT_JSON)
-		fputc('[', out);
+	list_begin(&c);
 	rc = store_foreach_run(st, run_row, &c);
-	if (fmt == REPORT_JSON)
-		fputs(c.n ? "\n]\n" : "]\n", out);
-	else if (fmt == REPORT_TABLE && c.n == 0)
-		fputs("no runs\n", out);
+	list_end(&c, "no runs");
 	return rc;
 }
 
@@ -174,13 +185,9 @@ int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out
 
 	if ((rc = need_run(st, run, &r)) < 0)
 		return rc;
-	if (fmt == REPORT_JSON)
-		fputc('[', out);
+	list_begin(&c);
 	rc = store_foreach_hit(st, run, hit_row, &c);
-	if (fmt == REPORT_JSON)
-		fputs(c.n ? "\n]\n" : "]\n", out);
-	else if (fmt == REPORT_TABLE && c.n == 0)
-		fputs("no hits\n", out);
+	list_end(&c, "no hits");
 	return rc;
 }
 
@@ -244,13 +251,9 @@ int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 
 	if ((rc = need_run(st, run, &r)) < 0)
 		return rc;
-	if (fmt == REPORT_JSON)
-		fputc('[', out);
+	list_begin(&c);
 	rc = store_foreach_peak(st, run, NULL, peak_row, &c);
-	if (fmt == REPORT_JSON)
-		fputs(c.n ? "\n]\n" : "]\n", out);
-	else if (fmt == REPORT_TABLE && c.n == 0)
-		fputs("no peaks\n", out);
+	list_end(&c, "no peaks");
 	return rc;
 }
 

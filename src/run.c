@@ -33,6 +33,7 @@
 #define RUN_BATCH 65536			/* frames per ring read at most */
 #define RUN_IDLE_US 500			/* consumer's nap on an empty ring: lets a batch gather */
 #define RUN_MAX_PEAKS 512		/* per channel */
+#define RUN_CFG_TEXT 16384		/* bytes of configuration snapshot */
 
 struct hit_rec {
 	int64_t frame;
@@ -73,6 +74,7 @@ struct run {
 	double *mag, *phase, *coh, *floor_;
 	double complex *frf;
 	struct peaks_item *items;
+	char *cfgtext;			/* [RUN_CFG_TEXT] configuration snapshot */
 	int64_t run_id;
 	uint64_t frames;
 };
@@ -173,10 +175,11 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	r->floor_ = malloc(sizeof(double) * r->nb);
 	r->frf = malloc(sizeof(double complex) * r->nb);
 	r->items = malloc(sizeof(*r->items) * RUN_MAX_PEAKS);
+	r->cfgtext = malloc(RUN_CFG_TEXT);
 	r->cap_hits = 1024;
 	r->hits = malloc(sizeof(*r->hits) * r->cap_hits);
 	if (!r->qc_work || !r->mag || !r->phase || !r->coh ||
-	    !r->floor_ || !r->frf || !r->items || !r->hits)
+	    !r->floor_ || !r->frf || !r->items || !r->hits || !r->cfgtext)
 		goto fail;
 	for (size_t i = 0; i < r->nch; i++)	/* PCM full scale, or range_v of a float file */
 		r->full_scale[i] = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
@@ -220,6 +223,7 @@ void run_destroy(struct run *r)
 	free(r->floor_);
 	free(r->frf);
 	free(r->items);
+	free(r->cfgtext);
 	free(r->hits);
 	free(r);
 }
@@ -308,6 +312,26 @@ static int feed(struct run *r, const float *frames, size_t n)
 
 /* ---- end of stream: spectra, peaks, store ------------------------------- */
 
+/*
+ * Store the FRF in r->frf as a quantity: magnitude and phase, or, with
+ * receptance set, H/(-omega^2) (undefined at 0 Hz). Leaves |H| in r->mag.
+ */
+static int put_frf(struct run *r, const char *name, const char *quantity, const char *unit,
+		   int receptance)
+{
+	double df = spec_get_df(r->spec);
+
+	for (size_t k = 0; k < r->nb; k++) {
+		double w = 2.0 * M_PI * df * (double)k;
+		double complex h = receptance ? (k ? r->frf[k] / (-w * w) : NAN) : r->frf[k];
+
+		r->mag[k] = cabs(h);
+		r->phase[k] = carg(h) * 180.0 / M_PI;
+	}
+	return store_add_spectrum(r->st, r->run_id, name, quantity, unit, r->nb, df, r->mag,
+				  r->phase, r->coh);
+}
+
 static int store_channel_results(struct run *r, size_t ch)
 {
 	const struct cfg *c = r->cfg;
@@ -332,30 +356,11 @@ static int store_channel_results(struct run *r, size_t ch)
 	if (frf) {
 		spec_get_coherence(r->spec, ch, r->coh);
 		spec_get_h2(r->spec, ch, r->frf);
-		for (size_t k = 0; k < r->nb; k++) {
-			r->mag[k] = cabs(r->frf[k]);
-			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
-		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h2", "(m/s^2)/N",
-					     r->nb, df, r->mag, r->phase, r->coh)) < 0)
+		if ((rc = put_frf(r, name, "accelerance_h2", "(m/s^2)/N", 0)) < 0)
 			return rc;
 		spec_get_h1(r->spec, ch, r->frf);
-		for (size_t k = 0; k < r->nb; k++) {	/* receptance = H1 / (-omega^2) */
-			double w = 2.0 * M_PI * df * (double)k;
-			double complex x = k ? r->frf[k] / (-w * w) : NAN;
-
-			r->mag[k] = k ? cabs(x) : NAN;
-			r->phase[k] = k ? carg(x) * 180.0 / M_PI : NAN;
-		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "receptance_h1", "m/N", r->nb, df,
-					     r->mag, r->phase, r->coh)) < 0)
-			return rc;
-		for (size_t k = 0; k < r->nb; k++) {
-			r->mag[k] = cabs(r->frf[k]);
-			r->phase[k] = carg(r->frf[k]) * 180.0 / M_PI;
-		}
-		if ((rc = store_add_spectrum(r->st, r->run_id, name, "accelerance_h1", "(m/s^2)/N",
-					     r->nb, df, r->mag, r->phase, r->coh)) < 0)
+		if ((rc = put_frf(r, name, "receptance_h1", "m/N", 1)) < 0 ||
+		    (rc = put_frf(r, name, "accelerance_h1", "(m/s^2)/N", 0)) < 0)
 			return rc;
 	}
 	/* r->mag now holds the spectrum searched: |H1| with a force channel, else A */
@@ -382,7 +387,6 @@ static int store_run(struct run *r)
 {
 	const struct cfg *c = r->cfg;
 	struct store_run sr;
-	static char cfgtext[16384];
 	int rc;
 
 	memset(&sr, 0, sizeof(sr));
@@ -397,9 +401,9 @@ static int store_run(struct run *r)
 	sr.exp_decay = spec_get_decay_rate(r->spec);
 	sr.force_window = c->force_ch >= 0 ? c->an.force_window : 0;
 	sr.averages_target = c->an.averages;
-	if (cfg_format(c, cfgtext, sizeof(cfgtext)) < 0)
+	if (cfg_format(c, r->cfgtext, RUN_CFG_TEXT) < 0)
 		return -ENOSPC;
-	sr.config = cfgtext;
+	sr.config = r->cfgtext;
 	snprintf(sr.program_version, sizeof(sr.program_version), "impactd %s (%s)", IMPACTD_VERSION,
 		 IMPACTD_REV);
 

@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 struct ctx {
@@ -337,6 +338,93 @@ static void test_impactctl_errors(void **state)
 	assert_db_unchanged(c);
 }
 
+static long long scalar(const char *dbpath, const char *sql)
+{
+	sqlite3 *db;
+	sqlite3_stmt *st;
+	long long v;
+
+	assert_int_equal(sqlite3_open_v2(dbpath, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	if (sqlite3_prepare_v2(db, sql, -1, &st, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", sql, sqlite3_errmsg(db));
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	v = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+	return v;
+}
+
+/* averages = 3: the first three good hits are averaged, later good ones are not used. */
+static void test_averages_target(void **state)
+{
+	struct ctx *c = *state;
+	char file[1024], conf[1024], db[600];
+	char *argv[] = { impactd, "--replay", file, "--config", conf, "--db", db,
+			 "--set", "analysis.averages=3", NULL };
+
+	snprintf(file, sizeof(file), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	snprintf(db, sizeof(db), "%s/avg.db", c->dir);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	assert_int_equal(scalar(db, "SELECT accepted FROM runs"), 3);
+	assert_int_equal(scalar(db, "SELECT averages_target FROM runs"), 3);
+	/* hits at 0.5, 2.0 and 5.0 s are the three; 9.0, 10.5 and 12.0 s come after */
+	assert_int_equal(scalar(db, "SELECT count(*) FROM hits WHERE status = 'accepted'"
+				    " AND time_s < 5.1"), 3);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM hits WHERE reason = 'not_used'"
+				    " AND time_s > 8.9 AND time_s < 12.1"), 3);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM hits WHERE reason = 'double_hit'"), 1);
+}
+
+/* The stored hash is the SHA-256 that sha256sum computes. */
+static void test_source_hash(void **state)
+{
+	struct ctx *c = *state;
+	char file[1024], out[600], *t;
+	char *argv[] = { "/usr/bin/sha256sum", file, NULL };
+	sqlite3 *db;
+	sqlite3_stmt *st;
+
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(out, sizeof(out), "%s/sum", c->dir);
+	assert_int_equal(h_run(argv, out, NULL), 0);
+	t = h_slurp(out);
+	assert_int_equal(sqlite3_open_v2(c->db, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(db, "SELECT source_sha256, source FROM runs WHERE id = 1", -1, &st, NULL);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_memory_equal(sqlite3_column_text(st, 0), t, 64);
+	assert_string_equal((const char *)sqlite3_column_text(st, 1), file);
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+	free(t);
+}
+
+/* --realtime paces delivery at the file's rate: a 2 s file takes about 2 s. */
+static void test_realtime_pacing(void **state)
+{
+	struct ctx *c = *state;
+	char file[600], db[600];
+	char *argv[] = { impactd, "--replay", file, "--db", db, "--realtime", NULL };
+	struct timespec t0, t1;
+	double dt;
+
+	snprintf(file, sizeof(file), "%s/two_seconds.wav", c->dir);
+	snprintf(db, sizeof(db), "%s/rt.db", c->dir);
+	write_wav(file, 2, 2 * 51200, 51200, -1);
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	dt = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+	if (dt < 1.95 || dt > 4.0)
+		fail_msg("--realtime replay of 2 s took %.3f s", dt);
+	argv[5] = NULL;		/* and without it, much faster than real time */
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	dt = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+	assert_true(dt < 1.5);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -345,6 +433,9 @@ int main(void)
 		cmocka_unit_test(test_bad_configuration),
 		cmocka_unit_test(test_impactctl_contract),
 		cmocka_unit_test(test_impactctl_errors),
+		cmocka_unit_test(test_averages_target),
+		cmocka_unit_test(test_source_hash),
+		cmocka_unit_test(test_realtime_pacing),
 	};
 
 	return cmocka_run_group_tests_name("cli", tests, setup, teardown);

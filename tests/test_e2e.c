@@ -125,11 +125,12 @@ struct listed {
 	int n;
 	double f[512];
 	int anti[512];
+	double zeta[512];	/* NaN when null */
 };
 
 static void list_peaks(sqlite3 *db, int64_t run, const char *ch, struct listed *l)
 {
-	sqlite3_stmt *st = q(db, "SELECT frequency_hz, kind = 'antiresonance' FROM peaks"
+	sqlite3_stmt *st = q(db, "SELECT frequency_hz, kind = 'antiresonance', damping_ratio FROM peaks"
 				 " WHERE run_id = ? AND channel = ? ORDER BY frequency_hz");
 
 	l->n = 0;
@@ -137,6 +138,7 @@ static void list_peaks(sqlite3 *db, int64_t run, const char *ch, struct listed *
 	sqlite3_bind_text(st, 2, ch, -1, SQLITE_STATIC);
 	while (sqlite3_step(st) == SQLITE_ROW && l->n < 512) {
 		l->f[l->n] = sqlite3_column_double(st, 0);
+		l->zeta[l->n] = sqlite3_column_type(st, 2) == SQLITE_NULL ? NAN : sqlite3_column_double(st, 2);
 		l->anti[l->n++] = sqlite3_column_int(st, 1);
 	}
 	sqlite3_finalize(st);
@@ -188,7 +190,8 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 		}
 	F0 /= nacc;
 
-	int need = 0, found_modes = 0, anti_truth = 0, anti_found = 0;
+	int need = 0, found_modes = 0, anti_truth = 0, anti_found = 0, zeta_n = 0;
+	double zeta_worst = 0;
 
 	for (int c = 0; c < fx->nch; c++) {
 		double floor_ = 0;
@@ -202,16 +205,30 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 		list_peaks(db, run, fx->ch[c], &l);
 		for (int m = 0; m < fx->nm; m++) {
 			double tol = fmax(0.003 * fx->m[m].f, df), best = INFINITY;
+			int at = 0;
 
 			if (!fx->m[m].visible[c])
 				continue;
 			vis[nv++] = m;
 			need++;
 			for (int i = 0; i < l.n; i++)
-				if (!l.anti[i] && fabs(l.f[i] - fx->m[m].f) < best)
+				if (!l.anti[i] && fabs(l.f[i] - fx->m[m].f) < best) {
 					best = fabs(l.f[i] - fx->m[m].f);
-			if (best <= tol)
+					at = i;
+				}
+			if (best <= tol) {
 				found_modes++;
+				/* damping, corrected for the window: within 25 % where resolved */
+				if (!isnan(l.zeta[at])) {
+					double err = fabs(l.zeta[at] - fx->m[m].zeta) / fx->m[m].zeta;
+
+					zeta_n++;
+					zeta_worst = fmax(zeta_worst, err);
+					if (err > 0.25)
+						fail_msg("%s [%s]: mode %s damping %.5f, true %.5f", fx->output,
+							 fx->ch[c], fx->m[m].id, l.zeta[at], fx->m[m].zeta);
+				}
+			}
 			else
 				fail_msg("%s [%s]: mode %s at %.1f Hz not found (nearest peak %.2f Hz away)",
 					 fx->output, fx->ch[c], fx->m[m].id, fx->m[m].f, best);
@@ -263,8 +280,8 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 	assert_int_equal(found_modes, need);
 	if (anti_truth > 0 && 3 * anti_found < 2 * anti_truth)
 		fail_msg("%s: only %d of %d antiresonances found", fx->output, anti_found, anti_truth);
-	printf("    %s: %d/%d modes, %d/%d antiresonances\n", fx->output, found_modes, need,
-	       anti_found, anti_truth);
+	printf("    %s: %d/%d modes, %d/%d antiresonances, %d damping ratios (worst %.0f %%)\n",
+	       fx->output, found_modes, need, anti_found, anti_truth, zeta_n, 100 * zeta_worst);
 }
 
 static void check_fixture(struct ctx *c, const char *name)
