@@ -16,6 +16,8 @@
 
 #include <stddef.h>
 
+#include "wheel.h"
+
 #define CFG_MAX_CHANNELS 16
 #define CFG_NAME_MAX 32
 #define CFG_PATH_MAX 1024
@@ -40,18 +42,6 @@ struct cfg_channel {
 	int line;			/* config line of its section (0 = default) */
 };
 
-struct cfg_wheel {
-	double radius;			/* mean tread radius r [m] */
-	double tread_width;		/* axial width b of the tread section [m] */
-	double tread_thickness;		/* radial thickness h of the tread section [m] */
-	double web_thickness;		/* average disc thickness d [m] */
-	double youngs_modulus;		/* E [Pa] */
-	double poisson_ratio;		/* nu, 0 < nu < 0.5 */
-	double density;			/* rho [kg/m^3] */
-	double hub_mass;		/* M_b, hub + 1/3 axle [kg] */
-	double loss_factor;		/* structural damping eta of every mode */
-	int modes;			/* highest mode number n computed, >= 2 */
-};
 
 struct cfg {
 	char origin[CFG_PATH_MAX];	/* file the values came from, or "<defaults>" */
@@ -90,7 +80,7 @@ struct cfg {
 		char db[CFG_PATH_MAX];		/* SQLite database path */
 	} store;
 
-	struct cfg_wheel wheel;
+	struct wheel_params wheel;		/* [wheel]: the ring model (wheel.h) */
 
 	int force_ch;				/* position of the force channel in ch[], or -1 */
 	int set_line[64];			/* private: line each scalar key was set on (0 = default) */

@@ -118,17 +118,7 @@ int cfg_defaults(struct cfg *c)
 	c->an.fmax = 5000;
 	c->an.peak_prominence_db = 6;
 	snprintf(c->store.db, sizeof(c->store.db), "impactd.db");
-	/* wheel: model-notes.md section 1 */
-	c->wheel.radius = 0.42;
-	c->wheel.tread_width = 0.135;
-	c->wheel.tread_thickness = 0.075;
-	c->wheel.web_thickness = 0.020;
-	c->wheel.youngs_modulus = 2.1e11;
-	c->wheel.poisson_ratio = 0.3;
-	c->wheel.density = 7850;
-	c->wheel.hub_mass = 273;
-	c->wheel.loss_factor = 0.005;
-	c->wheel.modes = 6;
+	wheel_defaults(&c->wheel);	/* model-notes.md section 1 */
 	c->force_ch = -1;
 	return cfg_finish(c);
 }
