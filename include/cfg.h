@@ -100,6 +100,12 @@ int cfg_defaults(struct cfg *c);
 int cfg_load(struct cfg *c, const char *path);
 
 /*
+ * The same from INI text (a stored snapshot); origin names it in messages.
+ * Returns 0, -EINVAL (logged) or -ENOMEM.
+ */
+int cfg_load_text(struct cfg *c, const char *text, const char *origin);
+
+/*
  * Apply one "section.key=value" override on top of c (for --set), then
  * validate. "channel NAME.key" addresses a channel. Returns 0 or -EINVAL
  * (logged, naming the override).

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 1
+#define STORE_SCHEMA_VERSION 2
 
 struct store;
 
@@ -73,6 +73,15 @@ struct store_peak {
 	double prominence_db;
 };
 
+/* A natural frequency the wheel model predicts for the run's wheel. */
+struct store_prediction {
+	bool axial;			/* axial, else radial */
+	int n;				/* mode number */
+	bool hub;			/* radial first mode coupled with the hub (model ring_hub) */
+	bool torsion;			/* axial: the torsion branch, else bending */
+	double frequency_hz;
+};
+
 /*
  * Open (RW: create and migrate) the database at path. RO opens read-only and
  * refuses a database it did not create. Returns 0, or -ENOENT, -EACCES,
@@ -100,6 +109,7 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 		       const char *unit, size_t nb, double df, const double *mag,
 		       const double *phase_deg, const double *coherence);
 int store_add_peak(struct store *st, int64_t run, const struct store_peak *p);
+int store_add_prediction(struct store *st, int64_t run, const struct store_prediction *p);
 /* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);
 /* Roll back the open run. */
@@ -112,6 +122,7 @@ typedef int (*store_run_cb)(void *ctx, const struct store_run *r);
 typedef int (*store_hit_cb)(void *ctx, const struct store_hit *h);
 typedef int (*store_peak_cb)(void *ctx, const struct store_peak *p);
 typedef int (*store_line_cb)(void *ctx, double f, double mag, double phase_deg, double coherence);
+typedef int (*store_prediction_cb)(void *ctx, const struct store_prediction *p);
 
 /* Every run, by id. Returns 0, the callback's non-zero value, or <0. */
 int store_foreach_run(struct store *st, store_run_cb cb, void *ctx);
@@ -129,6 +140,8 @@ int store_foreach_peak(struct store *st, int64_t run, const char *channel, store
 /* Lines of one spectrum with flo <= f <= fhi; NaN phase/coherence = null. */
 int store_foreach_line(struct store *st, int64_t run, const char *channel, const char *quantity,
 		       double flo, double fhi, store_line_cb cb, void *ctx);
+/* Predictions of a run: radial first, by frequency. */
+int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx);
 /* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */
 int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity);
 

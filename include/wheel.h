@@ -92,6 +92,23 @@ double complex wheel_axial_delta(const struct wheel_params *p, int n, double ome
  */
 double complex wheel_axial_receptance(const struct wheel_params *p, double theta, double f);
 
+/* One predicted natural frequency. */
+struct wheel_mode {
+	int axial;		/* 1 axial, 0 radial */
+	int n;			/* mode number */
+	int hub;		/* radial n = 1 coupled with the hub (eqs. 14-16) */
+	int torsion;		/* axial: the torsion branch (else bending) */
+	double frequency;	/* [Hz] */
+};
+
+/*
+ * Every natural frequency the model predicts up to p->modes: radial ring
+ * modes n = 1..modes, the hub-coupled first mode, axial bending n = 2..modes
+ * (n = 1 is the rigid rocking at 0 Hz) and axial torsion n = 1..modes.
+ * out: caller-owned [size: max]; returns the count written (<= max).
+ */
+int wheel_predict(const struct wheel_params *p, struct wheel_mode *out, int max);
+
 /*
  * Set the parameter named key (the [wheel] key names: radius, tread_width,
  * tread_thickness, web_thickness, youngs_modulus, poisson_ratio, density,

@@ -435,28 +435,49 @@ int cfg_finish(struct cfg *c)
 	return 0;
 }
 
-int cfg_load(struct cfg *c, const char *path)
+/* Defaults, then the INI text of fp on top (named origin in messages), then validation. */
+static int cfg_load_stream(struct cfg *c, FILE *fp, const char *origin)
 {
-	struct parse p = { .c = c, .file = path };
+	struct parse p = { .c = c, .file = origin, .fp = fp };
 	int rc;
 
 	cfg_defaults(c);
-	snprintf(c->origin, sizeof(c->origin), "%s", path);
-	p.fp = fopen(path, "r");
-	if (p.fp == NULL) {
+	snprintf(c->origin, sizeof(c->origin), "%s", origin);
+	rc = ini_parse_stream(reader, &p, handler, &p);
+	if (p.failed)
+		return -EINVAL;
+	if (rc != 0) {
+		log_err("%s:%d: syntax error (expected [section] or key = value)", origin, rc);
+		return -EINVAL;
+	}
+	return cfg_finish(c);
+}
+
+int cfg_load(struct cfg *c, const char *path)
+{
+	FILE *fp = fopen(path, "r");
+	int rc;
+
+	if (fp == NULL) {
 		rc = -errno;
 		log_err("%s: cannot read configuration: %s", path, strerror(errno));
 		return rc;
 	}
-	rc = ini_parse_stream(reader, &p, handler, &p);
-	fclose(p.fp);
-	if (p.failed)
-		return -EINVAL;
-	if (rc != 0) {
-		log_err("%s:%d: syntax error (expected [section] or key = value)", path, rc);
-		return -EINVAL;
-	}
-	return cfg_finish(c);
+	rc = cfg_load_stream(c, fp, path);
+	fclose(fp);
+	return rc;
+}
+
+int cfg_load_text(struct cfg *c, const char *text, const char *origin)
+{
+	FILE *fp = fmemopen((void *)text, strlen(text), "r");
+	int rc;
+
+	if (fp == NULL)
+		return -ENOMEM;
+	rc = cfg_load_stream(c, fp, origin);
+	fclose(fp);
+	return rc;
 }
 
 int cfg_set(struct cfg *c, const char *assignment)

@@ -5,7 +5,9 @@
  * and prints through report.c. Exit status: 0, 1 when the query failed
  * (no such run, channel or quantity; a foreign file), 2 for bad usage.
  */
+#include "cfg.h"
 #include "log.h"
+#include "model.h"
 #include "report.h"
 #include "store.h"
 
@@ -23,6 +25,11 @@ static void usage(FILE *f)
 	      "       impactctl --db F peaks RUN [--json|--csv]\n"
 	      "       impactctl --db F spectrum RUN --channel NAME [--quantity Q]\n"
 	      "                 [--band LO:HI] [--csv|--json]\n"
+	      "       impactctl --db F compare RUN [--tolerance PCT] [--json]\n"
+	      "       impactctl model [--config F] [--json|--csv]\n"
+	      "       impactctl model --receptance radial|axial [--theta DEG] [--band LO:HI]\n"
+	      "                 [--step HZ] [--csv|--json]\n"
+	      "       impactctl model --sweep KEY=LO:HI:STEP [--json|--csv]\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
 }
@@ -40,6 +47,45 @@ static int parse_run(const char *s, int64_t *out)
 	}
 	*out = v;
 	return 0;
+}
+
+/* A finite number from the whole of s, or an error naming the option. */
+static int parse_num(const char *opt, const char *s, double *v)
+{
+	char *end;
+
+	*v = strtod(s, &end);
+	if (end == s || *end || !isfinite(*v)) {
+		log_err("%s %s: not a number", opt, s);
+		return -EINVAL;
+	}
+	return 0;
+}
+
+/* KEY=LO:HI:STEP */
+static int parse_sweep(const char *s, char *key, size_t len, double *lo, double *hi, double *step)
+{
+	const char *eq = strchr(s, '=');
+	char *end;
+
+	if (eq == NULL || (size_t)(eq - s) >= len || eq == s)
+		goto bad;
+	memcpy(key, s, (size_t)(eq - s));
+	key[eq - s] = '\0';
+	*lo = strtod(eq + 1, &end);
+	if (end == eq + 1 || *end != ':')
+		goto bad;
+	*hi = strtod(end + 1, &end);
+	if (*end != ':')
+		goto bad;
+	*step = strtod(end + 1, &end);
+	if (*end || !(*step > 0) || !(*hi >= *lo) || (*hi - *lo) / *step > 100000)
+		goto bad;
+	return 0;
+bad:
+	log_err("--sweep %s: expected KEY=LO:HI:STEP with LO <= HI and STEP > 0 "
+		"(at most 100000 steps)", s);
+	return -EINVAL;
 }
 
 static int parse_band(const char *s, double *lo, double *hi)
@@ -68,6 +114,12 @@ int main(int argc, char **argv)
 		{ "channel", required_argument, NULL, 'C' },
 		{ "quantity", required_argument, NULL, 'q' },
 		{ "band", required_argument, NULL, 'b' },
+		{ "config", required_argument, NULL, 'f' },
+		{ "receptance", required_argument, NULL, 'R' },
+		{ "theta", required_argument, NULL, 't' },
+		{ "step", required_argument, NULL, 'S' },
+		{ "sweep", required_argument, NULL, 'w' },
+		{ "tolerance", required_argument, NULL, 'T' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
@@ -76,8 +128,10 @@ int main(int argc, char **argv)
 		"force_spectrum",
 	};
 	const char *db = NULL, *channel = NULL, *quantity = NULL, *cmd;
+	const char *config = NULL, *receptance = NULL, *sweep = NULL;
 	enum report_fmt fmt = REPORT_TABLE;
-	double lo = 0, hi = INFINITY;
+	double lo = 0, hi = INFINITY, theta = 0, step = 1, tol = 5;
+	int band = 0;
 	struct store *st;
 	int64_t run = 0;
 	int opt, rc;
@@ -93,6 +147,26 @@ int main(int argc, char **argv)
 		case 'b':
 			if (parse_band(optarg, &lo, &hi) < 0)
 				return 2;
+			band = 1;
+			break;
+		case 'f': config = optarg; break;
+		case 'R': receptance = optarg; break;
+		case 'w': sweep = optarg; break;
+		case 't':
+			if (parse_num("--theta", optarg, &theta) < 0)
+				return 2;
+			break;
+		case 'S':
+			if (parse_num("--step", optarg, &step) < 0 || !(step > 0)) {
+				log_err("--step %s: must be a frequency step > 0 Hz", optarg);
+				return 2;
+			}
+			break;
+		case 'T':
+			if (parse_num("--tolerance", optarg, &tol) < 0 || !(tol > 0 && tol < 100)) {
+				log_err("--tolerance %s: must be a percentage between 0 and 100", optarg);
+				return 2;
+			}
 			break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
@@ -103,8 +177,44 @@ int main(int argc, char **argv)
 		return 2;
 	}
 	cmd = argv[optind++];
+	if (strcmp(cmd, "model") == 0) {
+		static struct cfg c;
+		char key[64];
+		double slo, shi, sstep;
+
+		if (optind < argc) {
+			log_err("unexpected argument '%s'", argv[optind]);
+			return 2;
+		}
+		if ((config ? cfg_load(&c, config) : cfg_defaults(&c)) < 0)
+			return 2;
+		if (sweep) {
+			if (parse_sweep(sweep, key, sizeof(key), &slo, &shi, &sstep) < 0)
+				return 2;
+			return model_print_sweep(&c.wheel, key, slo, shi, sstep, fmt, stdout) < 0 ? 2 : 0;
+		}
+		if (receptance) {
+			int axial = strcmp(receptance, "axial") == 0;
+
+			if (!axial && strcmp(receptance, "radial") != 0) {
+				log_err("--receptance %s: radial or axial", receptance);
+				return 2;
+			}
+			if (!band) {		/* the paper's Fig. 8 range */
+				lo = 100;
+				hi = 5000;
+			}
+			if (!(lo > 0) || (hi - lo) / step > 1e7) {
+				log_err("--band: the receptance needs 0 < LO, and at most 1e7 steps");
+				return 2;
+			}
+			return model_print_receptance(&c.wheel, axial, theta * M_PI / 180, lo, hi, step,
+						      fmt == REPORT_TABLE ? REPORT_CSV : fmt, stdout) < 0 ? 2 : 0;
+		}
+		return model_print_modes(&c.wheel, fmt, stdout) < 0 ? 1 : 0;
+	}
 	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
-	    strcmp(cmd, "spectrum") != 0) {
+	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0) {
 		log_err("unknown command '%s'", cmd);
 		usage(stderr);
 		return 2;
@@ -150,6 +260,8 @@ int main(int argc, char **argv)
 		rc = report_impacts(st, run, fmt, stdout);
 	else if (strcmp(cmd, "peaks") == 0)
 		rc = report_peaks(st, run, fmt, stdout);
+	else if (strcmp(cmd, "compare") == 0)
+		rc = model_compare(st, run, tol / 100, fmt, stdout);
 	else
 		rc = report_spectrum(st, run, channel, quantity, lo, hi, fmt, stdout);
 	store_close(st);

@@ -2,6 +2,7 @@
  * report.c - stored runs as tables, JSON or CSV (see report.h).
  */
 #include "report.h"
+#include "json.h"
 #include "log.h"
 #include "store.h"
 
@@ -14,38 +15,6 @@ struct ctx {
 	enum report_fmt fmt;
 	int n;			/* rows written */
 };
-
-/* ---- JSON helpers ---------------------------------------------------- */
-
-static void json_str(FILE *out, const char *s)
-{
-	fputc('"', out);
-	for (const unsigned char *p = (const unsigned char *)s; *p; p++) {
-		if (*p == '"' || *p == '\\')
-			fprintf(out, "\\%c", *p);
-		else if (*p < 0x20)
-			fprintf(out, "\\u%04x", *p);
-		else
-			fputc(*p, out);
-	}
-	fputc('"', out);
-}
-
-static void json_num(FILE *out, double v)
-{
-	if (isfinite(v))
-		fprintf(out, "%.10g", v);
-	else
-		fputs("null", out);
-}
-
-static void json_str_or_null(FILE *out, const char *s)
-{
-	if (s)
-		json_str(out, s);
-	else
-		fputs("null", out);
-}
 
 /* A JSON list opens with '['; a table with no rows says so. */
 static void list_begin(const struct ctx *c)

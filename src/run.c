@@ -17,6 +17,7 @@
 #include "ring.h"
 #include "spec.h"
 #include "store.h"
+#include "wheel.h"
 
 #include <errno.h>
 #include <math.h>
@@ -34,6 +35,7 @@
 #define RUN_IDLE_US 500			/* consumer's nap on an empty ring: lets a batch gather */
 #define RUN_MAX_PEAKS 512		/* per channel */
 #define RUN_CFG_TEXT 16384		/* bytes of configuration snapshot */
+#define RUN_MAX_PREDICTIONS 1024	/* wheel model modes stored per run (modes <= 200: 3 per n) */
 
 struct hit_rec {
 	int64_t frame;
@@ -439,6 +441,21 @@ static int store_run(struct run *r)
 		for (size_t i = 0; i < r->nch; i++)
 			if ((rc = store_channel_results(r, i)) < 0)
 				goto fail;
+	/* the wheel model's predictions, from this run's [wheel] section */
+	{
+		struct wheel_mode m[RUN_MAX_PREDICTIONS];
+		int nm = wheel_predict(&c->wheel, m, RUN_MAX_PREDICTIONS);
+
+		for (int i = 0; i < nm; i++) {
+			struct store_prediction sp = {
+				.axial = m[i].axial, .n = m[i].n, .hub = m[i].hub,
+				.torsion = m[i].torsion, .frequency_hz = m[i].frequency,
+			};
+
+			if ((rc = store_add_prediction(r->st, r->run_id, &sp)) < 0)
+				goto fail;
+		}
+	}
 	return store_commit_run(r->st, r->run_id, r->accepted, r->rejected);
 fail:
 	store_abort_run(r->st);

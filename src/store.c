@@ -98,10 +98,25 @@ static const char schema_v1[] =
 	" prominence_db REAL NOT NULL) STRICT;"
 	"CREATE INDEX peaks_run ON peaks(run_id, channel, frequency_hz);";
 
+/* Version 2: the wheel model's predictions, stored with every run. */
+static const char schema_v2[] =
+	"CREATE TABLE predictions ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" direction TEXT NOT NULL CHECK (direction IN ('radial', 'axial')),"
+	" n INTEGER NOT NULL,"
+	" model TEXT NOT NULL CHECK (model IN ('ring', 'ring_hub')),"
+	" branch TEXT CHECK (branch IN ('bending', 'torsion')),"
+	" frequency_hz REAL NOT NULL) STRICT;"
+	"CREATE INDEX predictions_run ON predictions(run_id, direction, frequency_hz);";
+
+/* migrations[v] takes a database from user_version v to v + 1 */
+static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2 };
+
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
+	Q_PRED_INS,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
-	Q_LINE_SEL, Q_LINE_HAS, Q_COUNT
+	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_COUNT
 };
 
 static const char *const sql[Q_COUNT] = {
@@ -116,6 +131,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_SPEC_INS] = "INSERT INTO spectra (run_id, channel, quantity, df_hz, unit) VALUES (?,?,?,?,?)",
 	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
 	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
+	[Q_PRED_INS] = "INSERT INTO predictions VALUES (?,?,?,?,?,?)",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version"
@@ -138,6 +154,9 @@ static const char *const sql[Q_COUNT] = {
 		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
 		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.bin",
 	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
+	[Q_PRED_SEL] = "SELECT direction = 'axial', n, model = 'ring_hub', branch = 'torsion',"
+		       " frequency_hz FROM predictions WHERE run_id = ?"
+		       " ORDER BY direction DESC, frequency_hz",
 };
 
 struct store {
@@ -220,19 +239,28 @@ static int migrate(struct store *st)
 	if (version == STORE_SCHEMA_VERSION)
 		return 0;
 	if (st->mode == STORE_RO) {
-		log_err("%s: not an impactd database (no schema)", st->path);
+		if (version == 0)
+			log_err("%s: not an impactd database (no schema)", st->path);
+		else
+			log_err("%s: schema version %d is older than this program's (%d): "
+				"store a run with impactd to upgrade it", st->path, version,
+				STORE_SCHEMA_VERSION);
 		return -EPROTO;
 	}
-	/* version 0: a new database */
+	/* one transaction: the database is at the new version or untouched */
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
+	for (int v = version; v < STORE_SCHEMA_VERSION; v++)
+		if ((rc = exec(st, migrations[v])) < 0)
+			goto fail;
 	snprintf(buf, sizeof(buf), "PRAGMA application_id = %d; PRAGMA user_version = %d;",
 		 STORE_APP_ID, STORE_SCHEMA_VERSION);
-	if ((rc = exec(st, schema_v1)) < 0 || (rc = exec(st, buf)) < 0) {
-		sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
-		return rc;
-	}
+	if ((rc = exec(st, buf)) < 0)
+		goto fail;
 	return exec(st, "COMMIT");
+fail:
+	sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+	return rc;
 }
 
 int store_open(struct store **out, const char *path, enum store_mode mode)
@@ -270,7 +298,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
 	for (int i = 0; i < Q_COUNT; i++) {
-		if (mode == STORE_RO && i <= Q_PEAK_INS)
+		if (mode == STORE_RO && i <= Q_PRED_INS)
 			continue;
 		rc = sqlite3_prepare_v3(st->db, sql[i], -1, SQLITE_PREPARE_PERSISTENT, &st->q[i], NULL);
 		if (rc != SQLITE_OK) {
@@ -449,6 +477,20 @@ int store_add_peak(struct store *st, int64_t run, const struct store_peak *p)
 	bind_real_or_null(q, 7, p->coherence);
 	sqlite3_bind_double(q, 8, p->prominence_db);
 	return step_done(st, q, "cannot store a peak");
+}
+
+int store_add_prediction(struct store *st, int64_t run, const struct store_prediction *p)
+{
+	sqlite3_stmt *q = st->q[Q_PRED_INS];
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_text(q, 2, p->axial ? "axial" : "radial", -1, SQLITE_STATIC);
+	sqlite3_bind_int(q, 3, p->n);
+	sqlite3_bind_text(q, 4, p->hub ? "ring_hub" : "ring", -1, SQLITE_STATIC);
+	if (p->axial)
+		sqlite3_bind_text(q, 5, p->torsion ? "torsion" : "bending", -1, SQLITE_STATIC);
+	sqlite3_bind_double(q, 6, p->frequency_hz);
+	return step_done(st, q, "cannot store a prediction");
 }
 
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected)
@@ -649,6 +691,24 @@ int store_foreach_line(struct store *st, int64_t run, const char *channel, const
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW)
 		stop = cb(ctx, sqlite3_column_double(q, 0), sqlite3_column_double(q, 1),
 			  real_col(q, 2), real_col(q, 3));
+	return read_end(st, q, rc, stop);
+}
+
+int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx)
+{
+	sqlite3_stmt *q = st->q[Q_PRED_SEL];
+	int rc, stop = 0;
+
+	sqlite3_bind_int64(q, 1, run);
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+		struct store_prediction p = {
+			.axial = sqlite3_column_int(q, 0) != 0, .n = sqlite3_column_int(q, 1),
+			.hub = sqlite3_column_int(q, 2) != 0, .torsion = sqlite3_column_int(q, 3) != 0,
+			.frequency_hz = sqlite3_column_double(q, 4),
+		};
+
+		stop = cb(ctx, &p);
+	}
 	return read_end(st, q, rc, stop);
 }
 

@@ -193,6 +193,27 @@ double complex wheel_axial_receptance(const struct wheel_params *p, double theta
 	return a;
 }
 
+int wheel_predict(const struct wheel_params *p, struct wheel_mode *out, int max)
+{
+	int k = 0;
+
+	for (int n = 1; n <= p->modes && k < max; n++)
+		out[k++] = (struct wheel_mode){ 0, n, 0, 0, wheel_radial_frequency(p, n) };
+	if (k < max)
+		out[k++] = (struct wheel_mode){ 0, 1, 1, 0, wheel_hub_frequency(p) };
+	for (int n = 1; n <= p->modes; n++) {
+		double bend, tors;
+
+		if (wheel_axial_frequencies(p, n, &bend, &tors) < 0)
+			continue;
+		if (n >= 2 && k < max)
+			out[k++] = (struct wheel_mode){ 1, n, 0, 0, bend };
+		if (k < max)
+			out[k++] = (struct wheel_mode){ 1, n, 0, 1, tors };
+	}
+	return k;
+}
+
 int wheel_set(struct wheel_params *p, const char *key, double value)
 {
 	static const struct { const char *name; size_t off; } keys[] = {

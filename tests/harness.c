@@ -165,6 +165,10 @@ static int fix_handler(void *user, const char *sec, const char *key, const char 
 			m->f = atof(val);
 		else if (!strcmp(key, "damping"))
 			m->zeta = atof(val);
+		else if (!strcmp(key, "predicted"))
+			snprintf(m->predicted, sizeof(m->predicted), "%s", val);
+		else if (!strcmp(key, "offset_percent"))
+			m->offset_percent = atof(val);
 		else if (!strcmp(key, "visible")) {
 			char buf[256], *tok, *save;
 

@@ -53,6 +53,8 @@ struct h_mode {
 	double f, zeta;
 	double res[H_MAXC];	/* by channel position in the spec */
 	int visible[H_MAXC];
+	char predicted[64];	/* "radial 2 ring": the prediction it stands for, or "" */
+	double offset_percent;	/* its offset from that prediction */
 };
 
 struct h_hit {

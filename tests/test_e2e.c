@@ -147,9 +147,10 @@ static void list_peaks(sqlite3 *db, int64_t run, const char *ch, struct listed *
 /*
  * The analytic amplitude spectrum of channel c at f [Hz] for a hit of peak
  * force F0 [N]: |F0 P(f) H(f)|, with H the accelerance of the modes and P
- * the transform of the unit half-sine pulse [s]: (m/s^2)/Hz.
+ * the transform of the unit half-sine pulse [s]: (m/s^2)/Hz. With frf set,
+ * |H(f)| alone: what the peak search sees with a hammer.
  */
-static double analytic(const struct h_fix *fx, int c, double f, double F0)
+static double analytic(const struct h_fix *fx, int c, double f, double F0, int frf)
 {
 	double w = 2 * M_PI * f, T = fx->h[0].width;
 	double complex h = 0, P;
@@ -160,7 +161,7 @@ static double analytic(const struct h_fix *fx, int c, double f, double F0)
 		h += -w * w * fx->m[m].res[c] / (w0 * w0 - w * w + 2 * I * fx->m[m].zeta * w0 * w);
 	}
 	P = M_PI * T * (1 + cexp(-I * w * T)) / (M_PI * M_PI - w * w * T * T);
-	return cabs(F0 * P * h);
+	return frf ? cabs(h) : cabs(F0 * P * h);
 }
 
 /*
@@ -178,7 +179,7 @@ static double noise_level(const struct h_fix *fx, int c, double a, long block)
 }
 
 static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double df, double decay,
-			long block)
+			long block, int frf)
 {
 	double F0 = 0;
 	int nacc = 0;
@@ -249,7 +250,7 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 		/* antiresonances: the analytic minimum between neighbouring visible modes */
 		for (int a = 0; a + 1 < nv; a++) {
 			double f1 = fx->m[vis[a]].f, f2 = fx->m[vis[a + 1]].f, fmin_ = 0, vmin = INFINITY;
-			double top;
+			double top, fa, fb;
 
 			if (f2 < f1) {
 				double t = f1;
@@ -257,24 +258,43 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 				f2 = t;
 			}
 			for (double f = f1 + 0.5; f < f2 - 0.5; f += 0.05) {
-				double v = analytic(fx, c, f, F0);
+				double v = analytic(fx, c, f, F0, frf);
 
 				if (v < vmin) {
 					vmin = v;
 					fmin_ = f;
 				}
 			}
-			top = fmin(analytic(fx, c, f1, F0), analytic(fx, c, f2, F0));
+			top = fmin(analytic(fx, c, f1, F0, frf), analytic(fx, c, f2, F0, frf));
 			if (20 * log10(top / vmin) < 12)
 				continue;	/* no real antiresonance there */
-			if (vmin < floor_ * pow(10, 10 / 20.0))
-				continue;	/* buried in the noise: not observable */
+			/* observable: the response there stands 10 dB above the noise */
+			if (analytic(fx, c, fmin_, F0, 0) < floor_ * pow(10, 10 / 20.0))
+				continue;
+			/*
+			 * Where the level stays within 1 dB of the minimum, averaging and
+			 * noise can put the measured minimum anywhere: a flat valley is
+			 * located only that well, a sharp zero much better.
+			 */
+			fa = fb = fmin_;
+			while (fa > f1 && analytic(fx, c, fa, F0, frf) <= vmin * pow(10, 1 / 20.0))
+				fa -= 0.05;
+			while (fb < f2 && analytic(fx, c, fb, F0, frf) <= vmin * pow(10, 1 / 20.0))
+				fb += 0.05;
 			anti_truth++;
-			for (int i = 0; i < l.n; i++)
-				if (l.anti[i] && fabs(l.f[i] - fmin_) <= fmax(0.01 * fmin_, 2 * df)) {
-					anti_found++;
-					break;
-				}
+			{
+				int hit = 0;
+				double tol = fmax(0.01 * fmin_, 2 * df);
+
+				for (int i = 0; i < l.n; i++)
+					if (l.anti[i] && l.f[i] >= fa - tol && l.f[i] <= fb + tol)
+						hit = 1;
+				anti_found += hit;
+				if (!hit)
+					printf("    %s [%s]: antiresonance at %.1f Hz (within 1 dB over"
+					       " %.1f-%.1f Hz) not found\n", fx->output, fx->ch[c], fmin_,
+					       fa, fb);
+			}
 		}
 	}
 	assert_int_equal(found_modes, need);
@@ -293,21 +313,24 @@ static void check_fixture(struct ctx *c, const char *name)
 	int64_t run;
 	double df, decay;
 	long block;
+	int frf;
 
 	h_fix_load(&fx, name);
 	snprintf(out, sizeof(out), "%s/%s.out", c->dir, name);
 	assert_int_equal(replay(name, fx.output, c->db, out), 0);
 	db = open_db(c->db);
 	run = last_run(db);
-	st = q(db, "SELECT sample_rate / block, exp_decay_per_s, block FROM runs WHERE id = ?");
+	st = q(db, "SELECT sample_rate / block, exp_decay_per_s, block, (SELECT count(*) FROM channels"
+		   " WHERE run_id = runs.id AND kind = 'force') FROM runs WHERE id = ?");
 	sqlite3_bind_int64(st, 1, run);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
 	df = sqlite3_column_double(st, 0);
 	decay = sqlite3_column_double(st, 1);
 	block = sqlite3_column_int(st, 2);
+	frf = sqlite3_column_int(st, 3);
 	sqlite3_finalize(st);
 	check_verdicts(db, run, &fx);
-	check_peaks(db, run, &fx, df, decay, block);
+	check_peaks(db, run, &fx, df, decay, block, frf);
 	sqlite3_close(db);
 }
 
@@ -315,6 +338,7 @@ static void test_fixture_2acc_51k2(void **s) { check_fixture(*s, "wheel_2acc_51k
 static void test_fixture_hammer_25k6(void **s) { check_fixture(*s, "wheel_hammer_25k6"); }
 static void test_fixture_hammer_float(void **s) { check_fixture(*s, "wheel_hammer_float_51k2"); }
 static void test_fixture_noisy(void **s) { check_fixture(*s, "wheel_noisy_2acc_25k6"); }
+static void test_fixture_model_offsets(void **s) { check_fixture(*s, "wheel_model_offsets"); }
 
 /* ---- determinism ------------------------------------------------------- */
 
@@ -424,6 +448,7 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_fixture_hammer_25k6, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_hammer_float, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_noisy, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_fixture_model_offsets, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_replay_is_bit_identical, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_flac, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_float_wav, setup, teardown),

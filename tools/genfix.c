@@ -127,7 +127,8 @@ static int handler(void *user, const char *sec, const char *key, const char *val
 			m->f = v;
 		else if (!strcmp(key, "damping"))
 			m->zeta = v;
-		else if (!strcmp(key, "visible"))
+		else if (!strcmp(key, "visible") || !strcmp(key, "predicted") ||
+			 !strcmp(key, "offset_percent"))
 			;	/* truth for the tests, not for the signal */
 		else if ((c = find_ch(s, key)) >= 0)
 			m->res[c] = v;
