@@ -115,6 +115,9 @@ static void test_errors_name_file_line_key(void **s)
 	expect_error("[wheel]\npoisson_ratio = 0.7\n", ":2:", "poisson_ratio");
 	expect_error("[wheel]\nmodes = 1\n", ":2:", "modes");
 	expect_error("[wheel]\nradius = -0.4\n", ":2:", "radius");
+	expect_error("[wheel]\n\ntread_thickness = 0\n", ":3:", "tread_thickness");
+	expect_error("[wheel]\nhub_mass = -1\n", ":2:", "hub_mass");
+	expect_error("[wheel]\nweb_thickness = thin\n", ":2:", "web_thickness");
 	expect_error("just text\n", ":1:", "syntax");
 }
 
