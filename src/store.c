@@ -82,7 +82,8 @@ static const char schema_v1[] =
 	" magnitude REAL NOT NULL,"
 	" phase_deg REAL,"
 	" coherence REAL,"
-	" PRIMARY KEY (spectrum_id, bin)) STRICT, WITHOUT ROWID;"
+	" PRIMARY KEY (spectrum_id, frequency_hz)) STRICT, WITHOUT ROWID;"
+	"CREATE INDEX spectra_quantity ON spectra(channel, quantity);"
 	"CREATE VIEW spectrum_lines AS"
 	" SELECT s.run_id, r.wheel, s.channel, s.quantity, b.frequency_hz, b.magnitude,"
 	" b.phase_deg, b.coherence"
@@ -109,8 +110,17 @@ static const char schema_v2[] =
 	" frequency_hz REAL NOT NULL) STRICT;"
 	"CREATE INDEX predictions_run ON predictions(run_id, direction, frequency_hz);";
 
+/* Version 3: the analysts' views (docs/schema.md). */
+static const char schema_v3[] =
+	"CREATE VIEW peak_list AS"
+	" SELECT p.run_id, r.wheel, p.channel, p.kind, p.frequency_hz, p.level_db, p.damping_ratio"
+	" FROM peaks p JOIN runs r ON r.id = p.run_id;"
+	"CREATE VIEW run_summary AS"
+	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected"
+	" FROM runs;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
-static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2 };
+static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3 };
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
@@ -152,7 +162,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_LINE_SEL] = "SELECT b.frequency_hz, b.magnitude, b.phase_deg, b.coherence"
 		       " FROM spectra s JOIN spectrum_bins b ON b.spectrum_id = s.id"
 		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
-		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.bin",
+		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.frequency_hz",
 	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
 	[Q_PRED_SEL] = "SELECT direction = 'axial', n, model = 'ring_hub', branch = 'torsion',"
 		       " frequency_hz FROM predictions WHERE run_id = ?"

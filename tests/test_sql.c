@@ -1,0 +1,138 @@
+/*
+ * test_sql.c - the SQL contract of docs/schema.md: the views have exactly
+ * their documented columns, and every example query of the document runs
+ * against a database made by impactd and answers with rows.
+ */
+#include "harness.h"
+
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *dir;
+static char db[600];
+
+static int replay(const char *name, const char *file, const char *wheel)
+{
+	char exe[512], path[1024], conf[1024];
+	char *argv[] = { exe, "--replay", path, "--config", conf, "--db", db, "--wheel",
+			 (char *)wheel, NULL };
+
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(path, sizeof(path), "%s/%s", GEN_DIR, file);
+	snprintf(conf, sizeof(conf), "%s/%s.conf", FIXTURE_DIR, name);
+	return h_run(argv, NULL, NULL);
+}
+
+static int setup(void **state)
+{
+	(void)state;
+	dir = h_tmpdir();
+	snprintf(db, sizeof(db), "%s/sql.db", dir);
+	if (replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", "W-17") != 0 ||
+	    replay("wheel_2acc_51k2", "wheel_2acc_51k2.flac", "W-17") != 0 ||
+	    replay("wheel_model_offsets", "wheel_model_offsets.wav", "W-18") != 0)
+		return -1;
+	return 0;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	h_rmdir(dir);
+	return 0;
+}
+
+static void test_view_columns(void **s)
+{
+	static const struct { const char *view, *cols; } v[] = {
+		{ "run_summary", "run_id,wheel,started_at,source,sample_rate,block,window,accepted,rejected" },
+		{ "spectrum_lines", "run_id,wheel,channel,quantity,frequency_hz,magnitude,phase_deg,coherence" },
+		{ "peak_list", "run_id,wheel,channel,kind,frequency_hz,level_db,damping_ratio" },
+	};
+	sqlite3 *d;
+
+	(void)s;
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	for (size_t i = 0; i < sizeof(v) / sizeof(v[0]); i++) {
+		char sql[128], got[512] = "";
+		sqlite3_stmt *st;
+
+		snprintf(sql, sizeof(sql), "SELECT * FROM %s LIMIT 1", v[i].view);
+		assert_int_equal(sqlite3_prepare_v2(d, sql, -1, &st, NULL), SQLITE_OK);
+		for (int c = 0; c < sqlite3_column_count(st); c++) {
+			strcat(got, c ? "," : "");
+			strcat(got, sqlite3_column_name(st, c));
+		}
+		assert_string_equal(got, v[i].cols);
+		assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+		sqlite3_finalize(st);
+	}
+	sqlite3_close(d);
+}
+
+static void test_documented_queries(void **s)
+{
+	char path[1024], *doc, *p;
+	sqlite3 *d;
+	int queries = 0;
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/../docs/schema.md", FIXTURE_DIR);
+	doc = h_slurp(path);
+	assert_non_null(doc);
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	for (p = strstr(doc, "```sql\n"); p; p = strstr(p, "```sql\n")) {
+		char *q = p + 7, *end = strstr(q, "```");
+		sqlite3_stmt *st;
+		int rows = 0, rc;
+
+		assert_non_null(end);
+		*end = '\0';
+		if (sqlite3_prepare_v2(d, q, -1, &st, NULL) != SQLITE_OK)
+			fail_msg("docs/schema.md query does not prepare: %s\n%s", sqlite3_errmsg(d), q);
+		while ((rc = sqlite3_step(st)) == SQLITE_ROW)
+			rows++;
+		if (rc != SQLITE_DONE)
+			fail_msg("docs/schema.md query fails: %s\n%s", sqlite3_errmsg(d), q);
+		sqlite3_finalize(st);
+		if (rows == 0)
+			fail_msg("docs/schema.md query answers nothing:\n%s", q);
+		queries++;
+		p = end + 3;
+	}
+	assert_true(queries >= 6);
+	sqlite3_close(d);
+	free(doc);
+}
+
+/* The schema's identity and version are what the document says. */
+static void test_schema_identity(void **s)
+{
+	sqlite3 *d;
+	sqlite3_stmt *st;
+
+	(void)s;
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_int_equal(sqlite3_column_int(st, 0), 3);
+	sqlite3_finalize(st);
+	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_int_equal(sqlite3_column_int(st, 0), 0x494d5044);
+	sqlite3_finalize(st);
+	sqlite3_close(d);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_view_columns),
+		cmocka_unit_test(test_documented_queries),
+		cmocka_unit_test(test_schema_identity),
+	};
+
+	return cmocka_run_group_tests_name("sql", tests, setup, teardown);
+}
