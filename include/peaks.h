@@ -3,8 +3,12 @@
  *
  * A peak is a local maximum of the spectrum in dB whose prominence (its
  * height above the higher of the two lowest points that separate it from
- * higher ground, as scipy defines it) is at least `prominence_db`, and that
- * stands PEAKS_NOISE_MARGIN_DB above the noise floor. An antiresonance is
+ * higher ground, as scipy defines it) is at least `prominence_db`, that
+ * stands PEAKS_NOISE_MARGIN_DB above the noise floor, and whose power over
+ * its base exceeds PEAKS_NOISE_EXCESS times the noise power (a few averages
+ * of noise riding on a smooth response make bumps; a mode dwarfs them). A
+ * bump whose half-power bandwidth means an apparent damping ratio above
+ * PEAKS_MAX_DAMPING is no resonance and is not listed. An antiresonance is
  * the deepest point between two neighbouring peaks, at least prominence_db
  * below the lower of them and PEAKS_ANTI_MARGIN_DB above the floor. The
  * frequency is refined by a parabola through the three bins in dB. The
@@ -25,6 +29,8 @@
 #define PEAKS_NOISE_MARGIN_DB 10.0	/* peak above the noise floor */
 #define PEAKS_ANTI_MARGIN_DB 3.0	/* antiresonance above the noise floor */
 #define PEAKS_MIN_BW_BINS 3.0		/* half-power bandwidth needed for a damping ratio */
+#define PEAKS_NOISE_EXCESS 20.0		/* power over the base, in units of the noise power */
+#define PEAKS_MAX_DAMPING 0.1		/* apparent damping above which a bump is no resonance */
 
 enum peaks_kind { PEAKS_PEAK, PEAKS_ANTI };
 

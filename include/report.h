@@ -15,11 +15,12 @@
 #include <stdio.h>
 
 struct store;
+struct store_filter;
 
 enum report_fmt { REPORT_TABLE, REPORT_JSON, REPORT_CSV };
 
 /* Each returns 0, -ENOENT (no such run/channel/quantity: logged), or <0. */
-int report_runs(struct store *st, enum report_fmt fmt, FILE *out);
+int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out);
 int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 /*
@@ -29,6 +30,12 @@ int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
  */
 int report_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
 		    double flo, double fhi, enum report_fmt fmt, FILE *out);
+/*
+ * The complete provenance of a run: source and hash, program version,
+ * sampling, window and decay, channels and sensitivities, hit verdicts and
+ * the configuration snapshot.
+ */
+int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 /* impactd's summary of a run: header, hit verdicts, peak table. */
 int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 

@@ -124,8 +124,18 @@ typedef int (*store_peak_cb)(void *ctx, const struct store_peak *p);
 typedef int (*store_line_cb)(void *ctx, double f, double mag, double phase_deg, double coherence);
 typedef int (*store_prediction_cb)(void *ctx, const struct store_prediction *p);
 
-/* Every run, by id. Returns 0, the callback's non-zero value, or <0. */
-int store_foreach_run(struct store *st, store_run_cb cb, void *ctx);
+/* Which runs store_foreach_run visits; a NULL field does not filter. */
+struct store_filter {
+	const char *wheel;		/* equal */
+	const char *since, *until;	/* started_at within, ISO 8601 UTC, inclusive */
+	const char *source;		/* a substring of the source */
+};
+
+/*
+ * Runs in the order they were started (then by id), filtered by f (NULL:
+ * all). Returns 0, the callback's non-zero value, or <0.
+ */
+int store_foreach_run(struct store *st, const struct store_filter *f, store_run_cb cb, void *ctx);
 /* One run; -ENOENT if there is none with that id. r->config is NULL. */
 int store_get_run(struct store *st, int64_t id, struct store_run *r);
 /* The run's configuration snapshot: copied into buf [size: len]. */

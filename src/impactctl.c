@@ -6,6 +6,7 @@
  * (no such run, channel or quantity; a foreign file), 2 for bad usage.
  */
 #include "cfg.h"
+#include "history.h"
 #include "log.h"
 #include "model.h"
 #include "report.h"
@@ -20,7 +21,12 @@
 
 static void usage(FILE *f)
 {
-	fputs("usage: impactctl --db F runs [--json|--csv]\n"
+	fputs("usage: impactctl --db F runs [--wheel ID] [--since DATE] [--until DATE]\n"
+	      "                 [--source TEXT] [--json|--csv]\n"
+	      "       impactctl --db F show RUN [--json]\n"
+	      "       impactctl --db F diff RUN_A RUN_B [--tolerance PCT] [--json|--csv]\n"
+	      "       impactctl --db F trend --wheel ID [--channel NAME] [--near HZ]\n"
+	      "                 [--tolerance PCT] [--json|--csv]\n"
 	      "       impactctl --db F impacts RUN [--json|--csv]\n"
 	      "       impactctl --db F peaks RUN [--json|--csv]\n"
 	      "       impactctl --db F spectrum RUN --channel NAME [--quantity Q]\n"
@@ -59,6 +65,34 @@ static int parse_num(const char *opt, const char *s, double *v)
 		log_err("%s %s: not a number", opt, s);
 		return -EINVAL;
 	}
+	return 0;
+}
+
+/*
+ * YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ, into a started_at bound: a bare date
+ * is the start of that day (since) or its end (until).
+ */
+static int parse_date(const char *opt, const char *s, int end_of_day, char *out, size_t len)
+{
+	int y, mo, d, h = 0, mi = 0, se = 0, n = 0;
+	size_t l = strlen(s);
+
+	if (l == 10 && sscanf(s, "%4d-%2d-%2d%n", &y, &mo, &d, &n) == 3 && n == 10) {
+		if (end_of_day)
+			h = 23, mi = 59, se = 59;
+	} else if (!(l == 20 && sscanf(s, "%4d-%2d-%2dT%2d:%2d:%2dZ%n", &y, &mo, &d, &h, &mi, &se, &n) == 6 &&
+		     n == 20)) {
+		log_err("%s %s: expected YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ (UTC)", opt, s);
+		return -EINVAL;
+	}
+	if (mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || se > 60) {
+		log_err("%s %s: not a valid date", opt, s);
+		return -EINVAL;
+	}
+	if (y < 0 || y > 9999 || len < 21)
+		return -EINVAL;
+	snprintf(out, len, "%04d-%02d-%02dT%02d:%02d:%02dZ", y % 10000, mo % 100, d % 100, h % 100,
+		 mi % 100, se % 100);
 	return 0;
 }
 
@@ -120,6 +154,11 @@ int main(int argc, char **argv)
 		{ "step", required_argument, NULL, 'S' },
 		{ "sweep", required_argument, NULL, 'w' },
 		{ "tolerance", required_argument, NULL, 'T' },
+		{ "wheel", required_argument, NULL, 'W' },
+		{ "since", required_argument, NULL, 'a' },
+		{ "until", required_argument, NULL, 'u' },
+		{ "source", required_argument, NULL, 'o' },
+		{ "near", required_argument, NULL, 'n' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
@@ -129,6 +168,10 @@ int main(int argc, char **argv)
 	};
 	const char *db = NULL, *channel = NULL, *quantity = NULL, *cmd;
 	const char *config = NULL, *receptance = NULL, *sweep = NULL;
+	char since[32] = "", until[32] = "";
+	struct store_filter filter = { 0 };
+	double near = 0;
+	int64_t run_b = 0;
 	enum report_fmt fmt = REPORT_TABLE;
 	double lo = 0, hi = INFINITY, theta = 0, step = 1, tol = 5;
 	int band = 0;
@@ -165,6 +208,24 @@ int main(int argc, char **argv)
 		case 'T':
 			if (parse_num("--tolerance", optarg, &tol) < 0 || !(tol > 0 && tol < 100)) {
 				log_err("--tolerance %s: must be a percentage between 0 and 100", optarg);
+				return 2;
+			}
+			break;
+		case 'W': filter.wheel = optarg; break;
+		case 'o': filter.source = optarg; break;
+		case 'a':
+			if (parse_date("--since", optarg, 0, since, sizeof(since)) < 0)
+				return 2;
+			filter.since = since;
+			break;
+		case 'u':
+			if (parse_date("--until", optarg, 1, until, sizeof(until)) < 0)
+				return 2;
+			filter.until = until;
+			break;
+		case 'n':
+			if (parse_num("--near", optarg, &near) < 0 || !(near > 0)) {
+				log_err("--near %s: must be a frequency > 0 Hz", optarg);
 				return 2;
 			}
 			break;
@@ -214,18 +275,31 @@ int main(int argc, char **argv)
 		return model_print_modes(&c.wheel, fmt, stdout) < 0 ? 1 : 0;
 	}
 	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
-	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0) {
+	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0 &&
+	    strcmp(cmd, "show") != 0 && strcmp(cmd, "diff") != 0 && strcmp(cmd, "trend") != 0) {
 		log_err("unknown command '%s'", cmd);
 		usage(stderr);
 		return 2;
 	}
-	if (strcmp(cmd, "runs") != 0) {
+	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "trend") != 0) {
 		if (optind >= argc) {
 			log_err("%s: needs a run id", cmd);
 			return 2;
 		}
 		if (parse_run(argv[optind++], &run) < 0)
 			return 2;
+	}
+	if (strcmp(cmd, "diff") == 0) {
+		if (optind >= argc) {
+			log_err("diff: needs two run ids");
+			return 2;
+		}
+		if (parse_run(argv[optind++], &run_b) < 0)
+			return 2;
+	}
+	if (strcmp(cmd, "trend") == 0 && filter.wheel == NULL) {
+		log_err("trend: --wheel ID is required");
+		return 2;
 	}
 	if (optind < argc) {
 		log_err("unexpected argument '%s'", argv[optind]);
@@ -255,7 +329,14 @@ int main(int argc, char **argv)
 	if (store_open(&st, db, STORE_RO) < 0)
 		return 1;
 	if (strcmp(cmd, "runs") == 0)
-		rc = report_runs(st, fmt, stdout);
+		rc = report_runs(st, &filter, fmt, stdout);
+	else if (strcmp(cmd, "show") == 0)
+		rc = report_show(st, run, fmt, stdout);
+	else if (strcmp(cmd, "diff") == 0)
+		rc = history_diff(st, run, run_b, tol / 100, fmt, stdout);
+	else if (strcmp(cmd, "trend") == 0)
+		rc = history_trend(st, filter.wheel, channel ? channel : "radial", near, tol / 100, fmt,
+				   stdout);
 	else if (strcmp(cmd, "impacts") == 0)
 		rc = report_impacts(st, run, fmt, stdout);
 	else if (strcmp(cmd, "peaks") == 0)

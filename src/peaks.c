@@ -15,7 +15,7 @@ static double db(const double *mag, size_t k)
  * Prominence of the maximum at k within [lo, hi]: walk out on each side
  * until higher ground (or the band edge), keeping the lowest point.
  */
-static double prominence(const double *mag, size_t k, size_t lo, size_t hi)
+static double prominence(const double *mag, size_t k, size_t lo, size_t hi, double *base_db)
 {
 	double h = db(mag, k), lmin = h, rmin = h;
 
@@ -35,7 +35,8 @@ static double prominence(const double *mag, size_t k, size_t lo, size_t hi)
 		if (v < rmin)
 			rmin = v;
 	}
-	return h - (lmin > rmin ? lmin : rmin);
+	*base_db = lmin > rmin ? lmin : rmin;
+	return h - *base_db;
 }
 
 /* Parabola through bins k-1, k, k+1 in dB: offset in bins, and level. */
@@ -105,15 +106,19 @@ int peaks_find(const double *mag, const double *floor_, size_t nbins,
 
 	/* peaks */
 	for (size_t k = lo; k <= hi && n < max && n < sizeof(idx) / sizeof(idx[0]); k++) {
-		double h = db(mag, k), prom, off, level;
+		double h = db(mag, k), prom, off, level, base;
 		struct peaks_item *it;
 
 		if (!(h > db(mag, k - 1) && h >= db(mag, k + 1)))
 			continue;
 		if (floor_ != NULL && h < db(floor_, k) + PEAKS_NOISE_MARGIN_DB)
 			continue;
-		prom = prominence(mag, k, lo, hi);
+		prom = prominence(mag, k, lo, hi, &base);
 		if (prom < p->prominence_db)
+			continue;
+		/* the power it adds over its base must dwarf the noise's */
+		if (floor_ != NULL &&
+		    mag[k] * mag[k] - pow(10, base / 10) < PEAKS_NOISE_EXCESS * floor_[k] * floor_[k])
 			continue;
 		off = refine(mag, k, &level);
 		it = &out[n];
@@ -131,6 +136,8 @@ int peaks_find(const double *mag, const double *floor_, size_t nbins,
 			if (b1 >= 0 && b2 >= 0 && b2 - b1 >= PEAKS_MIN_BW_BINS) {
 				double z = (b2 - b1) * p->df / (2.0 * it->frequency);
 
+				if (z > PEAKS_MAX_DAMPING)
+					continue;	/* a broad bump, not a resonance */
 				z -= p->decay_rate / (2.0 * M_PI * it->frequency);
 				if (z > 0)
 					it->damping = z;

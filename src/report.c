@@ -85,13 +85,13 @@ static int run_row(void *arg, const struct store_run *r)
 	return 0;
 }
 
-int report_runs(struct store *st, enum report_fmt fmt, FILE *out)
+int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out)
 {
 	struct ctx c = { out, fmt, 0 };
 	int rc;
 
 	list_begin(&c);
-	rc = store_foreach_run(st, run_row, &c);
+	rc = store_foreach_run(st, f, run_row, &c);
 	list_end(&c, "no runs");
 	return rc;
 }
@@ -310,6 +310,96 @@ int report_spectrum(struct store *st, int64_t run, const char *channel, const ch
 	if (fmt == REPORT_JSON)
 		fputs(l.c.n ? "\n]\n" : "]\n", out);
 	return rc;
+}
+
+/* ---- show: the complete provenance of a run ---------------------------- */
+
+int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
+{
+	static char cfgtext[16384];
+	struct store_channel ch[32];
+	struct store_run r;
+	int rc, n;
+
+	if ((rc = need_run(st, run, &r)) < 0)
+		return rc;
+	if ((n = store_get_channels(st, run, ch, 32)) < 0)
+		return n;
+	if ((rc = store_get_config(st, run, cfgtext, sizeof(cfgtext))) < 0)
+		return rc;
+	if (fmt == REPORT_JSON) {
+		struct ctx c = { out, REPORT_JSON, 0 };
+
+		fputs("{\"run\": ", out);
+		run_row(&c, &r);
+		fputs(",\n\"force_window_s\": ", out);
+		json_num(out, r.force_window);
+		fputs(",\n\"channels\": [", out);
+		for (int i = 0; i < n; i++) {
+			fprintf(out, "%s{\"position\": %d, \"name\": ", i ? ", " : "", ch[i].position);
+			json_str(out, ch[i].name);
+			fprintf(out, ", \"file_index\": %d, \"kind\": \"%s\", \"unit\": \"%s\", "
+				     "\"sensitivity\": %.10g, \"sensitivity_unit\": \"%s\", \"noise_floor\": ",
+				ch[i].file_index, ch[i].force ? "force" : "acceleration",
+				ch[i].force ? "N" : "m/s^2", ch[i].sensitivity, ch[i].force ? "mV/N" : "mV/g");
+			json_num(out, ch[i].noise_floor);
+			fputc('}', out);
+		}
+		fputs("],\n\"impacts\": ", out);
+		if ((rc = report_impacts(st, run, REPORT_JSON, out)) < 0)
+			return rc;
+		fputs(",\n\"config\": ", out);
+		json_str(out, cfgtext);
+		fputs("}\n", out);
+		return 0;
+	}
+	fprintf(out, "run %lld\n", (long long)r.id);
+	fprintf(out, "  wheel      %s\n", r.wheel[0] ? r.wheel : "-");
+	fprintf(out, "  started    %s\n", r.started_at);
+	fprintf(out, "  source     %s\n", r.source);
+	fprintf(out, "  sha256     %s\n", r.source_sha256[0] ? r.source_sha256 : "-");
+	fprintf(out, "  program    %s\n", r.program_version);
+	if (r.parent_id)
+		fprintf(out, "  parent     run %lld\n", (long long)r.parent_id);
+	fprintf(out, "  sampling   %g Hz, %lld frames (%.3f s); records of %lld frames, df %.4g Hz\n",
+		r.sample_rate, (long long)r.frames, (double)r.frames / r.sample_rate,
+		(long long)r.block, r.sample_rate / (double)r.block);
+	if (strcmp(r.window, "exponential") == 0)
+		fprintf(out, "  window     exponential, decay %.4g 1/s (removed from the damping ratios)\n",
+			r.exp_decay);
+	else
+		fprintf(out, "  window     %s\n", r.window);
+	if (r.force_window > 0)
+		fprintf(out, "  force      force window %.4g s after the trigger\n", r.force_window);
+	if (r.averages_target)
+		fprintf(out, "  hits       %lld accepted, %lld rejected (target: %lld averages)\n",
+			(long long)r.accepted, (long long)r.rejected, (long long)r.averages_target);
+	else
+		fprintf(out, "  hits       %lld accepted, %lld rejected (target: every accepted hit)\n",
+			(long long)r.accepted, (long long)r.rejected);
+	fprintf(out, "\n%3s  %-10s  %6s  %-12s  %14s  %22s\n", "pos", "channel", "column", "kind",
+		"sensitivity", "noise floor");
+	for (int i = 0; i < n; i++) {
+		fprintf(out, "%3d  %-10s  %6d  %-12s  %9.4g %-4s  ", ch[i].position, ch[i].name,
+			ch[i].file_index, ch[i].force ? "force" : "acceleration", ch[i].sensitivity,
+			ch[i].force ? "mV/N" : "mV/g");
+		if (isfinite(ch[i].noise_floor))
+			fprintf(out, "%11.3g %s/Hz\n", ch[i].noise_floor, ch[i].force ? "N" : "(m/s^2)");
+		else
+			fprintf(out, "%22s\n", "-");
+	}
+	fputc('\n', out);
+	if ((rc = report_impacts(st, run, REPORT_TABLE, out)) < 0)
+		return rc;
+	fputs("\nconfiguration:\n", out);
+	for (const char *p = cfgtext; *p;) {
+		const char *e = strchr(p, '\n');
+		int len = e ? (int)(e - p) : (int)strlen(p);
+
+		fprintf(out, "  %.*s\n", len, p);
+		p += len + (e != NULL);
+	}
+	return 0;
 }
 
 /* ---- summary --------------------------------------------------------- */

@@ -145,7 +145,10 @@ static const char *const sql[Q_COUNT] = {
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version"
-	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs ORDER BY id",
+	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs"
+		      " WHERE (?1 IS NULL OR wheel = ?1) AND (?2 IS NULL OR started_at >= ?2)"
+		      " AND (?3 IS NULL OR started_at <= ?3) AND (?4 IS NULL OR instr(source, ?4) > 0)"
+		      " ORDER BY started_at, id",
 	[Q_RUN_ONE] = "SELECT " RUN_COLS " FROM runs WHERE id = ?",
 	[Q_RUN_CFG] = "SELECT config FROM runs WHERE id = ?",
 	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
@@ -573,12 +576,20 @@ static int read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)
 	return rc == SQLITE_DONE ? 0 : store_fail(st, rc, "cannot read");
 }
 
-int store_foreach_run(struct store *st, store_run_cb cb, void *ctx)
+int store_foreach_run(struct store *st, const struct store_filter *f, store_run_cb cb, void *ctx)
 {
 	sqlite3_stmt *q = st->q[Q_RUN_ALL];
 	struct store_run r;
 	int rc, stop = 0;
 
+	if (f && f->wheel)
+		sqlite3_bind_text(q, 1, f->wheel, -1, SQLITE_STATIC);
+	if (f && f->since)
+		sqlite3_bind_text(q, 2, f->since, -1, SQLITE_STATIC);
+	if (f && f->until)
+		sqlite3_bind_text(q, 3, f->until, -1, SQLITE_STATIC);
+	if (f && f->source)
+		sqlite3_bind_text(q, 4, f->source, -1, SQLITE_STATIC);
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
 		read_run(q, &r);
 		stop = cb(ctx, &r);

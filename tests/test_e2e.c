@@ -192,6 +192,7 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 	F0 /= nacc;
 
 	int need = 0, found_modes = 0, anti_truth = 0, anti_found = 0, zeta_n = 0;
+	int spurious_all = 0, listed_all = 0;
 	double zeta_worst = 0;
 
 	for (int c = 0; c < fx->nch; c++) {
@@ -246,6 +247,8 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 		}
 		if (spurious * 5 > npk)
 			fail_msg("%s [%s]: %d of %d peaks are spurious", fx->output, fx->ch[c], spurious, npk);
+		spurious_all += spurious;
+		listed_all += npk;
 
 		/* antiresonances: the analytic minimum between neighbouring visible modes */
 		for (int a = 0; a + 1 < nv; a++) {
@@ -300,8 +303,9 @@ static void check_peaks(sqlite3 *db, int64_t run, const struct h_fix *fx, double
 	assert_int_equal(found_modes, need);
 	if (anti_truth > 0 && 3 * anti_found < 2 * anti_truth)
 		fail_msg("%s: only %d of %d antiresonances found", fx->output, anti_found, anti_truth);
-	printf("    %s: %d/%d modes, %d/%d antiresonances, %d damping ratios (worst %.0f %%)\n",
-	       fx->output, found_modes, need, anti_found, anti_truth, zeta_n, 100 * zeta_worst);
+	printf("    %s: %d/%d modes, %d/%d spurious, %d/%d antiresonances, %d damping ratios"
+	       " (worst %.0f %%)\n", fx->output, found_modes, need, spurious_all, listed_all,
+	       anti_found, anti_truth, zeta_n, 100 * zeta_worst);
 }
 
 static void check_fixture(struct ctx *c, const char *name)
@@ -339,6 +343,7 @@ static void test_fixture_hammer_25k6(void **s) { check_fixture(*s, "wheel_hammer
 static void test_fixture_hammer_float(void **s) { check_fixture(*s, "wheel_hammer_float_51k2"); }
 static void test_fixture_noisy(void **s) { check_fixture(*s, "wheel_noisy_2acc_25k6"); }
 static void test_fixture_model_offsets(void **s) { check_fixture(*s, "wheel_model_offsets"); }
+static void test_fixture_wear(void **s) { check_fixture(*s, "wheel_wear_2"); }
 
 /* ---- determinism ------------------------------------------------------- */
 
@@ -449,6 +454,7 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_fixture_hammer_float, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_noisy, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_model_offsets, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_fixture_wear, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_replay_is_bit_identical, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_flac, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_float_wav, setup, teardown),
