@@ -31,6 +31,7 @@ struct replay {
 	double gain[64];		/* sample -> physical unit, per configured channel */
 	float gainf[64];		/* the same, as applied */
 	bool identity;			/* file columns are the configured channels, in order */
+	bool is_float;			/* float or double samples: may hold NaN or infinity */
 	char name[64][32];		/* configured channel names, for messages */
 	float *buf;			/* [REPLAY_CHUNK * nfile] */
 	sf_count_t pos;			/* frames delivered so far */
@@ -87,7 +88,8 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		goto fail;
 	}
 	sub = r->info.format & SF_FORMAT_SUBMASK;
-	volts_per_unit = (sub == SF_FORMAT_FLOAT || sub == SF_FORMAT_DOUBLE) ? 1.0 : c->acq.range_v;
+	r->is_float = sub == SF_FORMAT_FLOAT || sub == SF_FORMAT_DOUBLE;
+	volts_per_unit = r->is_float ? 1.0 : c->acq.range_v;
 	for (size_t i = 0; i < c->nch; i++) {
 		r->col[i] = c->ch[i].index;
 		r->gain[i] = volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]);
@@ -112,25 +114,29 @@ fail:
 }
 
 /*
- * out[i][c] = buf[i][col[c]] * gain[c] for n frames of nch channels, and
- * whether every sample was finite (NaN and infinity have an exponent of all
- * ones: tested on the bits, so the loop vectorises). The common layouts,
- * file columns in configured order with 2, 3 or 4 channels, get loops with
- * a constant channel count.
+ * out[i][c] = buf[i][col[c]] * gain[c] for n frames of nch channels, and,
+ * with check set, whether every sample was finite (NaN and infinity have an
+ * exponent of all ones: tested on the bits, so the loop vectorises). PCM
+ * decodes to finite values only, so only float files are checked. The
+ * common layouts, file columns in configured order with 2, 3 or 4
+ * channels, get loops with a constant channel count.
  */
 static inline bool replay_convert_n(const float *restrict in, float *restrict out, size_t n,
 				    size_t nch, size_t nfile, const int *col, const float *g,
-				    bool identity)
+				    bool identity, bool check)
 {
 	uint32_t bad = 0;
 
 	for (size_t i = 0; i < n; i++)
 		for (size_t c = 0; c < nch; c++) {
 			float x = in[i * nfile + (identity ? c : (size_t)col[c])];
-			uint32_t b;
 
-			memcpy(&b, &x, sizeof(b));
-			bad |= (~b & 0x7f800000u) == 0;
+			if (check) {
+				uint32_t b;
+
+				memcpy(&b, &x, sizeof(b));
+				bad |= (~b & 0x7f800000u) == 0;
+			}
 			out[i * nch + c] = x * g[c];
 		}
 	return bad == 0;
@@ -138,13 +144,18 @@ static inline bool replay_convert_n(const float *restrict in, float *restrict ou
 
 static bool replay_convert(const struct replay *r, float *out, size_t n, size_t nch)
 {
+	bool chk = r->is_float;
+
 	if (r->identity && nch == 2)
-		return replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true);
+		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, false);
 	if (r->identity && nch == 3)
-		return replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true);
+		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, false);
 	if (r->identity && nch == 4)
-		return replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true);
-	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false);
+		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, false);
+	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false, chk);
 }
 
 static int replay_start(struct drv *d)

@@ -23,6 +23,7 @@
 #include <time.h>
 #include <unistd.h>
 #include <fcntl.h>
+#include <sqlite3.h>
 
 extern char **environ;
 
@@ -83,6 +84,113 @@ static void make_spec(const char *path, const char *out, double seconds)
 		fprintf(f, "[hit %d]\ntime = %g\nforce = %g\n", n, t, 1800.0 + 50.0 * (n % 8));
 	}
 	fclose(f);
+}
+
+/*
+ * The store over 1000 runs: run 1 of db (a replay of the 1-minute file) is
+ * copied 999 times in SQL, as other wheels and dates; then the band query
+ * of docs/schema.md, `impactctl runs` and `impactctl spectrum` are timed.
+ * Target: the band query under 100 ms.
+ */
+static int bench_store(const char *b, const char *db)
+{
+	static const char *const copy =
+		"INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256, sample_rate,"
+		" block, frames, window, exp_decay_per_s, force_window_s, averages_target, accepted,"
+		" rejected, config, program_version)"
+		" SELECT NULL, printf('W-%d', ?1 % 50), strftime('%Y-%m-%dT%H:%M:%SZ', '2026-01-01', printf('+%d hours', ?1)),"
+		" source, source_sha256, sample_rate, block, frames, window, exp_decay_per_s,"
+		" force_window_s, averages_target, accepted, rejected, config, program_version"
+		" FROM runs WHERE id = 1;"
+		"INSERT INTO channels SELECT last_insert_rowid(), position, name, file_index, kind, unit,"
+		" sensitivity, sensitivity_unit, noise_floor FROM channels WHERE run_id = 1;";
+	static const char *const band =
+		"SELECT run_id, max(magnitude) FROM spectrum_lines WHERE channel = 'radial'"
+		" AND quantity = 'acceleration_spectrum' AND frequency_hz BETWEEN 1700 AND 1900"
+		" GROUP BY run_id";
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	char exe[512], out[600];
+	double t, best = 1e30, t_runs = 1e30, t_spec = 1e30;
+	long rss, rows = 0, nruns;
+	struct stat sb;
+	int ok;
+
+	if (sqlite3_open(db, &d) != SQLITE_OK)
+		return 0;
+	sqlite3_exec(d, "PRAGMA journal_mode = WAL; DELETE FROM runs WHERE id > 1;"
+		     "DELETE FROM spectra WHERE run_id > 1; DELETE FROM channels WHERE run_id > 1;"
+		     "DELETE FROM peaks WHERE run_id > 1; DELETE FROM hits WHERE run_id > 1", NULL, NULL, NULL);
+	printf("bench: building a database of 1000 runs...\n");
+	fflush(stdout);
+	sqlite3_exec(d, "BEGIN", NULL, NULL, NULL);
+	for (int i = 2; i <= 1000; i++) {
+		const char *tail = copy;
+		int64_t id;
+
+		while (tail && *tail) {
+			sqlite3_prepare_v2(d, tail, -1, &q, &tail);
+			if (q == NULL)
+				break;
+			sqlite3_bind_int(q, 1, i);
+			sqlite3_step(q);
+			sqlite3_finalize(q);
+		}
+		id = sqlite3_last_insert_rowid(d);
+		(void)id;
+	}
+	/* every run's spectra, bins and peaks: copied from run 1, keyed to each run */
+	sqlite3_exec(d,
+		"INSERT INTO spectra (run_id, channel, quantity, df_hz, unit)"
+		" SELECT r.id, s.channel, s.quantity, s.df_hz, s.unit FROM runs r, spectra s"
+		" WHERE r.id > 1 AND s.run_id = 1;"
+		"INSERT INTO spectrum_bins SELECT t.id, b.bin, b.frequency_hz,"
+		" b.magnitude * (1 + (t.run_id % 7) * 0.01), b.phase_deg, b.coherence"
+		" FROM spectra t JOIN spectra s ON s.run_id = 1 AND s.channel = t.channel"
+		" AND s.quantity = t.quantity JOIN spectrum_bins b ON b.spectrum_id = s.id WHERE t.run_id > 1;"
+		"INSERT INTO peaks SELECT r.id, p.channel, p.kind, p.frequency_hz, p.level_db,"
+		" p.damping_ratio, p.coherence, p.prominence_db FROM runs r, peaks p"
+		" WHERE r.id > 1 AND p.run_id = 1;"
+		"COMMIT; PRAGMA wal_checkpoint(TRUNCATE);", NULL, NULL, NULL);
+	sqlite3_prepare_v2(d, "SELECT count(*) FROM runs", -1, &q, NULL);
+	sqlite3_step(q);
+	nruns = sqlite3_column_int64(q, 0);
+	sqlite3_finalize(q);
+	for (int rep = 0; rep < 5; rep++) {
+		double t0 = now();
+
+		sqlite3_prepare_v2(d, band, -1, &q, NULL);
+		rows = 0;
+		while (sqlite3_step(q) == SQLITE_ROW)
+			rows++;
+		sqlite3_finalize(q);
+		t = now() - t0;
+		if (t < best)
+			best = t;
+	}
+	sqlite3_close(d);
+	stat(db, &sb);
+	snprintf(exe, sizeof(exe), "%s/impactctl", b);
+	snprintf(out, sizeof(out), "%s/bench/out", b);
+	for (int rep = 0; rep < 3; rep++) {
+		char *r1[] = { exe, "--db", (char *)db, "runs", NULL };
+		char *r2[] = { exe, "--db", (char *)db, "spectrum", "500", "--channel", "radial", NULL };
+
+		t = run(r1, &rss);
+		if (t < t_runs)
+			t_runs = t;
+		t = run(r2, &rss);
+		if (t < t_spec)
+			t_spec = t;
+	}
+	ok = best < 0.1 && rows == nruns;
+	printf("bench: store of %ld runs: %.1f MiB, %.2f MiB per run\n", nruns, sb.st_size / 1048576.0,
+	       sb.st_size / 1048576.0 / (double)nruns);
+	printf("bench: band query over %ld runs (1.7-1.9 kHz, %ld rows): %.1f ms (< 100)\n", nruns, rows,
+	       best * 1e3);
+	printf("bench: impactctl runs: %.1f ms; impactctl spectrum (16385 lines): %.1f ms\n",
+	       t_runs * 1e3, t_spec * 1e3);
+	return ok;
 }
 
 int main(int argc, char **argv)
@@ -148,6 +256,18 @@ int main(int argc, char **argv)
 	       (rss_replay[1] - rss_replay[0]) / 1024.0);
 	if (labs(rss_replay[1] - rss_replay[0]) > 2 * 1024)
 		ok = 0;
+	/* the store: a fresh database holding one run of the 1-minute file, grown to 1000 */
+	{
+		char sdb[600], file[600];
+		char *r[] = { exe, "--replay", file, "--config", conf, "--db", sdb, NULL };
+
+		snprintf(sdb, sizeof(sdb), "%s/store.db", dir);
+		snprintf(file, sizeof(file), "%s/%s", dir, files[0].name);
+		unlink(sdb);
+		run(r, &rss);
+		if (!bench_store(b, sdb))
+			ok = 0;
+	}
 	printf("bench: %s\n", ok ? "all targets met" : "TARGET MISSED");
 	return ok ? 0 : 1;
 }
