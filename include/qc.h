@@ -56,8 +56,10 @@ size_t qc_lpc_work_size(size_t n);
  * second impact to the first. A candidate must exceed QC_LPC_RATIO; its
  * *z is the correlation over its RMS in the 10 ms before (a jump, not the
  * slow decay of a long pulse or an error the predictor left unwhitened).
- * Returns the ratio of the most significant candidate (or, with none, the
- * largest ratio seen, and *z = 0). A double hit is ratio > QC_LPC_RATIO
+ * Returns the ratio of the most significant candidate, or, with none, the
+ * largest ratio seen (where no window's energy could reach QC_LPC_RATIO,
+ * its Cauchy-Schwarz bound: the correlation is then not computed) and
+ * *z = 0. A double hit is ratio > QC_LPC_RATIO
  * and *z > QC_LPC_MIN_Z. Second impacts less than about 3.5 ms after the
  * first are not resolved. work: scratch [size: qc_lpc_work_size(n)].
  */

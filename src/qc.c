@@ -58,8 +58,9 @@ double qc_double_force(const float *f, size_t n, size_t trig, double fs)
 
 size_t qc_lpc_work_size(size_t n)
 {
-	/* r, a; then e and c as floats (n doubles' room), then cum (n + 1) */
-	return 2 * (QC_LPC_ORDER + 1) + n + (n + 1);
+	/* r, a; e and c as floats (n doubles' room); the error's prefix energy
+	 * (n + 1); the correlation's (n + 1) */
+	return 2 * (QC_LPC_ORDER + 1) + n + 2 * (n + 1);
 }
 
 int qc_levinson(const double *r, double *a, size_t order)
@@ -136,66 +137,84 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 	for (size_t j = 1; j <= p; j++)
 		for (size_t k = p; k < n; k++)
 			e[k] += af[j] * x[k - j];
+	/* prefix energy of the error: any window's energy in O(1) */
+	cum[0] = 0;
+	for (size_t k = 0; k < n; k++)
+		cum[k + 1] = cum[k] + (double)e[k] * e[k];
+#define ENERGY(k) (cum[(k) + L] - cum[(k)])
 	/* the first impact: the most energetic window near the trigger */
 	lo = trig > near ? trig - near : 0;
 	hi = trig + near;
-	for (size_t k = lo; k <= hi && k + L <= n; k++) {
-		double en = 0;
-
-		for (size_t j = 0; j < L; j++)
-			en += (double)e[k + j] * e[k + j];
-		if (en > e1) {
-			e1 = en;
+	for (size_t k = lo; k <= hi && k + L <= n; k++)
+		if (ENERGY(k) > e1) {
+			e1 = ENERGY(k);
 			k1 = k;
 		}
-	}
 	if (!(e1 > 0) || k1 + guard + L > n)
 		return 0;
-	/* matched filter: correlate the rest of the error with the first spike */
 	from = k1 + guard;
-	m = n - L + 1 - from;		/* positions k = from .. n-L */
-	for (size_t k = 0; k < m; k++)
-		c[k] = 0;
-	for (size_t j = 0; j < L; j++) {
-		float t = e[k1 + j];
-
-		for (size_t k = 0; k < m; k++)
-			c[k] += t * e[from + k + j];
-	}
+	m = n - L + 1 - from;		/* matched-filter positions k = from .. n-L */
 	/*
+	 * Matched filter: correlate the rest of the error with the first
+	 * spike. By Cauchy-Schwarz |c| <= sqrt(E e1) for a window of energy E,
+	 * so while no window could reach QC_LPC_RATIO the correlation is not
+	 * computed at all; from 10 ms before the first window that could, it is
+	 * computed everywhere.
+	 *
 	 * A second impact is a large spike (ratio) that also jumps out of the
 	 * error just before it (local z): the correlation against its RMS over
 	 * the 10 ms that end 0.5 ms before (1 ms of it at least). A slowly
-	 * decaying error after a long
-	 * first pulse, or a predictor that leaves much unwhitened, is large but
-	 * does not jump.
+	 * decaying error after a long first pulse, or a predictor that leaves
+	 * much unwhitened, is large but does not jump.
 	 */
 	{
 		size_t W = (size_t)(0.010 * fs), G = (size_t)(0.0005 * fs) + 1, best = 0;
-		size_t W_min = (size_t)(0.001 * fs) + 1;
-		double acc = 0, bz = -1, bq = 0;
+		size_t W_min = (size_t)(0.001 * fs) + 1, k0 = m;
+		double thr = QC_LPC_RATIO * QC_LPC_RATIO * e1, bz = -1, bq = 0, acc = 0;
+		double *cc = cum + n + 1;	/* prefix of c^2, after the error's */
 
-		/* c[k] now holds |c|; cum[k] = sum of c^2 over [0, k) */
 		for (size_t k = 0; k < m; k++) {
-			cum[k] = acc;
+			double bound = sqrt(ENERGY(from + k) / e1);
+
+			if (bound > bq)
+				bq = bound;
+			if (ENERGY(from + k) > thr && k0 == m)
+				k0 = k > W ? k - W : 0;
+		}
+		if (k0 == m) {		/* nothing can reach the ratio: bq bounds it */
+			*z = 0;
+			return bq;
+		}
+		for (size_t k = k0; k < m; k++)
+			c[k] = 0;
+		for (size_t j = 0; j < L; j++) {
+			float t = e[k1 + j];
+
+			for (size_t k = k0; k < m; k++)
+				c[k] += t * e[from + k + j];
+		}
+		bq = 0;
+		for (size_t k = k0; k < m; k++) {	/* cc[k] = sum of c^2 over [k0, k) */
+			cc[k] = acc;
 			acc += (double)c[k] * c[k];
 			c[k] = fabsf(c[k]);
+			if (c[k] / e1 > bq)
+				bq = c[k] / e1;
 		}
-		cum[m] = acc;
-		for (size_t k = 0; k < m; k++) {
+		cc[m] = acc;
+		for (size_t k = k0; k < m; k++) {
 			double q = c[k] / e1, zk;
-			size_t w0 = k > W ? k - W : 0, w1 = k > G ? k - G : 0;
+			size_t w0 = k > k0 + W ? k - W : k0, w1 = k > k0 + G ? k - G : k0;
 
-			if (q > bq && bz < 0)
-				bq = q;		/* the largest ratio, while no candidate is found */
 			if (q <= QC_LPC_RATIO || w1 <= w0 || w1 - w0 < W_min)
 				continue;
-			zk = c[k] / sqrt((cum[w1] - cum[w0]) / (double)(w1 - w0) + 1e-300);
+			zk = c[k] / sqrt((cc[w1] - cc[w0]) / (double)(w1 - w0) + 1e-300);
 			if (zk > bz) {
 				bz = zk;
 				best = k;
 			}
 		}
+#undef ENERGY
 		if (bz < 0) {
 			*z = 0;
 			return bq;
