@@ -123,6 +123,8 @@ typedef int (*store_hit_cb)(void *ctx, const struct store_hit *h);
 typedef int (*store_peak_cb)(void *ctx, const struct store_peak *p);
 typedef int (*store_line_cb)(void *ctx, double f, double mag, double phase_deg, double coherence);
 typedef int (*store_prediction_cb)(void *ctx, const struct store_prediction *p);
+typedef int (*store_spectrum_cb)(void *ctx, const char *channel, const char *quantity,
+				 const char *unit, double df_hz);
 
 /* Which runs store_foreach_run visits; a NULL field does not filter. */
 struct store_filter {
@@ -152,6 +154,8 @@ int store_foreach_line(struct store *st, int64_t run, const char *channel, const
 		       double flo, double fhi, store_line_cb cb, void *ctx);
 /* Predictions of a run: radial first, by frequency. */
 int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx);
+/* The spectra of a run (channel, quantity, unit, bin spacing), by channel. */
+int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx);
 /* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */
 int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity);
 

@@ -6,6 +6,7 @@
  * (no such run, channel or quantity; a foreign file), 2 for bad usage.
  */
 #include "cfg.h"
+#include "export.h"
 #include "history.h"
 #include "log.h"
 #include "model.h"
@@ -32,6 +33,7 @@ static void usage(FILE *f)
 	      "       impactctl --db F spectrum RUN --channel NAME [--quantity Q]\n"
 	      "                 [--band LO:HI] [--csv|--json]\n"
 	      "       impactctl --db F compare RUN [--tolerance PCT] [--json]\n"
+	      "       impactctl --db F export RUN --format uff58|csv|json -o FILE\n"
 	      "       impactctl model [--config F] [--json|--csv]\n"
 	      "       impactctl model --receptance radial|axial [--theta DEG] [--band LO:HI]\n"
 	      "                 [--step HZ] [--csv|--json]\n"
@@ -157,8 +159,10 @@ int main(int argc, char **argv)
 		{ "wheel", required_argument, NULL, 'W' },
 		{ "since", required_argument, NULL, 'a' },
 		{ "until", required_argument, NULL, 'u' },
-		{ "source", required_argument, NULL, 'o' },
+		{ "source", required_argument, NULL, 'x' },
 		{ "near", required_argument, NULL, 'n' },
+		{ "format", required_argument, NULL, 'F' },
+		{ "output", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
@@ -172,6 +176,7 @@ int main(int argc, char **argv)
 	struct store_filter filter = { 0 };
 	double near = 0;
 	int64_t run_b = 0;
+	const char *format = NULL, *output = NULL;
 	enum report_fmt fmt = REPORT_TABLE;
 	double lo = 0, hi = INFINITY, theta = 0, step = 1, tol = 5;
 	int band = 0;
@@ -180,7 +185,7 @@ int main(int argc, char **argv)
 	int opt, rc;
 
 	log_init("impactctl");
-	while ((opt = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+	while ((opt = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
 		switch (opt) {
 		case 'd': db = optarg; break;
 		case 'j': fmt = REPORT_JSON; break;
@@ -212,7 +217,10 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'W': filter.wheel = optarg; break;
-		case 'o': filter.source = optarg; break;
+		case 'F': format = optarg; break;
+		case 'O':
+		case 'o': output = optarg; break;
+		case 'x': filter.source = optarg; break;
 		case 'a':
 			if (parse_date("--since", optarg, 0, since, sizeof(since)) < 0)
 				return 2;
@@ -276,7 +284,8 @@ int main(int argc, char **argv)
 	}
 	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
 	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0 &&
-	    strcmp(cmd, "show") != 0 && strcmp(cmd, "diff") != 0 && strcmp(cmd, "trend") != 0) {
+	    strcmp(cmd, "show") != 0 && strcmp(cmd, "diff") != 0 && strcmp(cmd, "trend") != 0 &&
+	    strcmp(cmd, "export") != 0) {
 		log_err("unknown command '%s'", cmd);
 		usage(stderr);
 		return 2;
@@ -296,6 +305,18 @@ int main(int argc, char **argv)
 		}
 		if (parse_run(argv[optind++], &run_b) < 0)
 			return 2;
+	}
+	if (strcmp(cmd, "export") == 0) {
+		enum export_fmt ef;
+
+		if (format == NULL || export_parse_format(format, &ef) < 0) {
+			log_err("export: --format uff58, csv or json is required");
+			return 2;
+		}
+		if (output == NULL) {
+			log_err("export: -o FILE is required");
+			return 2;
+		}
 	}
 	if (strcmp(cmd, "trend") == 0 && filter.wheel == NULL) {
 		log_err("trend: --wheel ID is required");
@@ -330,7 +351,12 @@ int main(int argc, char **argv)
 		return 1;
 	if (strcmp(cmd, "runs") == 0)
 		rc = report_runs(st, &filter, fmt, stdout);
-	else if (strcmp(cmd, "show") == 0)
+	else if (strcmp(cmd, "export") == 0) {
+		enum export_fmt ef;
+
+		export_parse_format(format, &ef);
+		rc = export_run(st, run, ef, output);
+	} else if (strcmp(cmd, "show") == 0)
 		rc = report_show(st, run, fmt, stdout);
 	else if (strcmp(cmd, "diff") == 0)
 		rc = history_diff(st, run, run_b, tol / 100, fmt, stdout);

@@ -126,7 +126,7 @@ enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
 	Q_PRED_INS,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
-	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_COUNT
+	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_COUNT
 };
 
 static const char *const sql[Q_COUNT] = {
@@ -167,6 +167,9 @@ static const char *const sql[Q_COUNT] = {
 		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
 		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.frequency_hz",
 	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
+	[Q_SPEC_SEL] = "SELECT s.channel, s.quantity, s.unit, s.df_hz FROM spectra s JOIN channels c"
+		       " ON c.run_id = s.run_id AND c.name = s.channel WHERE s.run_id = ?"
+		       " ORDER BY c.position, s.quantity",
 	[Q_PRED_SEL] = "SELECT direction = 'axial', n, model = 'ring_hub', branch = 'torsion',"
 		       " frequency_hz FROM predictions WHERE run_id = ?"
 		       " ORDER BY direction DESC, frequency_hz",
@@ -729,6 +732,22 @@ int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb 
 		};
 
 		stop = cb(ctx, &p);
+	}
+	return read_end(st, q, rc, stop);
+}
+
+int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx)
+{
+	sqlite3_stmt *q = st->q[Q_SPEC_SEL];
+	int rc, stop = 0;
+	char ch[64], qty[64], unit[32];
+
+	sqlite3_bind_int64(q, 1, run);
+	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+		text_col(q, 0, ch, sizeof(ch));
+		text_col(q, 1, qty, sizeof(qty));
+		text_col(q, 2, unit, sizeof(unit));
+		stop = cb(ctx, ch, qty, unit, sqlite3_column_double(q, 3));
 	}
 	return read_end(st, q, rc, stop);
 }

@@ -1,0 +1,400 @@
+/*
+ * export.c - a stored run's spectra as UFF 58, CSV or JSON (see export.h).
+ *
+ * UFF 58 records, as the format defines them (ASCII, even abscissa):
+ *   -1 / 58 / five 80-character ID lines /
+ *   R6  I5,I10,I5,I10,1X,10A1,I10,I4,1X,10A1,I10,I4  function type and id, version,
+ *       load case, response entity, node, direction, reference entity, node, direction
+ *   R7  3I10,3E13.5      ordinate data type, points, spacing, x min, x increment, z
+ *   R8-R11 I10,3I5,2(1X,20A1)  abscissa, ordinate numerator, denominator and z-axis
+ *       characteristics: specific data type, length, force and temperature
+ *       unit exponents, axis label, units label
+ *   R12 4E20.12 per line: values, real and imaginary parts in turn for complex
+ *   -1
+ */
+#include "export.h"
+#include "json.h"
+#include "log.h"
+#include "store.h"
+
+#include <complex.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+/* UFF specific data types (R8-R11 F1) */
+#define UFF_UNKNOWN 0
+#define UFF_DISPLACEMENT 8
+#define UFF_ACCELERATION 12
+#define UFF_FORCE 13
+#define UFF_FREQUENCY 18
+
+struct series {
+	char channel[64], quantity[64], unit[32];
+	double df;
+	size_t n, cap;
+	double *f, *mag, *ph, *coh;
+};
+
+struct exp_ctx {
+	struct store *st;
+	int64_t run;
+	enum export_fmt fmt;
+	FILE *out;
+	struct store_run r;
+	struct store_channel ch[32];
+	int nch;
+	int count;			/* datasets / spectra written */
+	struct series s;
+};
+
+static int take_line(void *arg, double f, double mag, double ph, double coh)
+{
+	struct series *s = arg;
+
+	if (s->n == s->cap) {
+		size_t cap = s->cap ? 2 * s->cap : 8192;
+		double *nf = realloc(s->f, cap * sizeof(double)), *nm, *np, *nc;
+
+		if (nf == NULL)
+			return -ENOMEM;
+		s->f = nf;
+		if ((nm = realloc(s->mag, cap * sizeof(double))) == NULL)
+			return -ENOMEM;
+		s->mag = nm;
+		if ((np = realloc(s->ph, cap * sizeof(double))) == NULL)
+			return -ENOMEM;
+		s->ph = np;
+		if ((nc = realloc(s->coh, cap * sizeof(double))) == NULL)
+			return -ENOMEM;
+		s->coh = nc;
+		s->cap = cap;
+	}
+	s->f[s->n] = f;
+	s->mag[s->n] = mag;
+	s->ph[s->n] = ph;
+	s->coh[s->n++] = coh;
+	return 0;
+}
+
+static const struct store_channel *find_channel(const struct exp_ctx *c, const char *name)
+{
+	for (int i = 0; i < c->nch; i++)
+		if (strcmp(c->ch[i].name, name) == 0)
+			return &c->ch[i];
+	return NULL;
+}
+
+static const struct store_channel *force_channel(const struct exp_ctx *c)
+{
+	for (int i = 0; i < c->nch; i++)
+		if (c->ch[i].force)
+			return &c->ch[i];
+	return NULL;
+}
+
+/* Node and direction of a channel: its column + 1; radial +Z, axial +Y, else scalar. */
+static void node_dir(const struct store_channel *ch, int *node, int *dir)
+{
+	*node = ch ? ch->file_index + 1 : 0;
+	*dir = 0;
+	if (ch && strcmp(ch->name, "radial") == 0)
+		*dir = 3;
+	else if (ch && strcmp(ch->name, "axial") == 0)
+		*dir = 2;
+	else if (ch && ch->force)
+		*dir = 3;		/* the hammer strikes the tread radially */
+}
+
+static void uff_axis(FILE *o, int type, int len_exp, int force_exp, const char *label,
+		     const char *units)
+{
+	fprintf(o, "%10d%5d%5d%5d %-20.20s %-20.20s\n", type, len_exp, force_exp, 0, label, units);
+}
+
+/* ISO 8601 UTC to the UFF date line's DD-MMM-YY HH:MM:SS. */
+static void uff_date(const char *iso, char *out, size_t len)
+{
+	static const char *const mon[12] = { "JAN", "FEB", "MAR", "APR", "MAY", "JUN",
+					     "JUL", "AUG", "SEP", "OCT", "NOV", "DEC" };
+	int y, m, d, hh, mm, ss;
+
+	if (sscanf(iso, "%d-%d-%dT%d:%d:%d", &y, &m, &d, &hh, &mm, &ss) == 6 && m >= 1 && m <= 12)
+		snprintf(out, len, "%02d-%s-%02d %02d:%02d:%02d", d % 100, mon[m - 1], y % 100, hh % 100,
+			 mm % 100, ss % 100);
+	else
+		snprintf(out, len, "NONE");
+}
+
+/* One dataset 58. kind: 4 FRF (complex), 12 spectrum (magnitude), 6 coherence. */
+static void uff_dataset(struct exp_ctx *c, int func, const char *what)
+{
+	const struct series *s = &c->s;
+	const struct store_channel *rsp = find_channel(c, s->channel), *ref = force_channel(c);
+	int rnode, rdir, fnode = 0, fdir = 0, complex_ = func == 4;
+	int num_type = UFF_ACCELERATION, num_len = 1, num_force = 0;
+	int den_type = UFF_UNKNOWN, den_force = 0;
+	const char *num_label = "Acceleration", *num_units = "m/s^2", *den_label = "NONE",
+		   *den_units = "NONE";
+	char date[32];
+	FILE *o = c->out;
+	size_t col = 0;
+
+	node_dir(rsp, &rnode, &rdir);
+	if (func == 4)
+		node_dir(ref, &fnode, &fdir);
+	if (strcmp(s->quantity, "receptance_h1") == 0) {
+		num_type = UFF_DISPLACEMENT;
+		num_label = "Displacement";
+		num_units = "m";
+	} else if (strcmp(s->quantity, "force_spectrum") == 0) {
+		num_type = UFF_FORCE;
+		num_len = 0;
+		num_force = 1;
+		num_label = "Force";
+		num_units = "N";
+	} else if (func == 6) {
+		num_type = UFF_UNKNOWN;
+		num_len = 0;
+		num_label = "Coherence";
+		num_units = "NONE";
+	}
+	if (func == 4) {
+		den_type = UFF_FORCE;
+		den_force = 1;
+		den_label = "Force";
+		den_units = "N";
+	}
+	uff_date(c->r.started_at, date, sizeof(date));
+	fprintf(o, "%6d\n%6d%74s\n", -1, 58, "");
+	fprintf(o, "%-80.80s\n", what);
+	{
+		char id2[128];
+
+		snprintf(id2, sizeof(id2), "wheel %.30s channel %.20s run %lld",
+			 c->r.wheel[0] ? c->r.wheel : "-", s->channel, (long long)c->run);
+		fprintf(o, "%-80.80s\n", id2);
+	}
+	fprintf(o, "%-80.80s\n", date);
+	fprintf(o, "%-80.80s\n", c->r.source);
+	fprintf(o, "%-80.80s\n", c->r.program_version);
+	fprintf(o, "%5d%10d%5d%10d %-10.10s%10d%4d %-10.10s%10d%4d\n", func, c->count + 1, 1, 0,
+		s->channel, rnode, rdir, ref && func == 4 ? ref->name : "NONE", fnode, fdir);
+	fprintf(o, "%10d%10zu%10d%13.5E%13.5E%13.5E\n", complex_ ? 6 : 4, s->n, 1, s->f[0], s->df, 0.0);
+	uff_axis(o, UFF_FREQUENCY, 0, 0, "Frequency", "Hz");
+	uff_axis(o, num_type, num_len, num_force, num_label, num_units);
+	uff_axis(o, den_type, 0, den_force, den_label, den_units);
+	uff_axis(o, UFF_UNKNOWN, 0, 0, "NONE", "NONE");
+	for (size_t k = 0; k < s->n; k++) {
+		double v[2];
+		int nv = 1;
+
+		if (complex_) {
+			double complex h = s->mag[k] * cexp(I * s->ph[k] * M_PI / 180.0);
+
+			v[0] = creal(h);
+			v[1] = cimag(h);
+			nv = 2;
+		} else {
+			v[0] = func == 6 ? s->coh[k] : s->mag[k];
+		}
+		for (int i = 0; i < nv; i++) {
+			fprintf(o, "%20.12E", isfinite(v[i]) ? v[i] : 0.0);
+			if (++col == 4) {
+				fputc('\n', o);
+				col = 0;
+			}
+		}
+	}
+	if (col)
+		fputc('\n', o);
+	fprintf(o, "%6d\n", -1);
+	c->count++;
+}
+
+static void csv_series(struct exp_ctx *c)
+{
+	const struct series *s = &c->s;
+
+	if (c->count == 0)
+		fputs("channel,quantity,unit,frequency_hz,magnitude,phase_deg,coherence\n", c->out);
+	for (size_t k = 0; k < s->n; k++) {
+		fprintf(c->out, "%s,%s,%s,%.6f,%.12g,", s->channel, s->quantity, s->unit, s->f[k], s->mag[k]);
+		if (isfinite(s->ph[k]))
+			fprintf(c->out, "%.9g", s->ph[k]);
+		fputc(',', c->out);
+		if (isfinite(s->coh[k]))
+			fprintf(c->out, "%.9g", s->coh[k]);
+		fputc('\n', c->out);
+	}
+	c->count++;
+}
+
+static void json_array(FILE *o, const char *key, const double *v, size_t n)
+{
+	fprintf(o, ", \"%s\": [", key);
+	for (size_t k = 0; k < n; k++) {
+		if (k)
+			fputc(',', o);
+		if (isfinite(v[k]))
+			fprintf(o, "%.12g", v[k]);
+		else
+			fputs("null", o);
+	}
+	fputc(']', o);
+}
+
+static void json_series(struct exp_ctx *c)
+{
+	const struct series *s = &c->s;
+	FILE *o = c->out;
+
+	fputs(c->count ? ",\n {\"channel\": " : "\n {\"channel\": ", o);
+	json_str(o, s->channel);
+	fputs(", \"quantity\": ", o);
+	json_str(o, s->quantity);
+	fputs(", \"unit\": ", o);
+	json_str(o, s->unit);
+	fprintf(o, ", \"df_hz\": %.12g", s->df);
+	json_array(o, "frequency_hz", s->f, s->n);
+	json_array(o, "magnitude", s->mag, s->n);
+	json_array(o, "phase_deg", s->ph, s->n);
+	json_array(o, "coherence", s->coh, s->n);
+	fputc('}', o);
+	c->count++;
+}
+
+/* Start collecting the lines of one spectrum. */
+static void series_reset(struct series *s, const char *channel, const char *quantity,
+			 const char *unit, double df)
+{
+	snprintf(s->channel, sizeof(s->channel), "%s", channel);
+	snprintf(s->quantity, sizeof(s->quantity), "%s", quantity);
+	snprintf(s->unit, sizeof(s->unit), "%s", unit);
+	s->df = df;
+	s->n = 0;
+}
+
+/* Spectrum headers of the run, collected first (the iterator holds its statement). */
+struct headers {
+	int n;
+	char channel[64][64], quantity[64][64], unit[64][32];
+	double df[64];
+};
+
+static int take_header(void *arg, const char *channel, const char *quantity, const char *unit,
+		       double df)
+{
+	struct headers *h = arg;
+
+	if (h->n < 64) {
+		snprintf(h->channel[h->n], sizeof(h->channel[0]), "%s", channel);
+		snprintf(h->quantity[h->n], sizeof(h->quantity[0]), "%s", quantity);
+		snprintf(h->unit[h->n], sizeof(h->unit[0]), "%s", unit);
+		h->df[h->n++] = df;
+	}
+	return 0;
+}
+
+int export_parse_format(const char *name, enum export_fmt *fmt)
+{
+	if (strcmp(name, "uff58") == 0)
+		*fmt = EXPORT_UFF58;
+	else if (strcmp(name, "csv") == 0)
+		*fmt = EXPORT_CSV;
+	else if (strcmp(name, "json") == 0)
+		*fmt = EXPORT_JSON;
+	else
+		return -EINVAL;
+	return 0;
+}
+
+int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *path)
+{
+	static struct exp_ctx c;
+	static struct headers h;
+	char tmp[1100];
+	int rc;
+
+	memset(&c, 0, sizeof(c));
+	c.st = st;
+	c.run = run;
+	c.fmt = fmt;
+	if ((rc = store_get_run(st, run, &c.r)) < 0) {
+		if (rc == -ENOENT)
+			log_err("no run %lld in the database", (long long)run);
+		return rc;
+	}
+	if ((c.nch = store_get_channels(st, run, c.ch, 32)) < 0)
+		return c.nch;
+	h.n = 0;
+	if ((rc = store_foreach_spectrum(st, run, take_header, &h)) < 0)
+		return rc;
+	if (h.n == 0) {
+		log_err("run %lld has no spectra to export (no accepted hit)", (long long)run);
+		return -ENOENT;
+	}
+	if (snprintf(tmp, sizeof(tmp), "%s.tmp-%d", path, (int)getpid()) >= (int)sizeof(tmp))
+		return -ENAMETOOLONG;
+	c.out = fopen(tmp, "w");
+	if (c.out == NULL) {
+		rc = -errno;
+		log_err("%s: cannot write: %s", path, strerror(errno));
+		return rc;
+	}
+	if (fmt == EXPORT_JSON) {
+		fprintf(c.out, "{\"run\": %lld, \"wheel\": ", (long long)run);
+		json_str(c.out, c.r.wheel);
+		fputs(", \"source\": ", c.out);
+		json_str(c.out, c.r.source);
+		fputs(", \"started_at\": ", c.out);
+		json_str(c.out, c.r.started_at);
+		fputs(", \"spectra\": [", c.out);
+	}
+	for (int i = 0; i < h.n && rc == 0; i++) {
+		struct series *s = &c.s;
+		char what[160];
+
+		series_reset(s, h.channel[i], h.quantity[i], h.unit[i], h.df[i]);
+		if ((rc = store_foreach_line(st, run, s->channel, s->quantity, 0, INFINITY, take_line,
+					     s)) < 0)
+			break;
+		if (s->n == 0)
+			continue;
+		if (fmt == EXPORT_CSV) {
+			csv_series(&c);
+		} else if (fmt == EXPORT_JSON) {
+			json_series(&c);
+		} else {
+			int frf = strstr(s->quantity, "accelerance_") == s->quantity ||
+				  strcmp(s->quantity, "receptance_h1") == 0;
+
+			snprintf(what, sizeof(what), "%s %s (impactd)", s->channel, s->quantity);
+			uff_dataset(&c, frf ? 4 : 12, what);
+			if (strcmp(s->quantity, "accelerance_h1") == 0) {
+				snprintf(what, sizeof(what), "%s coherence (impactd)", s->channel);
+				uff_dataset(&c, 6, what);
+			}
+		}
+	}
+	if (fmt == EXPORT_JSON)
+		fputs("\n]}\n", c.out);
+	free(c.s.f);
+	free(c.s.mag);
+	free(c.s.ph);
+	free(c.s.coh);
+	if ((ferror(c.out) | (fclose(c.out) != 0)) && rc == 0) {
+		rc = -EIO;
+		log_err("%s: cannot write: %s", path, strerror(errno));
+	}
+	if (rc == 0 && rename(tmp, path) != 0) {
+		rc = -errno;
+		log_err("%s: cannot write: %s", path, strerror(errno));
+	}
+	if (rc < 0)
+		unlink(tmp);
+	return rc;
+}

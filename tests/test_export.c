@@ -1,0 +1,344 @@
+/*
+ * test_export.c - impactctl export: UFF 58 read back by a reader written
+ * here from the format's record layout (not the exporter's code), CSV and
+ * JSON against the stored spectra, and the errors.
+ */
+#include "harness.h"
+
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *dir;
+static char db[600], impactctl[512];
+
+static int setup(void **state)
+{
+	char exe[512], file[1024], conf[1024];
+	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, "--wheel", "W-3", NULL };
+
+	(void)state;
+	dir = h_tmpdir();
+	snprintf(db, sizeof(db), "%s/exp.db", dir);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_float_51k2.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_float_51k2.conf", FIXTURE_DIR);
+	return h_run(argv, NULL, NULL) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	h_rmdir(dir);
+	return 0;
+}
+
+static int export_to(const char *fmt, const char *path)
+{
+	char *argv[] = { impactctl, "--db", db, "export", "1", "--format", (char *)fmt, "-o",
+			 (char *)path, NULL };
+
+	return h_run(argv, NULL, NULL);
+}
+
+/* ---- an independent UFF 58 reader ---------------------------------------- */
+
+struct uff58 {
+	char id1[81];		/* "<channel> <quantity> (impactd)": the exporter's own naming */
+	int func, func_id, rsp_node, rsp_dir, ref_node, ref_dir;
+	char rsp_name[11], ref_name[11];
+	int ord_type, npts, spacing;
+	double xmin, dx;
+	int spec[4], len_exp[4], force_exp[4];	/* abscissa, numerator, denominator, z */
+	char label[4][21], units[4][21];
+	double *v;				/* npts values, or 2 npts for complex */
+	int nv;
+};
+
+/* Field [a, a+w) of a line, as a trimmed string. */
+static void field(const char *line, int a, int w, char *out)
+{
+	int n = (int)strlen(line), i = 0;
+
+	for (int k = a; k < a + w && k < n && line[k] != '\n'; k++)
+		out[i++] = line[k];
+	out[i] = '\0';
+	while (i > 0 && out[i - 1] == ' ')
+		out[--i] = '\0';
+	memmove(out, out + strspn(out, " "), strlen(out + strspn(out, " ")) + 1);
+}
+
+static long ifield(const char *line, int a, int w)
+{
+	char b[64];
+
+	field(line, a, w, b);
+	return strtol(b, NULL, 10);
+}
+
+static double dfield(const char *line, int a, int w)
+{
+	char b[64];
+
+	field(line, a, w, b);
+	return strtod(b, NULL);
+}
+
+/* Read every dataset 58 of the file; returns how many (<= max). */
+static int uff_read(const char *path, struct uff58 *out, int max)
+{
+	FILE *f = fopen(path, "r");
+	char line[256], prev[256] = "";
+	int n = 0;
+
+	assert_non_null(f);
+	while (fgets(line, sizeof(line), f)) {
+		struct uff58 *d;
+		char rec[13][256];
+
+		if (!(strncmp(prev, "    -1", 6) == 0 && strncmp(line, "    58", 6) == 0)) {
+			snprintf(prev, sizeof(prev), "%s", line);
+			continue;
+		}
+		assert_true(n < max);
+		d = &out[n++];
+		memset(d, 0, sizeof(*d));
+		for (int r = 1; r <= 11; r++)
+			assert_non_null(fgets(rec[r], sizeof(rec[r]), f));
+		field(rec[1], 0, 80, d->id1);
+		/* R6: I5,I10,I5,I10,1X,10A1,I10,I4,1X,10A1,I10,I4 */
+		d->func = (int)ifield(rec[6], 0, 5);
+		d->func_id = (int)ifield(rec[6], 5, 10);
+		field(rec[6], 31, 10, d->rsp_name);
+		d->rsp_node = (int)ifield(rec[6], 41, 10);
+		d->rsp_dir = (int)ifield(rec[6], 51, 4);
+		field(rec[6], 56, 10, d->ref_name);
+		d->ref_node = (int)ifield(rec[6], 66, 10);
+		d->ref_dir = (int)ifield(rec[6], 76, 4);
+		/* R7: 3I10,3E13.5 */
+		d->ord_type = (int)ifield(rec[7], 0, 10);
+		d->npts = (int)ifield(rec[7], 10, 10);
+		d->spacing = (int)ifield(rec[7], 20, 10);
+		d->xmin = dfield(rec[7], 30, 13);
+		d->dx = dfield(rec[7], 43, 13);
+		/* R8-R11: I10,3I5,2(1X,20A1) */
+		for (int a = 0; a < 4; a++) {
+			const char *l = rec[8 + a];
+
+			d->spec[a] = (int)ifield(l, 0, 10);
+			d->len_exp[a] = (int)ifield(l, 10, 5);
+			d->force_exp[a] = (int)ifield(l, 15, 5);
+			field(l, 26, 20, d->label[a]);
+			field(l, 47, 20, d->units[a]);
+		}
+		/* R12: 4E20.12 per line, until -1 */
+		d->nv = (d->ord_type == 5 || d->ord_type == 6) ? 2 * d->npts : d->npts;
+		d->v = malloc(sizeof(double) * (size_t)d->nv);
+		for (int k = 0; k < d->nv;) {
+			assert_non_null(fgets(line, sizeof(line), f));
+			for (int i = 0; i < 4 && k < d->nv; i++)
+				d->v[k++] = dfield(line, 20 * i, 20);
+		}
+		assert_non_null(fgets(line, sizeof(line), f));
+		assert_int_equal(strncmp(line, "    -1", 6), 0);
+		prev[0] = '\0';
+	}
+	fclose(f);
+	return n;
+}
+
+/* The stored lines of (channel, quantity), in frequency order. */
+static int stored(const char *ch, const char *qty, double *f, double *mag, double *ph, double *coh,
+		  int max)
+{
+	sqlite3 *d;
+	sqlite3_stmt *st;
+	int n = 0;
+
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(d, "SELECT frequency_hz, magnitude, phase_deg, coherence FROM spectrum_lines"
+			      " WHERE run_id = 1 AND channel = ? AND quantity = ? ORDER BY frequency_hz",
+			   -1, &st, NULL);
+	sqlite3_bind_text(st, 1, ch, -1, SQLITE_STATIC);
+	sqlite3_bind_text(st, 2, qty, -1, SQLITE_STATIC);
+	while (sqlite3_step(st) == SQLITE_ROW && n < max) {
+		f[n] = sqlite3_column_double(st, 0);
+		mag[n] = sqlite3_column_double(st, 1);
+		ph[n] = sqlite3_column_type(st, 2) == SQLITE_NULL ? NAN : sqlite3_column_double(st, 2);
+		coh[n] = sqlite3_column_type(st, 3) == SQLITE_NULL ? NAN : sqlite3_column_double(st, 3);
+		n++;
+	}
+	sqlite3_finalize(st);
+	sqlite3_close(d);
+	return n;
+}
+
+#define MAXL 40000
+
+static void test_uff58_round_trip(void **s)
+{
+	static struct uff58 ds[32];
+	static double f[MAXL], mag[MAXL], ph[MAXL], coh[MAXL];
+	char path[600];
+	int n, frfs = 0, spectra = 0, cohs = 0;
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/run1.uff", dir);
+	assert_int_equal(export_to("uff58", path), 0);
+	n = uff_read(path, ds, 32);
+	/* force spectrum; per response: spectrum, H1, coherence, H2, receptance */
+	assert_int_equal(n, 1 + 2 * 5);
+	for (int i = 0; i < n; i++) {
+		struct uff58 *d = &ds[i];
+		const char *qty;
+		char qty_buf[64];
+		int m;
+
+		assert_int_equal(d->spacing, 1);
+		assert_int_equal(d->spec[0], 18);			/* abscissa: frequency */
+		assert_string_equal(d->units[0], "Hz");
+		/* nodes: the file columns (axial 0, force 1, radial 2) + 1 */
+		if (strcmp(d->rsp_name, "radial") == 0) {
+			assert_int_equal(d->rsp_node, 3);
+			assert_int_equal(d->rsp_dir, 3);
+		} else if (strcmp(d->rsp_name, "axial") == 0) {
+			assert_int_equal(d->rsp_node, 1);
+			assert_int_equal(d->rsp_dir, 2);
+		} else {
+			assert_string_equal(d->rsp_name, "force");
+			assert_int_equal(d->rsp_node, 2);
+		}
+		/* the quantity, from ID line 1 */
+		{
+			char ch[64], q[64];
+
+			assert_int_equal(sscanf(d->id1, "%63s %63s", ch, q), 2);
+			assert_string_equal(ch, d->rsp_name);
+			snprintf(qty_buf, sizeof(qty_buf), "%s", strcmp(q, "coherence") == 0 ? "accelerance_h1" : q);
+			qty = qty_buf;
+		}
+		if (d->func == 4) {
+			frfs++;
+			assert_int_equal(d->ord_type, 6);		/* complex double */
+			assert_int_equal(d->spec[2], 13);		/* per excitation force */
+			assert_int_equal(d->force_exp[2], 1);
+			assert_string_equal(d->ref_name, "force");
+			assert_int_equal(d->ref_node, 2);
+			assert_int_equal(d->ref_dir, 3);
+			if (strcmp(qty, "receptance_h1") == 0) {
+				assert_int_equal(d->spec[1], 8);	/* displacement */
+				assert_string_equal(d->units[1], "m");
+			} else {
+				assert_int_equal(d->spec[1], 12);	/* acceleration */
+				assert_string_equal(d->units[1], "m/s^2");
+			}
+		} else if (d->func == 12) {
+			spectra++;
+			assert_int_equal(d->ord_type, 4);		/* real double */
+			assert_int_equal(d->spec[1], strcmp(d->rsp_name, "force") == 0 ? 13 : 12);
+			assert_int_equal(d->spec[2], 0);
+		} else {
+			assert_int_equal(d->func, 6);			/* coherence */
+			assert_int_equal(d->ord_type, 4);
+			cohs++;
+		}
+		m = stored(d->rsp_name, qty, f, mag, ph, coh, MAXL);
+		assert_int_equal(m, d->npts);
+		/* the abscissa: min + k inc (E13.5: 6 significant digits) */
+		assert_near(d->xmin, f[0], 1e-5 * (f[1] - f[0]) + 1e-9);
+		assert_near(d->dx, f[1] - f[0], 1e-5 * (f[1] - f[0]));
+		for (int k = 0; k < m; k++) {
+			double got = d->func == 4 ? hypot(d->v[2 * k], d->v[2 * k + 1]) : d->v[k];
+			double want = d->func == 6 ? coh[k] : mag[k];
+
+			if (!(fabs(got - want) <= 1e-6 * fabs(want)))
+				fail_msg("dataset %d (%s %s) line %d: %.12g, stored %.12g", i + 1,
+					 d->rsp_name, qty, k, got, want);
+			if (d->func == 4 && k > 0) {	/* and the phase */
+				double p = atan2(d->v[2 * k + 1], d->v[2 * k]) * 180 / M_PI;
+				double dp = fmod(fabs(p - ph[k]) + 180, 360) - 180;
+
+				assert_near(dp, 0, 1e-4);
+			}
+		}
+		free(d->v);
+	}
+	assert_int_equal(frfs, 6);
+	assert_int_equal(spectra, 3);
+	assert_int_equal(cohs, 2);
+}
+
+static void test_csv_and_json(void **s)
+{
+	char csv[600], json[600], *t;
+	long lines = 0, want;
+	sqlite3 *d;
+	sqlite3_stmt *st;
+
+	(void)s;
+	snprintf(csv, sizeof(csv), "%s/run1.csv", dir);
+	snprintf(json, sizeof(json), "%s/run1.json", dir);
+	assert_int_equal(export_to("csv", csv), 0);
+	assert_int_equal(export_to("json", json), 0);
+	t = h_slurp(csv);
+	for (char *p = t; *p; p++)
+		lines += *p == '\n';
+	{
+		const char *hdr = "channel,quantity,unit,frequency_hz,magnitude,phase_deg,coherence\n";
+
+		assert_memory_equal(t, hdr, strlen(hdr));
+	}
+	free(t);
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(d, "SELECT count(*) FROM spectrum_lines WHERE run_id = 1", -1, &st, NULL);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	want = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	assert_int_equal(lines, 1 + want);
+	/* JSON: valid, and the radial H1 peak magnitude equals the store's */
+	t = h_slurp(json);
+	assert_int_equal(sqlite3_prepare_v2(d,
+			   "SELECT json_valid(?1), (SELECT max(m.value) FROM json_each(?1, '$.spectra') s,"
+			   " json_each(s.value, '$.magnitude') m WHERE json_extract(s.value, '$.channel') = 'radial'"
+			   " AND json_extract(s.value, '$.quantity') = 'accelerance_h1'),"
+			   " (SELECT max(magnitude) FROM spectrum_lines WHERE run_id = 1 AND channel = 'radial'"
+			   " AND quantity = 'accelerance_h1')", -1, &st, NULL), SQLITE_OK);
+	sqlite3_bind_text(st, 1, t, -1, SQLITE_STATIC);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_int_equal(sqlite3_column_int(st, 0), 1);
+	assert_near(sqlite3_column_double(st, 1), sqlite3_column_double(st, 2),
+		    1e-10 * sqlite3_column_double(st, 2));
+	sqlite3_finalize(st);
+	sqlite3_close(d);
+	free(t);
+}
+
+static void test_export_errors(void **s)
+{
+	char path[600];
+	char *nofmt[] = { impactctl, "--db", db, "export", "1", "-o", "/tmp/x", NULL };
+	char *badfmt[] = { impactctl, "--db", db, "export", "1", "--format", "xls", "-o", "/tmp/x", NULL };
+	char *norun[] = { impactctl, "--db", db, "export", "7", "--format", "csv", "-o", path, NULL };
+
+	(void)s;
+	assert_int_equal(export_to("csv", "/nonexistent-dir/out.csv"), 1);	/* cannot be written */
+	assert_false(h_exists("/nonexistent-dir/out.csv"));
+	assert_int_equal(h_run(nofmt, NULL, NULL), 2);
+	assert_int_equal(h_run(badfmt, NULL, NULL), 2);
+	snprintf(path, sizeof(path), "%s/none.csv", dir);
+	assert_int_equal(h_run(norun, NULL, NULL), 1);
+	assert_false(h_exists(path));
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_uff58_round_trip),
+		cmocka_unit_test(test_csv_and_json),
+		cmocka_unit_test(test_export_errors),
+	};
+
+	return cmocka_run_group_tests_name("export", tests, setup, teardown);
+}
