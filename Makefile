@@ -27,10 +27,11 @@ endif
 
 # Debian packages: build dependencies, and the tools the tests call.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
-           libinih-dev nettle-dev libcmocka-dev libsystemd-dev sqlite3 \
+           libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
+           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
-PKGS = fftw3 sndfile sqlite3 inih nettle $(if $(filter 1,$(WITH_IIO)),libiio)
+PKGS = fftw3 sndfile sqlite3 inih nettle plplot $(if $(filter 1,$(WITH_IIO)),libiio)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
@@ -41,7 +42,7 @@ ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
 ALL_LDFLAGS  = -pthread $(SAN_FLAGS) $(LDFLAGS)
 ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lm $(LDLIBS)
-TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka)
+TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 
 CORE_SRC = $(filter-out src/impactd.c src/impactctl.c,$(wildcard src/*.c)) $(wildcard drivers/*.c)
 CORE     = $(patsubst %.c,$(B)/%.o,$(CORE_SRC))
@@ -63,7 +64,7 @@ $(B)/tools/%: $(B)/tools/%.o $(CORE)
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
 	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \
 	-DSHARED_DIR=\"$(CURDIR)/../shared\"
-$(B)/tests/%.o: ALL_CFLAGS += $(shell $(PKG_CONFIG) --cflags cmocka)
+$(B)/tests/%.o: ALL_CFLAGS += $(shell $(PKG_CONFIG) --cflags cmocka zlib libxml-2.0)
 
 $(B)/%.o: %.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
@@ -71,7 +72,7 @@ $(B)/%.o: %.c | $(B)/.deps-ok
 
 # --- Debian packages -------------------------------------------------------
 # Checked once per build tree; installs what is missing when run as root.
-$(B)/.deps-ok:
+$(B)/.deps-ok: Makefile
 	@missing=""; for p in $(DEB_PKGS); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
 	done; \
@@ -105,6 +106,8 @@ demo: all $(B)/fixtures/.stamp
 	    --config fixtures/wheel_2acc_51k2.conf --db $(B)/demo.db --wheel W-DEMO
 	@echo
 	$(B)/impactctl --db $(B)/demo.db runs
+	$(B)/impactctl --db $(B)/demo.db plot 1 --channel radial -o $(B)/demo.png
+	@echo "demo: the radial spectrum is plotted in $(B)/demo.png"
 
 check: all $(TESTS) $(B)/fixtures/.stamp
 	@fail=0; pass=0; for t in $(TESTS); do \

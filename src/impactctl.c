@@ -8,6 +8,7 @@
 #include "cfg.h"
 #include "export.h"
 #include "history.h"
+#include "plot.h"
 #include "log.h"
 #include "model.h"
 #include "report.h"
@@ -34,6 +35,7 @@ static void usage(FILE *f)
 	      "                 [--band LO:HI] [--csv|--json]\n"
 	      "       impactctl --db F compare RUN [--tolerance PCT] [--json]\n"
 	      "       impactctl --db F export RUN --format uff58|csv|json -o FILE\n"
+	      "       impactctl --db F plot RUN [--channel NAME] [--quantity Q] [--log] -o FILE.png|.svg\n"
 	      "       impactctl model [--config F] [--json|--csv]\n"
 	      "       impactctl model --receptance radial|axial [--theta DEG] [--band LO:HI]\n"
 	      "                 [--step HZ] [--csv|--json]\n"
@@ -162,6 +164,7 @@ int main(int argc, char **argv)
 		{ "source", required_argument, NULL, 'x' },
 		{ "near", required_argument, NULL, 'n' },
 		{ "format", required_argument, NULL, 'F' },
+		{ "log", no_argument, NULL, 'L' },
 		{ "output", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
@@ -177,6 +180,7 @@ int main(int argc, char **argv)
 	double near = 0;
 	int64_t run_b = 0;
 	const char *format = NULL, *output = NULL;
+	int logx = 0;
 	enum report_fmt fmt = REPORT_TABLE;
 	double lo = 0, hi = INFINITY, theta = 0, step = 1, tol = 5;
 	int band = 0;
@@ -218,6 +222,7 @@ int main(int argc, char **argv)
 			break;
 		case 'W': filter.wheel = optarg; break;
 		case 'F': format = optarg; break;
+		case 'L': logx = 1; break;
 		case 'O':
 		case 'o': output = optarg; break;
 		case 'x': filter.source = optarg; break;
@@ -285,7 +290,7 @@ int main(int argc, char **argv)
 	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
 	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0 &&
 	    strcmp(cmd, "show") != 0 && strcmp(cmd, "diff") != 0 && strcmp(cmd, "trend") != 0 &&
-	    strcmp(cmd, "export") != 0) {
+	    strcmp(cmd, "export") != 0 && strcmp(cmd, "plot") != 0) {
 		log_err("unknown command '%s'", cmd);
 		usage(stderr);
 		return 2;
@@ -318,6 +323,10 @@ int main(int argc, char **argv)
 			return 2;
 		}
 	}
+	if (strcmp(cmd, "plot") == 0 && output == NULL) {
+		log_err("plot: -o FILE.png or FILE.svg is required");
+		return 2;
+	}
 	if (strcmp(cmd, "trend") == 0 && filter.wheel == NULL) {
 		log_err("trend: --wheel ID is required");
 		return 2;
@@ -330,18 +339,20 @@ int main(int argc, char **argv)
 		log_err("--db FILE is required");
 		return 2;
 	}
-	if (strcmp(cmd, "spectrum") == 0) {
-		bool known = quantity == NULL;
+	if (quantity) {
+		bool known = false;
 
-		if (channel == NULL) {
-			log_err("spectrum: --channel NAME is required");
-			return 2;
-		}
-		for (size_t i = 0; quantity && i < sizeof(quantities) / sizeof(quantities[0]); i++)
+		for (size_t i = 0; i < sizeof(quantities) / sizeof(quantities[0]); i++)
 			known |= strcmp(quantity, quantities[i]) == 0;
 		if (!known) {
 			log_err("--quantity %s: unknown (acceleration_spectrum, accelerance_h1, "
 				"accelerance_h2, receptance_h1, force_spectrum)", quantity);
+			return 2;
+		}
+	}
+	if (strcmp(cmd, "spectrum") == 0) {
+		if (channel == NULL) {
+			log_err("spectrum: --channel NAME is required");
 			return 2;
 		}
 		if (fmt == REPORT_TABLE)
@@ -351,6 +362,8 @@ int main(int argc, char **argv)
 		return 1;
 	if (strcmp(cmd, "runs") == 0)
 		rc = report_runs(st, &filter, fmt, stdout);
+	else if (strcmp(cmd, "plot") == 0)
+		rc = plot_run(st, run, channel, quantity, logx, output);
 	else if (strcmp(cmd, "export") == 0) {
 		enum export_fmt ef;
 

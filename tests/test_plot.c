@@ -1,0 +1,207 @@
+/*
+ * test_plot.c - impactctl plot: PNG and SVG checked as images. The PNG is
+ * decoded here (zlib, and the PNG row filters written from the format):
+ * its size, and that it is not blank - a good share of its pixels are
+ * neither the white background nor one flat colour. The SVG must parse as
+ * XML (libxml2) with an <svg> root and drawn paths. Bad input: an unknown
+ * extension, an unwritable path, a missing channel.
+ */
+#include "harness.h"
+
+#include <libxml/parser.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <zlib.h>
+
+static const char *dir;
+static char db[600], impactctl[512];
+
+static int setup(void **state)
+{
+	char exe[512], file[1024], conf[1024];
+	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+
+	(void)state;
+	dir = h_tmpdir();
+	snprintf(db, sizeof(db), "%s/plot.db", dir);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
+	return h_run(argv, NULL, NULL) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	h_rmdir(dir);
+	return 0;
+}
+
+static int plot(const char *out, const char *a1, const char *a2, const char *a3)
+{
+	char *argv[] = { impactctl, "--db", db, "plot", "1", "-o", (char *)out, (char *)a1,
+			 (char *)a2, (char *)a3, NULL };
+
+	return h_run(argv, NULL, NULL);
+}
+
+static uint32_t be32(const unsigned char *p)
+{
+	return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+static int paeth(int a, int b, int c)
+{
+	int p = a + b - c, pa = abs(p - a), pb = abs(p - b), pc = abs(p - c);
+
+	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+/* Decode an 8-bit RGB(A) PNG: width, height, and the share of non-white pixels. */
+static void png_check(const char *path, int *w, int *h, double *inked)
+{
+	FILE *f = fopen(path, "rb");
+	unsigned char *buf, *idat = NULL, *raw;
+	long len, ni = 0;
+	int depth, ctype, bpp;
+	uLongf rawlen;
+	long ink = 0;
+
+	assert_non_null(f);
+	fseek(f, 0, SEEK_END);
+	len = ftell(f);
+	fseek(f, 0, SEEK_SET);
+	buf = malloc((size_t)len);
+	assert_int_equal(fread(buf, 1, (size_t)len, f), len);
+	fclose(f);
+	assert_memory_equal(buf, "\x89PNG\r\n\x1a\n", 8);
+	assert_memory_equal(buf + 12, "IHDR", 4);
+	*w = (int)be32(buf + 16);
+	*h = (int)be32(buf + 20);
+	depth = buf[24];
+	ctype = buf[25];
+	assert_int_equal(depth, 8);
+	assert_true(ctype == 2 || ctype == 6);
+	bpp = ctype == 6 ? 4 : 3;
+	idat = malloc((size_t)len);
+	for (long p = 8; p + 12 <= len;) {
+		uint32_t n = be32(buf + p);
+
+		if (memcmp(buf + p + 4, "IDAT", 4) == 0) {
+			memcpy(idat + ni, buf + p + 8, n);
+			ni += n;
+		}
+		p += 12 + (long)n;
+	}
+	rawlen = (uLongf)(*h) * (uLongf)(1 + *w * bpp);
+	raw = malloc(rawlen);
+	assert_int_equal(uncompress(raw, &rawlen, idat, (uLong)ni), Z_OK);
+	assert_int_equal(rawlen, (uLongf)(*h) * (uLongf)(1 + *w * bpp));
+	/* undo the row filters in place, then count pixels that are not white */
+	for (int y = 0; y < *h; y++) {
+		unsigned char *row = raw + (size_t)y * (size_t)(1 + *w * bpp), *px = row + 1;
+		unsigned char *up = y ? raw + (size_t)(y - 1) * (size_t)(1 + *w * bpp) + 1 : NULL;
+		int type = row[0];
+
+		for (int i = 0; i < *w * bpp; i++) {
+			int a = i >= bpp ? px[i - bpp] : 0, b = up ? up[i] : 0, c = up && i >= bpp ? up[i - bpp] : 0;
+
+			switch (type) {
+			case 1: px[i] = (unsigned char)(px[i] + a); break;
+			case 2: px[i] = (unsigned char)(px[i] + b); break;
+			case 3: px[i] = (unsigned char)(px[i] + (a + b) / 2); break;
+			case 4: px[i] = (unsigned char)(px[i] + paeth(a, b, c)); break;
+			default: break;
+			}
+		}
+		for (int x = 0; x < *w; x++)
+			if (px[x * bpp] < 200 || px[x * bpp + 1] < 200 || px[x * bpp + 2] < 200)
+				ink++;
+	}
+	*inked = (double)ink / ((double)*w * *h);
+	free(buf);
+	free(idat);
+	free(raw);
+}
+
+static void test_png(void **s)
+{
+	char out[600];
+	int w, h;
+	double inked;
+
+	(void)s;
+	snprintf(out, sizeof(out), "%s/h1.png", dir);
+	assert_int_equal(plot(out, NULL, NULL, NULL), 0);
+	png_check(out, &w, &h, &inked);
+	assert_int_equal(w, 1200);
+	assert_int_equal(h, 800);
+	/* curves, axes, labels: more than 1 %, far from all */
+	assert_true(inked > 0.01 && inked < 0.6);
+	/* a log axis, the axial channel's acceleration spectrum */
+	snprintf(out, sizeof(out), "%s/axial.png", dir);
+	assert_int_equal(plot(out, "--channel", "axial", "--log"), 0);
+	png_check(out, &w, &h, &inked);
+	assert_true(inked > 0.01);
+}
+
+static void test_svg(void **s)
+{
+	char out[600];
+	xmlDocPtr doc;
+	xmlNodePtr root;
+	int paths = 0;
+
+	(void)s;
+	snprintf(out, sizeof(out), "%s/h1.svg", dir);
+	assert_int_equal(plot(out, "--quantity", "receptance_h1", NULL), 0);
+	doc = xmlReadFile(out, NULL, XML_PARSE_NONET | XML_PARSE_HUGE);
+	assert_non_null(doc);
+	root = xmlDocGetRootElement(doc);
+	assert_non_null(root);
+	assert_string_equal((const char *)root->name, "svg");
+	for (xmlNodePtr n = root; n;) {		/* count <path> elements, depth first */
+		if (n->type == XML_ELEMENT_NODE && strcmp((const char *)n->name, "path") == 0)
+			paths++;
+		if (n->children)
+			n = n->children;
+		else {
+			while (n && !n->next)
+				n = n->parent;
+			if (n)
+				n = n->next;
+		}
+	}
+	assert_true(paths > 10);
+	xmlFreeDoc(doc);
+	xmlCleanupParser();
+}
+
+static void test_plot_errors(void **s)
+{
+	char out[600];
+
+	(void)s;
+	snprintf(out, sizeof(out), "%s/h1.gif", dir);
+	assert_int_equal(plot(out, NULL, NULL, NULL), 1);		/* unknown format */
+	assert_false(h_exists(out));
+	assert_int_equal(plot("/nonexistent-dir/h1.png", NULL, NULL, NULL), 1);
+	assert_false(h_exists("/nonexistent-dir/h1.png"));
+	snprintf(out, sizeof(out), "%s/none.png", dir);
+	assert_int_equal(plot(out, "--channel", "lateral", NULL), 1);	/* no such channel */
+	assert_int_equal(plot(out, "--quantity", "nonsense", NULL), 2);	/* no such quantity */
+	assert_false(h_exists(out));
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_png),
+		cmocka_unit_test(test_svg),
+		cmocka_unit_test(test_plot_errors),
+	};
+
+	return cmocka_run_group_tests_name("plot", tests, setup, teardown);
+}
