@@ -110,7 +110,8 @@ demo: all $(B)/fixtures/.stamp
 	@echo "demo: the radial spectrum is plotted in $(B)/demo.png"
 
 check: all $(TESTS) $(B)/fixtures/.stamp
-	@fail=0; pass=0; for t in $(TESTS); do \
+	@export LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0; \
+	fail=0; pass=0; for t in $(TESTS); do \
 	  if ./$$t; then pass=$$((pass+1)); else fail=$$((fail+1)); echo "FAILED: $$t"; fi; \
 	done; \
 	echo "test binaries in $(B)/:"; echo "check: $$pass passed, $$fail failed"; [ $$fail = 0 ]
