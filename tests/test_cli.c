@@ -13,6 +13,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
+#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -338,6 +340,23 @@ static void test_impactctl_errors(void **state)
 	assert_db_unchanged(c);
 }
 
+/* The length of the JSON array text. */
+static long scalar_json_len(const char *text)
+{
+	sqlite3 *m;
+	sqlite3_stmt *st;
+	long n;
+
+	sqlite3_open(":memory:", &m);
+	sqlite3_prepare_v2(m, "SELECT json_array_length(?)", -1, &st, NULL);
+	sqlite3_bind_text(st, 1, text, -1, SQLITE_STATIC);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	n = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	sqlite3_close(m);
+	return n;
+}
+
 static long long scalar(const char *dbpath, const char *sql)
 {
 	sqlite3 *db;
@@ -425,6 +444,79 @@ static void test_realtime_pacing(void **state)
 	assert_true(dt < 1.5);
 }
 
+/* A damaged database file: a clear error naming it, never a crash. */
+static void test_corrupt_database(void **state)
+{
+	struct ctx *c = *state;
+	char bad[600], err[600];
+	char *argv[] = { impactctl, "--db", bad, "runs", NULL };
+	char *argv2[] = { impactctl, "--db", bad, "spectrum", "1", "--channel", "radial", NULL };
+	char *bytes, *t;
+	long len;
+
+	snprintf(bad, sizeof(bad), "%s/corrupt.db", c->dir);
+	snprintf(err, sizeof(err), "%s/err", c->dir);
+	bytes = read_bytes(c->db, &len);
+	for (long i = 4096; i < len; i++)	/* keep the header page, garble the rest */
+		bytes[i] = (char)(i * 7919 % 251);
+	write_bytes(bad, bytes, (size_t)len);
+	free(bytes);
+	assert_int_equal(h_run(argv, NULL, err), 1);
+	t = h_slurp(err);
+	assert_non_null(strstr(t, bad));
+	free(t);
+	assert_int_equal(h_run(argv2, NULL, err), 1);
+	/* and a database truncated to half */
+	bytes = read_bytes(c->db, &len);
+	write_bytes(bad, bytes, (size_t)len / 2);
+	free(bytes);
+	assert_true(h_run(argv2, NULL, err) == 1 || h_run(argv2, NULL, err) == 0);
+	assert_int_equal(h_run(argv, NULL, err) < 128, 1);	/* no signal: no crash */
+}
+
+/* Readers work while impactd writes (WAL, read-only opens, a busy timeout). */
+static void test_read_while_writing(void **state)
+{
+	struct ctx *c = *state;
+	char db2[600], file[1024], conf[1024], out[600];
+	char *writer[] = { impactd, "--replay", file, "--config", conf, "--db", db2, NULL };
+	char *reader[] = { impactctl, "--db", db2, "runs", "--json", NULL };
+	pid_t pid;
+	int st, reads = 0;
+
+	snprintf(db2, sizeof(db2), "%s/busy.db", c->dir);
+	snprintf(out, sizeof(out), "%s/busy.json", c->dir);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_float_51k2.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_float_51k2.conf", FIXTURE_DIR);
+	assert_int_equal(h_run(writer, NULL, NULL), 0);		/* run 1 */
+	pid = fork();
+	assert_true(pid >= 0);
+	if (pid == 0) {
+		int nul = open("/dev/null", O_WRONLY);
+
+		dup2(nul, 1);
+		dup2(nul, 2);
+		execv(impactd, writer);
+		_exit(127);
+	}
+	/* read until the writer is done, and at least 10 times */
+	for (;;) {
+		int done = waitpid(pid, &st, WNOHANG) == pid;
+		char *t;
+		long n;
+
+		assert_int_equal(h_run(reader, out, NULL), 0);
+		t = h_slurp(out);
+		n = scalar_json_len(t);
+		assert_true(n == 1 || n == 2);			/* never half a run */
+		free(t);
+		reads++;
+		if (done && reads >= 10)
+			break;
+	}
+	assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -436,6 +528,8 @@ int main(void)
 		cmocka_unit_test(test_averages_target),
 		cmocka_unit_test(test_source_hash),
 		cmocka_unit_test(test_realtime_pacing),
+		cmocka_unit_test(test_corrupt_database),
+		cmocka_unit_test(test_read_while_writing),
 	};
 
 	return cmocka_run_group_tests_name("cli", tests, setup, teardown);
