@@ -40,11 +40,13 @@ ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) \
 ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                -Wmissing-prototypes -pthread \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
-ALL_LDFLAGS  = -pthread $(SAN_FLAGS) $(LDFLAGS)
+ALL_LDFLAGS  = -pthread -Wl,--as-needed $(SAN_FLAGS) $(LDFLAGS)
 ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lm $(LDLIBS)
 TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 
-CORE_SRC = $(filter-out src/impactd.c src/impactctl.c,$(wildcard src/*.c)) $(wildcard drivers/*.c)
+# plot.c (PLplot) serves impactctl only; --as-needed keeps its libraries out of impactd
+CTL_ONLY = src/plot.c
+CORE_SRC = $(filter-out src/impactd.c src/impactctl.c $(CTL_ONLY),$(wildcard src/*.c)) $(wildcard drivers/*.c)
 CORE     = $(patsubst %.c,$(B)/%.o,$(CORE_SRC))
 TESTS    = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
 TOOLS    = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench
@@ -53,7 +55,7 @@ all: $(B)/impactd $(B)/impactctl
 
 $(B)/impactd: $(B)/src/impactd.o $(CORE)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
-$(B)/impactctl: $(B)/src/impactctl.o $(CORE)
+$(B)/impactctl: $(B)/src/impactctl.o $(patsubst %.c,$(B)/%.o,$(CTL_ONLY)) $(CORE)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 
 $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(CORE)
