@@ -78,6 +78,7 @@ struct cfg {
 
 	struct {
 		char db[CFG_PATH_MAX];		/* SQLite database path */
+		int keep_records;		/* store every hit's raw record (for reprocessing) */
 	} store;
 
 	struct wheel_params wheel;		/* [wheel]: the ring model (wheel.h) */

@@ -61,6 +61,22 @@ int run_execute(struct run *r);
  */
 int run_save(struct run *r, struct store *st);
 
+/*
+ * A pipeline that analyses again the stored records of run parent in st
+ * (borrowed), with cfg (borrowed): parent_cfg is the parent's own, and
+ * what the records were cut with (rate, range, block, pretrigger,
+ * channels) must be the same in both. Returns 0 or a negative errno
+ * (logged).
+ */
+int run_create_reprocess(struct run **out, const struct cfg *cfg, const struct cfg *parent_cfg,
+			 struct store *st, int64_t parent);
+/*
+ * Judge and average the parent's hits again from their records (truncated
+ * hits stay truncated). Then run_save stores a new run linked to the parent.
+ * Returns 0 or a negative errno (logged).
+ */
+int run_execute_reprocess(struct run *r);
+
 /* Counts and the id of the stored run. res: output. */
 void run_get_result(const struct run *r, struct run_result *res);
 

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 3
+#define STORE_SCHEMA_VERSION 4
 
 struct store;
 
@@ -110,6 +110,15 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 		       const double *phase_deg, const double *coherence);
 int store_add_peak(struct store *st, int64_t run, const struct store_peak *p);
 int store_add_prediction(struct store *st, int64_t run, const struct store_prediction *p);
+/*
+ * The raw record of one channel of a hit: n float32 samples in physical
+ * units (borrowed during the call), the record's first frame.
+ */
+int store_add_record(struct store *st, int64_t run, int hit, int position, int64_t start_frame,
+		     const float *samples, size_t n);
+/* Read that record back into samples [size: n]; -ENOENT if none, -EPROTO if not n long. */
+int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
+		     float *samples, size_t n);
 /* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);
 /* Roll back the open run. */

@@ -19,7 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-enum key_type { K_STR, K_DBL, K_INT, K_SIZE, K_WIN, K_DRIVER };
+enum key_type { K_STR, K_DBL, K_INT, K_SIZE, K_WIN, K_DRIVER, K_BOOL };
 
 struct key {
 	const char *sec;
@@ -55,6 +55,7 @@ static const struct key cfg_keys[] = {
 	NUM("analysis", "fmax", K_DBL, an.fmax, 0, 1e6, true),
 	NUM("analysis", "peak_prominence_db", K_DBL, an.peak_prominence_db, 0, 200, true),
 	STR("store", "db", store.db),
+	{ "store", "keep_records", K_BOOL, OFF(store.keep_records), 0, 0, 0, false },
 	NUM("wheel", "radius", K_DBL, wheel.radius, 0, 10, true),
 	NUM("wheel", "tread_width", K_DBL, wheel.tread_width, 0, 1, true),
 	NUM("wheel", "tread_thickness", K_DBL, wheel.tread_thickness, 0, 1, true),
@@ -118,6 +119,7 @@ int cfg_defaults(struct cfg *c)
 	c->an.fmax = 5000;
 	c->an.peak_prominence_db = 6;
 	snprintf(c->store.db, sizeof(c->store.db), "impactd.db");
+	c->store.keep_records = 1;
 	wheel_defaults(&c->wheel);	/* model-notes.md section 1 */
 	c->force_ch = -1;
 	return cfg_finish(c);
@@ -227,6 +229,14 @@ static int set_scalar(struct parse *p, int ki, const char *value)
 			*(enum cfg_window *)field = CFG_WIN_EXP;
 		else
 			return bad(p, k->sec, k->name, "'%s' is not a window: use rect or exponential", value);
+		break;
+	case K_BOOL:
+		if (strcmp(value, "on") == 0 || strcmp(value, "yes") == 0 || strcmp(value, "true") == 0)
+			*(int *)field = 1;
+		else if (strcmp(value, "off") == 0 || strcmp(value, "no") == 0 || strcmp(value, "false") == 0)
+			*(int *)field = 0;
+		else
+			return bad(p, k->sec, k->name, "'%s' is not on or off", value);
 		break;
 	case K_DBL:
 		if (!set_number(p, k->sec, k->name, value, &v, false, k->lo, k->hi, k->lo_open))
@@ -548,6 +558,9 @@ int cfg_format(const struct cfg *c, char *buf, size_t len)
 			break;
 		case K_WIN:
 			OUT("%s = %s\n", k->name, cfg_window_name(*(const enum cfg_window *)field));
+			break;
+		case K_BOOL:
+			OUT("%s = %s\n", k->name, *(const int *)field ? "on" : "off");
 			break;
 		case K_DBL:
 			OUT("%s = %.17g\n", k->name, *(const double *)field);

@@ -9,6 +9,7 @@
 #include "export.h"
 #include "history.h"
 #include "plot.h"
+#include "run.h"
 #include "log.h"
 #include "model.h"
 #include "report.h"
@@ -35,6 +36,7 @@ static void usage(FILE *f)
 	      "                 [--band LO:HI] [--csv|--json]\n"
 	      "       impactctl --db F compare RUN [--tolerance PCT] [--json]\n"
 	      "       impactctl --db F export RUN --format uff58|csv|json -o FILE\n"
+	      "       impactctl --db F reprocess RUN [--set SECTION.KEY=VALUE]... [--json]\n"
 	      "       impactctl --db F plot RUN [--channel NAME] [--quantity Q] [--log] -o FILE.png|.svg\n"
 	      "       impactctl model [--config F] [--json|--csv]\n"
 	      "       impactctl model --receptance radial|axial [--theta DEG] [--band LO:HI]\n"
@@ -143,6 +145,49 @@ bad:
 	return -EINVAL;
 }
 
+/*
+ * Analyse the stored records of run again, with the run's own configuration
+ * and the overrides sets, and store a new run linked to it.
+ */
+static int reprocess(const char *db, int64_t run, const char *const *sets, size_t nsets,
+		     enum report_fmt fmt)
+{
+	static struct cfg parent_cfg, cfg;
+	static char text[16384];
+	struct store *st;
+	struct run *r = NULL;
+	struct run_result res;
+	int rc;
+
+	if (store_open(&st, db, STORE_RW) < 0)
+		return 1;
+	rc = store_get_config(st, run, text, sizeof(text));
+	if (rc == -ENOENT)
+		log_err("no run %lld in the database", (long long)run);
+	if (rc < 0 || cfg_load_text(&parent_cfg, text, "the run's configuration") < 0) {
+		store_close(st);
+		return 1;
+	}
+	cfg = parent_cfg;
+	for (size_t i = 0; i < nsets; i++)
+		if (cfg_set(&cfg, sets[i]) < 0) {
+			store_close(st);
+			return 2;
+		}
+	rc = run_create_reprocess(&r, &cfg, &parent_cfg, st, run);
+	if (rc == 0)
+		rc = run_execute_reprocess(r);
+	if (rc == 0)
+		rc = run_save(r, st);
+	if (r)
+		run_get_result(r, &res);
+	run_destroy(r);
+	if (rc == 0)
+		rc = report_summary(st, res.run_id, fmt == REPORT_JSON ? REPORT_JSON : REPORT_TABLE, stdout);
+	store_close(st);
+	return rc == -EINVAL ? 2 : rc < 0 ? 1 : 0;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -165,6 +210,7 @@ int main(int argc, char **argv)
 		{ "near", required_argument, NULL, 'n' },
 		{ "format", required_argument, NULL, 'F' },
 		{ "log", no_argument, NULL, 'L' },
+		{ "set", required_argument, NULL, 's' },
 		{ "output", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
@@ -181,6 +227,8 @@ int main(int argc, char **argv)
 	int64_t run_b = 0;
 	const char *format = NULL, *output = NULL;
 	int logx = 0;
+	const char *sets[64];
+	size_t nsets = 0;
 	enum report_fmt fmt = REPORT_TABLE;
 	double lo = 0, hi = INFINITY, theta = 0, step = 1, tol = 5;
 	int band = 0;
@@ -223,6 +271,13 @@ int main(int argc, char **argv)
 		case 'W': filter.wheel = optarg; break;
 		case 'F': format = optarg; break;
 		case 'L': logx = 1; break;
+		case 's':
+			if (nsets == sizeof(sets) / sizeof(sets[0])) {
+				log_err("too many --set options");
+				return 2;
+			}
+			sets[nsets++] = optarg;
+			break;
 		case 'O':
 		case 'o': output = optarg; break;
 		case 'x': filter.source = optarg; break;
@@ -290,7 +345,7 @@ int main(int argc, char **argv)
 	if (strcmp(cmd, "runs") != 0 && strcmp(cmd, "impacts") != 0 && strcmp(cmd, "peaks") != 0 &&
 	    strcmp(cmd, "spectrum") != 0 && strcmp(cmd, "compare") != 0 &&
 	    strcmp(cmd, "show") != 0 && strcmp(cmd, "diff") != 0 && strcmp(cmd, "trend") != 0 &&
-	    strcmp(cmd, "export") != 0 && strcmp(cmd, "plot") != 0) {
+	    strcmp(cmd, "export") != 0 && strcmp(cmd, "plot") != 0 && strcmp(cmd, "reprocess") != 0) {
 		log_err("unknown command '%s'", cmd);
 		usage(stderr);
 		return 2;
@@ -358,6 +413,8 @@ int main(int argc, char **argv)
 		if (fmt == REPORT_TABLE)
 			fmt = REPORT_CSV;	/* a spectrum is a column of numbers */
 	}
+	if (strcmp(cmd, "reprocess") == 0)
+		return reprocess(db, run, sets, nsets, fmt);
 	if (store_open(&st, db, STORE_RO) < 0)
 		return 1;
 	if (strcmp(cmd, "runs") == 0)

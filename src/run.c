@@ -44,6 +44,8 @@ struct hit_rec {
 	double ratio;			/* double-hit QC ratio, NaN if not computed */
 	double peak[CFG_MAX_CHANNELS];	/* max |x| per channel */
 	bool has_peak;
+	int64_t start;			/* first frame of its record */
+	long rec;			/* its record's index in the record file, or -1 */
 };
 
 struct run {
@@ -77,6 +79,12 @@ struct run {
 	double complex *frf;
 	struct peaks_item *items;
 	char *cfgtext;			/* [RUN_CFG_TEXT] configuration snapshot */
+
+	FILE *records;			/* raw records of the hits, until the run is stored */
+	long nrec;			/* records written */
+	float *recbuf;			/* [nch * block] one record, to and from storage */
+	struct store_run parent;	/* reprocess: the run the records come from */
+	bool reprocess;
 	int64_t run_id;
 	uint64_t frames;
 };
@@ -133,34 +141,13 @@ static void *hash_main(void *arg)
 
 /* ---- lifecycle --------------------------------------------------------- */
 
-int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
+/* The part of the pipeline after the detector: QC, spectra, results, records. */
+static int run_build_analysis(struct run *r)
 {
-	struct run *r;
-	struct detect_params dp;
+	const struct cfg *c = r->cfg;
 	struct spec_params sp;
 	int rc;
 
-	r = calloc(1, sizeof(*r));
-	if (r == NULL)
-		return -ENOMEM;
-	r->cfg = c;
-	r->opts = *o;
-	r->nch = c->nch;
-	r->block = c->an.block;
-	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
-	if ((rc = drv_open(&r->drv, c, o->realtime)) < 0)
-		goto fail;
-	r->rate = drv_get_rate(r->drv);
-	rc = -ENOMEM;
-	if (ring_create(&r->ring, r->nch, RUN_RING_BYTES / (sizeof(float) * r->nch)) < 0)
-		goto fail;
-	dp = (struct detect_params){
-		.nch = r->nch, .trig_ch = (size_t)c->trig.ch, .level = c->trig.level,
-		.block = r->block, .pre = r->pre,
-		.holdoff = (size_t)llround(c->trig.holdoff * r->rate), .rate = r->rate,
-	};
-	if ((rc = detect_create(&r->det, &dp)) < 0)
-		goto fail;
 	sp = (struct spec_params){
 		.nfft = r->block, .rate = r->rate, .nch = r->nch, .force_ch = c->force_ch,
 		.pre = r->pre, .window = c->an.window == CFG_WIN_EXP ? SPEC_WIN_EXP : SPEC_WIN_RECT,
@@ -185,9 +172,51 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	for (size_t i = 0; i < r->nch; i++)	/* PCM full scale, or range_v of a float file */
 		r->full_scale[i] = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+	r->recbuf = malloc(sizeof(float) * r->nch * r->block);
+	if (r->recbuf == NULL)
+		goto fail;
+	if (c->store.keep_records && (r->records = tmpfile()) == NULL) {
+		rc = -errno;
+		log_err("cannot create a temporary file for the hit records: %s", strerror(errno));
+		goto fail;
+	}
+	return 0;
+fail:
+	return rc;
+}
+
+int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
+{
+	struct run *r;
+	struct detect_params dp;
+	int rc;
+
+	r = calloc(1, sizeof(*r));
+	if (r == NULL)
+		return -ENOMEM;
+	r->cfg = c;
+	r->opts = *o;
+	r->nch = c->nch;
+	r->block = c->an.block;
+	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
 	atomic_init(&r->acq_done, 0);
 	atomic_init(&r->acq_status, 0);
 	atomic_init(&r->acq_quit, 0);
+	if ((rc = drv_open(&r->drv, c, o->realtime)) < 0)
+		goto fail;
+	r->rate = drv_get_rate(r->drv);
+	rc = -ENOMEM;
+	if (ring_create(&r->ring, r->nch, RUN_RING_BYTES / (sizeof(float) * r->nch)) < 0)
+		goto fail;
+	dp = (struct detect_params){
+		.nch = r->nch, .trig_ch = (size_t)c->trig.ch, .level = c->trig.level,
+		.block = r->block, .pre = r->pre,
+		.holdoff = (size_t)llround(c->trig.holdoff * r->rate), .rate = r->rate,
+	};
+	if ((rc = detect_create(&r->det, &dp)) < 0)
+		goto fail;
+	if ((rc = run_build_analysis(r)) < 0)
+		goto fail;
 	*out = r;
 	return 0;
 fail:
@@ -226,6 +255,9 @@ void run_destroy(struct run *r)
 	free(r->frf);
 	free(r->items);
 	free(r->cfgtext);
+	free(r->recbuf);
+	if (r->records)
+		fclose(r->records);
 	free(r->hits);
 	free(r);
 }
@@ -278,6 +310,16 @@ static int on_hit(struct run *r, const struct detect_hit *dh)
 	h->frame = (int64_t)dh->trigger_frame;
 	h->time_s = dh->time_s;
 	h->ratio = NAN;
+	h->start = dh->start_frame;
+	h->rec = -1;
+	if (r->records && !dh->truncated) {	/* kept as analysed, for reprocessing */
+		if (fwrite(dh->data, sizeof(float), r->nch * r->block, r->records) !=
+		    r->nch * r->block) {
+			log_err("cannot keep a hit record: %s", strerror(errno));
+			return -EIO;
+		}
+		h->rec = r->nrec++;
+	}
 	if (dh->truncated)
 		h->reason = "truncated";
 	else
@@ -393,9 +435,16 @@ static int store_run(struct run *r)
 
 	memset(&sr, 0, sizeof(sr));
 	snprintf(sr.wheel, sizeof(sr.wheel), "%s", r->opts.wheel ? r->opts.wheel : "");
-	snprintf(sr.source, sizeof(sr.source), "%s", drv_get_source(r->drv));
-	if (r->hash_rc == 0)
-		snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->sha256);
+	if (r->reprocess) {		/* the same measurement, analysed again */
+		snprintf(sr.source, sizeof(sr.source), "%s", r->parent.source);
+		snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->parent.source_sha256);
+		snprintf(sr.started_at, sizeof(sr.started_at), "%s", r->parent.started_at);
+		sr.parent_id = r->parent.id;
+	} else {
+		snprintf(sr.source, sizeof(sr.source), "%s", drv_get_source(r->drv));
+		if (r->hash_rc == 0)
+			snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->sha256);
+	}
 	sr.sample_rate = r->rate;
 	sr.block = (int64_t)r->block;
 	sr.frames = (int64_t)r->frames;
@@ -436,6 +485,20 @@ static int store_run(struct run *r)
 
 		if ((rc = store_add_hit(r->st, r->run_id, &sh)) < 0)
 			goto fail;
+		if (h->rec >= 0) {
+			size_t n = r->nch * r->block;
+
+			if (fseek(r->records, h->rec * (long)(n * sizeof(float)), SEEK_SET) != 0 ||
+			    fread(r->recbuf, sizeof(float), n, r->records) != n) {
+				log_err("cannot read a hit record back: %s", strerror(errno));
+				rc = -EIO;
+				goto fail;
+			}
+			for (size_t ch = 0; ch < r->nch; ch++)
+				if ((rc = store_add_record(r->st, r->run_id, sh.index, (int)ch, h->start,
+							   r->recbuf + ch * r->block, r->block)) < 0)
+					goto fail;
+		}
 	}
 	if (spec_get_count(r->spec) > 0)
 		for (size_t i = 0; i < r->nch; i++)
@@ -522,6 +585,126 @@ int run_save(struct run *r, struct store *st)
 {
 	r->st = st;
 	return store_run(r);
+}
+
+/* ---- reprocessing ------------------------------------------------------ */
+
+/* The parent's hits, collected before any record is read (one statement at a time). */
+struct phits {
+	size_t n, cap;
+	struct { int index; int64_t frame; double time_s; bool truncated; } *h;
+};
+
+static int take_parent_hit(void *arg, const struct store_hit *h)
+{
+	struct phits *p = arg;
+
+	if (p->n == p->cap) {
+		size_t cap = p->cap ? 2 * p->cap : 256;
+		void *n = realloc(p->h, cap * sizeof(*p->h));
+
+		if (n == NULL)
+			return -ENOMEM;
+		p->h = n;
+		p->cap = cap;
+	}
+	p->h[p->n].index = h->index;
+	p->h[p->n].frame = h->sample_index;
+	p->h[p->n].time_s = h->time_s;
+	p->h[p->n++].truncated = h->reason && strcmp(h->reason, "truncated") == 0;
+	return 0;
+}
+
+/* What the records were cut with must not change: name the first key that does. */
+static const char *changed_key(const struct cfg *a, const struct cfg *b)
+{
+	if (a->acq.sample_rate != b->acq.sample_rate)
+		return "[acquisition] sample_rate";
+	if (a->acq.range_v != b->acq.range_v)
+		return "[acquisition] range_v";
+	if (a->an.block != b->an.block)
+		return "[analysis] block";
+	if (a->trig.pretrigger != b->trig.pretrigger)
+		return "[trigger] pretrigger";
+	if (a->nch != b->nch)
+		return "[channel ...] sections";
+	for (size_t i = 0; i < a->nch; i++)
+		if (strcmp(a->ch[i].name, b->ch[i].name) != 0 || a->ch[i].index != b->ch[i].index ||
+		    a->ch[i].kind != b->ch[i].kind || a->ch[i].sensitivity != b->ch[i].sensitivity)
+			return "[channel ...] index or sensitivity";
+	return NULL;
+}
+
+int run_create_reprocess(struct run **out, const struct cfg *c, const struct cfg *parent_cfg,
+			 struct store *st, int64_t parent)
+{
+	struct run *r;
+	const char *key;
+	int rc;
+
+	if ((key = changed_key(c, parent_cfg)) != NULL) {
+		log_err("reprocess: %s cannot change: the stored records were cut with it", key);
+		return -EINVAL;
+	}
+	r = calloc(1, sizeof(*r));
+	if (r == NULL)
+		return -ENOMEM;
+	r->cfg = c;
+	r->reprocess = true;
+	r->nch = c->nch;
+	r->block = c->an.block;
+	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
+	r->rate = c->acq.sample_rate;
+	r->st = st;
+	atomic_init(&r->acq_done, 0);
+	atomic_init(&r->acq_status, 0);
+	atomic_init(&r->acq_quit, 0);
+	if ((rc = store_get_run(st, parent, &r->parent)) < 0) {
+		if (rc == -ENOENT)
+			log_err("no run %lld in the database", (long long)parent);
+		goto fail;
+	}
+	if ((rc = run_build_analysis(r)) < 0)
+		goto fail;
+	*out = r;
+	return 0;
+fail:
+	run_destroy(r);
+	return rc;
+}
+
+int run_execute_reprocess(struct run *r)
+{
+	struct phits ph = { 0 };
+	int rc;
+
+	if ((rc = store_foreach_hit(r->st, r->parent.id, take_parent_hit, &ph)) < 0)
+		goto out;
+	for (size_t i = 0; i < ph.n; i++) {
+		struct detect_hit dh = {
+			.trigger_frame = (uint64_t)ph.h[i].frame, .time_s = ph.h[i].time_s,
+			.truncated = ph.h[i].truncated,
+		};
+
+		if (!dh.truncated) {
+			for (size_t ch = 0; ch < r->nch; ch++) {
+				rc = store_get_record(r->st, r->parent.id, ph.h[i].index, (int)ch,
+						      &dh.start_frame, r->recbuf + ch * r->block, r->block);
+				if (rc == -ENOENT)
+					log_err("run %lld kept no record of hit %d ([store] keep_records was off)",
+						(long long)r->parent.id, ph.h[i].index);
+				if (rc < 0)
+					goto out;
+			}
+			dh.data = r->recbuf;
+		}
+		if ((rc = on_hit(r, &dh)) < 0)
+			goto out;
+	}
+	r->frames = (uint64_t)r->parent.frames;
+out:
+	free(ph.h);
+	return rc;
 }
 
 void run_get_result(const struct run *r, struct run_result *res)

@@ -119,14 +119,26 @@ static const char schema_v3[] =
 	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected"
 	" FROM runs;";
 
+/* Version 4: the raw records of the hits, for reprocessing. */
+static const char schema_v4[] =
+	"CREATE TABLE hit_records ("
+	" run_id INTEGER NOT NULL,"
+	" hit_idx INTEGER NOT NULL,"
+	" position INTEGER NOT NULL,"
+	" start_frame INTEGER NOT NULL,"
+	" samples BLOB NOT NULL,"
+	" PRIMARY KEY (run_id, hit_idx, position),"
+	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
-static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3 };
+static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
+							       schema_v4 };
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
-	Q_PRED_INS,
+	Q_PRED_INS, Q_REC_INS,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
-	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_COUNT
+	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
 };
 
 static const char *const sql[Q_COUNT] = {
@@ -142,6 +154,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
 	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
 	[Q_PRED_INS] = "INSERT INTO predictions VALUES (?,?,?,?,?,?)",
+	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version"
@@ -167,6 +180,8 @@ static const char *const sql[Q_COUNT] = {
 		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
 		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.frequency_hz",
 	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
+	[Q_REC_SEL] = "SELECT start_frame, samples FROM hit_records"
+		      " WHERE run_id = ? AND hit_idx = ? AND position = ?",
 	[Q_SPEC_SEL] = "SELECT s.channel, s.quantity, s.unit, s.df_hz FROM spectra s JOIN channels c"
 		       " ON c.run_id = s.run_id AND c.name = s.channel WHERE s.run_id = ?"
 		       " ORDER BY c.position, s.quantity",
@@ -263,6 +278,12 @@ static int migrate(struct store *st)
 				STORE_SCHEMA_VERSION);
 		return -EPROTO;
 	}
+	/*
+	 * A new file gets 64 KiB pages: a run is mostly spectrum lines and hit
+	 * records written in bulk, and large pages write them in far fewer calls.
+	 */
+	if (version == 0 && tables == 0 && (rc = exec(st, "PRAGMA page_size = 65536")) < 0)
+		return rc;
 	/* one transaction: the database is at the new version or untouched */
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
@@ -314,7 +335,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
 	for (int i = 0; i < Q_COUNT; i++) {
-		if (mode == STORE_RO && i <= Q_PRED_INS)
+		if (mode == STORE_RO && i <= Q_REC_INS)
 			continue;
 		rc = sqlite3_prepare_v3(st->db, sql[i], -1, SQLITE_PREPARE_PERSISTENT, &st->q[i], NULL);
 		if (rc != SQLITE_OK) {
@@ -507,6 +528,19 @@ int store_add_prediction(struct store *st, int64_t run, const struct store_predi
 		sqlite3_bind_text(q, 5, p->torsion ? "torsion" : "bending", -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 6, p->frequency_hz);
 	return step_done(st, q, "cannot store a prediction");
+}
+
+int store_add_record(struct store *st, int64_t run, int hit, int position, int64_t start_frame,
+		     const float *samples, size_t n)
+{
+	sqlite3_stmt *q = st->q[Q_REC_INS];
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_int(q, 2, hit);
+	sqlite3_bind_int(q, 3, position);
+	sqlite3_bind_int64(q, 4, start_frame);
+	sqlite3_bind_blob64(q, 5, samples, n * sizeof(float), SQLITE_STATIC);
+	return step_done(st, q, "cannot store a hit record");
 }
 
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected)
@@ -765,4 +799,31 @@ int store_has_spectrum(struct store *st, int64_t run, const char *channel, const
 		return read_end(st, q, SQLITE_DONE, 0) < 0 ? -EIO : 1;
 	rc = read_end(st, q, rc, 0);
 	return rc < 0 ? rc : 0;
+}
+
+int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
+		     float *samples, size_t n)
+{
+	sqlite3_stmt *q = st->q[Q_REC_SEL];
+	int rc;
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_int(q, 2, hit);
+	sqlite3_bind_int(q, 3, position);
+	rc = sqlite3_step(q);
+	if (rc == SQLITE_ROW) {
+		size_t len = (size_t)sqlite3_column_bytes(q, 1);
+
+		if (len != n * sizeof(float)) {
+			read_end(st, q, SQLITE_DONE, 0);
+			log_err("%s: run %lld hit %d: a record of %zu bytes, not %zu", st->path,
+				(long long)run, hit, len, n * sizeof(float));
+			return -EPROTO;
+		}
+		*start_frame = sqlite3_column_int64(q, 0);
+		memcpy(samples, sqlite3_column_blob(q, 1), len);
+		return read_end(st, q, SQLITE_DONE, 0);
+	}
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : -ENOENT;
 }

@@ -117,7 +117,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 3);
+	assert_int_equal(sqlite3_column_int(st, 0), 4);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);

@@ -1,0 +1,188 @@
+/*
+ * test_reprocess.c - impactctl reprocess: with unchanged settings the new
+ * run is bit for bit its parent; with the rectangular window instead of the
+ * exponential one, each mode's peak level changes as the closed form says
+ * (a decaying mode e^{-sigma t} seen through e^{-a t} peaks at 1/(sigma+a)
+ * instead of 1/sigma: the ratio is sigma/(sigma+a)), and the window-corrected
+ * damping ratios agree. What the records were cut with cannot change.
+ */
+#include "harness.h"
+
+#include <sqlite3.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *dir;
+static char db[600], impactctl[512];
+
+static int setup(void **state)
+{
+	char exe[512], file[1024], conf[1024];
+	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+
+	(void)state;
+	dir = h_tmpdir();
+	snprintf(db, sizeof(db), "%s/re.db", dir);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
+	return h_run(argv, NULL, NULL) == 0 ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	h_rmdir(dir);
+	return 0;
+}
+
+static int reprocess(const char *set)
+{
+	char *argv[] = { impactctl, "--db", db, "reprocess", "1", "--set", (char *)set, NULL };
+
+	if (set == NULL)
+		argv[4 + 1] = NULL;
+	return h_run(argv, NULL, NULL);
+}
+
+static void test_unchanged_is_bit_identical(void **s)
+{
+	static const char *const sql[] = {
+		"SELECT channel, quantity, frequency_hz, magnitude, phase_deg, coherence"
+		" FROM spectrum_lines WHERE run_id = ? ORDER BY channel, quantity, frequency_hz",
+		"SELECT channel, kind, frequency_hz, level_db, damping_ratio, coherence"
+		" FROM peaks WHERE run_id = ? ORDER BY channel, frequency_hz",
+		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio"
+		" FROM hits WHERE run_id = ? ORDER BY idx",
+		"SELECT position, name, noise_floor FROM channels WHERE run_id = ? ORDER BY position",
+		"SELECT hit_idx, position, start_frame, samples FROM hit_records WHERE run_id = ?"
+		" ORDER BY hit_idx, position",
+	};
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	long rows = 0;
+
+	(void)s;
+	assert_int_equal(reprocess(NULL), 0);			/* run 2 */
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(d, "SELECT parent_run_id, source = (SELECT source FROM runs WHERE id = 1),"
+			      " source_sha256 = (SELECT source_sha256 FROM runs WHERE id = 1),"
+			      " config = (SELECT config FROM runs WHERE id = 1) FROM runs WHERE id = 2",
+			   -1, &q, NULL);
+	assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+	assert_int_equal(sqlite3_column_int(q, 0), 1);		/* linked to its parent */
+	assert_int_equal(sqlite3_column_int(q, 1), 1);
+	assert_int_equal(sqlite3_column_int(q, 2), 1);
+	assert_int_equal(sqlite3_column_int(q, 3), 1);
+	sqlite3_finalize(q);
+	for (size_t i = 0; i < sizeof(sql) / sizeof(sql[0]); i++) {
+		sqlite3_stmt *x, *y;
+
+		sqlite3_prepare_v2(d, sql[i], -1, &x, NULL);
+		sqlite3_prepare_v2(d, sql[i], -1, &y, NULL);
+		sqlite3_bind_int(x, 1, 1);
+		sqlite3_bind_int(y, 1, 2);
+		for (;;) {
+			int rx = sqlite3_step(x), ry = sqlite3_step(y);
+
+			assert_int_equal(rx, ry);
+			if (rx != SQLITE_ROW)
+				break;
+			rows++;
+			for (int c = 0; c < sqlite3_column_count(x); c++) {
+				int bx = sqlite3_column_bytes(x, c), by = sqlite3_column_bytes(y, c);
+
+				assert_int_equal(sqlite3_column_type(x, c), sqlite3_column_type(y, c));
+				if (sqlite3_column_type(x, c) == SQLITE_FLOAT) {
+					double u = sqlite3_column_double(x, c), v = sqlite3_column_double(y, c);
+
+					if (memcmp(&u, &v, sizeof(u)) != 0)
+						fail_msg("%s: column %d: %.17g vs %.17g", sql[i], c, u, v);
+				} else {
+					assert_int_equal(bx, by);
+					if (bx)
+						assert_memory_equal(sqlite3_column_blob(x, c),
+								    sqlite3_column_blob(y, c), (size_t)bx);
+				}
+			}
+		}
+		sqlite3_finalize(x);
+		sqlite3_finalize(y);
+	}
+	assert_true(rows > 50000);
+	sqlite3_close(d);
+}
+
+static void test_window_closed_form(void **s)
+{
+	struct h_fix fx;
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	double a;
+	int checked = 0;
+
+	(void)s;
+	h_fix_load(&fx, "wheel_hammer_25k6");
+	assert_int_equal(reprocess("analysis.window=rect"), 0);	/* run 3 */
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	sqlite3_prepare_v2(d, "SELECT exp_decay_per_s FROM runs WHERE id = 1", -1, &q, NULL);
+	assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+	a = sqlite3_column_double(q, 0);
+	sqlite3_finalize(q);
+	assert_true(a > 1);
+	sqlite3_prepare_v2(d, "SELECT window, exp_decay_per_s, parent_run_id FROM runs WHERE id = 3", -1, &q, NULL);
+	assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+	assert_string_equal((const char *)sqlite3_column_text(q, 0), "rect");
+	assert_near(sqlite3_column_double(q, 1), 0, 0);
+	assert_int_equal(sqlite3_column_int(q, 2), 1);
+	sqlite3_finalize(q);
+	/* for every radial-dominated mode: the level ratio, and the damping */
+	sqlite3_prepare_v2(d,
+		"SELECT e.level_db - r.level_db, e.damping_ratio, r.damping_ratio FROM peaks e, peaks r"
+		" WHERE e.run_id = 1 AND r.run_id = 3 AND e.channel = 'radial' AND r.channel = 'radial'"
+		" AND e.kind = 'peak' AND r.kind = 'peak' AND abs(e.frequency_hz - ?1) < 3"
+		" AND abs(r.frequency_hz - ?1) < 3", -1, &q, NULL);
+	for (int m = 0; m < fx.nm; m++) {
+		int c = h_fix_channel(&fx, "radial");
+		double sigma = fx.m[m].zeta * 2 * M_PI * fx.m[m].f, dl;
+
+		if (fx.m[m].id[0] != 'r' || fx.m[m].res[c] <= 0)	/* the radial modes */
+			continue;
+		sqlite3_reset(q);
+		sqlite3_bind_double(q, 1, fx.m[m].f);
+		assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+		dl = sqlite3_column_double(q, 0);
+		assert_near(dl, 20 * log10(sigma / (sigma + a)), 0.1);
+		if (sqlite3_column_type(q, 1) != SQLITE_NULL && sqlite3_column_type(q, 2) != SQLITE_NULL)
+			assert_near(sqlite3_column_double(q, 1), sqlite3_column_double(q, 2),
+				    0.05 * sqlite3_column_double(q, 2));
+		checked++;
+	}
+	sqlite3_finalize(q);
+	sqlite3_close(d);
+	assert_int_equal(checked, 6);
+}
+
+static void test_reprocess_errors(void **s)
+{
+	char *norun[] = { impactctl, "--db", db, "reprocess", "99", NULL };
+
+	(void)s;
+	assert_int_equal(reprocess("analysis.block=8192"), 2);		/* the records' length */
+	assert_int_equal(reprocess("trigger.pretrigger=0.002"), 2);
+	assert_int_equal(reprocess("analysis.window=hann"), 2);		/* not a window */
+	assert_int_equal(h_run(norun, NULL, NULL), 1);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_unchanged_is_bit_identical),
+		cmocka_unit_test(test_window_closed_form),
+		cmocka_unit_test(test_reprocess_errors),
+	};
+
+	return cmocka_run_group_tests_name("reprocess", tests, setup, teardown);
+}
