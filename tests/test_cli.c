@@ -323,6 +323,10 @@ static void test_impactctl_errors(void **state)
 	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "nope", NULL), 1);
 	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", NULL), 0);
 	assert_int_equal(ctl(c, NULL, "impacts", "x1", NULL, NULL, NULL), 2);	/* not a run id */
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", "--quantity=speed"), 2);
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", "--band=5000:100"), 2);
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", "--band=low:high"), 2);
+	assert_int_equal(ctl(c, NULL, "spectrum", "1", "--channel", "radial", "--band=100"), 2);
 	assert_int_equal(ctl(c, NULL, "frobnicate", NULL, NULL, NULL, NULL), 2);
 	assert_int_equal(h_run(argv_missing, NULL, err), 1);
 	t = h_slurp(err);
@@ -371,6 +375,33 @@ static long long scalar(const char *dbpath, const char *sql)
 	sqlite3_finalize(st);
 	sqlite3_close(db);
 	return v;
+}
+
+/* A wheel id that looks like SQL is stored and found as it is. */
+static void test_wheel_id_is_data(void **state)
+{
+	struct ctx *c = *state;
+	char file[1024], conf[1024], db2[600], out[600], *t;
+	char *argv[] = { impactd, "--replay", file, "--config", conf, "--db", db2, "--wheel",
+			 "x' OR 1=1 --", NULL };
+	char *q[] = { impactctl, "--db", db2, "runs", "--wheel", "x' OR 1=1 --", "--json", NULL };
+	char *q2[] = { impactctl, "--db", db2, "runs", "--wheel", "x", "--json", NULL };
+
+	snprintf(file, sizeof(file), "%s/wheel_wear_0.flac", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_wear_0.conf", FIXTURE_DIR);
+	snprintf(db2, sizeof(db2), "%s/inj.db", c->dir);
+	snprintf(out, sizeof(out), "%s/inj.json", c->dir);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	assert_int_equal(h_run(q, out, NULL), 0);
+	t = h_slurp(out);
+	assert_int_equal(scalar_json_len(t), 2);
+	assert_non_null(strstr(t, "\"wheel\": \"x' OR 1=1 --\""));
+	free(t);
+	assert_int_equal(h_run(q2, out, NULL), 0);
+	t = h_slurp(out);
+	assert_int_equal(scalar_json_len(t), 0);
+	free(t);
 }
 
 /* averages = 3: the first three good hits are averaged, later good ones are not used. */
@@ -529,6 +560,7 @@ int main(void)
 		cmocka_unit_test(test_source_hash),
 		cmocka_unit_test(test_realtime_pacing),
 		cmocka_unit_test(test_corrupt_database),
+		cmocka_unit_test(test_wheel_id_is_data),
 		cmocka_unit_test(test_read_while_writing),
 	};
 
