@@ -185,23 +185,33 @@ fail:
 	return rc;
 }
 
+/* A run with its sizes set from c and nothing built yet; NULL without memory. */
+static struct run *run_alloc(const struct cfg *c)
+{
+	struct run *r = calloc(1, sizeof(*r));
+
+	if (r == NULL)
+		return NULL;
+	r->cfg = c;
+	r->nch = c->nch;
+	r->block = c->an.block;
+	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
+	r->rate = c->acq.sample_rate;
+	atomic_init(&r->acq_done, 0);
+	atomic_init(&r->acq_status, 0);
+	atomic_init(&r->acq_quit, 0);
+	return r;
+}
+
 int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 {
 	struct run *r;
 	struct detect_params dp;
 	int rc;
 
-	r = calloc(1, sizeof(*r));
-	if (r == NULL)
+	if ((r = run_alloc(c)) == NULL)
 		return -ENOMEM;
-	r->cfg = c;
 	r->opts = *o;
-	r->nch = c->nch;
-	r->block = c->an.block;
-	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
-	atomic_init(&r->acq_done, 0);
-	atomic_init(&r->acq_status, 0);
-	atomic_init(&r->acq_quit, 0);
 	if ((rc = drv_open(&r->drv, c, o->realtime)) < 0)
 		goto fail;
 	r->rate = drv_get_rate(r->drv);
@@ -646,19 +656,10 @@ int run_create_reprocess(struct run **out, const struct cfg *c, const struct cfg
 		log_err("reprocess: %s cannot change: the stored records were cut with it", key);
 		return -EINVAL;
 	}
-	r = calloc(1, sizeof(*r));
-	if (r == NULL)
+	if ((r = run_alloc(c)) == NULL)
 		return -ENOMEM;
-	r->cfg = c;
 	r->reprocess = true;
-	r->nch = c->nch;
-	r->block = c->an.block;
-	r->pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate);
-	r->rate = c->acq.sample_rate;
 	r->st = st;
-	atomic_init(&r->acq_done, 0);
-	atomic_init(&r->acq_status, 0);
-	atomic_init(&r->acq_quit, 0);
 	if ((rc = store_get_run(st, parent, &r->parent)) < 0) {
 		if (rc == -ENOENT)
 			log_err("no run %lld in the database", (long long)parent);

@@ -6,6 +6,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <ini.h>
+#include <sqlite3.h>
 #include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -58,6 +59,63 @@ int h_run(char *const argv[], const char *out_path, const char *err_path)
 		if (errno != EINTR)
 			fail_msg("waitpid: %s", strerror(errno));
 	return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+int h_replay(const char *name, const char *file, const char *db, const char *wheel)
+{
+	char exe[512], path[1024], conf[1024];
+	char *argv[] = { exe, "--replay", path, "--config", conf, "--db", (char *)db, "--wheel",
+			 (char *)wheel, NULL };
+
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(path, sizeof(path), "%s/%s", GEN_DIR, file);
+	snprintf(conf, sizeof(conf), "%s/%s.conf", FIXTURE_DIR, name);
+	if (wheel == NULL)
+		argv[7] = NULL;
+	return h_run(argv, NULL, NULL);
+}
+
+long h_same_rows(const char *db, const char *sql, long long a, long long b)
+{
+	sqlite3 *d;
+	sqlite3_stmt *x, *y;
+	long rows = 0;
+
+	if (sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
+		fail_msg("cannot open %s", db);
+	if (sqlite3_prepare_v2(d, sql, -1, &x, NULL) != SQLITE_OK ||
+	    sqlite3_prepare_v2(d, sql, -1, &y, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", sql, sqlite3_errmsg(d));
+	sqlite3_bind_int64(x, 1, a);
+	sqlite3_bind_int64(y, 1, b);
+	for (;;) {
+		int rx = sqlite3_step(x), ry = sqlite3_step(y);
+
+		if (rx != ry)
+			fail_msg("%s: runs %lld and %lld have different row counts", sql, a, b);
+		if (rx != SQLITE_ROW)
+			break;
+		rows++;
+		for (int c = 0; c < sqlite3_column_count(x); c++) {
+			int bx = sqlite3_column_bytes(x, c), by = sqlite3_column_bytes(y, c);
+
+			if (sqlite3_column_type(x, c) != sqlite3_column_type(y, c))
+				fail_msg("%s: column %d: types differ", sql, c);
+			if (sqlite3_column_type(x, c) == SQLITE_FLOAT) {
+				double u = sqlite3_column_double(x, c), v = sqlite3_column_double(y, c);
+
+				if (memcmp(&u, &v, sizeof(u)) != 0)
+					fail_msg("%s: column %d: %.17g vs %.17g", sql, c, u, v);
+			} else if (bx != by || (bx && memcmp(sqlite3_column_blob(x, c),
+							     sqlite3_column_blob(y, c), (size_t)bx) != 0)) {
+				fail_msg("%s: column %d differs", sql, c);
+			}
+		}
+	}
+	sqlite3_finalize(x);
+	sqlite3_finalize(y);
+	sqlite3_close(d);
+	return rows;
 }
 
 char *h_slurp(const char *path)

@@ -32,6 +32,18 @@ void h_rmdir(const char *dir);
  * 128 + signal.
  */
 int h_run(char *const argv[], const char *out_path, const char *err_path);
+/*
+ * build/impactd --replay the generated fixture NAME (GEN_DIR/file, config
+ * fixtures/NAME.conf) into db, with --wheel wheel when not NULL. Returns
+ * the exit status.
+ */
+int h_replay(const char *name, const char *file, const char *db, const char *wheel);
+/*
+ * Run sql (one parameter: a run id) for run a and run b of db, and fail
+ * unless every row and column is the same, floats bit for bit. Returns the
+ * number of rows compared.
+ */
+long h_same_rows(const char *db, const char *sql, long long a, long long b);
 /* Read a whole file into a malloc'ed NUL-terminated string (NULL if absent). */
 char *h_slurp(const char *path);
 /* Whether the file exists. */

@@ -367,37 +367,8 @@ static void test_replay_is_bit_identical(void **state)
 	assert_int_equal(replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", c->db, NULL), 0);
 	db = open_db(c->db);
 	b = last_run(db);
-	for (size_t i = 0; i < sizeof(sql) / sizeof(sql[0]); i++) {
-		sqlite3_stmt *x = q(db, sql[i]), *y = q(db, sql[i]);
-
-		sqlite3_bind_int64(x, 1, b - 1);
-		sqlite3_bind_int64(y, 1, b);
-		for (;;) {
-			int rx = sqlite3_step(x), ry = sqlite3_step(y);
-
-			assert_int_equal(rx, ry);
-			if (rx != SQLITE_ROW)
-				break;
-			rows++;
-			for (int col = 0; col < sqlite3_column_count(x); col++) {
-				if (sqlite3_column_type(x, col) == SQLITE_FLOAT) {
-					double u = sqlite3_column_double(x, col), v = sqlite3_column_double(y, col);
-
-					if (memcmp(&u, &v, sizeof(u)) != 0)
-						fail_msg("%s: column %d differs: %.17g vs %.17g", sql[i], col, u, v);
-				} else {
-					const unsigned char *u = sqlite3_column_text(x, col);
-					const unsigned char *v = sqlite3_column_text(y, col);
-
-					assert_true((u == NULL) == (v == NULL));
-					if (u)
-						assert_string_equal((const char *)u, (const char *)v);
-				}
-			}
-		}
-		sqlite3_finalize(x);
-		sqlite3_finalize(y);
-	}
+	for (size_t i = 0; i < sizeof(sql) / sizeof(sql[0]); i++)
+		rows += h_same_rows(c->db, sql[i], b - 1, b);
 	assert_true(rows > 10000);
 	sqlite3_close(db);
 }

@@ -19,17 +19,11 @@ static char db[600], impactctl[512];
 
 static int setup(void **state)
 {
-	char exe[512], file[1024], conf[1024];
-	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
-
 	(void)state;
 	dir = h_tmpdir();
 	snprintf(db, sizeof(db), "%s/plot.db", dir);
-	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
 	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
-	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
-	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
-	return h_run(argv, NULL, NULL) == 0 ? 0 : -1;
+	return h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, NULL) == 0 ? 0 : -1;
 }
 
 static int teardown(void **state)

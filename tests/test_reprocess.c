@@ -18,17 +18,11 @@ static char db[600], impactctl[512];
 
 static int setup(void **state)
 {
-	char exe[512], file[1024], conf[1024];
-	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
-
 	(void)state;
 	dir = h_tmpdir();
 	snprintf(db, sizeof(db), "%s/re.db", dir);
-	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
 	snprintf(impactctl, sizeof(impactctl), "%s/impactctl", BUILD_DIR);
-	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
-	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
-	return h_run(argv, NULL, NULL) == 0 ? 0 : -1;
+	return h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, NULL) == 0 ? 0 : -1;
 }
 
 static int teardown(void **state)
@@ -77,42 +71,10 @@ static void test_unchanged_is_bit_identical(void **s)
 	assert_int_equal(sqlite3_column_int(q, 2), 1);
 	assert_int_equal(sqlite3_column_int(q, 3), 1);
 	sqlite3_finalize(q);
-	for (size_t i = 0; i < sizeof(sql) / sizeof(sql[0]); i++) {
-		sqlite3_stmt *x, *y;
-
-		sqlite3_prepare_v2(d, sql[i], -1, &x, NULL);
-		sqlite3_prepare_v2(d, sql[i], -1, &y, NULL);
-		sqlite3_bind_int(x, 1, 1);
-		sqlite3_bind_int(y, 1, 2);
-		for (;;) {
-			int rx = sqlite3_step(x), ry = sqlite3_step(y);
-
-			assert_int_equal(rx, ry);
-			if (rx != SQLITE_ROW)
-				break;
-			rows++;
-			for (int c = 0; c < sqlite3_column_count(x); c++) {
-				int bx = sqlite3_column_bytes(x, c), by = sqlite3_column_bytes(y, c);
-
-				assert_int_equal(sqlite3_column_type(x, c), sqlite3_column_type(y, c));
-				if (sqlite3_column_type(x, c) == SQLITE_FLOAT) {
-					double u = sqlite3_column_double(x, c), v = sqlite3_column_double(y, c);
-
-					if (memcmp(&u, &v, sizeof(u)) != 0)
-						fail_msg("%s: column %d: %.17g vs %.17g", sql[i], c, u, v);
-				} else {
-					assert_int_equal(bx, by);
-					if (bx)
-						assert_memory_equal(sqlite3_column_blob(x, c),
-								    sqlite3_column_blob(y, c), (size_t)bx);
-				}
-			}
-		}
-		sqlite3_finalize(x);
-		sqlite3_finalize(y);
-	}
-	assert_true(rows > 50000);
 	sqlite3_close(d);
+	for (size_t i = 0; i < sizeof(sql) / sizeof(sql[0]); i++)
+		rows += h_same_rows(db, sql[i], 1, 2);
+	assert_true(rows > 50000);
 }
 
 static void test_window_closed_form(void **s)
