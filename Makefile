@@ -13,7 +13,7 @@ PREFIX     ?= /usr/local
 BINDIR     ?= $(PREFIX)/bin
 SBINDIR    ?= $(PREFIX)/sbin
 PKG_CONFIG ?= pkg-config
-WITH_IIO   ?= 0
+WITH_IIO   ?= 1
 B          ?= build
 VERSION     = 0.1.0
 GIT_REV    := $(shell git describe --always --dirty 2>/dev/null || echo unknown)
@@ -28,7 +28,7 @@ endif
 # Debian packages: build dependencies, and the tools the tests call.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
-           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 \
+           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot $(if $(filter 1,$(WITH_IIO)),libiio)

@@ -1,0 +1,173 @@
+#!/usr/bin/env python3
+"""fake_iiod.py - a loopback IIO device that speaks libiio 0.24's iiod protocol.
+
+    fake_iiod.py --channels N --data FILE [--format le|be] [--rates LIST]
+
+Serves one device, "cf_axi_adc" (an NI-9234-like 24-bit ADC), with input
+channels voltage0..N-1, on 127.0.0.1 at an ephemeral port, which it prints
+on its first line of output. FILE holds the samples: interleaved little-
+endian int32 values of 24 bits, N per frame; they are streamed in order
+through READBUF, in the scan format le:s24/32>>0 (or be:s24/32>>8 with
+--format be), and after the last frame the device sends nothing more (a
+stalled device). sampling_frequency rounds a write to the nearest rate of
+--rates and reads back what it chose. Written from the protocol description
+(legacy ASCII iiod protocol); it binds 127.0.0.1 only.
+"""
+import argparse
+import socket
+import struct
+import sys
+import threading
+
+DTD = ('<!DOCTYPE context ['
+       '<!ELEMENT context (device | context-attribute)*>'
+       '<!ELEMENT context-attribute EMPTY>'
+       '<!ELEMENT device (channel | attribute | debug-attribute | buffer-attribute)*>'
+       '<!ELEMENT channel (scan-element?, attribute*)>'
+       '<!ELEMENT attribute EMPTY>'
+       '<!ELEMENT scan-element EMPTY>'
+       '<!ELEMENT debug-attribute EMPTY>'
+       '<!ELEMENT buffer-attribute EMPTY>'
+       '<!ATTLIST context name CDATA #REQUIRED version-major CDATA #REQUIRED '
+       'version-minor CDATA #REQUIRED version-git CDATA #REQUIRED description CDATA #IMPLIED>'
+       '<!ATTLIST context-attribute name CDATA #REQUIRED value CDATA #REQUIRED>'
+       '<!ATTLIST device id CDATA #REQUIRED name CDATA #IMPLIED label CDATA #IMPLIED>'
+       '<!ATTLIST channel id CDATA #REQUIRED type (input|output) #REQUIRED name CDATA #IMPLIED>'
+       '<!ATTLIST scan-element index CDATA #REQUIRED format CDATA #REQUIRED scale CDATA #IMPLIED>'
+       '<!ATTLIST attribute name CDATA #REQUIRED filename CDATA #IMPLIED>'
+       '<!ATTLIST debug-attribute name CDATA #REQUIRED>'
+       '<!ATTLIST buffer-attribute name CDATA #REQUIRED>'
+       ']>')
+
+SCALE = "0.000596046"   # mV per LSB: 5 V full scale over 2^23 (as text, exactly what is read)
+
+
+class Device:
+    def __init__(self, nch, data, fmt, rates):
+        self.nch = nch
+        self.data = data
+        self.pos = 0                      # bytes of data streamed
+        self.fmt = fmt
+        self.rates = rates
+        self.rate = rates[-1]
+        self.lock = threading.Lock()
+
+    def xml(self):
+        fmt = "le:s24/32&gt;&gt;0" if self.fmt == "le" else "be:s24/32&gt;&gt;8"
+        chans = "".join(
+            '<channel id="voltage%d" type="input">'
+            '<scan-element index="%d" format="%s" scale="%s" />'
+            '<attribute name="scale" filename="in_voltage%d_scale" />'
+            '<attribute name="offset" filename="in_voltage%d_offset" />'
+            '<attribute name="raw" filename="in_voltage%d_raw" />'
+            '</channel>' % (i, i, fmt, SCALE, i, i, i) for i in range(self.nch))
+        return ('<?xml version="1.0" encoding="utf-8"?>' + DTD +
+                '<context name="network" version-major="0" version-minor="24" '
+                'version-git="fake000" description="impactd test device">'
+                '<device id="iio:device0" name="cf_axi_adc">' + chans +
+                '<attribute name="sampling_frequency" filename="sampling_frequency" />'
+                '<attribute name="sampling_frequency_available" '
+                'filename="sampling_frequency_available" />'
+                '</device></context>')
+
+    def frames(self, nbytes):
+        """nbytes of samples in the device's scan format, or fewer at the end."""
+        with self.lock:
+            raw = self.data[self.pos:self.pos + nbytes]
+            self.pos += len(raw)
+        if self.fmt == "le":
+            return raw
+        out = bytearray()
+        for (v,) in struct.iter_unpack("<i", raw):
+            out += struct.pack(">I", (v & 0xffffff) << 8)
+        return bytes(out)
+
+
+def serve(conn, dev):
+    f = conn.makefile("rb")
+
+    def reply(text):
+        conn.sendall(text.encode() if isinstance(text, str) else text)
+
+    def value(v):
+        b = v.encode()
+        reply(b"%d\n" % len(b) + b + b"\n")
+
+    try:
+        while True:
+            line = f.readline()
+            if not line:
+                return
+            words = line.decode(errors="replace").strip().split()
+            if not words:
+                continue
+            cmd = words[0]
+            if cmd == "VERSION":
+                reply("0.24.fake000\n")
+            elif cmd == "TIMEOUT":
+                reply("0\n")
+            elif cmd == "PRINT":
+                x = dev.xml().encode()
+                reply(b"%d\n" % len(x) + x + b"\n")
+            elif cmd in ("ZPRINT", "BINARY"):
+                reply("-22\n")
+            elif cmd == "READ":
+                attr = words[-1]
+                if len(words) == 5 and words[2] == "INPUT":
+                    value(SCALE if attr == "scale" else "0" if attr == "offset" else "0")
+                elif attr == "sampling_frequency":
+                    value(str(dev.rate))
+                elif attr == "sampling_frequency_available":
+                    value(" ".join(str(r) for r in dev.rates))
+                else:
+                    reply("-2\n")
+            elif cmd == "WRITE":
+                n = int(words[-1])
+                payload = f.read(n).split(b"\0")[0].decode()
+                if words[2] == "sampling_frequency":
+                    want = float(payload)
+                    dev.rate = min(dev.rates, key=lambda r: abs(r - want))
+                reply("%d\n" % n)
+            elif cmd == "OPEN":
+                reply("0\n")
+            elif cmd == "READBUF":
+                n = int(words[2])
+                data = dev.frames(n)
+                if not data:
+                    threading.Event().wait()        # the end of the data: stall
+                mask = (1 << dev.nch) - 1
+                reply(b"%d\n%08x\n" % (len(data), mask) + data)
+            elif cmd in ("CLOSE", "GETTRIG", "SETTRIG", "SET"):
+                reply("0\n")
+            elif cmd == "EXIT":
+                return
+            else:
+                reply("-22\n")
+    except (BrokenPipeError, ConnectionResetError):
+        pass
+    finally:
+        conn.close()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--channels", type=int, required=True)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--format", choices=["le", "be"], default="le")
+    ap.add_argument("--rates", default="1652 12800 25600 51200")
+    a = ap.parse_args()
+    with open(a.data, "rb") as fh:
+        data = fh.read()
+    dev = Device(a.channels, data, a.format, [int(r) for r in a.rates.split()])
+    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    print(srv.getsockname()[1], flush=True)
+    while True:
+        conn, _ = srv.accept()
+        threading.Thread(target=serve, args=(conn, dev), daemon=True).start()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
