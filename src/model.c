@@ -363,6 +363,30 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 		return 0;
 	}
 
+	if (fmt == REPORT_CSV) {	/* the modes; unexplained peaks as rows without a prediction */
+		fputs("direction,n,model,predicted_hz,measured_hz,deviation_percent,damping_ratio\n", out);
+		for (int d = 0; d < 2; d++) {
+			for (int i = 0; i < pr[d].np; i++) {
+				const struct wheel_mode *m = &c.pred[pr[d].pidx[i]];
+				int j = pr[d].pm[i];
+
+				fprintf(out, "%s,%d,%s,%.4f,", names[d], m->n, mode_label(m), m->frequency);
+				if (j >= 0) {
+					fprintf(out, "%.4f,%.4f,", c.f[d][j],
+						100 * (c.f[d][j] - m->frequency) / m->frequency);
+					if (isfinite(c.zeta[d][j]))
+						fprintf(out, "%.6f", c.zeta[d][j]);
+				} else {
+					fputs(",,", out);
+				}
+				fputc('\n', out);
+			}
+			for (int j = 0; j < c.nf[d]; j++)
+				if (pr[d].mp[j] < 0)
+					fprintf(out, "%s,,,,%.4f,,\n", names[d], c.f[d][j]);
+		}
+		return 0;
+	}
 	fprintf(out, "run %lld against the wheel model (tolerance %.3g %%)\n\n", (long long)run,
 		100 * tol);
 	fprintf(out, "%-9s  %3s  %-9s  %15s  %14s  %13s  %9s\n", "direction", "n", "model",
