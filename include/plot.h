@@ -1,10 +1,12 @@
 /*
  * plot.h - a stored spectrum drawn with PLplot (cairo): PNG or SVG.
  *
- * Magnitude in dB against frequency (log or linear axis), the peaks and
+ * A run: magnitude in dB against frequency (log or linear axis), the peaks and
  * antiresonances marked, the wheel model's predicted frequencies of the
  * channel's direction as vertical lines, and the coherence underneath when
- * the run has a hammer. It reads the store and writes one image file.
+ * the run has a hammer. The wheel model: its receptance curves and its
+ * frequencies against a parameter. It reads the store (or the model) and
+ * writes one image file.
  *
  * Invariant: the output path is checked for writing before PLplot starts
  * (PLplot ends the process on a file it cannot open), and the image is
@@ -27,5 +29,21 @@ struct store;
  */
 int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity, int logx,
 	     const char *path);
+
+struct wheel_params;
+
+/*
+ * The model's receptance over [flo, fhi] Hz on a log axis at angle theta
+ * [rad]: radial with the hub and the tread alone (paper Fig. 8), or axial
+ * (Fig. 11). Returns 0 or a negative errno (logged).
+ */
+int plot_model_receptance(const struct wheel_params *p, int axial, double theta, double flo,
+			  double fhi, const char *path);
+/*
+ * The radial natural frequencies n = 1..4 while [wheel] key goes from lo
+ * to hi (radius: Fig. 5, tread_thickness: Fig. 6). Returns 0 or <0 (logged).
+ */
+int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, double hi,
+		     double step, const char *path);
 
 #endif

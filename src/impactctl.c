@@ -42,6 +42,8 @@ static void usage(FILE *f)
 	      "       impactctl model --receptance radial|axial [--theta DEG] [--band LO:HI]\n"
 	      "                 [--step HZ] [--csv|--json]\n"
 	      "       impactctl model --sweep KEY=LO:HI:STEP [--json|--csv]\n"
+	      "       impactctl model --receptance radial|axial | --sweep KEY=LO:HI:STEP\n"
+	      "                 --plot FILE.png|.svg      (paper Figs. 8, 11, 5, 6)\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
 }
@@ -212,6 +214,7 @@ int main(int argc, char **argv)
 		{ "log", no_argument, NULL, 'L' },
 		{ "set", required_argument, NULL, 's' },
 		{ "output", required_argument, NULL, 'O' },
+		{ "plot", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
@@ -320,6 +323,8 @@ int main(int argc, char **argv)
 		if (sweep) {
 			if (parse_sweep(sweep, key, sizeof(key), &slo, &shi, &sstep) < 0)
 				return 2;
+			if (output)
+				return plot_model_sweep(&c.wheel, key, slo, shi, sstep, output) < 0 ? 1 : 0;
 			return model_print_sweep(&c.wheel, key, slo, shi, sstep, fmt, stdout) < 0 ? 2 : 0;
 		}
 		if (receptance) {
@@ -337,6 +342,9 @@ int main(int argc, char **argv)
 				log_err("--band: the receptance needs 0 < LO, and at most 1e7 steps");
 				return 2;
 			}
+			if (output)
+				return plot_model_receptance(&c.wheel, axial, theta * M_PI / 180, lo, hi,
+							     output) < 0 ? 1 : 0;
 			return model_print_receptance(&c.wheel, axial, theta * M_PI / 180, lo, hi, step,
 						      fmt == REPORT_TABLE ? REPORT_CSV : fmt, stdout) < 0 ? 2 : 0;
 		}

@@ -3,9 +3,11 @@
  */
 #include "plot.h"
 #include "cfg.h"
+#include "wheel.h"
 #include "log.h"
 #include "store.h"
 
+#include <complex.h>
 #include <errno.h>
 #include <math.h>
 #include <plplot.h>
@@ -92,6 +94,66 @@ static int ends_with(const char *s, const char *suffix)
 	return a >= b && strcmp(s + a - b, suffix) == 0;
 }
 
+/*
+ * Check that path can be written (PLplot ends the process on a file it
+ * cannot open) and start PLplot on a temporary name beside it: tmp
+ * [size: len]. Returns 0, -EINVAL (not .png/.svg) or a negative errno.
+ */
+static int plot_begin(const char *path, char *tmp, size_t len)
+{
+	const char *dev;
+	FILE *probe;
+	int rc;
+
+	if (ends_with(path, ".png"))
+		dev = "pngcairo";
+	else if (ends_with(path, ".svg"))
+		dev = "svgcairo";
+	else {
+		log_err("%s: the plot's file name must end in .png or .svg", path);
+		return -EINVAL;
+	}
+	if (snprintf(tmp, len, "%s.tmp-%d%s", path, (int)getpid(),
+		     strcmp(dev, "pngcairo") == 0 ? ".png" : ".svg") >= (int)len)
+		return -ENAMETOOLONG;
+	probe = fopen(tmp, "w");
+	if (probe == NULL) {
+		rc = -errno;
+		log_err("%s: cannot write: %s", path, strerror(errno));
+		return rc;
+	}
+	fclose(probe);
+	plsdev(dev);
+	plsfnam(tmp);
+	plsetopt("geometry", "1200x800");
+	plscolbg(255, 255, 255);
+	plscol0(1, 0, 0, 0);		/* axes and text: black */
+	plscol0(2, 31, 119, 180);	/* the spectrum, the first curve */
+	plscol0(3, 214, 39, 40);	/* peaks, the second curve */
+	plscol0(4, 44, 160, 44);	/* antiresonances, the third */
+	plscol0(5, 150, 150, 150);	/* model predictions */
+	plscol0(6, 255, 127, 14);	/* coherence, the fourth */
+	plinit();
+	pladv(0);
+	plsxax(6, 0);			/* plain digits, no x10^4 */
+	plsyax(4, 0);
+	return 0;
+}
+
+/* End PLplot and move the image into place. */
+static int plot_finish(const char *tmp, const char *path)
+{
+	int rc = 0;
+
+	plend();
+	if (rename(tmp, path) != 0) {
+		rc = -errno;
+		log_err("%s: cannot write: %s", path, strerror(errno));
+		unlink(tmp);
+	}
+	return rc;
+}
+
 static PLFLT xval(double f, int logx)
 {
 	return logx ? log10(f) : f;
@@ -105,17 +167,11 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	static struct preds pr;
 	struct store_channel ch[32];
 	struct store_run r;
-	const char *dev;
 	char tmp[1100], title[256], ylabel[128];
 	int rc, nch, found = -1, has_pred;
 	PLFLT ymin = INFINITY, ymax = -INFINITY, x0, x1;
-	FILE *probe;
 
-	if (ends_with(path, ".png"))
-		dev = "pngcairo";
-	else if (ends_with(path, ".svg"))
-		dev = "svgcairo";
-	else {
+	if (!ends_with(path, ".png") && !ends_with(path, ".svg")) {
 		log_err("%s: the plot's file name must end in .png or .svg", path);
 		return -EINVAL;
 	}
@@ -190,34 +246,8 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	x0 = l.f[0];
 	x1 = l.f[l.n - 1];
 
-	/* PLplot exits on a file it cannot open: make sure it can, first */
-	if (snprintf(tmp, sizeof(tmp), "%s.tmp-%d%s", path, (int)getpid(),
-		     strcmp(dev, "pngcairo") == 0 ? ".png" : ".svg") >= (int)sizeof(tmp)) {
-		rc = -ENAMETOOLONG;
+	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
 		goto out;
-	}
-	probe = fopen(tmp, "w");
-	if (probe == NULL) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
-		goto out;
-	}
-	fclose(probe);
-
-	plsdev(dev);
-	plsfnam(tmp);
-	plsetopt("geometry", "1200x800");
-	plscolbg(255, 255, 255);
-	plscol0(1, 0, 0, 0);		/* axes and text: black */
-	plscol0(2, 31, 119, 180);	/* the spectrum */
-	plscol0(3, 214, 39, 40);	/* peaks */
-	plscol0(4, 44, 160, 44);	/* antiresonances */
-	plscol0(5, 150, 150, 150);	/* model predictions */
-	plscol0(6, 255, 127, 14);	/* coherence */
-	plinit();
-	pladv(0);
-	plsxax(6, 0);			/* frequencies in plain digits, no x10^4 */
-	plsyax(4, 0);
 	snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
 		 r.wheel[0] ? r.wheel : "-", channel, quantity);
 	snprintf(ylabel, sizeof(ylabel), "%s [dB]", quantity);
@@ -262,16 +292,107 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 		plcol0(6);
 		plline((PLINT)l.n, l.f, l.coh);
 	}
-	plend();
-	if (rename(tmp, path) != 0) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
-		unlink(tmp);
-	}
+	rc = plot_finish(tmp, path);
 out:
 	free(l.f);
 	free(l.db);
 	free(l.coh);
 	memset(&l, 0, sizeof(l));
 	return rc;
+}
+
+/* ---- the wheel model: Figs. 5, 6, 8 and 11 of the paper ------------------ */
+
+int plot_model_receptance(const struct wheel_params *p, int axial, double theta, double flo,
+			  double fhi, const char *path)
+{
+	enum { N = 2000 };
+	static PLFLT f[N], a[N], t[N];
+	PLFLT ymin = INFINITY, ymax = -INFINITY;
+	char tmp[1100];
+	int rc;
+
+	if (!(flo > 0) || !(fhi > flo))
+		return -EINVAL;
+	for (int k = 0; k < N; k++) {
+		double fk = flo * pow(fhi / flo, (double)k / (N - 1));
+
+		f[k] = log10(fk);
+		a[k] = 20 * log10(cabs(axial ? wheel_axial_receptance(p, theta, fk)
+					     : wheel_radial_receptance(p, theta, fk, 1)));
+		t[k] = axial ? a[k] : 20 * log10(cabs(wheel_radial_receptance(p, theta, fk, 0)));
+		ymin = fmin(ymin, fmin(a[k], t[k]));
+		ymax = fmax(ymax, fmax(a[k], t[k]));
+	}
+	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
+		return rc;
+	plvpor(0.10, 0.97, 0.12, 0.91);
+	plwind(f[0], f[N - 1], floor(ymin / 10) * 10, ceil(ymax / 10) * 10);
+	plcol0(1);
+	plbox("bcnstlg", 0, 0, "bcnstvg", 0, 0);
+	pllab("frequency [Hz]", "receptance [dB re 1 m/N]",
+	      axial ? "axial receptance of the tread (paper Fig. 11)"
+		    : "radial receptance of the wheel (paper Fig. 8)");
+	if (!axial) {
+		plcol0(3);
+		pllsty(3);
+		plline(N, f, t);
+		pllsty(1);
+	}
+	plcol0(2);
+	plwidth(1.5);
+	plline(N, f, a);
+	plwidth(1);
+	plcol0(1);
+	plschr(0, 0.8);
+	plmtex("t", 0.5, 1.0, 1.0, axial ? "mass line + ring modes, complex modulus"
+					: "solid: tread with hub (eq. 17), dashed: tread only");
+	return plot_finish(tmp, path);
+}
+
+int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, double hi,
+		     double step, const char *path)
+{
+	enum { MAXV = 2000, MAXN = 8 };
+	static PLFLT v[MAXV], fr[MAXN][MAXV];
+	struct wheel_params q = *p;
+	int nv = 0, nmodes = p->modes < 4 ? p->modes : 4, rc;
+	PLFLT fmin_ = INFINITY, fmax_ = -INFINITY;
+	char tmp[1100], title[160], xlabel[80];
+
+	if (wheel_set(&q, key, lo) < 0) {
+		log_err("--sweep %s: not a [wheel] parameter", key);
+		return -ENOENT;
+	}
+	if (!(step > 0) || !(hi > lo))
+		return -EINVAL;
+	for (double x = lo; x <= hi + 1e-9 * step && nv < MAXV; x = lo + step * ++nv) {
+		wheel_set(&q, key, x);
+		v[nv] = x;
+		for (int n = 1; n <= nmodes; n++) {
+			fr[n - 1][nv] = wheel_radial_frequency(&q, n);
+			fmin_ = fmin(fmin_, fr[n - 1][nv]);
+			fmax_ = fmax(fmax_, fr[n - 1][nv]);
+		}
+	}
+	if (nv < 2)
+		return -EINVAL;
+	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
+		return rc;
+	snprintf(title, sizeof(title), "radial natural frequencies, n = 1..%d, against %s%s", nmodes,
+		 key, strcmp(key, "radius") == 0 ? " (paper Fig. 5)"
+		      : strcmp(key, "tread_thickness") == 0 ? " (paper Fig. 6)" : "");
+	snprintf(xlabel, sizeof(xlabel), "%s", key);
+	plvpor(0.10, 0.97, 0.12, 0.91);
+	plwind(v[0], v[nv - 1], floor(fmin_ / 500) * 500, ceil(fmax_ / 500) * 500);
+	plcol0(1);
+	plbox("bcnstg", 0, 0, "bcnstvg", 0, 0);
+	pllab(xlabel, "frequency [Hz]", title);
+	for (int n = 0; n < nmodes; n++) {
+		plcol0(2 + n % 5);
+		plwidth(1.5);
+		plline(nv, v, fr[n]);
+	}
+	plwidth(1);
+	return plot_finish(tmp, path);
 }

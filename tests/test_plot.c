@@ -173,6 +173,38 @@ static void test_svg(void **s)
 	xmlCleanupParser();
 }
 
+/* impactctl model --plot: the paper's Figs. 8, 11 and 6 */
+static void test_model_figures(void **s)
+{
+	static const char *const args[3][4] = {
+		{ "--receptance", "radial", NULL, NULL },
+		{ "--receptance", "axial", NULL, NULL },
+		{ "--sweep", "tread_thickness=0.04:0.08:0.0025", NULL, NULL },
+	};
+	char out[600];
+	int w, h;
+	double inked;
+
+	(void)s;
+	for (int i = 0; i < 3; i++) {
+		char *argv[] = { impactctl, "model", (char *)args[i][0], (char *)args[i][1], "--plot", out, NULL };
+
+		snprintf(out, sizeof(out), "%s/fig%d.png", dir, i);
+		assert_int_equal(h_run(argv, NULL, NULL), 0);
+		png_check(out, &w, &h, &inked);
+		assert_int_equal(w, 1200);
+		assert_int_equal(h, 800);
+		assert_true(inked > 0.01 && inked < 0.6);
+	}
+	{
+		char *bad[] = { impactctl, "model", "--sweep", "colour=1:2:1", "--plot", out, NULL };
+
+		snprintf(out, sizeof(out), "%s/bad.png", dir);
+		assert_int_equal(h_run(bad, NULL, NULL), 1);
+		assert_false(h_exists(out));
+	}
+}
+
 static void test_plot_errors(void **s)
 {
 	char out[600];
@@ -194,6 +226,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_png),
 		cmocka_unit_test(test_svg),
+		cmocka_unit_test(test_model_figures),
 		cmocka_unit_test(test_plot_errors),
 	};
 
