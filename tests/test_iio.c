@@ -14,6 +14,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
+#include <sndfile.h>
 #include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -33,14 +34,12 @@ struct sim {
 	int port;
 };
 
-static int setup(void **state)
+/* Synthetic 24-bit samples, the extremes among them. */
+static void make_synthetic(void)
 {
 	uint32_t x = 0x1234567u;
 
-	(void)state;
-	signal(SIGPIPE, SIG_IGN);	/* libiio 0.24's network backend */
-	dir = h_tmpdir();
-	for (int i = 0; i < FRAMES * 4; i++) {	/* 24-bit values, the extremes among them */
+	for (int i = 0; i < FRAMES * 4; i++) {
 		x ^= x << 13;
 		x ^= x >> 17;
 		x ^= x << 5;
@@ -50,6 +49,14 @@ static int setup(void **state)
 	raw[1] = -8388608;
 	raw[2] = 0;
 	raw[3] = -1;
+}
+
+static int setup(void **state)
+{
+	(void)state;
+	signal(SIGPIPE, SIG_IGN);	/* libiio 0.24's network backend */
+	dir = h_tmpdir();
+	make_synthetic();
 	return 0;
 }
 
@@ -156,10 +163,34 @@ static void stream_and_check(int nch, const char *fmt)
 	stop_sim(s);
 }
 
+/* The samples of a recorded fixture (24-bit WAV: force, radial, axial), as the device streams. */
+static void load_fixture(void)
+{
+	char path[1024];
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	int32_t buf[3];
+
+	snprintf(path, sizeof(path), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	sf = sf_open(path, SFM_READ, &info);
+	assert_non_null(sf);
+	assert_int_equal(info.channels, 3);
+	sf_seek(sf, 25000, SEEK_SET);			/* from just before the second hit */
+	for (int k = 0; k < FRAMES; k++) {
+		assert_int_equal(sf_readf_int(sf, buf, 1), 1);
+		raw[2 * k] = buf[1] >> 8;		/* radial, axial: 24-bit values */
+		raw[2 * k + 1] = buf[2] >> 8;
+	}
+	sf_close(sf);
+}
+
 static void test_two_channels(void **s)
 {
 	(void)s;
+	load_fixture();
 	stream_and_check(2, "le");
+	stream_and_check(2, "be");
+	make_synthetic();				/* back to the synthetic extremes */
 }
 
 static void test_four_channels(void **s)
@@ -171,7 +202,7 @@ static void test_four_channels(void **s)
 static void test_big_endian_shifted(void **s)
 {
 	(void)s;
-	stream_and_check(2, "be");
+	stream_and_check(4, "be");
 }
 
 static void test_rate_the_device_cannot_do(void **s)
