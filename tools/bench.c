@@ -5,7 +5,7 @@
  *
  * Makes a 1-minute and a 10-minute 2-channel 51.2 kHz 24-bit FLAC with a
  * hit every 2 s (through genfix), then times a bare libsndfile decode of
- * each (bench_decode) and impactd --replay of each, interleaved five times, keeping
+ * each (bench_decode) and impactd --replay of each, interleaved seven times, keeping
  * the fastest, and reads the peak RSS of every child from wait4(2).
  * The replays that are timed against the target keep no raw records ([store]
  * keep_records = off): writing 78 MiB of records is timed apart and printed.
@@ -230,7 +230,7 @@ int main(int argc, char **argv)
 			run(g, &rss);
 		}
 		t_dec[i] = t_rep[i] = 1e30;
-		for (int rep = 0; rep < 5; rep++) {
+		for (int rep = 0; rep < 7; rep++) {
 			char *d[] = { dec, file, NULL };
 			char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, "--set",
 				      "store.keep_records=off", NULL };
