@@ -5,6 +5,7 @@
 #   make demo       replay a generated fixture through the whole pipeline
 #   make test       unit + end-to-end tests, then the same tests under ASan/UBSan
 #   make bench      replay speed and memory against a bare libsndfile decode
+#   make fuzz       libFuzzer on the control protocol parser, FUZZ_SECONDS (60)
 #
 # User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
 # never drops the warnings or the pkg-config flags.
@@ -124,9 +125,27 @@ test: check
 bench: all $(TOOLS)
 	$(B)/tools/bench $(B)
 
+# The control protocol parser under libFuzzer (clang; installed when root).
+# Seeds in tests/ctl-seeds; what the fuzzer finds accumulates in $(B)/fuzz/corpus.
+FUZZ_SECONDS ?= 60
+FUZZ_CC      ?= clang
+$(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.deps-ok
+	@command -v $(FUZZ_CC) >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq clang >/dev/null || exit 1; \
+	  else echo "fuzz: $(FUZZ_CC) is missing: run 'sudo apt-get install clang'" >&2; exit 1; fi; }
+	@mkdir -p $(@D)
+	$(FUZZ_CC) -Iinclude -D_GNU_SOURCE -std=c11 -g -O1 -Wall -Wextra -Werror \
+	    -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+	    -o $@ tools/fuzz_ctl.c src/ctlproto.c
+fuzz: $(B)/fuzz/fuzz_ctl
+	@mkdir -p $(B)/fuzz/corpus
+	$(B)/fuzz/fuzz_ctl -max_total_time=$(FUZZ_SECONDS) -max_len=4200 -print_final_stats=1 \
+	    $(B)/fuzz/corpus tests/ctl-seeds
+
 clean:
 	rm -rf build build-san
 
 .SECONDARY:
-.PHONY: all deps demo check test bench fixtures clean
+.PHONY: all deps demo check test bench fuzz fixtures clean
 -include $(shell find $(B) -name '*.d' 2>/dev/null)
