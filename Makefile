@@ -5,6 +5,7 @@
 #   make demo       replay a generated fixture through the whole pipeline
 #   make test       unit + end-to-end tests, then the same tests under ASan/UBSan
 #   make bench      replay speed and memory against a bare libsndfile decode
+#   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
 #   make fuzz       libFuzzer on the control protocol parser, FUZZ_SECONDS (60)
 #
 # User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
@@ -13,6 +14,8 @@
 PREFIX     ?= /usr/local
 BINDIR     ?= $(PREFIX)/bin
 SBINDIR    ?= $(PREFIX)/sbin
+MANDIR     ?= $(PREFIX)/share/man
+DOCDIR     ?= $(PREFIX)/share/doc/impactd
 PKG_CONFIG ?= pkg-config
 WITH_IIO   ?= 1
 B          ?= build
@@ -29,7 +32,7 @@ endif
 # Debian packages: build dependencies, and the tools the tests call.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
-           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 \
+           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot $(if $(filter 1,$(WITH_IIO)),libiio)
@@ -66,7 +69,7 @@ $(B)/tools/%: $(B)/tools/%.o $(CORE)
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
 	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \
-	-DSHARED_DIR=\"$(CURDIR)/../shared\"
+	-DSHARED_DIR=\"$(CURDIR)/../shared\" -DSRC_DIR=\"$(CURDIR)\"
 $(B)/tests/%.o: ALL_CFLAGS += $(shell $(PKG_CONFIG) --cflags cmocka zlib libxml-2.0)
 
 $(B)/%.o: %.c | $(B)/.deps-ok
@@ -143,9 +146,25 @@ fuzz: $(B)/fuzz/fuzz_ctl
 	$(B)/fuzz/fuzz_ctl -max_total_time=$(FUZZ_SECONDS) -max_len=4200 -print_final_stats=1 \
 	    $(B)/fuzz/corpus tests/ctl-seeds
 
+# --- install --------------------------------------------------------------
+# DESTDIR stages the tree for a package; nothing outside it is touched.
+INSTALLED = $(SBINDIR)/impactd $(BINDIR)/impactctl $(MANDIR)/man8/impactd.8 \
+            $(MANDIR)/man1/impactctl.1 $(DOCDIR)/impactd.conf $(DOCDIR)/schema.md
+install: all
+	install -d $(DESTDIR)$(SBINDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
+	    $(DESTDIR)$(MANDIR)/man8 $(DESTDIR)$(DOCDIR)
+	install -m 0755 $(B)/impactd $(DESTDIR)$(SBINDIR)/impactd
+	install -m 0755 $(B)/impactctl $(DESTDIR)$(BINDIR)/impactctl
+	install -m 0644 docs/impactd.8 $(DESTDIR)$(MANDIR)/man8/impactd.8
+	install -m 0644 docs/impactctl.1 $(DESTDIR)$(MANDIR)/man1/impactctl.1
+	install -m 0644 config/impactd.conf docs/schema.md $(DESTDIR)$(DOCDIR)/
+uninstall:
+	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
+	-rmdir $(DESTDIR)$(DOCDIR) 2>/dev/null
+
 clean:
 	rm -rf build build-san
 
 .SECONDARY:
-.PHONY: all deps demo check test bench fuzz fixtures clean
+.PHONY: all deps demo check test bench fuzz install uninstall fixtures clean
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

@@ -44,6 +44,7 @@ static void usage(FILE *f)
 	      "       impactctl model --sweep KEY=LO:HI:STEP [--json|--csv]\n"
 	      "       impactctl model --receptance radial|axial | --sweep KEY=LO:HI:STEP\n"
 	      "                 --plot FILE.png|.svg      (paper Figs. 8, 11, 5, 6)\n"
+	      "       impactctl --version\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
 }
@@ -216,6 +217,7 @@ int main(int argc, char **argv)
 		{ "output", required_argument, NULL, 'O' },
 		{ "plot", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
+		{ "version", no_argument, NULL, 'V' },
 		{ 0 }
 	};
 	static const char *const quantities[] = {
@@ -243,6 +245,7 @@ int main(int argc, char **argv)
 	while ((opt = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
 		switch (opt) {
 		case 'd': db = optarg; break;
+		case 'V': printf("impactctl %s (%s)\n", IMPACTD_VERSION, IMPACTD_REV); return 0;
 		case 'j': fmt = REPORT_JSON; break;
 		case 'c': fmt = REPORT_CSV; break;
 		case 'C': channel = optarg; break;

@@ -1,0 +1,140 @@
+/*
+ * test_install.c - `make install DESTDIR=... PREFIX=...` lays out exactly
+ * the files it should, with their modes; the installed programs run, the
+ * installed example configuration is the source's and is valid, the man
+ * pages format without a warning, and `make uninstall` removes it all.
+ */
+#include "harness.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+static const struct { const char *path; mode_t mode; const char *source; } layout[] = {
+	{ "/opt/imp/sbin/impactd", 0755, NULL },
+	{ "/opt/imp/bin/impactctl", 0755, NULL },
+	{ "/opt/imp/share/man/man8/impactd.8", 0644, "docs/impactd.8" },
+	{ "/opt/imp/share/man/man1/impactctl.1", 0644, "docs/impactctl.1" },
+	{ "/opt/imp/share/doc/impactd/impactd.conf", 0644, "config/impactd.conf" },
+	{ "/opt/imp/share/doc/impactd/schema.md", 0644, "docs/schema.md" },
+};
+#define NFILES (sizeof(layout) / sizeof(layout[0]))
+
+static int make(const char *dir, const char *target, const char *err)
+{
+	char c[1024], b[1024], d[1024];
+	char *argv[] = { "/usr/bin/make", "--no-print-directory", "-s", "-C", c, b, d, "PREFIX=/opt/imp",
+			 (char *)target, NULL };
+
+	snprintf(c, sizeof(c), "%s", SRC_DIR);
+	snprintf(b, sizeof(b), "B=%s", BUILD_DIR);	/* the tree this test was built in */
+	snprintf(d, sizeof(d), "DESTDIR=%s", dir);
+	return h_run(argv, NULL, err);
+}
+
+/* count the regular files under dir (find -type f) */
+static int count_files(const char *dir, const char *tmp)
+{
+	char out[1024], *text;
+	char *argv[] = { "/usr/bin/find", (char *)dir, "-type", "f", NULL };
+	int n = 0;
+
+	snprintf(out, sizeof(out), "%s/find.txt", tmp);
+	assert_int_equal(h_run(argv, out, NULL), 0);
+	text = h_slurp(out);
+	for (char *p = text; p && *p; p++)
+		n += *p == '\n';
+	free(text);
+	return n;
+}
+
+static void test_install_layout(void **s)
+{
+	const char *tmp = h_tmpdir();
+	char dest[512], path[1024], err[1024], out[1024];
+
+	(void)s;
+	/* a make run inside `make check` must not inherit its flags */
+	unsetenv("MAKEFLAGS");
+	unsetenv("MFLAGS");
+	unsetenv("MAKELEVEL");
+	snprintf(dest, sizeof(dest), "%s/stage", tmp);
+	snprintf(err, sizeof(err), "%s/make.err", tmp);
+	if (make(dest, "install", err) != 0)
+		fail_msg("make install failed: %s", h_slurp(err));
+
+	for (size_t i = 0; i < NFILES; i++) {
+		struct stat st;
+
+		snprintf(path, sizeof(path), "%s%s", dest, layout[i].path);
+		if (stat(path, &st) != 0)
+			fail_msg("%s is not installed", layout[i].path);
+		assert_true(S_ISREG(st.st_mode));
+		if ((st.st_mode & 07777) != layout[i].mode)
+			fail_msg("%s: mode %o, expected %o", layout[i].path, st.st_mode & 07777,
+				 layout[i].mode);
+		if (layout[i].source) {
+			char src[1024], *a, *b;
+
+			snprintf(src, sizeof(src), "%s/%s", SRC_DIR, layout[i].source);
+			a = h_slurp(src), b = h_slurp(path);
+			assert_non_null(a);
+			assert_non_null(b);
+			assert_string_equal(a, b);
+			free(a), free(b);
+		}
+	}
+	assert_int_equal(count_files(dest, tmp), (int)NFILES);	/* nothing else */
+
+	/* the installed programs run; the installed configuration is valid */
+	{
+		char exe[1024], conf[1024], *text;
+		char *version[] = { exe, "--version", NULL };
+		char *check[] = { exe, "--check-config", conf, NULL };
+
+		snprintf(exe, sizeof(exe), "%s/opt/imp/sbin/impactd", dest);
+		snprintf(conf, sizeof(conf), "%s/opt/imp/share/doc/impactd/impactd.conf", dest);
+		snprintf(out, sizeof(out), "%s/out.txt", tmp);
+		assert_int_equal(h_run(version, out, NULL), 0);
+		text = h_slurp(out);
+		assert_non_null(strstr(text, "impactd 0.1.0"));
+		free(text);
+		assert_int_equal(h_run(check, out, err), 0);
+		text = h_slurp(out);
+		assert_non_null(strstr(text, "configuration is valid"));
+		free(text);
+		snprintf(exe, sizeof(exe), "%s/opt/imp/bin/impactctl", dest);
+		assert_int_equal(h_run(version, out, NULL), 0);
+		text = h_slurp(out);
+		assert_non_null(strstr(text, "impactctl 0.1.0"));
+		free(text);
+	}
+
+	/* the man pages format cleanly: groff's warnings all on, none given */
+	for (size_t i = 2; i < 4; i++) {
+		char *argv[] = { "/usr/bin/groff", "-man", "-ww", "-z", path, NULL };
+		char *text;
+
+		snprintf(path, sizeof(path), "%s%s", dest, layout[i].path);
+		assert_int_equal(h_run(argv, NULL, err), 0);
+		text = h_slurp(err);
+		if (text && text[0])
+			fail_msg("%s: %s", layout[i].path, text);
+		free(text);
+	}
+
+	if (make(dest, "uninstall", err) != 0)
+		fail_msg("make uninstall failed: %s", h_slurp(err));
+	assert_int_equal(count_files(dest, tmp), 0);
+	h_rmdir(tmp);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_install_layout),
+	};
+
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
