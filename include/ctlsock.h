@@ -1,0 +1,70 @@
+/*
+ * ctlsock.h - the daemon's control socket: a UNIX stream socket that
+ * speaks ctlproto (one JSON request per line, one JSON reply per line).
+ *
+ * ctlsock owns the socket file (mode 0660, optionally a group), accepts up
+ * to CTLSOCK_MAX_CLIENTS clients, cuts their bytes into lines, parses each
+ * with ctl_parse and hands a valid request to the caller's handler. It
+ * answers malformed, oversized and surplus requests itself, with
+ * {"v":1,"ok":false,"error":"..."}. It does not know what a command does;
+ * that is the handler's, which writes the reply object.
+ *
+ * Invariant: no client can make it block, allocate or crash: every buffer
+ * is made at open, writes never wait (a client that does not read its
+ * replies is dropped), and a line over CTL_MAX_LINE is answered with an
+ * error and skipped up to its newline.
+ */
+#ifndef IMPACTD_CTLSOCK_H
+#define IMPACTD_CTLSOCK_H
+
+#include <stdbool.h>
+#include <stdio.h>
+
+#include "ctlproto.h"
+
+#define CTLSOCK_MAX_CLIENTS 16
+#define CTLSOCK_MAX_REPLY 8192	/* bytes of one reply line */
+
+struct ctlsock;
+
+/*
+ * Called for each valid request of client (0..CTLSOCK_MAX_CLIENTS-1).
+ * reply: a stream over the client's reply buffer; write one JSON object to
+ * it, without a newline (ctlsock adds it). Writing nothing sends nothing.
+ */
+typedef void (*ctlsock_fn)(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
+			   FILE *reply);
+
+/*
+ * Create the socket at path (borrowed), mode 0660, group group ("" or NULL:
+ * the process's). A stale socket left by a dead daemon is replaced; a live
+ * one is -EADDRINUSE, any other file there -EEXIST, an unknown group
+ * -ENOENT. Each error is logged with the path. 0 on success.
+ */
+int ctlsock_open(struct ctlsock **out, const char *path, const char *group, ctlsock_fn fn,
+		 void *arg);
+
+/*
+ * Wait up to timeout_ms (-1: forever, 0: not at all) for activity, then
+ * accept, read and dispatch whatever is ready. Returns the number of
+ * requests handled (valid or not), -EINTR when a signal interrupted the
+ * wait, or another negative errno.
+ */
+int ctlsock_poll(struct ctlsock *s, int timeout_ms);
+
+/* Subscribe client to (or remove it from) ctlsock_broadcast's lines. */
+void ctlsock_set_watch(struct ctlsock *s, int client, bool on);
+
+/*
+ * Send line (a JSON object, no newline) to every watching client. Returns
+ * the number reached; a client whose socket is full is dropped.
+ */
+int ctlsock_broadcast(struct ctlsock *s, const char *line);
+
+/* Number of connected clients. */
+int ctlsock_get_clients(const struct ctlsock *s);
+
+/* Close every client and the socket, and remove the socket file. NULL: no-op. */
+void ctlsock_close(struct ctlsock *s);
+
+#endif
