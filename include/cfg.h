@@ -83,6 +83,14 @@ struct cfg {
 
 	struct wheel_params wheel;		/* [wheel]: the ring model (wheel.h) */
 
+	struct {
+		char socket[CFG_PATH_MAX];	/* control socket path */
+		char socket_group[CFG_NAME_MAX];/* its group ("" = the daemon's) */
+		int store_on_term;		/* SIGTERM mid-session: store it (1) or discard it (0) */
+		int record;			/* write each session's raw stream to record_dir */
+		char record_dir[CFG_PATH_MAX];
+	} daemon;
+
 	int force_ch;				/* position of the force channel in ch[], or -1 */
 	int set_line[64];			/* private: line each scalar key was set on (0 = default) */
 };

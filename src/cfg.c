@@ -66,6 +66,11 @@ static const struct key cfg_keys[] = {
 	NUM("wheel", "hub_mass", K_DBL, wheel.hub_mass, 0, 1e6, true),
 	NUM("wheel", "loss_factor", K_DBL, wheel.loss_factor, 0, 1, true),
 	NUM("wheel", "modes", K_INT, wheel.modes, 2, 200, false),
+	STR("daemon", "socket", daemon.socket),
+	STR("daemon", "socket_group", daemon.socket_group),
+	{ "daemon", "store_on_term", K_BOOL, OFF(daemon.store_on_term), 0, 0, 0, false },
+	{ "daemon", "record", K_BOOL, OFF(daemon.record), 0, 0, 0, false },
+	STR("daemon", "record_dir", daemon.record_dir),
 };
 #define NKEYS (sizeof(cfg_keys) / sizeof(cfg_keys[0]))
 
@@ -121,6 +126,9 @@ int cfg_defaults(struct cfg *c)
 	snprintf(c->store.db, sizeof(c->store.db), "impactd.db");
 	c->store.keep_records = 1;
 	wheel_defaults(&c->wheel);	/* model-notes.md section 1 */
+	snprintf(c->daemon.socket, sizeof(c->daemon.socket), "/run/impactd/impactd.sock");
+	c->daemon.store_on_term = 1;
+	snprintf(c->daemon.record_dir, sizeof(c->daemon.record_dir), "/var/lib/impactd/recordings");
 	c->force_ch = -1;
 	return cfg_finish(c);
 }

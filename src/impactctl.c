@@ -6,8 +6,10 @@
  * (no such run, channel or quantity; a foreign file), 2 for bad usage.
  */
 #include "cfg.h"
+#include "ctlproto.h"
 #include "export.h"
 #include "history.h"
+#include "json.h"
 #include "plot.h"
 #include "run.h"
 #include "log.h"
@@ -21,6 +23,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 static void usage(FILE *f)
 {
@@ -44,6 +49,9 @@ static void usage(FILE *f)
 	      "       impactctl model --sweep KEY=LO:HI:STEP [--json|--csv]\n"
 	      "       impactctl model --receptance radial|axial | --sweep KEY=LO:HI:STEP\n"
 	      "                 --plot FILE.png|.svg      (paper Figs. 8, 11, 5, 6)\n"
+	      "       impactctl --socket P status|watch|stop|abort|accept-last|reject-last\n"
+	      "       impactctl --socket P start --wheel ID [--operator NAME] [--averages N]\n"
+	      "                 [--notes TEXT]            (replies are JSON lines)\n"
 	      "       impactctl --version\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
@@ -191,6 +199,94 @@ static int reprocess(const char *db, int64_t run, const char *const *sets, size_
 	return rc == -EINVAL ? 2 : rc < 0 ? 1 : 0;
 }
 
+/* one reply line from fd into buf [size: len], newline removed; 0, or -EPIPE at EOF */
+static int read_line(int fd, char *buf, size_t len)
+{
+	size_t n = 0;
+
+	for (;;) {
+		char ch;
+		ssize_t r = read(fd, &ch, 1);
+
+		if (r < 0 && errno == EINTR)
+			continue;
+		if (r <= 0)
+			return -EPIPE;
+		if (ch == '\n')
+			break;
+		if (n + 1 < len)
+			buf[n++] = ch;
+	}
+	buf[n] = '\0';
+	return 0;
+}
+
+/*
+ * Send one request to the daemon at sock and print its reply (and, for
+ * watch, every line after it until the daemon closes). Exit status: 0 when
+ * the reply says "ok":true, 1 otherwise.
+ */
+static int control(const char *sock, const char *cmd, const char *wheel, const char *oper,
+		   long averages, const char *notes)
+{
+	struct sockaddr_un sa = { .sun_family = AF_UNIX };
+	static char req[CTL_MAX_LINE + 2], line[65536];
+	FILE *f;
+	int fd, rc;
+
+	if (strlen(sock) >= sizeof(sa.sun_path)) {
+		log_err("%s: a socket path is at most %zu bytes", sock, sizeof(sa.sun_path) - 1);
+		return 2;
+	}
+	memcpy(sa.sun_path, sock, strlen(sock) + 1);
+	if ((f = fmemopen(req, sizeof(req) - 1, "w")) == NULL)
+		return 1;
+	fprintf(f, "{\"v\":%d,\"cmd\":", CTL_VERSION);
+	json_str(f, cmd);
+	if (wheel)
+		fputs(",\"wheel\":", f), json_str(f, wheel);
+	if (oper)
+		fputs(",\"operator\":", f), json_str(f, oper);
+	if (notes)
+		fputs(",\"notes\":", f), json_str(f, notes);
+	if (averages >= 0)
+		fprintf(f, ",\"averages\":%ld", averages);
+	fputs("}\n", f);
+	rc = ferror(f);
+	fclose(f);
+	if (rc) {
+		log_err("the request is longer than %d bytes", CTL_MAX_LINE);
+		return 2;
+	}
+	if ((fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0)) < 0 ||
+	    connect(fd, (struct sockaddr *)&sa, sizeof(sa)) < 0) {
+		log_err("%s: %s (is impactd running?)", sock, strerror(errno));
+		if (fd >= 0)
+			close(fd);
+		return 1;
+	}
+	if (send(fd, req, strlen(req), MSG_NOSIGNAL) < 0 || read_line(fd, line, sizeof(line)) < 0) {
+		log_err("%s: the daemon closed the connection", sock);
+		close(fd);
+		return 1;
+	}
+	if (strncmp(line, "{\"v\":1,\"ok\":true", 16) != 0) {
+		log_err("%s", line);
+		close(fd);
+		return 1;
+	}
+	puts(line);
+	if (strcmp(cmd, "watch") == 0) {
+		fflush(stdout);
+		while (read_line(fd, line, sizeof(line)) == 0) {
+			puts(line);
+			fflush(stdout);
+		}
+	}
+	close(fd);
+	return 0;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -218,6 +314,10 @@ int main(int argc, char **argv)
 		{ "plot", required_argument, NULL, 'O' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
+		{ "socket", required_argument, NULL, 'k' },
+		{ "operator", required_argument, NULL, 'p' },
+		{ "notes", required_argument, NULL, 'N' },
+		{ "averages", required_argument, NULL, 'A' },
 		{ 0 }
 	};
 	static const char *const quantities[] = {
@@ -225,6 +325,8 @@ int main(int argc, char **argv)
 		"force_spectrum",
 	};
 	const char *db = NULL, *channel = NULL, *quantity = NULL, *cmd;
+	const char *sock = NULL, *oper = NULL, *notes = NULL;
+	long averages = -1;
 	const char *config = NULL, *receptance = NULL, *sweep = NULL;
 	char since[32] = "", until[32] = "";
 	struct store_filter filter = { 0 };
@@ -245,6 +347,19 @@ int main(int argc, char **argv)
 	while ((opt = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
 		switch (opt) {
 		case 'd': db = optarg; break;
+		case 'k': sock = optarg; break;
+		case 'p': oper = optarg; break;
+		case 'N': notes = optarg; break;
+		case 'A': {
+			double a;
+
+			if (parse_num("--averages", optarg, &a) < 0 || a != floor(a) || a < 0 || a > 100000) {
+				log_err("--averages %s: must be a whole number from 0 to 100000", optarg);
+				return 2;
+			}
+			averages = (long)a;
+			break;
+		}
 		case 'V': printf("impactctl %s (%s)\n", IMPACTD_VERSION, IMPACTD_REV); return 0;
 		case 'j': fmt = REPORT_JSON; break;
 		case 'c': fmt = REPORT_CSV; break;
@@ -312,6 +427,17 @@ int main(int argc, char **argv)
 		return 2;
 	}
 	cmd = argv[optind++];
+	if (sock) {
+		if (optind < argc) {
+			log_err("unexpected argument '%s'", argv[optind]);
+			return 2;
+		}
+		if (strcmp(cmd, "start") == 0 && !filter.wheel) {
+			log_err("start needs --wheel ID");
+			return 2;
+		}
+		return control(sock, cmd, filter.wheel, oper, averages, notes);
+	}
 	if (strcmp(cmd, "model") == 0) {
 		static struct cfg c;
 		char key[64];

@@ -1,13 +1,15 @@
 /*
- * impactd.c - the daemon's entry point: options, configuration, one run.
+ * impactd.c - the entry point: options, then one replayed run, or daemon
+ * mode (daemon.c) when there is no --replay.
  *
- * Startup order:
+ * Replay's startup order:
  *   1. options, stderr logging   2. configuration (file, then --set)
  *   3. signals (they only set a flag)   4. pipeline   5. store   6. report
  * Exit status: 0 when the run is stored, 1 when it failed, 2 for bad usage
  * or a bad configuration, 128+N after signal N.
  */
 #include "cfg.h"
+#include "daemon.h"
 #include "log.h"
 #include "report.h"
 #include "run.h"
@@ -20,22 +22,28 @@
 #include <stdlib.h>
 #include <string.h>
 
-static volatile sig_atomic_t got_signal;
+static volatile sig_atomic_t got_signal, got_hup;
 
 static void on_signal(int sig)
 {
-	got_signal = sig;
+	if (sig == SIGHUP)
+		got_hup = 1;
+	else
+		got_signal = sig;
 }
 
 static void usage(FILE *f)
 {
 	fputs("usage: impactd --replay FILE [--config F] [--db F] [--wheel ID] [--realtime]\n"
 	      "               [--json] [--set SECTION.KEY=VALUE]... [-v]\n"
+	      "       impactd [--config F] [--db F] [--socket PATH] [--set SECTION.KEY=VALUE]... [-v]\n"
 	      "       impactd --check-config FILE\n"
 	      "       impactd --version\n"
 	      "\n"
 	      "Replays a recording through the impact pipeline (detection, verdicts,\n"
-	      "averaged spectra and FRFs, peaks) and stores the run in the database.\n", f);
+	      "averaged spectra and FRFs, peaks) and stores the run in the database;\n"
+	      "without --replay, runs in the foreground as a daemon (systemd Type=notify)\n"
+	      "serving the control socket.\n", f);
 }
 
 int main(int argc, char **argv)
@@ -49,12 +57,14 @@ int main(int argc, char **argv)
 		{ "json", no_argument, NULL, 'j' },
 		{ "set", required_argument, NULL, 's' },
 		{ "check-config", required_argument, NULL, 'C' },
+		{ "socket", required_argument, NULL, 'S' },
 		{ "verbose", no_argument, NULL, 'v' },
 		{ "version", no_argument, NULL, 'V' },
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
 	const char *replay = NULL, *config = NULL, *db = NULL, *wheel = "", *check = NULL;
+	const char *sock = NULL;
 	const char *sets[64];
 	size_t nsets = 0;
 	bool realtime = false, json = false;
@@ -76,6 +86,7 @@ int main(int argc, char **argv)
 		case 'R': realtime = true; break;
 		case 'j': json = true; break;
 		case 'C': check = optarg; break;
+		case 'S': sock = optarg; break;
 		case 'v': log_set_level(LOG_LVL_DEBUG); break;
 		case 'V': printf("impactd %s (%s)\n", IMPACTD_VERSION, IMPACTD_REV); return 0;
 		case 'h': usage(stdout); return 0;
@@ -103,8 +114,20 @@ int main(int argc, char **argv)
 		return 0;
 	}
 	if (replay == NULL) {
-		log_err("daemon mode is not available in this build: use --replay FILE");
-		usage(stderr);
+		struct daemon_opts d = { .config = config, .sets = sets, .nsets = nsets, .db = db,
+					 .socket = sock, .term = &got_signal, .hup = &got_hup };
+
+		memset(&sa, 0, sizeof(sa));
+		sa.sa_handler = on_signal;
+		sigemptyset(&sa.sa_mask);
+		sigaction(SIGINT, &sa, NULL);
+		sigaction(SIGTERM, &sa, NULL);
+		sigaction(SIGHUP, &sa, NULL);
+		signal(SIGPIPE, SIG_IGN);
+		return daemon_main(&d);
+	}
+	if (sock) {
+		log_err("--socket is for daemon mode (without --replay)");
 		return 2;
 	}
 	rc = config ? cfg_load(&cfg, config) : cfg_defaults(&cfg);

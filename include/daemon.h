@@ -1,0 +1,41 @@
+/*
+ * daemon.h - impactd's daemon mode: configuration, control socket,
+ * systemd notification and signals, around an idle acquisition state.
+ *
+ * daemon_main loads the configuration, opens the control socket, tells
+ * systemd it is ready (sd_notify READY=1, STATUS=, the watchdog when
+ * WatchdogSec= asks for it) and serves requests until SIGTERM or SIGINT.
+ * SIGHUP reloads the configuration, but only a valid one: a bad file keeps
+ * the running configuration and logs why. It does not yet run measurement
+ * sessions: start, stop, abort, accept-last and reject-last are answered
+ * with an error saying so.
+ *
+ * Invariant: signal handlers only set the flags it is given; all work
+ * happens in its loop, which wakes at least every DAEMON_TICK_MS.
+ */
+#ifndef IMPACTD_DAEMON_H
+#define IMPACTD_DAEMON_H
+
+#include <signal.h>
+#include <stddef.h>
+
+#define DAEMON_TICK_MS 250
+
+struct daemon_opts {
+	const char *config;		/* configuration file (borrowed); NULL = defaults */
+	const char *const *sets;	/* --set overrides, applied after every (re)load */
+	size_t nsets;
+	const char *db;			/* --db: overrides [store] db; may be NULL */
+	const char *socket;		/* --socket: overrides [daemon] socket; may be NULL */
+	volatile sig_atomic_t *term;	/* set by SIGTERM/SIGINT: leave the loop */
+	volatile sig_atomic_t *hup;	/* set by SIGHUP: reload; cleared here */
+};
+
+/*
+ * Run the daemon until *opts->term is set. Returns 0 on a clean stop, 2
+ * when the configuration given at start is bad, 1 when the socket cannot
+ * be made (each logged): the process's exit status.
+ */
+int daemon_main(const struct daemon_opts *opts);
+
+#endif
