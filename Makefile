@@ -16,6 +16,10 @@ BINDIR     ?= $(PREFIX)/bin
 SBINDIR    ?= $(PREFIX)/sbin
 MANDIR     ?= $(PREFIX)/share/man
 DOCDIR     ?= $(PREFIX)/share/doc/impactd
+SYSCONFDIR ?= /etc
+UNITDIR    ?= $(PREFIX)/lib/systemd/system
+SYSUSERSDIR ?= $(PREFIX)/lib/sysusers.d
+UDEVRULESDIR ?= $(PREFIX)/lib/udev/rules.d
 PKG_CONFIG ?= pkg-config
 WITH_IIO   ?= 1
 B          ?= build
@@ -32,7 +36,7 @@ endif
 # Debian packages: build dependencies, and the tools the tests call.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
-           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base \
+           libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd $(if $(filter 1,$(WITH_IIO)),libiio)
@@ -148,16 +152,27 @@ fuzz: $(B)/fuzz/fuzz_ctl
 
 # --- install --------------------------------------------------------------
 # DESTDIR stages the tree for a package; nothing outside it is touched.
+# The configuration in SYSCONFDIR is the administrator's: installed only
+# when absent, and left by uninstall.
 INSTALLED = $(SBINDIR)/impactd $(BINDIR)/impactctl $(MANDIR)/man8/impactd.8 \
-            $(MANDIR)/man1/impactctl.1 $(DOCDIR)/impactd.conf $(DOCDIR)/schema.md
+            $(MANDIR)/man1/impactctl.1 $(DOCDIR)/impactd.conf $(DOCDIR)/schema.md \
+            $(UNITDIR)/impactd.service $(SYSUSERSDIR)/impactd.conf \
+            $(UDEVRULESDIR)/60-impactd-iio.rules
 install: all
 	install -d $(DESTDIR)$(SBINDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
-	    $(DESTDIR)$(MANDIR)/man8 $(DESTDIR)$(DOCDIR)
+	    $(DESTDIR)$(MANDIR)/man8 $(DESTDIR)$(DOCDIR) $(DESTDIR)$(UNITDIR) \
+	    $(DESTDIR)$(SYSUSERSDIR) $(DESTDIR)$(UDEVRULESDIR) $(DESTDIR)$(SYSCONFDIR)/impactd
 	install -m 0755 $(B)/impactd $(DESTDIR)$(SBINDIR)/impactd
 	install -m 0755 $(B)/impactctl $(DESTDIR)$(BINDIR)/impactctl
 	install -m 0644 docs/impactd.8 $(DESTDIR)$(MANDIR)/man8/impactd.8
 	install -m 0644 docs/impactctl.1 $(DESTDIR)$(MANDIR)/man1/impactctl.1
 	install -m 0644 config/impactd.conf docs/schema.md $(DESTDIR)$(DOCDIR)/
+	sed 's|@SBINDIR@|$(SBINDIR)|g' systemd/impactd.service.in > $(DESTDIR)$(UNITDIR)/impactd.service
+	chmod 0644 $(DESTDIR)$(UNITDIR)/impactd.service
+	install -m 0644 systemd/impactd.sysusers $(DESTDIR)$(SYSUSERSDIR)/impactd.conf
+	install -m 0644 systemd/60-impactd-iio.rules $(DESTDIR)$(UDEVRULESDIR)/60-impactd-iio.rules
+	[ -e $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf ] || \
+	    install -m 0644 config/impactd.conf $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf
 uninstall:
 	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
 	-rmdir $(DESTDIR)$(DOCDIR) 2>/dev/null

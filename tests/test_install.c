@@ -2,7 +2,9 @@
  * test_install.c - `make install DESTDIR=... PREFIX=...` lays out exactly
  * the files it should, with their modes; the installed programs run, the
  * installed example configuration is the source's and is valid, the man
- * pages format without a warning, and `make uninstall` removes it all.
+ * pages format without a warning, systemd-analyze verify passes on the
+ * installed unit, a changed configuration in /etc survives a reinstall, and
+ * `make uninstall` removes all but that configuration.
  */
 #include "harness.h"
 
@@ -18,6 +20,10 @@ static const struct { const char *path; mode_t mode; const char *source; } layou
 	{ "/opt/imp/share/man/man1/impactctl.1", 0644, "docs/impactctl.1" },
 	{ "/opt/imp/share/doc/impactd/impactd.conf", 0644, "config/impactd.conf" },
 	{ "/opt/imp/share/doc/impactd/schema.md", 0644, "docs/schema.md" },
+	{ "/opt/imp/lib/systemd/system/impactd.service", 0644, NULL },
+	{ "/opt/imp/lib/sysusers.d/impactd.conf", 0644, "systemd/impactd.sysusers" },
+	{ "/opt/imp/lib/udev/rules.d/60-impactd-iio.rules", 0644, "systemd/60-impactd-iio.rules" },
+	{ "/etc/impactd/impactd.conf", 0644, "config/impactd.conf" },
 };
 #define NFILES (sizeof(layout) / sizeof(layout[0]))
 
@@ -124,9 +130,56 @@ static void test_install_layout(void **s)
 		free(text);
 	}
 
+	/* the unit: ExecStart names the installed binary; systemd-analyze verify
+	 * passes on it (pointed at the staged binary and man pages) */
+	{
+		char unit[1024], copy[1024], env[1100], *text, *at;
+		char *argv[] = { "/usr/bin/systemd-analyze", "verify", copy, NULL };
+		FILE *f;
+
+		snprintf(unit, sizeof(unit), "%s/opt/imp/lib/systemd/system/impactd.service", dest);
+		text = h_slurp(unit);
+		assert_non_null(at = strstr(text, "ExecStart=/opt/imp/sbin/impactd --config "));
+		assert_non_null(strstr(text, "Type=notify"));
+		assert_non_null(strstr(text, "DynamicUser=yes"));
+		assert_non_null(strstr(text, "DeviceAllow=char-iio rw"));
+		assert_null(strstr(text, "@SBINDIR@"));
+		snprintf(copy, sizeof(copy), "%s/impactd.service", tmp);
+		f = fopen(copy, "w");
+		fwrite(text, 1, (size_t)(at - text), f);
+		fprintf(f, "ExecStart=%s/opt/imp/sbin/impactd", dest);
+		fputs(at + strlen("ExecStart=/opt/imp/sbin/impactd"), f);
+		fclose(f);
+		free(text);
+		snprintf(env, sizeof(env), "%s/opt/imp/share/man", dest);
+		setenv("MANPATH", env, 1);
+		if (h_run(argv, out, err) != 0)
+			fail_msg("systemd-analyze verify: %s", h_slurp(err));
+		text = h_slurp(err);
+		if (text && text[0])
+			fail_msg("systemd-analyze verify warns: %s", text);
+		free(text);
+		unsetenv("MANPATH");
+	}
+
+	/* the administrator's configuration survives a reinstall and an uninstall */
+	snprintf(path, sizeof(path), "%s/etc/impactd/impactd.conf", dest);
+	{
+		FILE *f = fopen(path, "a");
+		char *text;
+
+		fputs("# changed by the administrator\n", f);
+		fclose(f);
+		if (make(dest, "install", err) != 0)
+			fail_msg("make install failed: %s", h_slurp(err));
+		text = h_slurp(path);
+		assert_non_null(strstr(text, "# changed by the administrator"));
+		free(text);
+	}
 	if (make(dest, "uninstall", err) != 0)
 		fail_msg("make uninstall failed: %s", h_slurp(err));
-	assert_int_equal(count_files(dest, tmp), 0);
+	assert_int_equal(count_files(dest, tmp), 1);
+	assert_true(h_exists(path));
 	h_rmdir(tmp);
 }
 
