@@ -37,6 +37,8 @@ struct run_result {
 	int64_t run_id;			/* stored run */
 	uint64_t frames;		/* frames processed */
 	int hits, accepted, rejected;	/* rejected includes not_used */
+	double hit_ms_mean, hit_ms_max;	/* [ms] from a complete record to its verdict and the
+					 * updated averages, keeping the record included */
 };
 
 /*

@@ -175,6 +175,9 @@ int main(int argc, char **argv)
 		return 1;
 	}
 
+	log_info("%d hits judged; from a complete record to its verdict and the updated "
+		 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
+
 	/* 6. report */
 	rc = report_summary(st, res.run_id, json ? REPORT_JSON : REPORT_TABLE, stdout);
 	store_close(st);

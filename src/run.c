@@ -65,6 +65,8 @@ struct run {
 	struct hit_rec *hits;
 	size_t nhits, cap_hits;
 	int accepted, rejected;
+	double hit_ms_sum, hit_ms_max;	/* verdict + averages, per judged hit */
+	int timed;
 
 	pthread_t acq_thread, hash_thread;
 	bool acq_started, hash_started;
@@ -175,6 +177,9 @@ static int run_build_analysis(struct run *r)
 	r->recbuf = malloc(sizeof(float) * r->nch * r->block);
 	if (r->recbuf == NULL)
 		goto fail;
+	/* fault the per-hit buffers in now, not at the first hit */
+	memset(r->qc_work, 0, sizeof(double) * qc_lpc_work_size(r->block));
+	memset(r->recbuf, 0, sizeof(float) * r->nch * r->block);
 	if (c->store.keep_records && (r->records = tmpfile()) == NULL) {
 		rc = -errno;
 		log_err("cannot create a temporary file for the hit records: %s", strerror(errno));
@@ -302,10 +307,19 @@ static const char *judge(struct run *r, const float *rec, struct hit_rec *h)
 	return h->ratio > QC_LPC_RATIO && z > QC_LPC_MIN_Z ? "double_hit" : NULL;
 }
 
+static double mono_ms(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
+}
+
 static int on_hit(struct run *r, const struct detect_hit *dh)
 {
 	struct hit_rec *h;
 	int target = r->cfg->an.averages;
+	double t0 = mono_ms();	/* the record is complete: the verdict's latency starts */
 
 	if (r->nhits == r->cap_hits) {		/* rare: doubles a few times per run */
 		struct hit_rec *n = realloc(r->hits, sizeof(*n) * r->cap_hits * 2);
@@ -342,7 +356,17 @@ static int on_hit(struct run *r, const struct detect_hit *dh)
 	} else {
 		r->rejected++;
 	}
-	log_debug("hit %zu at %.4f s: %s", r->nhits, h->time_s, h->reason ? h->reason : "accepted");
+	{
+		double ms = mono_ms() - t0;
+
+		if (!dh->truncated) {
+			r->hit_ms_sum += ms;
+			r->hit_ms_max = ms > r->hit_ms_max ? ms : r->hit_ms_max;
+			r->timed++;
+		}
+		log_debug("hit %zu at %.4f s: %s (%.2f ms)", r->nhits, h->time_s,
+			  h->reason ? h->reason : "accepted", ms);
+	}
 	return 0;
 }
 
@@ -715,4 +739,6 @@ void run_get_result(const struct run *r, struct run_result *res)
 	res->hits = (int)r->nhits;
 	res->accepted = r->accepted;
 	res->rejected = r->rejected;
+	res->hit_ms_mean = r->timed ? r->hit_ms_sum / r->timed : 0;
+	res->hit_ms_max = r->hit_ms_max;
 }

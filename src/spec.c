@@ -76,6 +76,17 @@ int spec_create(struct spec **out, const struct spec_params *p)
 	}
 	for (size_t k = 0; k < n; k++)
 		s->sumw2_resp += s->w_resp[k] * s->w_resp[k];
+	{
+		/* one pass over a silent record, then reset: every page and cache line
+		 * of the per-hit path is touched here, not at the first hit */
+		float *zero = calloc(p->nch * n, sizeof(float));
+
+		if (zero == NULL)
+			goto fail;
+		spec_add(s, zero);
+		free(zero);
+		spec_reset(s);
+	}
 	*out = s;
 	return 0;
 fail:

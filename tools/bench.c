@@ -12,6 +12,13 @@
  * Targets: on the 10-minute file, replay <= 1.3 x the decode (the 1-minute
  * ratio is printed: there the fixed costs of a run weigh more); peak RSS
  * <= 32 MiB for both files, and the same for both.
+ *
+ * The live path (issue targets for the daemon): on 4 channels at 51.2 kHz
+ * (hammer + 3 accelerometers, so the FRFs are computed too), the time from
+ * a complete hit record to its verdict and the updated averages, as impactd
+ * measures and logs it: max <= 10 ms. And the CPU of a real-time-paced
+ * replay of a 4-channel stream without a hit (armed and waiting; it decodes
+ * FLAC too, which a live device spares): <= 5 % of one core.
  */
 #include <errno.h>
 #include <signal.h>
@@ -37,31 +44,151 @@ static double now(void)
 	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* Run argv; returns wall seconds, *rss_kib the child's peak RSS. */
-static double run(char *const argv[], long *rss_kib)
+/* Run argv, stdout to /dev/null, stderr to err_path (NULL: inherited); exits on failure. */
+static double spawn_wait(char *const argv[], const char *err_path, struct rusage *ru)
 {
 	posix_spawn_file_actions_t fa;
-	struct rusage ru;
 	double t0 = now(), t;
 	pid_t pid;
 	int st;
 
 	posix_spawn_file_actions_init(&fa);
 	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+	if (err_path)
+		posix_spawn_file_actions_addopen(&fa, 2, err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
 	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0) {
 		fprintf(stderr, "bench: cannot run %s\n", argv[0]);
 		exit(1);
 	}
 	posix_spawn_file_actions_destroy(&fa);
-	while (wait4(pid, &st, 0, &ru) < 0 && errno == EINTR)
+	while (wait4(pid, &st, 0, ru) < 0 && errno == EINTR)
 		;
 	t = now() - t0;
 	if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-		fprintf(stderr, "bench: %s failed\n", argv[0]);
+		fprintf(stderr, "bench: %s failed%s%s\n", argv[0], err_path ? ": see " : "",
+			err_path ? err_path : "");
 		exit(1);
 	}
+	return t;
+}
+
+/* Run argv; returns wall seconds, *rss_kib the child's peak RSS. */
+static double run(char *const argv[], long *rss_kib)
+{
+	struct rusage ru;
+	double t = spawn_wait(argv, NULL, &ru);
+
 	*rss_kib = ru.ru_maxrss;
 	return t;
+}
+
+/* Run argv with stderr into err_path; returns wall seconds, *cpu_s user + system. */
+static double run_cpu(char *const argv[], const char *err_path, double *cpu_s)
+{
+	struct rusage ru;
+	double t = spawn_wait(argv, err_path, &ru);
+
+	*cpu_s = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
+		 (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
+	return t;
+}
+
+/* 4 channels at 51.2 kHz: hammer + 3 accelerometers; a hit every 2 s when hits */
+static void make_spec4(const char *path, const char *conf, const char *out, double seconds, int hits)
+{
+	static const char chans[] = "[channel force]\nindex = 0\nsensitivity_mv_n = 2.25\n"
+		"[channel radial]\nindex = 1\nsensitivity_mv_g = 10\n"
+		"[channel axial]\nindex = 2\nsensitivity_mv_g = 10\n"
+		"[channel lateral]\nindex = 3\nsensitivity_mv_g = 10\n";
+	FILE *f = fopen(path, "w"), *c = fopen(conf, "w");
+	int n = 0;
+
+	if (f == NULL || c == NULL) {
+		perror(path);
+		exit(1);
+	}
+	fprintf(c, "[acquisition]\nsample_rate = 51200\nrange_v = 5\n%s"
+		   "[trigger]\nlevel = 50\n[analysis]\nblock = 32768\n", chans);
+	fclose(c);
+	fprintf(f, "[fixture]\noutput = %s\nformat = flac24\nsample_rate = 51200\n"
+		   "duration = %g\nrange_v = 5\nnoise_v = 0.0002\nseed = 9\n%s", out, seconds, chans);
+	static const double fm[] = { 392, 1150, 1262, 1805, 2180, 2317, 2922, 3394 };
+	for (int m = 0; m < 8; m++)
+		fprintf(f, "[mode m%d]\nfrequency = %g\ndamping = 0.003\nradial = %g\naxial = %g\n"
+			   "lateral = %g\n", m, fm[m], m % 2 ? 0.02 : 0.006, m % 2 ? 0.006 : 0.02, 0.01);
+	for (double t = 1.0; hits && t < seconds - 1.0; t += 2.0) {
+		n++;
+		fprintf(f, "[hit %d]\ntime = %g\nforce = %g\n", n, t, 1200.0 + 50.0 * (n % 8));
+	}
+	fclose(f);
+}
+
+/*
+ * The live path's two targets; returns 1 when both are met. b: build dir,
+ * dir: bench dir.
+ */
+static int bench_live(const char *b, const char *dir)
+{
+	char exe[512], gen[512], spec[600], conf[600], file[600], db[600], err[600];
+	double worst = 0, mean = 0, cpu, wall;
+	int ok = 1;
+
+	snprintf(exe, sizeof(exe), "%s/impactd", b);
+	snprintf(gen, sizeof(gen), "%s/tools/genfix", b);
+	snprintf(conf, sizeof(conf), "%s/bench_4ch.conf", dir);
+	snprintf(db, sizeof(db), "%s/live.db", dir);
+	snprintf(err, sizeof(err), "%s/live.err", dir);
+	for (int quiet = 0; quiet < 2; quiet++) {
+		struct stat sb;
+		long rss;
+
+		snprintf(spec, sizeof(spec), "%s/bench_4ch%s.fix", dir, quiet ? "_quiet" : "");
+		snprintf(file, sizeof(file), "%s/bench_4ch%s.flac", dir, quiet ? "_quiet" : "");
+		make_spec4(spec, conf, strrchr(file, '/') + 1, quiet ? 20 : 60, !quiet);
+		if (stat(file, &sb) != 0) {
+			char *g[] = { gen, "-o", (char *)dir, spec, NULL };
+
+			run(g, &rss);
+		}
+	}
+	/* latency: three replays of 60 s with 29 hits each, the records kept (the default) */
+	snprintf(file, sizeof(file), "%s/bench_4ch.flac", dir);
+	for (int rep = 0; rep < 3; rep++) {
+		char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+		char *text = NULL, *at;
+		size_t len = 0;
+		double m, x;
+		FILE *f;
+
+		run_cpu(r, err, &cpu);
+		f = fopen(err, "r");
+		if (f == NULL || getdelim(&text, &len, '\0', f) < 0 ||
+		    (at = strstr(text, "updated averages: mean ")) == NULL ||
+		    sscanf(at, "updated averages: mean %lf ms, max %lf ms", &m, &x) != 2) {
+			fprintf(stderr, "bench: no latency line in %s\n", err);
+			exit(1);
+		}
+		fclose(f);
+		free(text);
+		worst = x > worst ? x : worst;
+		mean += m / 3;
+	}
+	printf("bench: 4 ch 51.2 kHz, record -> verdict + averages: mean %.2f ms, max %.2f ms "
+	       "(<= 10)\n", mean, worst);
+	if (worst > 10)
+		ok = 0;
+	/* armed and waiting: 20 s paced in real time, no hit */
+	snprintf(file, sizeof(file), "%s/bench_4ch_quiet.flac", dir);
+	{
+		char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, "--realtime", NULL };
+
+		wall = run_cpu(r, err, &cpu);
+	}
+	printf("bench: 4 ch 51.2 kHz armed, no hit, real time: %.1f s wall, %.3f s CPU = %.2f %% "
+	       "of one core (<= 5)\n", wall, cpu, 100 * cpu / wall);
+	if (cpu > 0.05 * wall)
+		ok = 0;
+	return ok;
 }
 
 static void make_spec(const char *path, const char *out, double seconds)
@@ -281,6 +408,8 @@ int main(int argc, char **argv)
 		if (!bench_store(b, sdb))
 			ok = 0;
 	}
+	if (!bench_live(b, dir))
+		ok = 0;
 	printf("bench: %s\n", ok ? "all targets met" : "TARGET MISSED");
 	return ok ? 0 : 1;
 }
