@@ -27,10 +27,24 @@ struct cfg;
 struct store;
 struct run;
 
+/* One judged hit, as a session shows it (run_opts.on_hit). */
+struct run_hit_event {
+	int index;			/* 1-based, in stream order */
+	double time_s;			/* trigger time from the start of the stream [s] */
+	const char *reason;		/* NULL: accepted; else "double_hit", "overload", ... */
+	double ratio;			/* double-hit ratio, NaN when not computed */
+	int accepted, rejected;		/* counts so far, this hit included */
+};
+
 struct run_opts {
 	const char *wheel;		/* wheel id stored with the run ("" allowed) */
 	bool realtime;			/* pace replay at the file's sample rate */
 	volatile sig_atomic_t *stop;	/* set (by a signal handler) to abandon the run; may be NULL */
+	volatile sig_atomic_t *finish;	/* set to end the stream now and keep the run; may be NULL */
+	bool stop_at_target;		/* end the stream at the hit that reaches an.averages */
+	/* called on the processing thread after each verdict; may be NULL */
+	void (*on_hit)(void *arg, const struct run_hit_event *ev);
+	void *on_hit_arg;
 };
 
 struct run_result {
@@ -50,9 +64,12 @@ int run_create(struct run **out, const struct cfg *cfg, const struct run_opts *o
 void run_destroy(struct run *r);
 
 /*
- * Start the acquisition and process the whole stream: every hit judged,
- * accepted hits averaged. Returns 0, -EINTR when *opts->stop was set, or
- * another negative errno (logged: a bad sample, a truncated file).
+ * Start the acquisition and process the stream to its end, or until
+ * *opts->finish is set (a hit still being recorded is then truncated), or,
+ * with opts->stop_at_target, until the hit that brings the accepted count
+ * to an.averages (nothing after it is read). Every hit is judged, accepted
+ * hits averaged. Returns 0, -EINTR when *opts->stop was set, or another
+ * negative errno (logged: a bad sample, a truncated file).
  */
 int run_execute(struct run *r);
 

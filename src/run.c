@@ -367,25 +367,48 @@ static int on_hit(struct run *r, const struct detect_hit *dh)
 		log_debug("hit %zu at %.4f s: %s (%.2f ms)", r->nhits, h->time_s,
 			  h->reason ? h->reason : "accepted", ms);
 	}
+	if (r->opts.on_hit) {
+		struct run_hit_event ev = {
+			.index = (int)r->nhits, .time_s = h->time_s, .reason = h->reason,
+			.ratio = h->ratio, .accepted = r->accepted, .rejected = r->rejected,
+		};
+
+		r->opts.on_hit(r->opts.on_hit_arg, &ev);
+	}
 	return 0;
 }
 
-/* Feed frames to the detector, handling every hit they complete. */
-static int feed(struct run *r, const float *frames, size_t n)
+/* Has the run what it came for (stop_at_target)? */
+static bool at_target(const struct run *r)
+{
+	return r->opts.stop_at_target && r->cfg->an.averages > 0 &&
+	       r->accepted >= r->cfg->an.averages;
+}
+
+/*
+ * Feed frames to the detector, handling every hit they complete; *fed:
+ * frames taken. Returns 0, 1 when the run reached its target or was told
+ * to finish (the frames after that hit are not taken), or a negative errno.
+ */
+static int feed(struct run *r, const float *frames, size_t n, size_t *fed)
 {
 	size_t off = 0, used;
 	struct detect_hit dh;
-	int rc;
+	int rc = 0;
 
-	while (off < n) {
-		if (detect_push(r->det, frames + off * r->nch, n - off, &used) == 1) {
-			detect_get_hit(r->det, &dh);
-			if ((rc = on_hit(r, &dh)) < 0)
-				return rc;
-		}
+	while (off < n && rc == 0) {
+		int got = detect_push(r->det, frames + off * r->nch, n - off, &used);
+
 		off += used;
+		if (got == 1) {
+			detect_get_hit(r->det, &dh);
+			if ((rc = on_hit(r, &dh)) == 0 &&
+			    (at_target(r) || (r->opts.finish && *r->opts.finish)))
+				rc = 1;
+		}
 	}
-	return 0;
+	*fed = off;
+	return rc;
 }
 
 /* ---- end of stream: spectra, peaks, store ------------------------------- */
@@ -577,30 +600,34 @@ int run_execute(struct run *r)
 
 	for (;;) {
 		const float *frames;
-		size_t n = ring_peek(r->ring, &frames, RUN_BATCH);
+		size_t n = ring_peek(r->ring, &frames, RUN_BATCH), fed;
 
 		if (r->opts.stop && *r->opts.stop) {
 			run_join(r);
 			return -EINTR;
 		}
+		if (r->opts.finish && *r->opts.finish)
+			break;
 		if (n == 0) {
 			if (atomic_load(&r->acq_done) && ring_get_fill(r->ring) == 0)
 				break;
 			nap(RUN_IDLE_US);
 			continue;
 		}
-		r->frames += n;
-		rc = feed(r, frames, n);
+		rc = feed(r, frames, n, &fed);
+		r->frames += fed;
 		ring_consume(r->ring, n);
 		if (rc < 0) {
 			run_join(r);
 			return rc;
 		}
+		if (rc == 1)
+			break;
 	}
 	run_join(r);
 	if ((rc = atomic_load(&r->acq_status)) < 0)
 		return rc;	/* the driver logged what went wrong; nothing is stored */
-	if (detect_finish(r->det) == 1) {
+	if (!at_target(r) && detect_finish(r->det) == 1) {
 		struct detect_hit dh;
 
 		detect_get_hit(r->det, &dh);
