@@ -61,6 +61,9 @@ void ctlsock_set_watch(struct ctlsock *s, int client, bool on);
  */
 int ctlsock_broadcast(struct ctlsock *s, const char *line);
 
+/* Send line (a JSON object, no newline) to one client. 0, or -ENOTCONN / -EPIPE. */
+int ctlsock_send(struct ctlsock *s, int client, const char *line);
+
 /* Number of connected clients. */
 int ctlsock_get_clients(const struct ctlsock *s);
 

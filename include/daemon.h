@@ -1,17 +1,21 @@
 /*
  * daemon.h - impactd's daemon mode: configuration, control socket,
- * systemd notification and signals, around an idle acquisition state.
+ * systemd notification and signals, and measurement sessions.
  *
  * daemon_main loads the configuration, opens the control socket, tells
  * systemd it is ready (sd_notify READY=1, STATUS=, the watchdog when
  * WatchdogSec= asks for it) and serves requests until SIGTERM or SIGINT.
  * SIGHUP reloads the configuration, but only a valid one: a bad file keeps
- * the running configuration and logs why. It does not yet run measurement
- * sessions: start, stop, abort, accept-last and reject-last are answered
- * with an error saying so.
+ * the running configuration and logs why. A session (start) is one run
+ * over the configured driver (replay paced in real time) on its own
+ * thread; it ends at its target, on stop (stored) or abort (discarded),
+ * and on SIGTERM as [daemon] store_on_term says. Watchers get one line per
+ * hit. It does not override verdicts (accept-last, reject-last), reconnect
+ * a lost device, or record sessions yet.
  *
  * Invariant: signal handlers only set the flags it is given; all work
- * happens in its loop, which wakes at least every DAEMON_TICK_MS.
+ * but the session's happens in its loop, which wakes at least every
+ * DAEMON_TICK_MS; a session's run is stored whole or not at all.
  */
 #ifndef IMPACTD_DAEMON_H
 #define IMPACTD_DAEMON_H

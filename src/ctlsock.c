@@ -221,6 +221,24 @@ void ctlsock_set_watch(struct ctlsock *s, int client, bool on)
 		s->c[client].watching = on;
 }
 
+static int send_line(struct ctlsock *s, struct client *c, const char *line, size_t n)
+{
+	memcpy(c->out, line, n);
+	c->out[n] = '\n';
+	return send_all(s, c, c->out, n + 1);
+}
+
+int ctlsock_send(struct ctlsock *s, int client, const char *line)
+{
+	size_t n = strlen(line);
+
+	if (n > CTLSOCK_MAX_REPLY)
+		return -E2BIG;
+	if (client < 0 || client >= CTLSOCK_MAX_CLIENTS || s->c[client].fd < 0)
+		return -ENOTCONN;
+	return send_line(s, &s->c[client], line, n);
+}
+
 int ctlsock_broadcast(struct ctlsock *s, const char *line)
 {
 	size_t n = strlen(line);
@@ -228,15 +246,9 @@ int ctlsock_broadcast(struct ctlsock *s, const char *line)
 
 	if (n > CTLSOCK_MAX_REPLY)
 		return -E2BIG;
-	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
-		struct client *c = &s->c[i];
-
-		if (c->fd < 0 || !c->watching)
-			continue;
-		memcpy(c->out, line, n);
-		c->out[n] = '\n';
-		reached += send_all(s, c, c->out, n + 1) == 0;
-	}
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++)
+		if (s->c[i].fd >= 0 && s->c[i].watching)
+			reached += send_line(s, &s->c[i], line, n) == 0;
 	return reached;
 }
 

@@ -1,8 +1,10 @@
 /*
  * daemon.c - impactd's daemon mode (see daemon.h).
  *
- * One thread: ctlsock_poll with a DAEMON_TICK_MS timeout, then the flags
- * the signal handlers set, then the watchdog.
+ * The loop: ctlsock_poll with a DAEMON_TICK_MS timeout, then the session's
+ * queued hit events (broadcast) and its end, then the flags the signal
+ * handlers set, then the watchdog. A session's run_execute has a thread of
+ * its own; stop, abort and the end join it, then store from the loop.
  */
 #include "daemon.h"
 
@@ -10,8 +12,13 @@
 #include "ctlsock.h"
 #include "json.h"
 #include "log.h"
+#include "run.h"
+#include "store.h"
 
 #include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -20,11 +27,40 @@
 #include <time.h>
 #include <unistd.h>
 
+#define SESSION_QUEUE 64	/* hit events between two loop turns */
+
+/*
+ * A measurement session: a run over the configured driver on its own
+ * thread. The thread writes counts and events under mu; the loop reads
+ * them, broadcasts the events and ends the session.
+ */
+struct session {
+	bool active;
+	struct cfg cfg;			/* the configuration it started with */
+	struct run *run;
+	pthread_t thread;
+	atomic_int done;		/* run_execute returned */
+	int rc;				/* what it returned */
+	volatile sig_atomic_t finish, abort_;
+	pthread_mutex_t mu;
+	char wheel[CTL_MAX_TEXT];
+	int target, accepted, rejected;
+	bool has_last;
+	struct run_hit_event last;
+	char last_reason[32];
+	struct run_hit_event q[SESSION_QUEUE];
+	char q_reason[SESSION_QUEUE][32];
+	int qn, lost;
+};
+
 struct daemon {
 	const struct daemon_opts *o;
 	struct cfg cfg;		/* the running configuration */
 	struct cfg next;	/* a reload is parsed here, then copied over cfg */
 	char socket[CFG_PATH_MAX];	/* the socket in use (a reload does not move it) */
+	struct ctlsock *s;
+	struct session ss;
+	int64_t last_run;	/* the last stored session's run id, 0 = none */
 };
 
 /* Load o->config (or the defaults) and the overrides into c. 0 or -EINVAL (logged). */
@@ -53,8 +89,31 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 
 static void reply_status(struct daemon *d, FILE *f)
 {
-	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"idle\",\"session\":null,\"last_hit\":null,"
-		"\"device\":{\"driver\":", CTL_VERSION);
+	struct session *ss = &d->ss;
+
+	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
+		ss->active ? "armed" : "idle");
+	pthread_mutex_lock(&ss->mu);
+	if (ss->active) {
+		fputs("{\"wheel\":", f);
+		json_str(f, ss->wheel);
+		fprintf(f, ",\"accepted\":%d,\"rejected\":%d,\"target\":%d}", ss->accepted,
+			ss->rejected, ss->target);
+	} else {
+		fputs("null", f);
+	}
+	fputs(",\"last_hit\":", f);
+	if (ss->has_last) {
+		fputs("{\"time_s\":", f);
+		json_num(f, ss->last.time_s);
+		fprintf(f, ",\"status\":\"%s\",\"reason\":", ss->last.reason ? "rejected" : "accepted");
+		json_str_or_null(f, ss->last.reason ? ss->last_reason : NULL);
+		fputc('}', f);
+	} else {
+		fputs("null", f);
+	}
+	pthread_mutex_unlock(&ss->mu);
+	fputs(",\"device\":{\"driver\":", f);
 	json_str(f, d->cfg.acq.driver);
 	fputs(",\"sample_rate\":", f);
 	json_num(f, d->cfg.acq.sample_rate);
@@ -63,29 +122,201 @@ static void reply_status(struct daemon *d, FILE *f)
 		fputs(i ? "," : "", f);
 		json_str(f, d->cfg.ch[i].name);
 	}
-	fputs("],\"overruns\":0},\"config\":", f);
+	fprintf(f, "],\"overruns\":0},\"last_run\":%lld,\"config\":", (long long)d->last_run);
 	json_str(f, d->cfg.origin);
 	fputc('}', f);
+}
+
+/* the session thread's view of each verdict */
+static void session_on_hit(void *arg, const struct run_hit_event *ev)
+{
+	struct session *ss = arg;
+
+	pthread_mutex_lock(&ss->mu);
+	ss->accepted = ev->accepted;
+	ss->rejected = ev->rejected;
+	ss->last = *ev;
+	snprintf(ss->last_reason, sizeof(ss->last_reason), "%s", ev->reason ? ev->reason : "");
+	ss->has_last = true;
+	if (ss->qn < SESSION_QUEUE) {
+		ss->q[ss->qn] = *ev;
+		memcpy(ss->q_reason[ss->qn], ss->last_reason, sizeof(ss->last_reason));
+		ss->qn++;
+	} else {
+		ss->lost++;
+	}
+	pthread_mutex_unlock(&ss->mu);
+}
+
+static void *session_main(void *arg)
+{
+	struct session *ss = arg;
+
+	ss->rc = run_execute(ss->run);
+	atomic_store(&ss->done, 1);
+	return NULL;
+}
+
+/* Start a session for req. 0, or -errno with msg [size: len] for the reply. */
+static int session_start(struct daemon *d, const struct ctl_request *req, char *msg, size_t len)
+{
+	struct session *ss = &d->ss;
+	struct run_opts ro;
+	int rc;
+
+	if (ss->active) {
+		snprintf(msg, len, "a session for wheel %.64s is running: stop or abort it first", ss->wheel);
+		return -EBUSY;
+	}
+	ss->cfg = d->cfg;
+	if (req->averages > 0)
+		ss->cfg.an.averages = req->averages;
+	snprintf(ss->wheel, sizeof(ss->wheel), "%s", req->wheel);
+	ss->target = ss->cfg.an.averages;
+	ss->accepted = ss->rejected = ss->qn = ss->lost = 0;
+	ss->has_last = false;
+	ss->finish = ss->abort_ = 0;
+	atomic_store(&ss->done, 0);
+	ro = (struct run_opts){
+		.wheel = ss->wheel, .realtime = strcmp(ss->cfg.acq.driver, "replay") == 0,
+		.stop = &ss->abort_, .finish = &ss->finish, .stop_at_target = ss->target > 0,
+		.on_hit = session_on_hit, .on_hit_arg = ss,
+	};
+	if ((rc = run_create(&ss->run, &ss->cfg, &ro)) < 0) {
+		snprintf(msg, len, "cannot start the acquisition (%s): see the daemon's log", strerror(-rc));
+		return rc;
+	}
+	if (pthread_create(&ss->thread, NULL, session_main, ss) != 0) {
+		run_destroy(ss->run);
+		snprintf(msg, len, "cannot start the session thread");
+		return -EAGAIN;
+	}
+	ss->active = true;
+	log_info("session started: wheel %s, operator %s, target %d accepted hits", ss->wheel,
+		 req->operator_[0] ? req->operator_ : "-", ss->target);
+	sd_notifyf(0, "STATUS=armed: wheel %s, 0/%d accepted", ss->wheel, ss->target);
+	return 0;
+}
+
+/* Broadcast the hit events the session thread queued. */
+static void session_events(struct daemon *d)
+{
+	struct session *ss = &d->ss;
+	char line[512];
+
+	pthread_mutex_lock(&ss->mu);
+	for (int i = 0; i < ss->qn; i++) {
+		const struct run_hit_event *ev = &ss->q[i];
+
+		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"hit\",\"index\":%d,\"time_s\":%.6f,"
+			 "\"status\":\"%s\",\"reason\":%s%s%s,\"accepted\":%d,\"rejected\":%d,"
+			 "\"target\":%d}", CTL_VERSION, ev->index, ev->time_s,
+			 ev->reason ? "rejected" : "accepted", ev->reason ? "\"" : "",
+			 ev->reason ? ss->q_reason[i] : "null", ev->reason ? "\"" : "", ev->accepted,
+			 ev->rejected, ss->target);
+		ctlsock_broadcast(d->s, line);
+	}
+	if (ss->qn)
+		sd_notifyf(0, "STATUS=armed: wheel %s, %d/%d accepted, %d rejected", ss->wheel,
+			   ss->accepted, ss->target, ss->rejected);
+	ss->qn = 0;
+	pthread_mutex_unlock(&ss->mu);
+}
+
+/*
+ * End the session: wait for its thread, then store the run (keep) or drop
+ * it. Returns the stored run's id, 0 when discarded, or a negative errno.
+ */
+static int64_t session_end(struct daemon *d, bool keep)
+{
+	struct session *ss = &d->ss;
+	struct run_result res = { 0 };
+	struct store *st = NULL;
+	char line[256];
+	int64_t id = 0;
+	int rc;
+
+	pthread_join(ss->thread, NULL);
+	session_events(d);
+	rc = ss->rc;
+	if (rc == 0 && keep && (rc = store_open(&st, ss->cfg.store.db, STORE_RW)) == 0)
+		rc = run_save(ss->run, st);
+	store_close(st);
+	run_get_result(ss->run, &res);
+	run_destroy(ss->run);
+	ss->run = NULL;
+	ss->active = false;
+	if (rc == 0 && keep) {
+		id = res.run_id;
+		d->last_run = id;
+		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
+			 (long long)id, ss->wheel, res.accepted, res.rejected);
+		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld}",
+			 CTL_VERSION, (long long)id);
+	} else if (rc == 0 || rc == -EINTR) {
+		log_info("session discarded: wheel %s", ss->wheel);
+		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"discarded\"}", CTL_VERSION);
+	} else {
+		id = rc;
+		log_err("session for wheel %s failed: %s; nothing stored", ss->wheel, strerror(-rc));
+		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"failed\",\"error\":\"%s\"}",
+			 CTL_VERSION, strerror(-rc));
+	}
+	ctlsock_broadcast(d->s, line);
+	sd_notify(0, "STATUS=idle: waiting for a session");
+	return id;
 }
 
 static void on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
 		       FILE *reply)
 {
 	struct daemon *d = arg;
+	char msg[256];
+	int64_t id;
 
 	switch (req->cmd) {
 	case CTL_STATUS:
 		reply_status(d, reply);
-		break;
+		return;
 	case CTL_WATCH:
 		ctlsock_set_watch(s, client, true);
 		fprintf(reply, "{\"v\":%d,\"ok\":true,\"watching\":true}", CTL_VERSION);
-		break;
+		return;
+	case CTL_START:
+		if (session_start(d, req, msg, sizeof(msg)) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"state\":\"armed\",\"wheel\":", CTL_VERSION);
+		json_str(reply, d->ss.wheel);
+		fprintf(reply, ",\"target\":%d}", d->ss.target);
+		return;
+	case CTL_STOP:
+	case CTL_ABORT:
+		if (!d->ss.active) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if (req->cmd == CTL_STOP)
+			d->ss.finish = 1;
+		else
+			d->ss.abort_ = 1;
+		id = session_end(d, req->cmd == CTL_STOP);
+		if (id < 0) {
+			snprintf(msg, sizeof(msg), "the session failed (%s): nothing stored", strerror((int)-id));
+			break;
+		}
+		if (req->cmd == CTL_STOP)
+			fprintf(reply, "{\"v\":%d,\"ok\":true,\"run_id\":%lld}", CTL_VERSION, (long long)id);
+		else
+			fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
+		return;
 	default:
-		fprintf(reply, "{\"v\":%d,\"ok\":false,\"error\":\"%s: measurement sessions are not "
-			"available in this build\"}", CTL_VERSION, ctl_cmd_name(req->cmd));
+		snprintf(msg, sizeof(msg), "%s: overriding a verdict is not available in this build",
+			 ctl_cmd_name(req->cmd));
 		break;
 	}
+	fprintf(reply, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);
+	json_str(reply, msg);
+	fputc('}', reply);
 }
 
 /* SIGHUP: a valid file replaces the running configuration; a bad one changes nothing */
@@ -124,11 +355,13 @@ int daemon_main(const struct daemon_opts *opts)
 
 	memset(&d, 0, sizeof(d));
 	d.o = opts;
+	pthread_mutex_init(&d.ss.mu, NULL);
 	if (load(opts, &d.cfg) < 0)
 		return 2;
 	snprintf(d.socket, sizeof(d.socket), "%s", d.cfg.daemon.socket);
 	if (ctlsock_open(&s, d.socket, d.cfg.daemon.socket_group, on_request, &d) < 0)
 		return 1;
+	d.s = s;
 	if (sd_watchdog_enabled(0, &wd_usec) <= 0)
 		wd_usec = 0;
 	log_info("listening on %s (%s, %zu channels at %.10g Hz)", d.socket, d.cfg.acq.driver,
@@ -142,6 +375,11 @@ int daemon_main(const struct daemon_opts *opts)
 			log_err("control socket: %s", strerror(-rc));
 			break;
 		}
+		if (d.ss.active) {
+			session_events(&d);
+			if (atomic_load(&d.ss.done))	/* target reached, or the device failed */
+				session_end(&d, true);
+		}
 		if (opts->hup && *opts->hup) {
 			*opts->hup = 0;
 			reload(&d);
@@ -153,6 +391,13 @@ int daemon_main(const struct daemon_opts *opts)
 	}
 	sd_notify(0, "STOPPING=1\nSTATUS=stopping");
 	log_info("stopping (signal)");
+	if (d.ss.active) {	/* [daemon] store_on_term: keep what the session has, or not */
+		if (d.cfg.daemon.store_on_term)
+			d.ss.finish = 1;
+		else
+			d.ss.abort_ = 1;
+		session_end(&d, d.cfg.daemon.store_on_term);
+	}
 	ctlsock_close(s);
 	return 0;
 }

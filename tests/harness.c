@@ -7,6 +7,7 @@
 #include <fcntl.h>
 #include <ini.h>
 #include <sqlite3.h>
+#include <signal.h>
 #include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -59,6 +60,40 @@ int h_run(char *const argv[], const char *out_path, const char *err_path)
 		if (errno != EINTR)
 			fail_msg("waitpid: %s", strerror(errno));
 	return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+int h_spawn(char *const argv[], const char *err_path, const char *extra_env)
+{
+	posix_spawn_file_actions_t fa;
+	size_t n = 0;
+	char **envp;
+	pid_t pid;
+	int rc;
+
+	while (environ[n])
+		n++;
+	envp = calloc(n + 2, sizeof(*envp));
+	if (envp == NULL)
+		fail_msg("out of memory");
+	memcpy(envp, environ, n * sizeof(*envp));
+	envp[n] = (char *)extra_env;
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+	posix_spawn_file_actions_addopen(&fa, 2, err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	rc = posix_spawn(&pid, argv[0], &fa, NULL, argv, envp);
+	posix_spawn_file_actions_destroy(&fa);
+	free(envp);
+	if (rc != 0)
+		fail_msg("spawn %s: %s", argv[0], strerror(rc));
+	return (int)pid;
+}
+
+void h_kill(int pid)
+{
+	if (pid > 0 && kill(pid, 0) == 0) {
+		kill(pid, SIGKILL);
+		waitpid(pid, NULL, 0);
+	}
 }
 
 int h_replay(const char *name, const char *file, const char *db, const char *wheel)

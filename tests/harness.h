@@ -44,6 +44,14 @@ int h_replay(const char *name, const char *file, const char *db, const char *whe
  * number of rows compared.
  */
 long h_same_rows(const char *db, const char *sql, long long a, long long b);
+/*
+ * Start argv[0] with argv in the background, stdout to /dev/null, stderr to
+ * err_path, with the environment plus extra_env ("NAME=value", or NULL).
+ * Returns the pid (fails the test when it cannot start).
+ */
+int h_spawn(char *const argv[], const char *err_path, const char *extra_env);
+/* SIGKILL and reap pid when it is still running (a test's cleanup); pid <= 0: no-op. */
+void h_kill(int pid);
 /* Read a whole file into a malloc'ed NUL-terminated string (NULL if absent). */
 char *h_slurp(const char *path);
 /* Whether the file exists. */

@@ -248,6 +248,11 @@ static void test_clients_and_watchers(void **state)
 	assert_string_equal(cli_line(fds[1], line, sizeof(line)), "{\"hit\":1}");
 	assert_string_equal(cli_line(fds[3], line, sizeof(line)), "{\"hit\":1}");
 	assert_string_equal(cli_line(fds[0], line, sizeof(line)), "");
+	/* one client only, and not a free slot */
+	assert_int_equal(ctlsock_send(f->s, 0, "{\"to\":0}"), 0);
+	assert_string_equal(cli_line(fds[0], line, sizeof(line)), "{\"to\":0}");
+	assert_string_equal(cli_line(fds[2], line, sizeof(line)), "");
+	assert_int_equal(ctlsock_send(f->s, CTLSOCK_MAX_CLIENTS, "{}"), -ENOTCONN);
 	/* a watcher that stops reading is dropped once its socket is full, not waited
 	 * for; one that keeps reading keeps its lines */
 	{

@@ -72,9 +72,6 @@ static int setup(void **state)
 	struct sockaddr_un sa = { .sun_family = AF_UNIX };
 	char exe[512], env[300];
 	char *argv[] = { exe, "--config", conf, "--socket", sock, NULL };
-	posix_spawn_file_actions_t fa;
-	char **envp;
-	size_t n = 0;
 
 	(void)state;
 	dir = h_tmpdir();
@@ -89,30 +86,16 @@ static int setup(void **state)
 	if (bind(notify_fd, (struct sockaddr *)&sa, sizeof(sa)) < 0)
 		return -1;
 
-	/* environment: ours plus NOTIFY_SOCKET */
-	while (environ[n])
-		n++;
-	envp = calloc(n + 2, sizeof(*envp));
-	for (size_t i = 0; i < n; i++)
-		envp[i] = environ[i];
 	snprintf(env, sizeof(env), "NOTIFY_SOCKET=%s", notify_path);
-	envp[n] = env;
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
-	posix_spawn_file_actions_init(&fa);
-	posix_spawn_file_actions_addopen(&fa, 2, errlog, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-	n = (size_t)posix_spawn(&pid, exe, &fa, NULL, argv, envp);
-	posix_spawn_file_actions_destroy(&fa);
-	free(envp);
-	return n == 0 ? 0 : -1;
+	pid = h_spawn(argv, errlog, env);
+	return 0;
 }
 
 static int teardown(void **state)
 {
 	(void)state;
-	if (pid > 0 && kill(pid, 0) == 0) {
-		kill(pid, SIGKILL);
-		waitpid(pid, NULL, 0);
-	}
+	h_kill(pid);
 	close(notify_fd);
 	h_rmdir(dir);
 	return 0;
@@ -138,9 +121,16 @@ static void test_daemon_lifecycle(void **state)
 	assert_non_null(strstr(out, "\"channels\":[\"radial\",\"hammer\"]"));
 	free(out), free(err);
 
-	/* sessions are not there yet, and it says so; usage errors stay in impactctl */
+	/* a session needs a source: replay without a file cannot start, and says so;
+	 * stop without a session is refused; usage errors stay in impactctl */
 	assert_int_equal(ctl(&out, &err, "start", "--wheel", "W-1"), 1);
-	assert_non_null(strstr(err, "start: measurement sessions are not available"));
+	assert_non_null(strstr(err, "cannot start the acquisition"));
+	free(out), free(err);
+	assert_int_equal(ctl(&out, &err, "stop", NULL, NULL), 1);
+	assert_non_null(strstr(err, "no session is running"));
+	free(out), free(err);
+	assert_int_equal(ctl(&out, &err, "accept-last", NULL, NULL), 1);
+	assert_non_null(strstr(err, "accept-last: overriding a verdict is not available"));
 	free(out), free(err);
 	assert_int_equal(ctl(&out, &err, "start", NULL, NULL), 2);
 	assert_non_null(strstr(err, "start needs --wheel ID"));
