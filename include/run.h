@@ -38,6 +38,7 @@ struct run_hit_event {
 
 struct run_opts {
 	const char *wheel;		/* wheel id stored with the run ("" allowed) */
+	const char *operator_, *notes;	/* a session's, stored with the run; may be NULL */
 	bool realtime;			/* pace replay at the file's sample rate */
 	volatile sig_atomic_t *stop;	/* set (by a signal handler) to abandon the run; may be NULL */
 	volatile sig_atomic_t *finish;	/* set to end the stream now and keep the run; may be NULL */

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 4
+#define STORE_SCHEMA_VERSION 5
 
 struct store;
 
@@ -41,6 +41,8 @@ struct store_run {
 	int64_t accepted, rejected;	/* hit counts (rejected includes not_used) */
 	const char *config;		/* INI snapshot (borrowed on write; NULL on read) */
 	char program_version[64];
+	char operator_[256];		/* a session's operator, "" = none (stored as NULL) */
+	char notes[256];		/* a session's notes, "" = none (stored as NULL) */
 };
 
 struct store_channel {

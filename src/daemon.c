@@ -43,7 +43,7 @@ struct session {
 	int rc;				/* what it returned */
 	volatile sig_atomic_t finish, abort_;
 	pthread_mutex_t mu;
-	char wheel[CTL_MAX_TEXT];
+	char wheel[CTL_MAX_TEXT], operator_[CTL_MAX_TEXT], notes[CTL_MAX_TEXT];
 	int target, accepted, rejected;
 	bool has_last;
 	struct run_hit_event last;
@@ -172,13 +172,15 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	if (req->averages > 0)
 		ss->cfg.an.averages = req->averages;
 	snprintf(ss->wheel, sizeof(ss->wheel), "%s", req->wheel);
+	snprintf(ss->operator_, sizeof(ss->operator_), "%s", req->operator_);
+	snprintf(ss->notes, sizeof(ss->notes), "%s", req->notes);
 	ss->target = ss->cfg.an.averages;
 	ss->accepted = ss->rejected = ss->qn = ss->lost = 0;
 	ss->has_last = false;
 	ss->finish = ss->abort_ = 0;
 	atomic_store(&ss->done, 0);
 	ro = (struct run_opts){
-		.wheel = ss->wheel, .realtime = strcmp(ss->cfg.acq.driver, "replay") == 0,
+		.wheel = ss->wheel, .operator_ = ss->operator_, .notes = ss->notes, .realtime = strcmp(ss->cfg.acq.driver, "replay") == 0,
 		.stop = &ss->abort_, .finish = &ss->finish, .stop_at_target = ss->target > 0,
 		.on_hit = session_on_hit, .on_hit_arg = ss,
 	};

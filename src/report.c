@@ -64,6 +64,10 @@ static int run_row(void *arg, const struct store_run *r)
 			fputs("null", o);
 		fputs(", \"program_version\": ", o);
 		json_str(o, r->program_version);
+		fputs(", \"operator\": ", o);
+		json_str_or_null(o, r->operator_[0] ? r->operator_ : NULL);
+		fputs(", \"notes\": ", o);
+		json_str_or_null(o, r->notes[0] ? r->notes : NULL);
 		fputc('}', o);
 	} else if (c->fmt == REPORT_CSV) {
 		if (c->n == 0)
@@ -359,6 +363,10 @@ int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 	fprintf(out, "  source     %s\n", r.source);
 	fprintf(out, "  sha256     %s\n", r.source_sha256[0] ? r.source_sha256 : "-");
 	fprintf(out, "  program    %s\n", r.program_version);
+	if (r.operator_[0])
+		fprintf(out, "  operator   %s\n", r.operator_);
+	if (r.notes[0])
+		fprintf(out, "  notes      %s\n", r.notes);
 	if (r.parent_id)
 		fprintf(out, "  parent     run %lld\n", (long long)r.parent_id);
 	fprintf(out, "  sampling   %g Hz, %lld frames (%.3f s); records of %lld frames, df %.4g Hz\n",

@@ -492,6 +492,8 @@ static int store_run(struct run *r)
 
 	memset(&sr, 0, sizeof(sr));
 	snprintf(sr.wheel, sizeof(sr.wheel), "%s", r->opts.wheel ? r->opts.wheel : "");
+	snprintf(sr.operator_, sizeof(sr.operator_), "%s", r->opts.operator_ ? r->opts.operator_ : "");
+	snprintf(sr.notes, sizeof(sr.notes), "%s", r->opts.notes ? r->opts.notes : "");
 	if (r->reprocess) {		/* the same measurement, analysed again */
 		snprintf(sr.source, sizeof(sr.source), "%s", r->parent.source);
 		snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->parent.source_sha256);

@@ -130,9 +130,14 @@ static const char schema_v4[] =
 	" PRIMARY KEY (run_id, hit_idx, position),"
 	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;";
 
+/* Version 5: a measurement session's operator and notes (NULL for a replay). */
+static const char schema_v5[] =
+	"ALTER TABLE runs ADD COLUMN operator TEXT;"
+	"ALTER TABLE runs ADD COLUMN notes TEXT;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
-							       schema_v4 };
+							       schema_v4, schema_v5 };
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
@@ -144,8 +149,8 @@ enum {
 static const char *const sql[Q_COUNT] = {
 	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
 		      " sample_rate, block, frames, window, exp_decay_per_s, force_window_s,"
-		      " averages_target, accepted, rejected, config, program_version)"
-		      " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?)",
+		      " averages_target, accepted, rejected, config, program_version, operator, notes)"
+		      " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?)",
 	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
 	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?)",
@@ -157,7 +162,8 @@ static const char *const sql[Q_COUNT] = {
 	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
-		 "averages_target, accepted, rejected, program_version"
+		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
+		 "ifnull(notes, '')"
 	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs"
 		      " WHERE (?1 IS NULL OR wheel = ?1) AND (?2 IS NULL OR started_at >= ?2)"
 		      " AND (?3 IS NULL OR started_at <= ?3) AND (?4 IS NULL OR instr(source, ?4) > 0)"
@@ -413,6 +419,10 @@ int store_begin_run(struct store *st, struct store_run *r)
 	sqlite3_bind_int64(q, 12, r->averages_target);
 	sqlite3_bind_text(q, 13, r->config ? r->config : "", -1, SQLITE_STATIC);
 	sqlite3_bind_text(q, 14, r->program_version, -1, SQLITE_STATIC);
+	if (r->operator_[0])
+		sqlite3_bind_text(q, 15, r->operator_, -1, SQLITE_STATIC);
+	if (r->notes[0])
+		sqlite3_bind_text(q, 16, r->notes, -1, SQLITE_STATIC);
 	if ((rc = step_done(st, q, "cannot store the run")) < 0) {
 		store_abort_run(st);
 		return rc;
@@ -601,6 +611,8 @@ static void read_run(sqlite3_stmt *q, struct store_run *r)
 	r->accepted = sqlite3_column_int64(q, 13);
 	r->rejected = sqlite3_column_int64(q, 14);
 	text_col(q, 15, r->program_version, sizeof(r->program_version));
+	text_col(q, 16, r->operator_, sizeof(r->operator_));
+	text_col(q, 17, r->notes, sizeof(r->notes));
 }
 
 /* Finish a read loop: reset, and map the last step code. */

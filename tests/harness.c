@@ -110,6 +110,23 @@ int h_replay(const char *name, const char *file, const char *db, const char *whe
 	return h_run(argv, NULL, NULL);
 }
 
+long long h_sql_int(const char *path, const char *sql)
+{
+	sqlite3 *d;
+	sqlite3_stmt *st;
+	long long v = -1;
+
+	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
+		fail_msg("%s: cannot open", path);
+	if (sqlite3_prepare_v2(d, sql, -1, &st, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", sql, sqlite3_errmsg(d));
+	if (sqlite3_step(st) == SQLITE_ROW)
+		v = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	sqlite3_close(d);
+	return v;
+}
+
 long h_same_rows(const char *db, const char *sql, long long a, long long b)
 {
 	sqlite3 *d;

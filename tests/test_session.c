@@ -30,10 +30,10 @@ static pid_t pid;
 static int ctl(char **out, char **err, char *const args[])
 {
 	char exe[512], o[512], e[512];
-	char *argv[12] = { exe, "--socket", sock };
+	char *argv[16] = { exe, "--socket", sock };
 	int n = 3, rc;
 
-	for (; args[n - 3] && n < 11; n++)
+	for (; args[n - 3] && n < 15; n++)
 		argv[n] = args[n - 3];
 	argv[n] = NULL;
 	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
@@ -94,17 +94,7 @@ static void wait_for(int fd, const char *needle, int timeout_ms)
 
 static long long count(const char *sql)
 {
-	sqlite3 *d;
-	sqlite3_stmt *q;
-	long long v = -1;
-
-	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
-	assert_int_equal(sqlite3_prepare_v2(d, sql, -1, &q, NULL), SQLITE_OK);
-	if (sqlite3_step(q) == SQLITE_ROW)
-		v = sqlite3_column_int64(q, 0);
-	sqlite3_finalize(q);
-	sqlite3_close(d);
-	return v;
+	return h_sql_int(db, sql);
 }
 
 static void start_daemon(void)
@@ -166,7 +156,7 @@ static void test_session_completes_like_replay(void **state)
 	w = watcher();
 	assert_string_equal(next_line(w, buf, sizeof(buf), 5000), "{\"v\":1,\"ok\":true,\"watching\":true}");
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-S", "--averages", "3",
-						    "--operator", "ann", NULL }), 0);
+						    "--operator", "ann", "--notes", "axle 2, \"left\"", NULL }), 0);
 	assert_string_equal(out, "{\"v\":1,\"ok\":true,\"state\":\"armed\",\"wheel\":\"W-S\",\"target\":3}\n");
 	free(out), free(err);
 	/* a second start while armed is refused */
@@ -244,6 +234,11 @@ static void test_session_completes_like_replay(void **state)
 	assert_int_equal(count("SELECT count(*) FROM runs"), 3);
 	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-V'"), 0);
 	assert_int_equal(count("SELECT count(*) FROM runs WHERE id = 3 AND wheel = 'W-W'"), 1);
+	/* the session's metadata, with the run; a replay has none */
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE id = 1 AND operator = 'ann'"
+			       " AND notes = 'axle 2, \"left\"'"), 1);
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE id = 2 AND operator IS NULL"
+			       " AND notes IS NULL"), 1);
 	assert_true(count("SELECT count(*) FROM hits WHERE run_id = 3") >= 1);
 	assert_true(count("SELECT count(*) FROM hits WHERE run_id = 2") >= 1);
 

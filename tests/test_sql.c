@@ -117,7 +117,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 4);
+	assert_int_equal(sqlite3_column_int(st, 0), 5);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
@@ -126,12 +126,55 @@ static void test_schema_identity(void **s)
 	sqlite3_close(d);
 }
 
+/*
+ * A database of schema 4 (made here by taking version 5's additions back
+ * out of a new one): readers refuse it with a clear message, and the next
+ * stored run migrates it to 5 in place, keeping what it held.
+ */
+static void test_migration_from_v4(void **s)
+{
+	char old[580], saved[600], out[700], err[700], exe[512], *text;
+	char *runs[] = { exe, "--db", old, "runs", NULL };
+	sqlite3 *d;
+
+	(void)s;
+	snprintf(old, sizeof(old), "%s/v4.db", dir);
+	snprintf(out, sizeof(out), "%s/runs.out", dir);
+	snprintf(err, sizeof(err), "%s/runs.err", dir);
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	memcpy(saved, db, sizeof(saved));
+	snprintf(db, sizeof(db), "%s", old);
+	assert_int_equal(replay("wheel_wear_0", "wheel_wear_0.flac", "W-OLD"), 0);
+	assert_int_equal(sqlite3_open(old, &d), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(d, "ALTER TABLE runs DROP COLUMN notes;"
+				      "ALTER TABLE runs DROP COLUMN operator;"
+				      "PRAGMA user_version = 4;", NULL, NULL, NULL), SQLITE_OK);
+	sqlite3_close(d);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM pragma_table_info('runs') WHERE name = 'operator'"), 0);
+
+	assert_int_equal(h_run(runs, out, err), 1);
+	text = h_slurp(err);
+	assert_non_null(strstr(text, "schema version 4 is older than this program's (5)"));
+	free(text);
+
+	assert_int_equal(replay("wheel_wear_1", "wheel_wear_1.flac", "W-NEW"), 0);
+	memcpy(db, saved, sizeof(saved));
+	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 5);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs"), 2);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE id = 1 AND wheel = 'W-OLD'"), 1);
+	assert_true(h_sql_int(old, "SELECT count(*) FROM spectrum_bins JOIN spectra ON spectra.id = spectrum_id"
+			     " WHERE run_id = 1") > 1000);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE operator IS NULL AND notes IS NULL"), 2);
+	assert_int_equal(h_run(runs, out, err), 0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_view_columns),
 		cmocka_unit_test(test_documented_queries),
 		cmocka_unit_test(test_schema_identity),
+		cmocka_unit_test(test_migration_from_v4),
 	};
 
 	return cmocka_run_group_tests_name("sql", tests, setup, teardown);
