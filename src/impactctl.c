@@ -20,6 +20,7 @@
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -51,7 +52,8 @@ static void usage(FILE *f)
 	      "                 --plot FILE.png|.svg      (paper Figs. 8, 11, 5, 6)\n"
 	      "       impactctl --socket P status|watch|stop|abort|accept-last|reject-last\n"
 	      "       impactctl --socket P start --wheel ID [--operator NAME] [--averages N]\n"
-	      "                 [--notes TEXT]            (replies are JSON lines)\n"
+	      "                 [--notes TEXT]            (replies: JSON lines; status:\n"
+	      "                                            a summary, the reply with --json)\n"
 	      "       impactctl --version\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
@@ -222,12 +224,64 @@ static int read_line(int fd, char *buf, size_t len)
 }
 
 /*
+ * The value of "key" in a reply line of the daemon's (which names each key
+ * once): a string unquoted (simple escapes only), or the bare token
+ * (number, true, false, null), into out [size: len]. "" when absent.
+ */
+static const char *reply_field(const char *line, const char *key, char *out, size_t len)
+{
+	char pat[64];
+	const char *p;
+	size_t n = 0;
+
+	snprintf(pat, sizeof(pat), "\"%s\":", key);
+	out[0] = '\0';
+	if ((p = strstr(line, pat)) == NULL)
+		return out;
+	p += strlen(pat);
+	if (*p == '"') {
+		for (p++; *p && *p != '"' && n + 1 < len; p++)
+			out[n++] = *p == '\\' && p[1] ? *++p : *p;
+	} else {
+		while (*p && !strchr(",}]", *p) && n + 1 < len)
+			out[n++] = *p++;
+	}
+	out[n] = '\0';
+	return out;
+}
+
+/* status for people: one line for the state and the session, one for the last hit */
+static void print_status(const char *line)
+{
+	char state[32], wheel[256], acc[16], rej[16], target[16], t[32], st[16], reason[32], run[24];
+
+	reply_field(line, "state", state, sizeof(state));
+	reply_field(line, "wheel", wheel, sizeof(wheel));
+	reply_field(line, "accepted", acc, sizeof(acc));
+	reply_field(line, "rejected", rej, sizeof(rej));
+	reply_field(line, "target", target, sizeof(target));
+	reply_field(line, "last_run", run, sizeof(run));
+	if (strcmp(state, "idle") == 0)
+		printf("idle%s%s\n", strcmp(run, "0") != 0 ? "; last stored run " : "",
+		       strcmp(run, "0") != 0 ? run : "");
+	else
+		printf("%s: wheel %s, %s/%s accepted, %s rejected\n", state, wheel, acc,
+		       strcmp(target, "0") == 0 ? "all" : target, rej);
+	if (reply_field(line, "time_s", t, sizeof(t))[0]) {
+		reply_field(line, "status", st, sizeof(st));
+		reply_field(line, "reason", reason, sizeof(reason));
+		printf("last hit at %s s: %s%s%s%s\n", t, st, strcmp(reason, "null") ? " (" : "",
+		       strcmp(reason, "null") ? reason : "", strcmp(reason, "null") ? ")" : "");
+	}
+}
+
+/*
  * Send one request to the daemon at sock and print its reply (and, for
  * watch, every line after it until the daemon closes). Exit status: 0 when
  * the reply says "ok":true, 1 otherwise.
  */
 static int control(const char *sock, const char *cmd, const char *wheel, const char *oper,
-		   long averages, const char *notes)
+		   long averages, const char *notes, bool json)
 {
 	struct sockaddr_un sa = { .sun_family = AF_UNIX };
 	static char req[CTL_MAX_LINE + 2], line[65536];
@@ -275,7 +329,10 @@ static int control(const char *sock, const char *cmd, const char *wheel, const c
 		close(fd);
 		return 1;
 	}
-	puts(line);
+	if (strcmp(cmd, "status") == 0 && !json)
+		print_status(line);
+	else
+		puts(line);
 	if (strcmp(cmd, "watch") == 0) {
 		fflush(stdout);
 		while (read_line(fd, line, sizeof(line)) == 0) {
@@ -436,7 +493,7 @@ int main(int argc, char **argv)
 			log_err("start needs --wheel ID");
 			return 2;
 		}
-		return control(sock, cmd, filter.wheel, oper, averages, notes);
+		return control(sock, cmd, filter.wheel, oper, averages, notes, fmt == REPORT_JSON);
 	}
 	if (strcmp(cmd, "model") == 0) {
 		static struct cfg c;

@@ -154,7 +154,7 @@ static void test_daemon_lifecycle(void **state)
 		close(fd);
 	}
 	assert_int_equal(ctl(&out, &err, "status", NULL, NULL), 0);
-	assert_non_null(strstr(out, "\"ok\":true"));
+	assert_string_equal(out, "idle\n");		/* for people, without --json */
 	free(out), free(err);
 
 	/* SIGHUP with a bad file: the running configuration stays */
@@ -163,7 +163,7 @@ static void test_daemon_lifecycle(void **state)
 	assert_non_null(strstr(notification(buf, sizeof(buf), 5000), "RELOADING=1"));
 	assert_non_null(strstr(notification(buf, sizeof(buf), 5000), "READY=1"));
 	assert_non_null(strstr(buf, "reload failed"));
-	assert_int_equal(ctl(&out, &err, "status", NULL, NULL), 0);
+	assert_int_equal(ctl(&out, &err, "status", "--json", NULL), 0);
 	assert_non_null(strstr(out, "\"sample_rate\":25600"));
 	free(out), free(err);
 	out = h_slurp(errlog);
@@ -177,7 +177,7 @@ static void test_daemon_lifecycle(void **state)
 	assert_non_null(strstr(notification(buf, sizeof(buf), 5000), "RELOADING=1"));
 	assert_non_null(strstr(notification(buf, sizeof(buf), 5000), "READY=1"));
 	assert_null(strstr(buf, "reload failed"));
-	assert_int_equal(ctl(&out, &err, "status", NULL, NULL), 0);
+	assert_int_equal(ctl(&out, &err, "status", "--json", NULL), 0);
 	assert_non_null(strstr(out, "\"sample_rate\":51200"));
 	assert_non_null(strstr(out, "\"channels\":[\"radial\",\"axial\"]"));
 	free(out), free(err);

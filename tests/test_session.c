@@ -186,8 +186,18 @@ static void test_session_completes_like_replay(void **state)
 				if (!strstr(l, expect[hits]) || !strstr(l, verdict[hits]))
 					fail_msg("hit %d: %s", hits + 1, l);
 				hits++;
+				if (hits == 3) {	/* a rejected last hit says why */
+					assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
+					assert_non_null(strstr(out, "\nlast hit at 3.5000"));
+					assert_non_null(strstr(out, " s: rejected (double_hit)\n"));
+					free(out), free(err);
+				}
 				if (hits == 2) {	/* status mid-session shows the progress */
 					assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
+					assert_string_equal(out, "armed: wheel W-S, 2/3 accepted, 0 rejected\n"
+							    "last hit at 2.000019531 s: accepted\n");
+					free(out), free(err);
+					assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
 					assert_non_null(strstr(out, "\"state\":\"armed\",\"session\":{\"wheel\":"
 								    "\"W-S\",\"accepted\":2,\"rejected\":0,"
 								    "\"target\":3}"));
@@ -201,9 +211,12 @@ static void test_session_completes_like_replay(void **state)
 		}
 	}
 	assert_int_equal(hits, 4);
-	assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
 	assert_non_null(strstr(out, "\"state\":\"idle\",\"session\":null"));
 	assert_non_null(strstr(out, "\"last_run\":1"));
+	free(out), free(err);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
+	assert_string_equal(out, "idle; last stored run 1\nlast hit at 5.000019531 s: accepted\n");
 	free(out), free(err);
 
 	/* stop mid-session: stored, its id in the reply */
