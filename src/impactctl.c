@@ -52,8 +52,8 @@ static void usage(FILE *f)
 	      "                 --plot FILE.png|.svg      (paper Figs. 8, 11, 5, 6)\n"
 	      "       impactctl --socket P status|watch|stop|abort|accept-last|reject-last\n"
 	      "       impactctl --socket P start --wheel ID [--operator NAME] [--averages N]\n"
-	      "                 [--notes TEXT]            (replies: JSON lines; status:\n"
-	      "                                            a summary, the reply with --json)\n"
+	      "                 [--notes TEXT]            (replies: JSON lines; status and\n"
+	      "                                            watch: for people, JSON with --json)\n"
 	      "       impactctl --version\n"
 	      "quantities: acceleration_spectrum, accelerance_h1, accelerance_h2,\n"
 	      "            receptance_h1, force_spectrum\n", f);
@@ -275,6 +275,44 @@ static void print_status(const char *line)
 	}
 }
 
+/* a watch line for people: a hit with the progress to the target, or how the session ended */
+static void print_event(const char *line)
+{
+	char ev[16], idx[16], t[32], st[16], reason[32], acc[16], target[16], run[24];
+
+	reply_field(line, "event", ev, sizeof(ev));
+	if (strcmp(ev, "hit") == 0) {
+		int a, n;
+		char bar[21];
+
+		reply_field(line, "index", idx, sizeof(idx));
+		reply_field(line, "time_s", t, sizeof(t));
+		reply_field(line, "status", st, sizeof(st));
+		reply_field(line, "reason", reason, sizeof(reason));
+		reply_field(line, "accepted", acc, sizeof(acc));
+		reply_field(line, "target", target, sizeof(target));
+		a = atoi(acc), n = atoi(target);
+		printf("hit %s at %.3f s: %s%s%s%s; %d", idx, atof(t), st, strcmp(reason, "null") ? " (" : "",
+		       strcmp(reason, "null") ? reason : "", strcmp(reason, "null") ? ")" : "", a);
+		if (n > 0) {
+			int fill = a >= n ? 20 : 20 * a / n;
+
+			memset(bar, '#', (size_t)fill);
+			memset(bar + fill, '.', (size_t)(20 - fill));
+			bar[20] = '\0';
+			printf("/%d accepted [%s]\n", n, bar);
+		} else {
+			printf(" accepted\n");
+		}
+	} else if (strcmp(ev, "stored") == 0) {
+		printf("session stored as run %s\n", reply_field(line, "run_id", run, sizeof(run)));
+	} else if (strcmp(ev, "discarded") == 0) {
+		puts("session discarded");
+	} else if (ev[0]) {
+		printf("session %s: %s\n", ev, reply_field(line, "error", reason, sizeof(reason)));
+	}
+}
+
 /*
  * Send one request to the daemon at sock and print its reply (and, for
  * watch, every line after it until the daemon closes). Exit status: 0 when
@@ -331,12 +369,17 @@ static int control(const char *sock, const char *cmd, const char *wheel, const c
 	}
 	if (strcmp(cmd, "status") == 0 && !json)
 		print_status(line);
-	else
+	else if (strcmp(cmd, "watch") != 0 || json)
 		puts(line);
+	else
+		printf("watching %s\n", sock);
 	if (strcmp(cmd, "watch") == 0) {
 		fflush(stdout);
 		while (read_line(fd, line, sizeof(line)) == 0) {
-			puts(line);
+			if (json)
+				puts(line);
+			else
+				print_event(line);
 			fflush(stdout);
 		}
 	}

@@ -62,7 +62,7 @@ int h_run(char *const argv[], const char *out_path, const char *err_path)
 	return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
 }
 
-int h_spawn(char *const argv[], const char *err_path, const char *extra_env)
+int h_spawn(char *const argv[], const char *out_path, const char *err_path, const char *extra_env)
 {
 	posix_spawn_file_actions_t fa;
 	size_t n = 0;
@@ -78,7 +78,8 @@ int h_spawn(char *const argv[], const char *err_path, const char *extra_env)
 	memcpy(envp, environ, n * sizeof(*envp));
 	envp[n] = (char *)extra_env;
 	posix_spawn_file_actions_init(&fa);
-	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+	posix_spawn_file_actions_addopen(&fa, 1, out_path ? out_path : "/dev/null",
+					 O_WRONLY | O_CREAT | O_TRUNC, 0644);
 	posix_spawn_file_actions_addopen(&fa, 2, err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
 	rc = posix_spawn(&pid, argv[0], &fa, NULL, argv, envp);
 	posix_spawn_file_actions_destroy(&fa);

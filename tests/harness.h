@@ -45,11 +45,12 @@ int h_replay(const char *name, const char *file, const char *db, const char *whe
  */
 long h_same_rows(const char *db, const char *sql, long long a, long long b);
 /*
- * Start argv[0] with argv in the background, stdout to /dev/null, stderr to
- * err_path, with the environment plus extra_env ("NAME=value", or NULL).
- * Returns the pid (fails the test when it cannot start).
+ * Start argv[0] with argv in the background, stdout to out_path (NULL:
+ * /dev/null), stderr to err_path, with the environment plus extra_env
+ * ("NAME=value", or NULL). Returns the pid (fails the test when it cannot
+ * start).
  */
-int h_spawn(char *const argv[], const char *err_path, const char *extra_env);
+int h_spawn(char *const argv[], const char *out_path, const char *err_path, const char *extra_env);
 /* SIGKILL and reap pid when it is still running (a test's cleanup); pid <= 0: no-op. */
 void h_kill(int pid);
 /* The first column of the first row of sql on the database at path, as an integer (-1: no row). */

@@ -88,7 +88,7 @@ static int setup(void **state)
 
 	snprintf(env, sizeof(env), "NOTIFY_SOCKET=%s", notify_path);
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
-	pid = h_spawn(argv, errlog, env);
+	pid = h_spawn(argv, NULL, errlog, env);
 	return 0;
 }
 

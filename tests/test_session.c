@@ -25,7 +25,7 @@
 
 static const char *dir;
 static char sock[256], conf[256], errlog[256], db[256];
-static pid_t pid;
+static pid_t pid, wpid;
 
 static int ctl(char **out, char **err, char *const args[])
 {
@@ -103,7 +103,7 @@ static void start_daemon(void)
 	char *argv[] = { exe, "--config", conf, "--socket", sock, NULL };
 
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
-	pid = h_spawn(argv, errlog, NULL);
+	pid = h_spawn(argv, NULL, errlog, NULL);
 	for (int i = 0; i < 200 && !h_exists(sock); i++)
 		usleep(25000);
 	assert_true(h_exists(sock));
@@ -141,6 +141,7 @@ static int teardown(void **state)
 {
 	(void)state;
 	h_kill(pid);
+	h_kill(wpid);
 	h_rmdir(dir);
 	return 0;
 }
@@ -153,6 +154,24 @@ static void test_session_completes_like_replay(void **state)
 
 	(void)state;
 	start_daemon();
+	{
+		char exe[512], o[600], e[600];
+		char *argv[] = { exe, "--socket", sock, "watch", NULL };
+
+		snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+		snprintf(o, sizeof(o), "%s/watch.out", dir);
+		snprintf(e, sizeof(e), "%s/watch.err", dir);
+		wpid = h_spawn(argv, o, e, NULL);
+		for (int i = 0; i < 400; i++) {	/* subscribed before the session starts */
+			char *text = h_slurp(o);
+			bool up = text && strstr(text, "watching ");
+
+			free(text);
+			if (up)
+				break;
+			usleep(25000);
+		}
+	}
 	w = watcher();
 	assert_string_equal(next_line(w, buf, sizeof(buf), 5000), "{\"v\":1,\"ok\":true,\"watching\":true}");
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-S", "--averages", "3",
@@ -244,6 +263,28 @@ static void test_session_completes_like_replay(void **state)
 	assert_true(WIFEXITED(status));
 	assert_int_equal(WEXITSTATUS(status), 0);
 	close(w);
+	/* impactctl watch, for people: it ends with the daemon */
+	{
+		char o[600], *text;
+
+		assert_int_equal(waitpid(wpid, &status, 0), wpid);
+		wpid = 0;
+		assert_true(WIFEXITED(status));
+		assert_int_equal(WEXITSTATUS(status), 0);
+		snprintf(o, sizeof(o), "%s/watch.out", dir);
+		text = h_slurp(o);
+		assert_true(strncmp(text, "watching ", 9) == 0);
+		if (!strstr(text, "hit 1 at 0.500 s: accepted; 1/3 accepted [######..............]\n"
+			    "hit 2 at 2.000 s: accepted; 2/3 accepted [#############.......]\n"
+			    "hit 3 at 3.500 s: rejected (double_hit); 2/3 accepted [#############.......]\n"
+			    "hit 4 at 5.000 s: accepted; 3/3 accepted [####################]\n"
+			    "session stored as run 1\n"))
+			fail_msg("impactctl watch printed:\n%s", text);
+		assert_non_null(strstr(text, "session stored as run 2\n"));
+		assert_non_null(strstr(text, "session discarded\n"));
+		assert_non_null(strstr(text, "session stored as run 3\n"));
+		free(text);
+	}
 	assert_int_equal(count("SELECT count(*) FROM runs"), 3);
 	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-V'"), 0);
 	assert_int_equal(count("SELECT count(*) FROM runs WHERE id = 3 AND wheel = 'W-W'"), 1);
