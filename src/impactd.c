@@ -18,6 +18,7 @@
 #include <errno.h>
 #include <getopt.h>
 #include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -30,6 +31,21 @@ static void on_signal(int sig)
 		got_hup = 1;
 	else
 		got_signal = sig;
+}
+
+/* SIGINT, SIGTERM (and SIGHUP, in daemon mode) only set flags; SIGPIPE is ignored. */
+static void install_signals(bool hup)
+{
+	struct sigaction sa;
+
+	memset(&sa, 0, sizeof(sa));
+	sa.sa_handler = on_signal;
+	sigemptyset(&sa.sa_mask);
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+	if (hup)
+		sigaction(SIGHUP, &sa, NULL);
+	signal(SIGPIPE, SIG_IGN);
 }
 
 static void usage(FILE *f)
@@ -73,7 +89,6 @@ int main(int argc, char **argv)
 	struct run *run = NULL;
 	struct run_result res;
 	struct run_opts ro;
-	struct sigaction sa;
 	int opt, rc;
 
 	log_init("impactd");
@@ -117,13 +132,7 @@ int main(int argc, char **argv)
 		struct daemon_opts d = { .config = config, .sets = sets, .nsets = nsets, .db = db,
 					 .socket = sock, .term = &got_signal, .hup = &got_hup };
 
-		memset(&sa, 0, sizeof(sa));
-		sa.sa_handler = on_signal;
-		sigemptyset(&sa.sa_mask);
-		sigaction(SIGINT, &sa, NULL);
-		sigaction(SIGTERM, &sa, NULL);
-		sigaction(SIGHUP, &sa, NULL);
-		signal(SIGPIPE, SIG_IGN);
+		install_signals(true);
 		return daemon_main(&d);
 	}
 	if (sock) {
@@ -149,11 +158,7 @@ int main(int argc, char **argv)
 		snprintf(cfg.store.db, sizeof(cfg.store.db), "%s", db);
 
 	/* 3. signals: only set a flag; the pipeline polls it */
-	memset(&sa, 0, sizeof(sa));
-	sa.sa_handler = on_signal;
-	sigemptyset(&sa.sa_mask);
-	sigaction(SIGINT, &sa, NULL);
-	sigaction(SIGTERM, &sa, NULL);
+	install_signals(false);
 
 	/* 4. pipeline, 5. store: opened only once there is a run to write */
 	ro = (struct run_opts){ .wheel = wheel, .realtime = realtime, .stop = &got_signal };

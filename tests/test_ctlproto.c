@@ -290,7 +290,7 @@ static void test_fuzz(void **s)
 		"{\"v\":1,\"cmd\":\"reject-last\",\"x\":true,\"y\":false,\"z\":null,\"n\":-1.5e3}",
 	};
 	const char *it = getenv("CTL_FUZZ_ITERATIONS");
-	long iterations = it ? atol(it) : 200000, ok = 0;
+	long iterations = it ? atol(it) : 200000;
 	char buf[CTL_MAX_LINE + 64];
 
 	(void)s;
@@ -330,9 +330,7 @@ static void test_fuzz(void **s)
 			}
 		}
 		fuzz_one(buf, n);
-		ok++;
 	}
-	assert_int_equal(ok, iterations);
 	/* pure noise of every length up to the limit and just past it */
 	for (size_t n = 0; n <= CTL_MAX_LINE + 1; n += 1 + rnd(64)) {
 		for (size_t k = 0; k < n; k++)
