@@ -9,6 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+_Static_assert(DRV_MAX_CHANNELS == CFG_MAX_CHANNELS, "one channel limit");
+
 static const struct drv_ops *const drv_registry[] = {
 	&drv_replay_ops,
 	&drv_iio_ops,
@@ -78,4 +80,18 @@ size_t drv_get_channels(const struct drv *d)
 const char *drv_get_source(const struct drv *d)
 {
 	return d->source;
+}
+
+const int32_t *drv_get_raw(const struct drv *d)
+{
+	return d->has_raw ? d->raw : NULL;
+}
+
+int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset)
+{
+	if (!d->has_raw || ch >= d->nch)
+		return -ENOTSUP;
+	*vpc = d->vpc[ch];
+	*offset = d->offset[ch];
+	return 0;
 }

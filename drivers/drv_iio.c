@@ -9,11 +9,18 @@
  * and reads it back (drivers round: a rate the device did not take is an
  * error that lists the ones it can do), reads scale and offset, and
  * converts every scan format libiio describes with iio_channel_convert:
- * volts = (raw + offset) * scale / 1000 (the IIO ABI's millivolts), then
- * physical units through the sensitivity. Blocking refills; on any error
- * the buffer is cancelled before it is destroyed. SIGPIPE must be ignored
- * by the program (0.24's network backend sends without MSG_NOSIGNAL).
- * Reconnection is the caller's business: read reports the error.
+ * volts = (raw + offset) * scale / 1000 (the IIO ABI's millivolts), as a
+ * float, then times the channel's units per volt (as a float, like
+ * replay). Blocking refills. SIGPIPE must be ignored by the program
+ * (0.24's network backend sends without MSG_NOSIGNAL).
+ *
+ * A refill that fails (a dropped connection, a stalled device, -EPIPE or
+ * -ETIMEDOUT) loses the device: the buffer is cancelled before it is
+ * destroyed (else destroy blocks another timeout), the context is closed,
+ * and read returns -ENOTCONN until a reconnection, tried from read after a
+ * backoff of 200 ms doubling to 2 s, succeeds; it re-applies every setting,
+ * because the device may have rebooted. stop may run on another thread: a
+ * mutex keeps it from cancelling a buffer that read is replacing.
  *
  * Built with WITH_IIO=0, opening it reports "not compiled in".
  */
@@ -22,26 +29,45 @@
 #include "log.h"
 
 #include <errno.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #if WITH_IIO
 #include <iio.h>
 
 #define IIO_SAMPLES 4096	/* frames per buffer refill */
 #define IIO_TIMEOUT_MS 2000
+#define IIO_BACKOFF_MS 200	/* first reconnection delay, doubled after each failure */
+#define IIO_BACKOFF_MAX_MS 2000
+#define IIO_NAP_MS 100		/* read blocks at most this long while the device is lost */
 
 struct iiodrv {
+	/* the settings, copied at open: a reconnection applies them again */
+	char uri[256], device[64];	/* as in struct cfg */
+	double rate;
+	size_t nch;
+	int index[CFG_MAX_CHANNELS];
+	char name[CFG_MAX_CHANNELS][CFG_NAME_MAX];
+	float upv[CFG_MAX_CHANNELS];		/* physical units per volt */
+
+	pthread_mutex_t mu;			/* buf against stop's cancel */
+	bool stopping;
 	struct iio_context *ctx;
 	struct iio_device *dev;
 	struct iio_buffer *buf;
 	struct iio_channel *ch[CFG_MAX_CHANNELS];
-	double offset[CFG_MAX_CHANNELS];	/* raw counts */
-	double gain[CFG_MAX_CHANNELS];		/* scale [mV/LSB] / 1000 * units per volt */
 	size_t pending;				/* frames of the last refill not delivered yet */
 	size_t done;				/* frames of it delivered */
+	int32_t raw[IIO_SAMPLES * CFG_MAX_CHANNELS];	/* counts of the last read */
+
+	bool lost;				/* no device: reconnecting */
+	long backoff_ms;
+	struct timespec retry_at;
+	unsigned reconnects;
 };
 
 static int iio_err(const char *what, const char *name, int err)
@@ -57,88 +83,79 @@ static int iio_err(const char *what, const char *name, int err)
 	return -err;
 }
 
-static void iiod_close(struct drv *d)
+/* Close the buffer and the context; the settings stay. */
+static void disconnect(struct iiodrv *p)
 {
-	struct iiodrv *p = d->priv;
-
-	if (p == NULL)
-		return;
+	pthread_mutex_lock(&p->mu);
 	if (p->buf) {
-		iio_buffer_cancel(p->buf);
+		iio_buffer_cancel(p->buf);	/* else destroy waits out the timeout on a dead link */
 		iio_buffer_destroy(p->buf);
+		p->buf = NULL;
 	}
+	pthread_mutex_unlock(&p->mu);
 	if (p->ctx)
 		iio_context_destroy(p->ctx);
-	free(p);
-	d->priv = NULL;
+	p->ctx = NULL;
+	p->dev = NULL;
+	p->pending = p->done = 0;
 }
 
-static int iiod_open(struct drv *d, const struct cfg *c)
+/*
+ * Open the context and apply every setting: rate (read back), channels,
+ * scale and offset into d->vpc and d->offset. quiet: a reconnection attempt,
+ * whose failures are expected and not logged one by one. 0 or -errno.
+ */
+static int connect_device(struct drv *d, bool quiet)
 {
-	struct iiodrv *p;
+	struct iiodrv *p = d->priv;
 	char *uri, avail[512] = "";
 	long long rate = 0;
 	int rc;
 
-	if (c->acq.device[0] == '\0') {
-		log_err("iio: [acquisition] device: needed with driver = iio (a device name or id)");
-		return -EINVAL;
-	}
-	p = calloc(1, sizeof(*p));
-	if (p == NULL)
+	uri = strdup(p->uri);	/* 0.24 overwrites the ':' of ip:host:port */
+	if (uri == NULL)
 		return -ENOMEM;
-	d->priv = p;
-	snprintf(d->source, sizeof(d->source), "%s", c->acq.uri);
-	uri = strdup(c->acq.uri);	/* 0.24 overwrites the ':' of ip:host:port */
-	if (uri == NULL) {
-		rc = -ENOMEM;
-		goto fail;
-	}
 	p->ctx = iio_create_context_from_uri(uri);
 	rc = errno;
 	free(uri);
-	if (p->ctx == NULL) {
-		rc = iio_err("cannot open context", c->acq.uri, rc);
-		goto fail;
-	}
+	if (p->ctx == NULL)
+		return quiet ? -(rc ? rc : EIO) : iio_err("cannot open context", p->uri, rc);
 	if ((rc = iio_context_set_timeout(p->ctx, IIO_TIMEOUT_MS)) < 0) {
-		rc = iio_err("cannot set the timeout of", c->acq.uri, rc);
+		rc = iio_err("cannot set the timeout of", p->uri, rc);
 		goto fail;
 	}
-	p->dev = iio_context_find_device(p->ctx, c->acq.device);
+	p->dev = iio_context_find_device(p->ctx, p->device);
 	if (p->dev == NULL) {
-		log_err("iio: %s: no device '%s'", c->acq.uri, c->acq.device);
+		log_err("iio: %s: no device '%s'", p->uri, p->device);
 		rc = -ENODEV;
 		goto fail;
 	}
 	/* the rate: write it, read back what the device chose */
-	if ((rc = iio_device_attr_write_longlong(p->dev, "sampling_frequency",
-						 (long long)c->acq.sample_rate)) < 0) {
-		rc = iio_err("cannot set sampling_frequency of", c->acq.device, rc);
+	if ((rc = iio_device_attr_write_longlong(p->dev, "sampling_frequency", (long long)p->rate)) < 0) {
+		rc = iio_err("cannot set sampling_frequency of", p->device, rc);
 		goto fail;
 	}
 	if ((rc = iio_device_attr_read_longlong(p->dev, "sampling_frequency", &rate)) < 0) {
-		rc = iio_err("cannot read sampling_frequency of", c->acq.device, rc);
+		rc = iio_err("cannot read sampling_frequency of", p->device, rc);
 		goto fail;
 	}
-	if ((double)rate != c->acq.sample_rate) {
+	if ((double)rate != p->rate) {
 		if (iio_device_attr_read(p->dev, "sampling_frequency_available", avail, sizeof(avail)) < 0)
 			snprintf(avail, sizeof(avail), "(not listed)");
 		log_err("iio: %s: cannot sample at %g Hz ([acquisition] sample_rate): it took %lld Hz; "
-			"it can do %s", c->acq.device, c->acq.sample_rate, rate, avail);
+			"it can do %s", p->device, p->rate, rate, avail);
 		rc = -EINVAL;
 		goto fail;
 	}
-	d->rate = (double)rate;
-	for (size_t i = 0; i < c->nch; i++) {
+	for (size_t i = 0; i < p->nch; i++) {
 		char id[32];
 		double scale = 0, offset = 0;
 
-		snprintf(id, sizeof(id), "voltage%d", c->ch[i].index);
+		snprintf(id, sizeof(id), "voltage%d", p->index[i]);
 		p->ch[i] = iio_device_find_channel(p->dev, id, false);
 		if (p->ch[i] == NULL || !iio_channel_is_scan_element(p->ch[i])) {
 			log_err("iio: %s: [channel %s] index = %d: no input scan channel %s",
-				c->acq.device, c->ch[i].name, c->ch[i].index, id);
+				p->device, p->name[i], p->index[i], id);
 			rc = -ENODEV;
 			goto fail;
 		}
@@ -148,51 +165,178 @@ static int iiod_open(struct drv *d, const struct cfg *c)
 		}
 		if (iio_channel_attr_read_double(p->ch[i], "offset", &offset) < 0)
 			offset = 0;	/* optional in the ABI */
-		p->offset[i] = offset;
-		p->gain[i] = scale / 1000.0 * cfg_channel_units_per_volt(&c->ch[i]);
+		if (p->reconnects && (d->vpc[i] != scale / 1000.0 || d->offset[i] != offset))
+			log_warn("iio: %s: %s: scale or offset changed across the reconnection", p->device, id);
+		d->vpc[i] = scale / 1000.0;	/* the ABI's millivolts per count */
+		d->offset[i] = offset;
 		iio_channel_enable(p->ch[i]);
 	}
 	return 0;
 fail:
-	iiod_close(d);
+	disconnect(p);
 	return rc;
+}
+
+/* Create the buffer (unless stopped). 0 or -errno. */
+static int create_buffer(struct drv *d, bool quiet)
+{
+	struct iiodrv *p = d->priv;
+	int rc = 0;
+
+	pthread_mutex_lock(&p->mu);
+	if (p->stopping)
+		rc = -ECANCELED;
+	else if ((p->buf = iio_device_create_buffer(p->dev, IIO_SAMPLES, false)) == NULL)
+		rc = quiet ? -(errno ? errno : EIO) : iio_err("cannot create a buffer on", d->source, errno);
+	pthread_mutex_unlock(&p->mu);
+	return rc;
+}
+
+static void iiod_close(struct drv *d)
+{
+	struct iiodrv *p = d->priv;
+
+	if (p == NULL)
+		return;
+	disconnect(p);
+	pthread_mutex_destroy(&p->mu);
+	free(p);
+	d->priv = NULL;
+}
+
+static int iiod_open(struct drv *d, const struct cfg *c)
+{
+	struct iiodrv *p;
+	int rc;
+
+	if (c->acq.device[0] == '\0') {
+		log_err("iio: [acquisition] device: needed with driver = iio (a device name or id)");
+		return -EINVAL;
+	}
+	p = calloc(1, sizeof(*p));
+	if (p == NULL)
+		return -ENOMEM;
+	pthread_mutex_init(&p->mu, NULL);
+	d->priv = p;
+	snprintf(d->source, sizeof(d->source), "%s", c->acq.uri);
+	snprintf(p->uri, sizeof(p->uri), "%s", c->acq.uri);
+	snprintf(p->device, sizeof(p->device), "%s", c->acq.device);
+	p->rate = c->acq.sample_rate;
+	p->nch = c->nch;
+	for (size_t i = 0; i < c->nch; i++) {
+		p->index[i] = c->ch[i].index;
+		snprintf(p->name[i], sizeof(p->name[i]), "%s", c->ch[i].name);
+		p->upv[i] = (float)cfg_channel_units_per_volt(&c->ch[i]);
+	}
+	p->backoff_ms = IIO_BACKOFF_MS;
+	if ((rc = connect_device(d, false)) < 0) {
+		iiod_close(d);
+		return rc;
+	}
+	d->rate = p->rate;
+	d->has_raw = true;
+	d->raw = p->raw;
+	return 0;
 }
 
 static int iiod_start(struct drv *d)
 {
-	struct iiodrv *p = d->priv;
+	return create_buffer(d, false);
+}
 
-	p->buf = iio_device_create_buffer(p->dev, IIO_SAMPLES, false);
-	if (p->buf == NULL)
-		return iio_err("cannot create a buffer on", d->source, errno);
+static void add_ms(struct timespec *t, long ms)
+{
+	clock_gettime(CLOCK_MONOTONIC, t);
+	t->tv_sec += ms / 1000;
+	t->tv_nsec += (ms % 1000) * 1000000L;
+	if (t->tv_nsec >= 1000000000L) {
+		t->tv_sec++;
+		t->tv_nsec -= 1000000000L;
+	}
+}
+
+/* The device is gone: close everything, retry after the backoff. */
+static void lose(struct drv *d, int err)
+{
+	struct iiodrv *p = d->priv;
+	char msg[128];
+
+	iio_strerror(err < 0 ? -err : err, msg, sizeof(msg));
+	log_warn("iio: %s: device lost (%s); reconnecting", d->source, msg);
+	disconnect(p);
+	p->lost = true;
+	p->backoff_ms = IIO_BACKOFF_MS;
+	add_ms(&p->retry_at, p->backoff_ms);
+}
+
+/* One reconnection attempt when its time has come; else a nap. 0 when connected. */
+static int reconnect(struct drv *d)
+{
+	struct iiodrv *p = d->priv;
+	struct timespec now, nap = { 0, IIO_NAP_MS * 1000000L };
+	int rc;
+
+	clock_gettime(CLOCK_MONOTONIC, &now);
+	if (now.tv_sec < p->retry_at.tv_sec ||
+	    (now.tv_sec == p->retry_at.tv_sec && now.tv_nsec < p->retry_at.tv_nsec)) {
+		long left = (p->retry_at.tv_sec - now.tv_sec) * 1000L +
+			    (p->retry_at.tv_nsec - now.tv_nsec) / 1000000L;
+
+		if (left < IIO_NAP_MS)
+			nap.tv_nsec = (left > 0 ? left : 0) * 1000000L;
+		nanosleep(&nap, NULL);
+		return -ENOTCONN;
+	}
+	p->reconnects++;
+	if ((rc = connect_device(d, true)) == 0 && (rc = create_buffer(d, true)) < 0)
+		disconnect(p);
+	if (rc < 0) {
+		p->backoff_ms = p->backoff_ms * 2 > IIO_BACKOFF_MAX_MS ? IIO_BACKOFF_MAX_MS
+								       : p->backoff_ms * 2;
+		add_ms(&p->retry_at, p->backoff_ms);
+		log_debug("iio: %s: reconnection failed (%s); next try in %ld ms", d->source,
+			  strerror(-rc), p->backoff_ms);
+		return -ENOTCONN;
+	}
+	p->lost = false;
+	log_info("iio: %s: reconnected; settings applied again", d->source);
 	return 0;
 }
 
 static ssize_t iiod_read(struct drv *d, float *frames, size_t max_frames)
 {
 	struct iiodrv *p = d->priv;
-	size_t n;
+	size_t n, step;
 
+	if (p->lost && reconnect(d) < 0)
+		return -ENOTCONN;
 	if (p->pending == 0) {
 		ssize_t got = iio_buffer_refill(p->buf);
 
-		if (got < 0)
-			return iio_err("refill failed on", d->source, (int)got);
+		if (got < 0 && p->stopping)
+			return -ECANCELED;	/* stop cancelled the refill */
+		if (got < 0) {
+			lose(d, (int)got);
+			return -ENOTCONN;
+		}
 		p->pending = (size_t)got / (size_t)iio_buffer_step(p->buf);
 		p->done = 0;
 		if (p->pending == 0)
 			return 0;
 	}
 	n = p->pending < max_frames ? p->pending : max_frames;
+	step = (size_t)iio_buffer_step(p->buf);
 	for (size_t c = 0; c < d->nch; c++) {
-		const char *src = (const char *)iio_buffer_first(p->buf, p->ch[c]) +
-				  p->done * (size_t)iio_buffer_step(p->buf);
+		const char *src = (const char *)iio_buffer_first(p->buf, p->ch[c]) + p->done * step;
+		double vpc = d->vpc[c], off = d->offset[c];
+		float upv = p->upv[c];
 
-		for (size_t k = 0; k < n; k++, src += iio_buffer_step(p->buf)) {
+		for (size_t k = 0; k < n; k++, src += step) {
 			int32_t raw = 0;
 
 			iio_channel_convert(p->ch[c], &raw, src);
-			frames[k * d->nch + c] = (float)(((double)raw + p->offset[c]) * p->gain[c]);
+			p->raw[k * d->nch + c] = raw;
+			frames[k * d->nch + c] = (float)(((double)raw + off) * vpc) * upv;
 		}
 	}
 	p->pending -= n;
@@ -204,8 +348,13 @@ static int iiod_stop(struct drv *d)
 {
 	struct iiodrv *p = d->priv;
 
-	if (p && p->buf)
+	if (p == NULL)
+		return 0;
+	pthread_mutex_lock(&p->mu);
+	p->stopping = true;
+	if (p->buf)
 		iio_buffer_cancel(p->buf);	/* thread-safe: a blocked refill returns */
+	pthread_mutex_unlock(&p->mu);
 	return 0;
 }
 

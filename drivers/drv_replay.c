@@ -4,13 +4,16 @@
  * Reads any format libsndfile reads (WAV, W64, RF64, FLAC, ...) in chunks,
  * never the whole file, and converts each sample to physical units:
  * PCM full scale +-1.0 is +-range_v volts, a float file holds volts, then
- * volts / sensitivity. It checks the channel count and the sample rate
+ * volts / sensitivity. Both steps round to float, the way the iio driver
+ * converts counts, so a 24-bit file and a device streaming its counts
+ * at a scale of range_v / 2^23 V give the same frames bit for bit. It checks the channel count and the sample rate
  * against the configuration, and refuses NaN/Inf samples and files that end
  * early, naming the file and the frame.
  */
 #include "drv.h"
 #include "cfg.h"
 #include "log.h"
+#include "rec.h"
 
 #include <errno.h>
 #include <math.h>
@@ -28,20 +31,83 @@ struct replay {
 	SF_INFO info;
 	size_t nfile;			/* channels in the file */
 	int col[64];			/* file column of each configured channel */
-	double gain[64];		/* sample -> physical unit, per configured channel */
-	float gainf[64];		/* the same, as applied */
+	float volts;			/* volts of a sample of 1.0 */
+	float gainf[64];		/* volts -> physical unit, per configured channel */
 	bool identity;			/* file columns are the configured channels, in order */
 	bool is_float;			/* float or double samples: may hold NaN or infinity */
+	bool counts;			/* an impactd recording: per-channel count conversion */
+	double vpc[64], offset[64];	/* with counts: volts = (count + offset) * vpc */
 	char name[64][32];		/* configured channel names, for messages */
 	float *buf;			/* [REPLAY_CHUNK * nfile] */
 	sf_count_t pos;			/* frames delivered so far */
 	struct timespec t0;		/* realtime pacing origin */
 };
 
+/*
+ * The file column of each configured channel: [channel] index, or, in an
+ * impactd recording, the recorded channel of the same name, whose count
+ * conversion then replaces range_v. 0 or -EINVAL (logged).
+ */
+static int map_channels(struct replay *r, const struct cfg *c)
+{
+	struct rec_info ri;
+	int maxcol = 0, rc;
+
+	rc = rec_parse(sf_get_string(r->sf, SF_STR_COMMENT), c->acq.file, &ri);
+	if (rc < 0)
+		return rc;
+	if (rc == 1) {
+		if (ri.nch != r->nfile || (r->info.format & SF_FORMAT_SUBMASK) != SF_FORMAT_PCM_24) {
+			log_err("%s: an impactd recording of %zu channels must hold %zu 24-bit columns",
+				c->acq.file, ri.nch, ri.nch);
+			return -EINVAL;
+		}
+		r->counts = true;
+		for (size_t i = 0; i < c->nch; i++) {
+			size_t k = 0;
+
+			while (k < ri.nch && strcmp(ri.ch[k].name, c->ch[i].name) != 0)
+				k++;
+			if (k == ri.nch) {
+				log_err("%s: [channel %s] is not in this recording", c->acq.file,
+					c->ch[i].name);
+				return -EINVAL;
+			}
+			if (ri.ch[k].force != (c->ch[i].kind == CFG_CHAN_FORCE)) {
+				log_err("%s: [channel %s] was recorded as %s", c->acq.file, c->ch[i].name,
+					ri.ch[k].force ? "force" : "acceleration");
+				return -EINVAL;
+			}
+			if (ri.ch[k].sensitivity != c->ch[i].sensitivity)
+				log_warn("%s: [channel %s] sensitivity %g differs from the recorded %g: "
+					 "the configuration's is applied", c->acq.file, c->ch[i].name,
+					 c->ch[i].sensitivity, ri.ch[k].sensitivity);
+			r->col[i] = (int)k;
+			r->vpc[i] = ri.ch[k].vpc;
+			r->offset[i] = ri.ch[k].offset;
+		}
+		return 0;
+	}
+	for (size_t i = 0; i < c->nch; i++) {
+		r->col[i] = c->ch[i].index;
+		if (c->ch[i].index > maxcol)
+			maxcol = c->ch[i].index;
+	}
+	if ((size_t)maxcol >= r->nfile) {
+		for (size_t i = 0; i < c->nch; i++)
+			if (c->ch[i].index == maxcol)
+				log_err("%s: has %zu channel%s, but [channel %s] index = %d needs %d",
+					c->acq.file, r->nfile, r->nfile == 1 ? "" : "s",
+					c->ch[i].name, maxcol, maxcol + 1);
+		return -EINVAL;
+	}
+	return 0;
+}
+
 static int replay_open(struct drv *d, const struct cfg *c)
 {
 	struct replay *r;
-	int maxcol = 0, sub;
+	int sub, rc;
 	double volts_per_unit;
 
 	if (c->acq.file[0] == '\0') {
@@ -67,17 +133,8 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		return f == NULL ? -ENOENT : -EINVAL;
 	}
 	r->nfile = (size_t)r->info.channels;
-	for (size_t i = 0; i < c->nch; i++)
-		if (c->ch[i].index > maxcol)
-			maxcol = c->ch[i].index;
-	if ((size_t)maxcol >= r->nfile) {
-		for (size_t i = 0; i < c->nch; i++)
-			if (c->ch[i].index == maxcol)
-				log_err("%s: has %zu channel%s, but [channel %s] index = %d needs %d",
-					c->acq.file, r->nfile, r->nfile == 1 ? "" : "s",
-					c->ch[i].name, maxcol, maxcol + 1);
+	if ((rc = map_channels(r, c)) < 0)
 		goto fail;
-	}
 	if (fabs((double)r->info.samplerate - c->acq.sample_rate) > 1e-6 * c->acq.sample_rate) {
 		log_err("%s: sample rate is %d Hz, but [acquisition] sample_rate = %g Hz",
 			c->acq.file, r->info.samplerate, c->acq.sample_rate);
@@ -90,14 +147,12 @@ static int replay_open(struct drv *d, const struct cfg *c)
 	sub = r->info.format & SF_FORMAT_SUBMASK;
 	r->is_float = sub == SF_FORMAT_FLOAT || sub == SF_FORMAT_DOUBLE;
 	volts_per_unit = r->is_float ? 1.0 : c->acq.range_v;
-	for (size_t i = 0; i < c->nch; i++) {
-		r->col[i] = c->ch[i].index;
-		r->gain[i] = volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]);
+	for (size_t i = 0; i < c->nch; i++)
 		snprintf(r->name[i], sizeof(r->name[i]), "%s", c->ch[i].name);
-	}
+	r->volts = (float)volts_per_unit;
 	r->identity = r->nfile == c->nch;
 	for (size_t i = 0; i < c->nch; i++) {
-		r->gainf[i] = (float)r->gain[i];
+		r->gainf[i] = (float)cfg_channel_units_per_volt(&c->ch[i]);
 		r->identity &= r->col[i] == (int)i;
 	}
 	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
@@ -114,7 +169,7 @@ fail:
 }
 
 /*
- * out[i][c] = buf[i][col[c]] * gain[c] for n frames of nch channels, and,
+ * out[i][c] = (buf[i][col[c]] * v) * g[c] in float for n frames of nch channels, and,
  * with check set, whether every sample was finite (NaN and infinity have an
  * exponent of all ones: tested on the bits, so the loop vectorises). PCM
  * decodes to finite values only, so only float files are checked. The
@@ -122,8 +177,8 @@ fail:
  * channels, get loops with a constant channel count.
  */
 static inline bool replay_convert_n(const float *restrict in, float *restrict out, size_t n,
-				    size_t nch, size_t nfile, const int *col, const float *g,
-				    bool identity, bool check)
+				    size_t nch, size_t nfile, const int *col, float v,
+				    const float *g, bool identity, bool check)
 {
 	uint32_t bad = 0;
 
@@ -137,7 +192,7 @@ static inline bool replay_convert_n(const float *restrict in, float *restrict ou
 				memcpy(&b, &x, sizeof(b));
 				bad |= (~b & 0x7f800000u) == 0;
 			}
-			out[i * nch + c] = x * g[c];
+			out[i * nch + c] = (x * v) * g[c];
 		}
 	return bad == 0;
 }
@@ -146,16 +201,26 @@ static bool replay_convert(const struct replay *r, float *out, size_t n, size_t 
 {
 	bool chk = r->is_float;
 
+	if (r->counts) {	/* exactly as the iio driver converts what it recorded */
+		for (size_t i = 0; i < n; i++)
+			for (size_t c = 0; c < nch; c++) {
+				double count = (double)r->buf[i * r->nfile + (size_t)r->col[c]] * 8388608.0;
+
+				out[i * nch + c] = (float)((count + r->offset[c]) * r->vpc[c]) * r->gainf[c];
+			}
+		return true;
+	}
+
 	if (r->identity && nch == 2)
-		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, false);
+		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->volts, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->volts, r->gainf, true, false);
 	if (r->identity && nch == 3)
-		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, false);
+		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->volts, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->volts, r->gainf, true, false);
 	if (r->identity && nch == 4)
-		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, false);
-	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false, chk);
+		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->volts, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->volts, r->gainf, true, false);
+	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->volts, r->gainf, false, chk);
 }
 
 static int replay_start(struct drv *d)

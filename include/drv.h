@@ -9,16 +9,26 @@
  * It does not detect, buffer or analyse anything.
  *
  * Data contract of read: returns the number of frames written (> 0), 0 when
- * no data is ready yet, -ENODATA at the end of a recording, or another
+ * no data is ready yet, -ENODATA at the end of a recording, -ENOTCONN while
+ * a live device is lost (logged once; the backend reconnects with capped
+ * backoff, re-applying every setting, as long as read is called: the frames
+ * before the loss and after the return are not contiguous), or another
  * negative errno on failure (already logged with the file or device name).
  * Frames are never dropped or reordered by a backend.
+ *
+ * A live backend also keeps the raw counts of the frames it last returned
+ * (drv_get_raw), with their conversion to volts (drv_get_scale), so a
+ * session can be recorded exactly as the device delivered it.
  */
 #ifndef IMPACTD_DRV_H
 #define IMPACTD_DRV_H
 
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <sys/types.h>
+
+#define DRV_MAX_CHANNELS 16	/* = CFG_MAX_CHANNELS */
 
 struct cfg;
 struct drv;
@@ -40,6 +50,10 @@ struct drv {
 	size_t nch;			/* channels per frame = cfg->nch */
 	bool realtime;			/* pace delivery at rate (replay) */
 	char source[1024];		/* file path or device URI, for messages and the store */
+	bool has_raw;			/* the backend delivers counts (raw, vpc, offset) */
+	const int32_t *raw;		/* counts of the last read [n * nch] */
+	double vpc[DRV_MAX_CHANNELS];			/* volts per count, per channel (with raw) */
+	double offset[DRV_MAX_CHANNELS];		/* counts added before scaling, per channel (with raw) */
 };
 
 /* Backends (drivers/drv_*.c). */
@@ -68,5 +82,16 @@ void drv_close(struct drv *d);
 double drv_get_rate(const struct drv *d);		/* [Hz] */
 size_t drv_get_channels(const struct drv *d);		/* frames' channel count */
 const char *drv_get_source(const struct drv *d);	/* borrowed, lives as long as d */
+/*
+ * The raw counts of the frames the last successful drv_read returned
+ * [size: n * nch, interleaved like the frames], or NULL when the backend has
+ * none (replay). Borrowed: valid until the next drv_read.
+ */
+const int32_t *drv_get_raw(const struct drv *d);
+/*
+ * Channel ch's conversion of its counts: volts = (count + *offset) * *vpc.
+ * Returns 0, or -ENOTSUP when the backend has no counts.
+ */
+int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset);
 
 #endif

@@ -14,7 +14,14 @@
  * Invariant: every buffer, FFTW plan and prepared statement is made in
  * run_create; the per-frame and per-hit path allocates nothing (the hit
  * list grows by doubling, a few times per run at most). Replay never drops
- * a frame: the producer waits when the ring is full.
+ * a frame: the producer waits when the ring is full. A live source (a
+ * device, or replay paced in real time) cannot wait: frames it cannot put
+ * in the ring are dropped and counted as an overrun; an overrun and a lost
+ * device are gaps in the stream, stored with the run, and a hit whose
+ * record spans one is rejected as data_gap, never averaged. With
+ * opts.record, the acquisition thread also writes the raw counts it put in
+ * the ring to a recording (rec.h), finished before the run is stored and
+ * removed when it is not.
  */
 #ifndef IMPACTD_RUN_H
 #define IMPACTD_RUN_H
@@ -34,12 +41,17 @@ struct run_hit_event {
 	const char *reason;		/* NULL: accepted; else "double_hit", "overload", ... */
 	double ratio;			/* double-hit ratio, NaN when not computed */
 	int accepted, rejected;		/* counts so far, this hit included */
+	bool override;			/* an operator's override of hit `index` (run_override) */
+	const char *overrode;		/* then: the automatic verdict it replaced, or NULL when
+					 * it restored it */
 };
 
 struct run_opts {
 	const char *wheel;		/* wheel id stored with the run ("" allowed) */
 	const char *operator_, *notes;	/* a session's, stored with the run; may be NULL */
-	bool realtime;			/* pace replay at the file's sample rate */
+	bool realtime;			/* pace replay at the file's sample rate: a live source */
+	const char *record;		/* write the raw counts here (rec.h), or NULL */
+	bool overrides;			/* keep what run_override needs (a copy per hit) */
 	volatile sig_atomic_t *stop;	/* set (by a signal handler) to abandon the run; may be NULL */
 	volatile sig_atomic_t *finish;	/* set to end the stream now and keep the run; may be NULL */
 	bool stop_at_target;		/* end the stream at the hit that reaches an.averages */
@@ -54,6 +66,14 @@ struct run_result {
 	int hits, accepted, rejected;	/* rejected includes not_used */
 	double hit_ms_mean, hit_ms_max;	/* [ms] from a complete record to its verdict and the
 					 * updated averages, keeping the record included */
+};
+
+/* A session's stream as it goes, for status; any thread may ask. */
+struct run_live {
+	bool device_lost;		/* the device is lost now, the driver reconnecting */
+	unsigned gaps;			/* discontinuities so far (a lost device, an overrun) */
+	unsigned overruns;		/* times the ring was full and frames were dropped */
+	uint64_t overrun_frames;	/* frames dropped */
 };
 
 /*
@@ -97,6 +117,17 @@ int run_create_reprocess(struct run **out, const struct cfg *cfg, const struct c
  */
 int run_execute_reprocess(struct run *r);
 
+/*
+ * The operator's verdict on the last hit of a running run_execute, from
+ * another thread (opts.overrides): accept a rejected hit, or reject an
+ * accepted one (its spectra are taken out exactly). Waits for the
+ * processing thread, at most 5 s. Returns the hit's index, or a negative
+ * errno with msg [size: len] saying why (no hit yet, already so, a
+ * truncated or data_gap record, the session ending).
+ */
+int run_override(struct run *r, bool accept, char *msg, size_t len);
+/* The live counters of a running run_execute (thread-safe). live: output. */
+void run_get_live(struct run *r, struct run_live *live);
 /* Counts and the id of the stored run. res: output. */
 void run_get_result(const struct run *r, struct run_result *res);
 

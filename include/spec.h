@@ -47,6 +47,17 @@ void spec_reset(struct spec *s);
  */
 void spec_add(struct spec *s, const float *rec);
 
+/*
+ * Remember the sums as they are now (a copy made into buffers allocated at
+ * create), so spec_undo can take back what was added after.
+ */
+void spec_mark(struct spec *s);
+/*
+ * Restore the sums of the last spec_mark, exactly (no subtraction), and
+ * forget the mark. Returns 0, or -ENOENT without a mark.
+ */
+int spec_undo(struct spec *s);
+
 /* Number of records accumulated. */
 size_t spec_get_count(const struct spec *s);
 /* Bins per spectrum: nfft/2 + 1. */

@@ -18,7 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 5
+#define STORE_SCHEMA_VERSION 6
 
 struct store;
 
@@ -43,6 +43,7 @@ struct store_run {
 	char program_version[64];
 	char operator_[256];		/* a session's operator, "" = none (stored as NULL) */
 	char notes[256];		/* a session's notes, "" = none (stored as NULL) */
+	char recording[1024];		/* the session's raw recording, "" = none (NULL) */
 };
 
 struct store_channel {
@@ -59,8 +60,11 @@ struct store_hit {
 	int64_t sample_index;		/* trigger frame from the first frame */
 	double time_s;			/* [s] */
 	bool accepted;
-	const char *reason;		/* NULL when accepted; double_hit, overload, truncated, not_used */
+	const char *reason;		/* NULL when accepted; double_hit, overload, truncated,
+					 * not_used, data_gap, operator */
 	double double_hit_ratio;	/* the QC ratio, NaN when not computed */
+	const char *overrode;		/* the automatic verdict an operator overrode ("accepted",
+					 * a reason), NULL when not overridden */
 	size_t nch;
 	const double *peak;		/* [nch] max |x| per channel, physical units; NULL if truncated */
 };
@@ -122,6 +126,11 @@ int store_add_record(struct store *st, int64_t run, int hit, int position, int64
 int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
 		     float *samples, size_t n);
 /* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
+/*
+ * A discontinuity of the stream before frame sample_index (idx: 1-based);
+ * kind: "device_lost" or "overrun". Returns 0 or a negative errno.
+ */
+int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, const char *kind);
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);
 /* Roll back the open run. */
 void store_abort_run(struct store *st);

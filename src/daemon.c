@@ -15,6 +15,7 @@
 #include "run.h"
 #include "store.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
@@ -51,6 +52,8 @@ struct session {
 	struct run_hit_event q[SESSION_QUEUE];
 	char q_reason[SESSION_QUEUE][32];
 	int qn, lost;
+	bool device_lost;		/* as the loop last saw it */
+	char record[CFG_PATH_MAX];	/* the session's recording, "" = none */
 };
 
 struct daemon {
@@ -91,9 +94,12 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 static void reply_status(struct daemon *d, FILE *f)
 {
 	struct session *ss = &d->ss;
+	struct run_live live = { 0 };
 
+	if (ss->active)
+		run_get_live(ss->run, &live);
 	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
-		ss->active ? "armed" : "idle");
+		!ss->active ? "idle" : live.device_lost ? "device_lost" : "armed");
 	pthread_mutex_lock(&ss->mu);
 	if (ss->active) {
 		fputs("{\"wheel\":", f);
@@ -123,7 +129,9 @@ static void reply_status(struct daemon *d, FILE *f)
 		fputs(i ? "," : "", f);
 		json_str(f, d->cfg.ch[i].name);
 	}
-	fprintf(f, "],\"overruns\":0},\"last_run\":%lld,\"config\":", (long long)d->last_run);
+	fprintf(f, "],\"overruns\":%u,\"overrun_frames\":%llu,\"gaps\":%u},\"last_run\":%lld,"
+		"\"config\":", live.overruns, (unsigned long long)live.overrun_frames, live.gaps,
+		(long long)d->last_run);
 	json_str(f, d->cfg.origin);
 	fputc('}', f);
 }
@@ -158,6 +166,39 @@ static void *session_main(void *arg)
 	return NULL;
 }
 
+/*
+ * The recording's path for a session on wheel: record_dir/UTC-WHEEL.flac,
+ * the wheel id kept to [A-Za-z0-9._-], a counter added if the name is
+ * taken. 0, or -ENAMETOOLONG.
+ */
+static int record_path(const struct cfg *c, const char *wheel, char *out, size_t len)
+{
+	char stamp[32], safe[64];
+	time_t now = time(NULL);
+	struct tm tm;
+	size_t n = 0;
+
+	gmtime_r(&now, &tm);
+	strftime(stamp, sizeof(stamp), "%Y%m%dT%H%M%SZ", &tm);
+	for (const char *p = wheel; *p && n + 1 < sizeof(safe); p++)
+		safe[n++] = (isalnum((unsigned char)*p) || strchr("._-", *p)) ? *p : '_';
+	safe[n] = '\0';
+	for (int i = 1; i < 1000; i++) {
+		char suffix[8] = "";
+		int w;
+
+		if (i > 1)
+			snprintf(suffix, sizeof(suffix), "-%d", i);
+		w = snprintf(out, len, "%s/%s%s%s%s.flac", c->daemon.record_dir, stamp, n ? "-" : "",
+			     safe, suffix);
+		if (w < 0 || (size_t)w >= len)
+			return -ENAMETOOLONG;
+		if (access(out, F_OK) != 0)
+			return 0;
+	}
+	return -EEXIST;
+}
+
 /* Start a session for req. 0, or -errno with msg [size: len] for the reply. */
 static int session_start(struct daemon *d, const struct ctl_request *req, char *msg, size_t len)
 {
@@ -178,15 +219,24 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	ss->target = ss->cfg.an.averages;
 	ss->accepted = ss->rejected = ss->qn = ss->lost = 0;
 	ss->has_last = false;
+	ss->device_lost = false;
 	ss->finish = ss->abort_ = 0;
+	ss->record[0] = '\0';
+	if (ss->cfg.daemon.record &&
+	    record_path(&ss->cfg, ss->wheel, ss->record, sizeof(ss->record)) < 0) {
+		snprintf(msg, len, "[daemon] record_dir: no room for a recording's name");
+		return -ENAMETOOLONG;
+	}
 	atomic_store(&ss->done, 0);
 	ro = (struct run_opts){
 		.wheel = ss->wheel, .operator_ = ss->operator_, .notes = ss->notes, .realtime = strcmp(ss->cfg.acq.driver, "replay") == 0,
 		.stop = &ss->abort_, .finish = &ss->finish, .stop_at_target = ss->target > 0,
-		.on_hit = session_on_hit, .on_hit_arg = ss,
+		.on_hit = session_on_hit, .on_hit_arg = ss, .record = ss->record[0] ? ss->record : NULL,
+		.overrides = true,
 	};
 	if ((rc = run_create(&ss->run, &ss->cfg, &ro)) < 0) {
-		snprintf(msg, len, "cannot start the acquisition (%s): see the daemon's log", strerror(-rc));
+		snprintf(msg, len, "cannot start the acquisition%s (%s): see the daemon's log",
+			 ss->record[0] ? " or its recording" : "", strerror(-rc));
 		return rc;
 	}
 	if (pthread_create(&ss->thread, NULL, session_main, ss) != 0) {
@@ -195,22 +245,46 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 		return -EAGAIN;
 	}
 	ss->active = true;
-	log_info("session started: wheel %s, operator %s, target %d accepted hits", ss->wheel,
-		 req->operator_[0] ? req->operator_ : "-", ss->target);
+	log_info("session started: wheel %s, operator %s, target %d accepted hits%s%s", ss->wheel,
+		 req->operator_[0] ? req->operator_ : "-", ss->target,
+		 ss->record[0] ? "; recording to " : "", ss->record);
 	sd_notifyf(0, "STATUS=armed: wheel %s, 0/%d accepted", ss->wheel, ss->target);
 	return 0;
 }
 
-/* Broadcast the hit events the session thread queued. */
+/* Broadcast the hit events the session thread queued, and a change of the device. */
 static void session_events(struct daemon *d)
 {
 	struct session *ss = &d->ss;
+	struct run_live live;
 	char line[512];
+
+	run_get_live(ss->run, &live);
+	if (live.device_lost != ss->device_lost) {
+		ss->device_lost = live.device_lost;
+		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"device\",\"state\":\"%s\","
+			 "\"gaps\":%u}", CTL_VERSION, live.device_lost ? "device_lost" : "armed",
+			 live.gaps);
+		ctlsock_broadcast(d->s, line);
+		sd_notifyf(0, "STATUS=%s: wheel %s, %d/%d accepted", live.device_lost ?
+			   "device lost, reconnecting" : "armed", ss->wheel, ss->accepted, ss->target);
+	}
 
 	pthread_mutex_lock(&ss->mu);
 	for (int i = 0; i < ss->qn; i++) {
 		const struct run_hit_event *ev = &ss->q[i];
 
+		if (ev->override) {
+			snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"override\",\"index\":%d,"
+				 "\"status\":\"%s\",\"reason\":%s%s%s,\"overrode\":%s%s%s,"
+				 "\"accepted\":%d,\"rejected\":%d,\"target\":%d}", CTL_VERSION,
+				 ev->index, ev->reason ? "rejected" : "accepted", ev->reason ? "\"" : "",
+				 ev->reason ? ss->q_reason[i] : "null", ev->reason ? "\"" : "",
+				 ev->overrode ? "\"" : "", ev->overrode ? ev->overrode : "null",
+				 ev->overrode ? "\"" : "", ev->accepted, ev->rejected, ss->target);
+			ctlsock_broadcast(d->s, line);
+			continue;
+		}
 		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"hit\",\"index\":%d,\"time_s\":%.6f,"
 			 "\"status\":\"%s\",\"reason\":%s%s%s,\"accepted\":%d,\"rejected\":%d,"
 			 "\"target\":%d}", CTL_VERSION, ev->index, ev->time_s,
@@ -312,9 +386,19 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 		else
 			fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
 		return;
+	case CTL_ACCEPT_LAST:
+	case CTL_REJECT_LAST:
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if ((id = run_override(d->ss.run, req->cmd == CTL_ACCEPT_LAST, msg, sizeof(msg))) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"index\":%lld,\"status\":\"%s\"}", CTL_VERSION,
+			(long long)id, req->cmd == CTL_ACCEPT_LAST ? "accepted" : "rejected");
+		return;
 	default:
-		snprintf(msg, sizeof(msg), "%s: overriding a verdict is not available in this build",
-			 ctl_cmd_name(req->cmd));
+		snprintf(msg, sizeof(msg), "%s: unknown command", ctl_cmd_name(req->cmd));
 		break;
 	}
 	fprintf(reply, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);

@@ -273,6 +273,11 @@ static void print_status(const char *line)
 		printf("last hit at %s s: %s%s%s%s\n", t, st, strcmp(reason, "null") ? " (" : "",
 		       strcmp(reason, "null") ? reason : "", strcmp(reason, "null") ? ")" : "");
 	}
+	reply_field(line, "gaps", t, sizeof(t));
+	reply_field(line, "overruns", st, sizeof(st));
+	if (strcmp(state, "idle") != 0 && (atoi(t) > 0 || atoi(st) > 0))
+		printf("stream: %s gap%s, %s overrun%s\n", t, strcmp(t, "1") ? "s" : "", st,
+		       strcmp(st, "1") ? "s" : "");
 }
 
 /* a watch line for people: a hit with the progress to the target, or how the session ended */
@@ -281,9 +286,9 @@ static void print_event(const char *line)
 	char ev[16], idx[16], t[32], st[16], reason[32], acc[16], target[16], run[24];
 
 	reply_field(line, "event", ev, sizeof(ev));
-	if (strcmp(ev, "hit") == 0) {
+	if (strcmp(ev, "hit") == 0 || strcmp(ev, "override") == 0) {
 		int a, n;
-		char bar[21];
+		char bar[21], was[32];
 
 		reply_field(line, "index", idx, sizeof(idx));
 		reply_field(line, "time_s", t, sizeof(t));
@@ -292,8 +297,16 @@ static void print_event(const char *line)
 		reply_field(line, "accepted", acc, sizeof(acc));
 		reply_field(line, "target", target, sizeof(target));
 		a = atoi(acc), n = atoi(target);
-		printf("hit %s at %.3f s: %s%s%s%s; %d", idx, atof(t), st, strcmp(reason, "null") ? " (" : "",
-		       strcmp(reason, "null") ? reason : "", strcmp(reason, "null") ? ")" : "", a);
+		if (strcmp(ev, "override") == 0) {
+			reply_field(line, "overrode", was, sizeof(was));
+			printf("hit %s %s by the operator%s%s%s; %d", idx, st,
+			       strcmp(was, "null") ? " (was " : " (its automatic verdict again)",
+			       strcmp(was, "null") ? was : "", strcmp(was, "null") ? ")" : "", a);
+		} else {
+			printf("hit %s at %.3f s: %s%s%s%s; %d", idx, atof(t), st,
+			       strcmp(reason, "null") ? " (" : "", strcmp(reason, "null") ? reason : "",
+			       strcmp(reason, "null") ? ")" : "", a);
+		}
 		if (n > 0) {
 			int fill = a >= n ? 20 : 20 * a / n;
 
@@ -308,6 +321,10 @@ static void print_event(const char *line)
 		printf("session stored as run %s\n", reply_field(line, "run_id", run, sizeof(run)));
 	} else if (strcmp(ev, "discarded") == 0) {
 		puts("session discarded");
+	} else if (strcmp(ev, "device") == 0) {
+		reply_field(line, "state", st, sizeof(st));
+		puts(strcmp(st, "device_lost") == 0 ? "device lost: reconnecting (hits across the gap "
+		     "are rejected)" : "device back: armed");
 	} else if (ev[0]) {
 		printf("session %s: %s\n", ev, reply_field(line, "error", reason, sizeof(reason)));
 	}

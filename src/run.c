@@ -14,6 +14,7 @@
 #include "log.h"
 #include "peaks.h"
 #include "qc.h"
+#include "rec.h"
 #include "ring.h"
 #include "spec.h"
 #include "store.h"
@@ -36,6 +37,16 @@
 #define RUN_MAX_PEAKS 512		/* per channel */
 #define RUN_CFG_TEXT 16384		/* bytes of configuration snapshot */
 #define RUN_MAX_PREDICTIONS 1024	/* wheel model modes stored per run (modes <= 200: 3 per n) */
+#define RUN_GAPQ 256			/* gaps published and not yet collected, at most */
+
+/* Discontinuities of the stream, as the gaps table names them. */
+enum { RUN_GAP_DEVICE_LOST = 1, RUN_GAP_OVERRUN };
+static const char *const gap_kind_name[] = { NULL, "device_lost", "overrun" };
+
+struct gap {
+	uint64_t pos;			/* frames before it: frames pos - 1 and pos are not adjacent */
+	int kind;
+};
 
 struct hit_rec {
 	int64_t frame;
@@ -46,7 +57,11 @@ struct hit_rec {
 	bool has_peak;
 	int64_t start;			/* first frame of its record */
 	long rec;			/* its record's index in the record file, or -1 */
+	const char *overrode;		/* the automatic verdict an operator overrode, or NULL */
 };
+
+/* on_hit's `fixed` that accepts without judging (reprocessing an operator's accept) */
+static const char accept_fixed[] = "";
 
 struct run {
 	const struct cfg *cfg;
@@ -67,6 +82,42 @@ struct run {
 	int accepted, rejected;
 	double hit_ms_sum, hit_ms_max;	/* verdict + averages, per judged hit */
 	int timed;
+
+	/*
+	 * A live source never waits for a full ring: what it cannot put there
+	 * is dropped and counted, as a gap. The acquisition thread publishes
+	 * gaps in gapq before the first frame after them; the processing thread
+	 * collects them into gaps, then judges the hits against them.
+	 */
+	bool live;
+	float *scratch;			/* [RUN_CHUNK * nch] frames read while the ring is full */
+	struct gap gapq[RUN_GAPQ];
+	atomic_uint gaps_pub, gaps_got;	/* published, collected */
+	int gap_pending;		/* acquisition side: kind of a gap not published yet */
+	uint64_t acq_frames;		/* acquisition side: frames committed */
+	atomic_bool lost;		/* the device is lost now */
+	atomic_uint overruns;		/* ring overruns */
+	atomic_uint_fast64_t overrun_frames;
+	struct gap *gaps;		/* collected, in stream order */
+	size_t ngaps, cap_gaps;
+	/*
+	 * An operator's override of the last verdict (run_override) is asked on
+	 * another thread and served by the processing thread between batches:
+	 * the sums before the last accepted record (spec_mark) and a copy of the
+	 * last record make it exact both ways.
+	 */
+	float *lastrec;			/* [nch * block], with opts.overrides */
+	bool lastrec_ok;		/* it holds the last hit's complete record */
+	pthread_mutex_t ov_mu;
+	pthread_cond_t ov_cv;
+	atomic_int ov_req;		/* 0 none, 1 accept, -1 reject */
+	bool executing, ov_done;	/* under ov_mu */
+	int ov_rc;
+	char ov_msg[160];
+
+	struct rec *rec;		/* the session's raw recording, or NULL */
+	struct ring *cring;		/* with rec: the frames' raw counts (int32 in float slots) */
+	bool rec_failed;
 
 	pthread_t acq_thread, hash_thread;
 	bool acq_started, hash_started;
@@ -100,6 +151,46 @@ static void nap(long usec)
 	nanosleep(&t, NULL);
 }
 
+/* Acquisition side: publish the pending gap, unless the queue is full. */
+static bool publish_gap(struct run *r)
+{
+	unsigned pub = atomic_load_explicit(&r->gaps_pub, memory_order_relaxed);
+
+	if (pub - atomic_load_explicit(&r->gaps_got, memory_order_acquire) >= RUN_GAPQ)
+		return false;
+	r->gapq[pub % RUN_GAPQ] = (struct gap){ .pos = r->acq_frames, .kind = r->gap_pending };
+	atomic_store_explicit(&r->gaps_pub, pub + 1, memory_order_release);
+	r->gap_pending = 0;
+	return true;
+}
+
+/* Frames that do not reach the ring: counted, and a gap before the next ones. */
+static void drop(struct run *r, size_t n, int kind)
+{
+	if (r->gap_pending == 0) {
+		r->gap_pending = kind;
+		if (kind == RUN_GAP_OVERRUN)
+			atomic_fetch_add(&r->overruns, 1);
+	}
+	atomic_fetch_add(&r->overrun_frames, n);
+}
+
+/*
+ * Processing side: record the counts of the n frames the pipeline took, from
+ * the counts ring; a failed recording ends there, the run goes on.
+ */
+static void record(struct run *r, const float *counts, size_t n)
+{
+	for (size_t off = 0; off < n && !r->rec_failed; off += REC_MAX_FRAMES) {
+		size_t m = n - off < REC_MAX_FRAMES ? n - off : REC_MAX_FRAMES;
+
+		if (rec_write(r->rec, (const int32_t *)(const void *)(counts + off * r->nch), m) < 0) {
+			log_err("the session's recording stopped: the run goes on without it");
+			r->rec_failed = true;
+		}
+	}
+}
+
 static void *acq_main(void *arg)
 {
 	struct run *r = arg;
@@ -107,26 +198,89 @@ static void *acq_main(void *arg)
 
 	/* the driver writes straight into the ring: no copy on the way */
 	while (!atomic_load(&r->acq_quit)) {
-		float *room;
+		float *room, *croom = NULL;
 		size_t n = ring_reserve(r->ring, &room, RUN_CHUNK);
+		bool full;
 		ssize_t got;
 
-		if (n == 0) {		/* full: wait for the consumer */
+		if (r->cring)	/* the counts ring moves in lockstep: the same room */
+			n = ring_reserve(r->cring, &croom, n);
+		full = n == 0;
+
+		if (full && !r->live) {		/* a file waits for the consumer */
 			nap(50);
 			continue;
 		}
-		got = drv_read(r->drv, room, n);
+		got = full ? drv_read(r->drv, r->scratch, RUN_CHUNK) : drv_read(r->drv, room, n);
+		if (got == -ENOTCONN) {		/* the driver reconnects; we keep asking */
+			if (!atomic_load(&r->lost) && r->gap_pending == 0)
+				r->gap_pending = RUN_GAP_DEVICE_LOST;
+			atomic_store(&r->lost, true);
+			continue;
+		}
 		if (got == -ENODATA)
 			break;
 		if (got < 0) {
-			status = (int)got;
+			if (!atomic_load(&r->acq_quit))	/* else: stop cancelled the read */
+				status = (int)got;
 			break;
 		}
+		if (got == 0)
+			continue;
+		atomic_store(&r->lost, false);
+		if (full || (r->gap_pending && !publish_gap(r))) {
+			drop(r, (size_t)got, RUN_GAP_OVERRUN);
+			continue;
+		}
+		if (r->cring) {	/* committed first: the consumer sees its counts with the frames */
+			memcpy(croom, drv_get_raw(r->drv), sizeof(int32_t) * r->nch * (size_t)got);
+			ring_commit(r->cring, (size_t)got);
+		}
 		ring_commit(r->ring, (size_t)got);
+		r->acq_frames += (uint64_t)got;
 	}
 	atomic_store(&r->acq_status, status);
 	atomic_store(&r->acq_done, 1);
 	return NULL;
+}
+
+/* Processing side: take the gaps published so far (before the frames after them). */
+static int collect_gaps(struct run *r)
+{
+	unsigned pub = atomic_load_explicit(&r->gaps_pub, memory_order_acquire);
+	unsigned got = atomic_load_explicit(&r->gaps_got, memory_order_relaxed);
+
+	for (; got != pub; got++) {
+		if (r->ngaps == r->cap_gaps) {		/* rare: a gap is an event */
+			size_t cap = r->cap_gaps ? 2 * r->cap_gaps : 64;
+			struct gap *g = realloc(r->gaps, cap * sizeof(*g));
+
+			if (g == NULL)
+				return -ENOMEM;
+			r->gaps = g;
+			r->cap_gaps = cap;
+		}
+		r->gaps[r->ngaps++] = r->gapq[got % RUN_GAPQ];
+		log_warn("stream gap before frame %llu (%s)",
+			 (unsigned long long)r->gaps[r->ngaps - 1].pos,
+			 gap_kind_name[r->gaps[r->ngaps - 1].kind]);
+		atomic_store_explicit(&r->gaps_got, got + 1, memory_order_release);
+	}
+	return 0;
+}
+
+/* Does a record of block frames from start hold a gap? */
+static bool spans_gap(const struct run *r, int64_t start, size_t block)
+{
+	for (size_t i = r->ngaps; i-- > 0;) {
+		int64_t pos = (int64_t)r->gaps[i].pos;
+
+		if (pos <= start)
+			return false;
+		if (pos < start + (int64_t)block)
+			return true;
+	}
+	return false;
 }
 
 static void *hash_main(void *arg)
@@ -205,6 +359,9 @@ static struct run *run_alloc(const struct cfg *c)
 	atomic_init(&r->acq_done, 0);
 	atomic_init(&r->acq_status, 0);
 	atomic_init(&r->acq_quit, 0);
+	atomic_init(&r->ov_req, 0);
+	pthread_mutex_init(&r->ov_mu, NULL);
+	pthread_cond_init(&r->ov_cv, NULL);
 	return r;
 }
 
@@ -232,6 +389,18 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	if ((rc = run_build_analysis(r)) < 0)
 		goto fail;
+	r->live = o->realtime || strcmp(c->acq.driver, "replay") != 0;
+	if ((r->scratch = malloc(sizeof(float) * RUN_CHUNK * r->nch)) == NULL) {
+		rc = -ENOMEM;
+		goto fail;
+	}
+	if (o->overrides && (r->lastrec = malloc(sizeof(float) * r->nch * r->block)) == NULL) {
+		rc = -ENOMEM;
+		goto fail;
+	}
+	if (o->record && ((rc = ring_create(&r->cring, r->nch, ring_get_capacity(r->ring))) < 0 ||
+			  (rc = rec_open(&r->rec, o->record, c, r->drv, o->wheel)) < 0))
+		goto fail;
 	*out = r;
 	return 0;
 fail:
@@ -243,9 +412,9 @@ static void run_join(struct run *r)
 {
 	if (r->acq_started) {
 		atomic_store(&r->acq_quit, 1);
+		drv_stop(r->drv);	/* a blocked read returns now */
 		pthread_join(r->acq_thread, NULL);
 		r->acq_started = false;
-		drv_stop(r->drv);
 	}
 	if (r->hash_started) {
 		pthread_join(r->hash_thread, NULL);
@@ -258,8 +427,13 @@ void run_destroy(struct run *r)
 	if (r == NULL)
 		return;
 	run_join(r);
+	if (r->rec) {
+		log_info("%s: recording discarded with its session", rec_get_path(r->rec));
+		rec_close(r->rec, false);
+	}
 	drv_close(r->drv);
 	ring_destroy(r->ring);
+	ring_destroy(r->cring);
 	detect_destroy(r->det);
 	spec_destroy(r->spec);
 	free(r->qc_work);
@@ -274,6 +448,11 @@ void run_destroy(struct run *r)
 	if (r->records)
 		fclose(r->records);
 	free(r->hits);
+	free(r->gaps);
+	free(r->scratch);
+	free(r->lastrec);
+	pthread_mutex_destroy(&r->ov_mu);
+	pthread_cond_destroy(&r->ov_cv);
 	free(r);
 }
 
@@ -315,7 +494,8 @@ static double mono_ms(void)
 	return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
 }
 
-static int on_hit(struct run *r, const struct detect_hit *dh)
+/* fixed: a verdict known before judging ("data_gap"), or NULL. */
+static int on_hit(struct run *r, const struct detect_hit *dh, const char *fixed)
 {
 	struct hit_rec *h;
 	int target = r->cfg->an.averages;
@@ -346,16 +526,24 @@ static int on_hit(struct run *r, const struct detect_hit *dh)
 	}
 	if (dh->truncated)
 		h->reason = "truncated";
+	else if (fixed == accept_fixed)
+		h->reason = NULL;
+	else if (fixed)
+		h->reason = fixed;	/* across a gap, or an operator's reject */
 	else
 		h->reason = judge(r, dh->data, h);
 	if (h->reason == NULL && target > 0 && r->accepted >= target)
 		h->reason = "not_used";		/* the run had reached its target */
 	if (h->reason == NULL) {
+		if (r->lastrec)
+			spec_mark(r->spec);	/* reject-last restores this */
 		spec_add(r->spec, dh->data);
 		r->accepted++;
 	} else {
 		r->rejected++;
 	}
+	if (r->lastrec && (r->lastrec_ok = !dh->truncated))	/* accept-last adds this */
+		memcpy(r->lastrec, dh->data, sizeof(float) * r->nch * r->block);
 	{
 		double ms = mono_ms() - t0;
 
@@ -376,6 +564,132 @@ static int on_hit(struct run *r, const struct detect_hit *dh)
 		r->opts.on_hit(r->opts.on_hit_arg, &ev);
 	}
 	return 0;
+}
+
+/*
+ * The operator's verdict on the last hit: accept (a rejected hit whose
+ * record is one hit's data) or reject (an accepted one). Overriding an
+ * override restores the automatic verdict. Returns the hit's index, or a
+ * negative errno with msg [size: len] saying why not.
+ */
+static int apply_override(struct run *r, bool accept, char *msg, size_t len)
+{
+	struct hit_rec *h;
+	int idx = (int)r->nhits;
+
+	if (r->nhits == 0) {
+		snprintf(msg, len, "no hit yet in this session");
+		return -ENOENT;
+	}
+	h = &r->hits[r->nhits - 1];
+	if (accept == (h->reason == NULL)) {
+		snprintf(msg, len, "hit %d is already %s%s%s%s", idx, accept ? "accepted" : "rejected",
+			 h->reason ? " (" : "", h->reason ? h->reason : "", h->reason ? ")" : "");
+		return -EALREADY;
+	}
+	if (accept) {
+		if (!r->lastrec_ok || strcmp(h->reason, "truncated") == 0 ||
+		    strcmp(h->reason, "data_gap") == 0) {
+			snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx, h->reason);
+			return -EINVAL;
+		}
+		if (strcmp(h->reason, "not_used") == 0) {
+			snprintf(msg, len, "hit %d came after the target was reached", idx);
+			return -EINVAL;
+		}
+		spec_mark(r->spec);
+		spec_add(r->spec, r->lastrec);
+		h->overrode = h->overrode ? NULL : h->reason;	/* an override undone */
+		h->reason = NULL;
+		r->accepted++;
+		r->rejected--;
+	} else {
+		if (spec_undo(r->spec) < 0) {	/* cannot happen: the last accept marked */
+			snprintf(msg, len, "hit %d: its spectra cannot be taken back", idx);
+			return -EIO;
+		}
+		h->reason = h->overrode ? h->overrode : "operator";
+		h->overrode = h->overrode ? NULL : "accepted";
+		r->accepted--;
+		r->rejected++;
+	}
+	log_info("hit %d %s by the operator", idx, accept ? "accepted" : "rejected");
+	if (r->opts.on_hit) {
+		struct run_hit_event ev = {
+			.index = idx, .time_s = h->time_s, .reason = h->reason, .ratio = h->ratio,
+			.accepted = r->accepted, .rejected = r->rejected, .override = true,
+			.overrode = h->overrode,
+		};
+
+		r->opts.on_hit(r->opts.on_hit_arg, &ev);
+	}
+	snprintf(msg, len, "hit %d %s", idx, accept ? "accepted" : "rejected");
+	return idx;
+}
+
+/* Processing thread: serve a pending override request. */
+static void serve_override(struct run *r)
+{
+	int req = atomic_exchange(&r->ov_req, 0);
+	char msg[sizeof(r->ov_msg)];
+	int rc;
+
+	if (req == 0)
+		return;
+	rc = apply_override(r, req > 0, msg, sizeof(msg));
+	pthread_mutex_lock(&r->ov_mu);
+	r->ov_rc = rc;
+	memcpy(r->ov_msg, msg, sizeof(msg));
+	r->ov_done = true;
+	pthread_cond_broadcast(&r->ov_cv);
+	pthread_mutex_unlock(&r->ov_mu);
+}
+
+/* The processing loop starts (on) or ends (off): a request left is answered. */
+static void overrides_open(struct run *r, bool on)
+{
+	pthread_mutex_lock(&r->ov_mu);
+	r->executing = on;
+	if (!on && atomic_exchange(&r->ov_req, 0) != 0) {
+		r->ov_rc = -ECANCELED;
+		snprintf(r->ov_msg, sizeof(r->ov_msg), "the session is ending");
+		r->ov_done = true;
+		pthread_cond_broadcast(&r->ov_cv);
+	}
+	pthread_mutex_unlock(&r->ov_mu);
+}
+
+int run_override(struct run *r, bool accept, char *msg, size_t len)
+{
+	struct timespec until;
+	int rc = 0;
+
+	if (r->lastrec == NULL) {
+		snprintf(msg, len, "this run takes no override");
+		return -ENOTSUP;
+	}
+	clock_gettime(CLOCK_REALTIME, &until);
+	until.tv_sec += 5;
+	pthread_mutex_lock(&r->ov_mu);
+	if (!r->executing) {
+		pthread_mutex_unlock(&r->ov_mu);
+		snprintf(msg, len, "the session is ending");
+		return -ECANCELED;
+	}
+	r->ov_done = false;
+	atomic_store(&r->ov_req, accept ? 1 : -1);
+	while (!r->ov_done && rc == 0)
+		rc = pthread_cond_timedwait(&r->ov_cv, &r->ov_mu, &until);
+	if (r->ov_done) {
+		rc = r->ov_rc;
+		snprintf(msg, len, "%s", r->ov_msg);
+	} else {
+		atomic_store(&r->ov_req, 0);
+		rc = -ETIMEDOUT;
+		snprintf(msg, len, "the session did not answer");
+	}
+	pthread_mutex_unlock(&r->ov_mu);
+	return rc;
 }
 
 /* Has the run what it came for (stop_at_target)? */
@@ -402,7 +716,8 @@ static int feed(struct run *r, const float *frames, size_t n, size_t *fed)
 		off += used;
 		if (got == 1) {
 			detect_get_hit(r->det, &dh);
-			if ((rc = on_hit(r, &dh)) == 0 &&
+			if ((rc = on_hit(r, &dh, spans_gap(r, dh.start_frame, r->block) ? "data_gap"
+										: NULL)) == 0 &&
 			    (at_target(r) || (r->opts.finish && *r->opts.finish)))
 				rc = 1;
 		}
@@ -494,6 +809,16 @@ static int store_run(struct run *r)
 	snprintf(sr.wheel, sizeof(sr.wheel), "%s", r->opts.wheel ? r->opts.wheel : "");
 	snprintf(sr.operator_, sizeof(sr.operator_), "%s", r->opts.operator_ ? r->opts.operator_ : "");
 	snprintf(sr.notes, sizeof(sr.notes), "%s", r->opts.notes ? r->opts.notes : "");
+	if (r->rec) {		/* finished before the run that names it is stored */
+		char path[sizeof(sr.recording)];
+
+		snprintf(path, sizeof(path), "%s", rec_get_path(r->rec));
+		if (rec_close(r->rec, !r->rec_failed) == 0 && !r->rec_failed)
+			snprintf(sr.recording, sizeof(sr.recording), "%s", path);
+		else
+			log_warn("%s: the session's recording is incomplete: removed", path);
+		r->rec = NULL;
+	}
 	if (r->reprocess) {		/* the same measurement, analysed again */
 		snprintf(sr.source, sizeof(sr.source), "%s", r->parent.source);
 		snprintf(sr.source_sha256, sizeof(sr.source_sha256), "%s", r->parent.source_sha256);
@@ -539,7 +864,7 @@ static int store_run(struct run *r)
 			.index = (int)i + 1, .sample_index = h->frame, .time_s = h->time_s,
 			.accepted = h->reason == NULL, .reason = h->reason,
 			.double_hit_ratio = h->ratio, .nch = r->nch,
-			.peak = h->has_peak ? h->peak : NULL,
+			.peak = h->has_peak ? h->peak : NULL, .overrode = h->overrode,
 		};
 
 		if ((rc = store_add_hit(r->st, r->run_id, &sh)) < 0)
@@ -559,6 +884,10 @@ static int store_run(struct run *r)
 					goto fail;
 		}
 	}
+	for (size_t i = 0; i < r->ngaps; i++)
+		if ((rc = store_add_gap(r->st, r->run_id, (int)i + 1, (int64_t)r->gaps[i].pos,
+					gap_kind_name[r->gaps[i].kind])) < 0)
+			goto fail;
 	if (spec_get_count(r->spec) > 0)
 		for (size_t i = 0; i < r->nch; i++)
 			if ((rc = store_channel_results(r, i)) < 0)
@@ -585,7 +914,8 @@ fail:
 	return rc;
 }
 
-int run_execute(struct run *r)
+/* run_execute's work, between overrides_open(on) and (off). */
+static int stream(struct run *r)
 {
 	int rc;
 
@@ -604,6 +934,15 @@ int run_execute(struct run *r)
 		const float *frames;
 		size_t n = ring_peek(r->ring, &frames, RUN_BATCH), fed;
 
+		if ((rc = collect_gaps(r)) < 0) {	/* after the peek: they come before its frames */
+			run_join(r);
+			return rc;
+		}
+		if (atomic_load_explicit(&r->ov_req, memory_order_relaxed)) {
+			serve_override(r);
+			if (at_target(r))	/* an accept that reached it */
+				break;
+		}
 		if (r->opts.stop && *r->opts.stop) {
 			run_join(r);
 			return -EINTR;
@@ -618,6 +957,13 @@ int run_execute(struct run *r)
 		}
 		rc = feed(r, frames, n, &fed);
 		r->frames += fed;
+		if (r->rec) {	/* exactly the frames the pipeline took */
+			const float *c;
+
+			ring_peek(r->cring, &c, n);
+			record(r, c, fed);
+			ring_consume(r->cring, n);
+		}
 		ring_consume(r->ring, n);
 		if (rc < 0) {
 			run_join(r);
@@ -633,7 +979,7 @@ int run_execute(struct run *r)
 		struct detect_hit dh;
 
 		detect_get_hit(r->det, &dh);
-		if ((rc = on_hit(r, &dh)) < 0)
+		if ((rc = on_hit(r, &dh, NULL)) < 0)
 			return rc;
 	}
 	if (r->hash_rc < 0 && r->hash_rc != -ENOTSUP)
@@ -644,6 +990,16 @@ int run_execute(struct run *r)
 	return 0;
 }
 
+int run_execute(struct run *r)
+{
+	int rc;
+
+	overrides_open(r, true);
+	rc = stream(r);
+	overrides_open(r, false);
+	return rc;
+}
+
 int run_save(struct run *r, struct store *st)
 {
 	r->st = st;
@@ -652,10 +1008,29 @@ int run_save(struct run *r, struct store *st)
 
 /* ---- reprocessing ------------------------------------------------------ */
 
+/* The static name of a stored verdict (or NULL): hit_rec keeps pointers. */
+static const char *verdict_name(const char *text)
+{
+	static const char *const names[] = { "accepted", "double_hit", "overload", "truncated",
+					     "not_used", "data_gap", "operator" };
+
+	for (size_t i = 0; text && i < sizeof(names) / sizeof(names[0]); i++)
+		if (strcmp(text, names[i]) == 0)
+			return names[i];
+	return NULL;
+}
+
 /* The parent's hits, collected before any record is read (one statement at a time). */
 struct phits {
 	size_t n, cap;
-	struct { int index; int64_t frame; double time_s; bool truncated; } *h;
+	struct {
+		int index;
+		int64_t frame;
+		double time_s;
+		bool truncated;
+		const char *fixed;	/* a verdict kept: data_gap, an operator's */
+		const char *overrode;
+	} *h;
 };
 
 static int take_parent_hit(void *arg, const struct store_hit *h)
@@ -674,6 +1049,9 @@ static int take_parent_hit(void *arg, const struct store_hit *h)
 	p->h[p->n].index = h->index;
 	p->h[p->n].frame = h->sample_index;
 	p->h[p->n].time_s = h->time_s;
+	p->h[p->n].overrode = verdict_name(h->overrode);
+	p->h[p->n].fixed = h->reason && strcmp(h->reason, "data_gap") == 0 ? "data_gap"
+			 : !h->overrode ? NULL : h->accepted ? accept_fixed : verdict_name(h->reason);
 	p->h[p->n++].truncated = h->reason && strcmp(h->reason, "truncated") == 0;
 	return 0;
 }
@@ -752,13 +1130,23 @@ int run_execute_reprocess(struct run *r)
 			}
 			dh.data = r->recbuf;
 		}
-		if ((rc = on_hit(r, &dh)) < 0)
+		/* a record across a gap stays rejected, an operator's verdict stays */
+		if ((rc = on_hit(r, &dh, ph.h[i].fixed)) < 0)
 			goto out;
+		r->hits[r->nhits - 1].overrode = ph.h[i].overrode;
 	}
 	r->frames = (uint64_t)r->parent.frames;
 out:
 	free(ph.h);
 	return rc;
+}
+
+void run_get_live(struct run *r, struct run_live *live)
+{
+	live->device_lost = atomic_load(&r->lost);
+	live->gaps = atomic_load(&r->gaps_pub);
+	live->overruns = atomic_load(&r->overruns);
+	live->overrun_frames = atomic_load(&r->overrun_frames);
 }
 
 void run_get_result(const struct run *r, struct run_result *res)

@@ -8,6 +8,7 @@
 #include <errno.h>
 #include <fftw3.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -27,6 +28,12 @@ struct spec {
 	double complex *sxf;	/* [nch * nb] sum X F* */
 	double *noise;		/* [nch] sum of per-record noise variances */
 	size_t count;
+	/* spec_mark's copy of the sums, for spec_undo */
+	double *m_sxx;
+	double complex *m_sxf;
+	double *m_noise;
+	size_t m_count;
+	bool marked;
 };
 
 int spec_create(struct spec **out, const struct spec_params *p)
@@ -52,8 +59,11 @@ int spec_create(struct spec **out, const struct spec_params *p)
 	s->sxx = calloc(p->nch * s->nb, sizeof(double));
 	s->sxf = calloc(p->nch * s->nb, sizeof(double complex));
 	s->noise = calloc(p->nch, sizeof(double));
+	s->m_sxx = calloc(p->nch * s->nb, sizeof(double));
+	s->m_sxf = calloc(p->nch * s->nb, sizeof(double complex));
+	s->m_noise = calloc(p->nch, sizeof(double));
 	if (!s->in || !s->out || !s->fbuf || !s->w_resp || !s->w_force || !s->sxx || !s->sxf ||
-	    !s->noise)
+	    !s->noise || !s->m_sxx || !s->m_sxf || !s->m_noise)
 		goto fail;
 	/* plan before filling the buffers: planning may scribble on them */
 	s->plan = fftw_plan_dft_r2c_1d((int)n, s->in, s->out, FFTW_ESTIMATE);
@@ -108,6 +118,9 @@ void spec_destroy(struct spec *s)
 	free(s->sxx);
 	free(s->sxf);
 	free(s->noise);
+	free(s->m_sxx);
+	free(s->m_sxf);
+	free(s->m_noise);
 	free(s);
 }
 
@@ -117,6 +130,28 @@ void spec_reset(struct spec *s)
 	memset(s->sxf, 0, sizeof(double complex) * s->p.nch * s->nb);
 	memset(s->noise, 0, sizeof(double) * s->p.nch);
 	s->count = 0;
+	s->marked = false;
+}
+
+void spec_mark(struct spec *s)
+{
+	memcpy(s->m_sxx, s->sxx, sizeof(double) * s->p.nch * s->nb);
+	memcpy(s->m_sxf, s->sxf, sizeof(double complex) * s->p.nch * s->nb);
+	memcpy(s->m_noise, s->noise, sizeof(double) * s->p.nch);
+	s->m_count = s->count;
+	s->marked = true;
+}
+
+int spec_undo(struct spec *s)
+{
+	if (!s->marked)
+		return -ENOENT;
+	memcpy(s->sxx, s->m_sxx, sizeof(double) * s->p.nch * s->nb);
+	memcpy(s->sxf, s->m_sxf, sizeof(double complex) * s->p.nch * s->nb);
+	memcpy(s->noise, s->m_noise, sizeof(double) * s->p.nch);
+	s->count = s->m_count;
+	s->marked = false;
+	return 0;
 }
 
 /* Mean-removed variance of x[a, b). */

@@ -135,13 +135,28 @@ static const char schema_v5[] =
 	"ALTER TABLE runs ADD COLUMN operator TEXT;"
 	"ALTER TABLE runs ADD COLUMN notes TEXT;";
 
+/*
+ * Version 6: the discontinuities of a live stream (a lost device, a ring
+ * overrun), the raw recording of a session, and the automatic verdict an
+ * operator overrode (accept-last, reject-last).
+ */
+static const char schema_v6[] =
+	"CREATE TABLE gaps ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" idx INTEGER NOT NULL,"
+	" sample_index INTEGER NOT NULL,"
+	" kind TEXT NOT NULL CHECK (kind IN ('device_lost', 'overrun')),"
+	" PRIMARY KEY (run_id, idx)) STRICT;"
+	"ALTER TABLE runs ADD COLUMN recording TEXT;"
+	"ALTER TABLE hits ADD COLUMN overrode TEXT;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
-							       schema_v4, schema_v5 };
+							       schema_v4, schema_v5, schema_v6 };
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
-	Q_PRED_INS, Q_REC_INS,
+	Q_PRED_INS, Q_REC_INS, Q_GAP_INS,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
 	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
 };
@@ -149,21 +164,22 @@ enum {
 static const char *const sql[Q_COUNT] = {
 	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
 		      " sample_rate, block, frames, window, exp_decay_per_s, force_window_s,"
-		      " averages_target, accepted, rejected, config, program_version, operator, notes)"
-		      " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?)",
+		      " averages_target, accepted, rejected, config, program_version, operator, notes,"
+		      " recording) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?)",
 	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
-	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?)",
+	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?,?)",
 	[Q_HITCH_INS] = "INSERT INTO hit_channels VALUES (?,?,?,?)",
 	[Q_SPEC_INS] = "INSERT INTO spectra (run_id, channel, quantity, df_hz, unit) VALUES (?,?,?,?,?)",
 	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
 	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
 	[Q_PRED_INS] = "INSERT INTO predictions VALUES (?,?,?,?,?,?)",
 	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
+	[Q_GAP_INS] = "INSERT INTO gaps VALUES (?,?,?,?)",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
-		 "ifnull(notes, '')"
+		 "ifnull(notes, ''), ifnull(recording, '')"
 	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs"
 		      " WHERE (?1 IS NULL OR wheel = ?1) AND (?2 IS NULL OR started_at >= ?2)"
 		      " AND (?3 IS NULL OR started_at <= ?3) AND (?4 IS NULL OR instr(source, ?4) > 0)"
@@ -173,7 +189,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
 		       " noise_floor FROM channels WHERE run_id = ? ORDER BY position",
 	[Q_HIT_SEL] = "SELECT idx, sample_index, time_s, status = 'accepted', reason,"
-		      " double_hit_ratio FROM hits WHERE run_id = ? ORDER BY idx",
+		      " double_hit_ratio, overrode FROM hits WHERE run_id = ? ORDER BY idx",
 	[Q_PEAK_SEL] = "SELECT p.channel, p.kind = 'antiresonance', p.frequency_hz, p.level_db,"
 		       " p.damping_ratio, p.coherence, p.prominence_db FROM peaks p JOIN channels c"
 		       " ON c.run_id = p.run_id AND c.name = p.channel"
@@ -423,6 +439,8 @@ int store_begin_run(struct store *st, struct store_run *r)
 		sqlite3_bind_text(q, 15, r->operator_, -1, SQLITE_STATIC);
 	if (r->notes[0])
 		sqlite3_bind_text(q, 16, r->notes, -1, SQLITE_STATIC);
+	if (r->recording[0])
+		sqlite3_bind_text(q, 17, r->recording, -1, SQLITE_STATIC);
 	if ((rc = step_done(st, q, "cannot store the run")) < 0) {
 		store_abort_run(st);
 		return rc;
@@ -460,6 +478,8 @@ int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
 	if (h->reason)
 		sqlite3_bind_text(q, 6, h->reason, -1, SQLITE_STATIC);
 	bind_real_or_null(q, 7, h->double_hit_ratio);
+	if (h->overrode)
+		sqlite3_bind_text(q, 8, h->overrode, -1, SQLITE_STATIC);
 	if ((rc = step_done(st, q, "cannot store a hit")) < 0 || h->peak == NULL)
 		return rc;
 	q = st->q[Q_HITCH_INS];
@@ -553,6 +573,17 @@ int store_add_record(struct store *st, int64_t run, int hit, int position, int64
 	return step_done(st, q, "cannot store a hit record");
 }
 
+int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, const char *kind)
+{
+	sqlite3_stmt *q = st->q[Q_GAP_INS];
+
+	sqlite3_bind_int64(q, 1, run);
+	sqlite3_bind_int(q, 2, idx);
+	sqlite3_bind_int64(q, 3, sample_index);
+	sqlite3_bind_text(q, 4, kind, -1, SQLITE_STATIC);
+	return step_done(st, q, "cannot store a gap");
+}
+
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected)
 {
 	sqlite3_stmt *q = st->q[Q_RUN_FIN];
@@ -613,6 +644,7 @@ static void read_run(sqlite3_stmt *q, struct store_run *r)
 	text_col(q, 15, r->program_version, sizeof(r->program_version));
 	text_col(q, 16, r->operator_, sizeof(r->operator_));
 	text_col(q, 17, r->notes, sizeof(r->notes));
+	text_col(q, 18, r->recording, sizeof(r->recording));
 }
 
 /* Finish a read loop: reset, and map the last step code. */
@@ -703,7 +735,7 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 {
 	sqlite3_stmt *q = st->q[Q_HIT_SEL];
 	int rc, stop = 0;
-	char reason[32];
+	char reason[32], overrode[32];
 
 	sqlite3_bind_int64(q, 1, run);
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
@@ -716,6 +748,8 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 		text_col(q, 4, reason, sizeof(reason));
 		h.reason = sqlite3_column_type(q, 4) == SQLITE_NULL ? NULL : reason;
 		h.double_hit_ratio = real_col(q, 5);
+		text_col(q, 6, overrode, sizeof(overrode));
+		h.overrode = sqlite3_column_type(q, 6) == SQLITE_NULL ? NULL : overrode;
 		stop = cb(ctx, &h);
 	}
 	return read_end(st, q, rc, stop);

@@ -2,6 +2,8 @@
 """fake_iiod.py - a loopback IIO device that speaks libiio 0.24's iiod protocol.
 
     fake_iiod.py --channels N --data FILE [--format le|be] [--rates LIST]
+                 [--scale MV] [--realtime] [--loop] [--drop-at FRAME [--down SECS]]
+                 [--stall-at FRAME --stall-for SECS]
 
 Serves one device, "cf_axi_adc" (an NI-9234-like 24-bit ADC), with input
 channels voltage0..N-1, on 127.0.0.1 at an ephemeral port, which it prints
@@ -12,12 +14,21 @@ through READBUF, in the scan format le:s24/32>>0 (or be:s24/32>>8 with
 stalled device). sampling_frequency rounds a write to the nearest rate of
 --rates and reads back what it chose. Written from the protocol description
 (legacy ASCII iiod protocol); it binds 127.0.0.1 only.
+
+--realtime paces the stream at the sample rate, as a device does (after an
+outage it goes on from the frame it had reached); --loop starts the data
+again after its last frame, for as long as it is read. Faults, each once:
+--drop-at closes the connection in the middle of the buffer that holds that
+frame (whose frames are lost), then refuses connections for --down seconds,
+as a restarting iiod does; --stall-at stops answering, in the buffer that
+holds that frame, for --stall-for seconds (the buffer is lost).
 """
 import argparse
 import socket
 import struct
 import sys
 import threading
+import time
 
 DTD = ('<!DOCTYPE context ['
        '<!ELEMENT context (device | context-attribute)*>'
@@ -39,11 +50,18 @@ DTD = ('<!DOCTYPE context ['
        '<!ATTLIST buffer-attribute name CDATA #REQUIRED>'
        ']>')
 
-SCALE = "0.000596046"   # mV per LSB: 5 V full scale over 2^23 (as text, exactly what is read)
+SCALE = "0.00059604644775390625"   # mV per LSB: 5 V over 2^23, exact in binary
 
 
 class Device:
-    def __init__(self, nch, data, fmt, rates):
+    def __init__(self, nch, data, fmt, rates, a):
+        self.scale = a.scale
+        self.realtime = a.realtime
+        self.loop = a.loop
+        self.drop_at, self.down = a.drop_at, a.down
+        self.stall_at, self.stall_for = a.stall_at, a.stall_for
+        self.next_due = None          # realtime: when the next buffer is due
+        self.restart = threading.Event()
         self.nch = nch
         self.data = data
         self.pos = 0                      # bytes of data streamed
@@ -60,7 +78,7 @@ class Device:
             '<attribute name="scale" filename="in_voltage%d_scale" />'
             '<attribute name="offset" filename="in_voltage%d_offset" />'
             '<attribute name="raw" filename="in_voltage%d_raw" />'
-            '</channel>' % (i, i, fmt, SCALE, i, i, i) for i in range(self.nch))
+            '</channel>' % (i, i, fmt, self.scale, i, i, i) for i in range(self.nch))
         return ('<?xml version="1.0" encoding="utf-8"?>' + DTD +
                 '<context name="network" version-major="0" version-minor="24" '
                 'version-git="fake000" description="impactd test device">'
@@ -70,11 +88,36 @@ class Device:
                 'filename="sampling_frequency_available" />'
                 '</device></context>')
 
+    def fault(self, nbytes):
+        """The fault in the next nbytes of the stream: "drop", "stall" or None (once each)."""
+        first = self.pos // (4 * self.nch)
+        last = (self.pos + nbytes) // (4 * self.nch)
+        if self.drop_at is not None and first <= self.drop_at < last:
+            self.drop_at = None
+            return "drop"
+        if self.stall_at is not None and first <= self.stall_at < last:
+            self.stall_at = None
+            return "stall"
+        return None
+
+    def pace(self, nbytes):
+        """Realtime: wait until nbytes more of the stream have been sampled."""
+        if not self.realtime:
+            return
+        now = time.monotonic()
+        if self.next_due is None or self.next_due < now - 0.5:
+            self.next_due = now           # the start, or after an outage
+        time.sleep(max(0.0, self.next_due - now))
+        self.next_due += nbytes / (4 * self.nch) / self.rate
+
     def frames(self, nbytes):
         """nbytes of samples in the device's scan format, or fewer at the end."""
         with self.lock:
             raw = self.data[self.pos:self.pos + nbytes]
             self.pos += len(raw)
+            while self.loop and len(raw) < nbytes:      # wrap around
+                self.pos = nbytes - len(raw)
+                raw += self.data[:self.pos]
         if self.fmt == "le":
             return raw
         out = bytearray()
@@ -114,7 +157,7 @@ def serve(conn, dev):
             elif cmd == "READ":
                 attr = words[-1]
                 if len(words) == 5 and words[2] == "INPUT":
-                    value(SCALE if attr == "scale" else "0" if attr == "offset" else "0")
+                    value(dev.scale if attr == "scale" else "0" if attr == "offset" else "0")
                 elif attr == "sampling_frequency":
                     value(str(dev.rate))
                 elif attr == "sampling_frequency_available":
@@ -132,10 +175,21 @@ def serve(conn, dev):
                 reply("0\n")
             elif cmd == "READBUF":
                 n = int(words[2])
+                with dev.lock:
+                    fault = dev.fault(n)
+                dev.pace(n)
                 data = dev.frames(n)
                 if not data:
                     threading.Event().wait()        # the end of the data: stall
                 mask = (1 << dev.nch) - 1
+                if fault == "drop":                 # half a buffer, then gone
+                    reply(b"%d\n%08x\n" % (len(data), mask) + data[:len(data) // 2])
+                    conn.shutdown(socket.SHUT_RDWR)
+                    dev.restart.set()
+                    return
+                if fault == "stall":
+                    time.sleep(dev.stall_for)
+                    return
                 reply(b"%d\n%08x\n" % (len(data), mask) + data)
             elif cmd in ("CLOSE", "GETTRIG", "SETTRIG", "SET"):
                 reply("0\n")
@@ -155,18 +209,37 @@ def main():
     ap.add_argument("--data", required=True)
     ap.add_argument("--format", choices=["le", "be"], default="le")
     ap.add_argument("--rates", default="1652 12800 25600 51200")
+    ap.add_argument("--scale", default=SCALE)
+    ap.add_argument("--realtime", action="store_true")
+    ap.add_argument("--loop", action="store_true")
+    ap.add_argument("--drop-at", type=int)
+    ap.add_argument("--down", type=float, default=0.0)
+    ap.add_argument("--stall-at", type=int)
+    ap.add_argument("--stall-for", type=float, default=3.0)
     a = ap.parse_args()
     with open(a.data, "rb") as fh:
         data = fh.read()
-    dev = Device(a.channels, data, a.format, [int(r) for r in a.rates.split()])
-    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(4)
-    print(srv.getsockname()[1], flush=True)
+    dev = Device(a.channels, data, a.format, [int(r) for r in a.rates.split()], a)
+    port = 0
     while True:
-        conn, _ = srv.accept()
-        threading.Thread(target=serve, args=(conn, dev), daemon=True).start()
+        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        srv.bind(("127.0.0.1", port))
+        srv.listen(4)
+        srv.settimeout(0.05)
+        if port == 0:
+            port = srv.getsockname()[1]
+            print(port, flush=True)
+        while not dev.restart.is_set():
+            try:
+                conn, _ = srv.accept()
+            except socket.timeout:
+                continue
+            conn.settimeout(None)
+            threading.Thread(target=serve, args=(conn, dev), daemon=True).start()
+        srv.close()                         # a restart: nobody listens for a while
+        time.sleep(dev.down)
+        dev.restart.clear()
 
 
 if __name__ == "__main__":

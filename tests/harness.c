@@ -12,7 +12,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <poll.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -87,6 +90,97 @@ int h_spawn(char *const argv[], const char *out_path, const char *err_path, cons
 	if (rc != 0)
 		fail_msg("spawn %s: %s", argv[0], strerror(rc));
 	return (int)pid;
+}
+
+int h_ctl_connect(const char *path, const char *req)
+{
+	struct sockaddr_un sa = { .sun_family = AF_UNIX };
+	int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+	size_t n = strlen(req);
+
+	if (strlen(path) >= sizeof(sa.sun_path))
+		fail_msg("%s: socket path too long", path);
+	memcpy(sa.sun_path, path, strlen(path) + 1);
+	if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof(sa)) != 0)
+		fail_msg("%s: cannot connect: %s", path, strerror(errno));
+	if (send(fd, req, n, MSG_NOSIGNAL) != (ssize_t)n)
+		fail_msg("%s: cannot send: %s", path, strerror(errno));
+	return fd;
+}
+
+const char *h_next_line(int fd, char *buf, size_t len, int timeout_ms)
+{
+	size_t n = 0;
+
+	while (n + 1 < len) {
+		struct pollfd p = { .fd = fd, .events = POLLIN };
+
+		if (poll(&p, 1, timeout_ms) <= 0 || recv(fd, buf + n, 1, 0) != 1)
+			break;
+		if (buf[n] == '\n') {
+			buf[n] = '\0';
+			return buf;
+		}
+		n++;
+	}
+	buf[0] = '\0';
+	return buf;
+}
+
+void h_wait_line(int fd, const char *needle, int timeout_ms)
+{
+	char buf[2048];
+
+	for (;;) {
+		const char *l = h_next_line(fd, buf, sizeof(buf), timeout_ms);
+
+		if (l[0] == '\0')
+			fail_msg("no line with '%s'", needle);
+		if (strstr(l, needle))
+			return;
+	}
+}
+
+int h_sim_start(const char *data_path, int nch, char *const *extra, int *port)
+{
+	char nchs[8], py[1024], line[32] = "";
+	char *argv[32] = { "/usr/bin/python3", py, "--channels", nchs, "--data", (char *)data_path };
+	posix_spawn_file_actions_t fa;
+	pid_t pid;
+	int fd[2], n = 6;
+	FILE *f;
+
+	for (int i = 0; extra && extra[i] && n < 31; i++)
+		argv[n++] = extra[i];
+	argv[n] = NULL;
+	snprintf(py, sizeof(py), "%s/tests/fake_iiod.py", SRC_DIR);
+	snprintf(nchs, sizeof(nchs), "%d", nch);
+	if (pipe(fd) != 0)
+		fail_msg("pipe: %s", strerror(errno));
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+	posix_spawn_file_actions_addclose(&fa, fd[0]);
+	posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0)
+		fail_msg("cannot start %s", py);
+	posix_spawn_file_actions_destroy(&fa);
+	close(fd[1]);
+	f = fdopen(fd[0], "r");
+	if (f == NULL || fgets(line, sizeof(line), f) == NULL)
+		fail_msg("the simulator did not start");
+	fclose(f);
+	*port = atoi(line);
+	if (*port <= 0)
+		fail_msg("the simulator printed no port");
+	return (int)pid;
+}
+
+void h_sim_stop(int pid)
+{
+	if (pid > 0) {
+		kill(pid, SIGTERM);
+		waitpid(pid, NULL, 0);
+	}
 }
 
 void h_kill(int pid)

@@ -65,6 +65,23 @@ void h_stderr_begin(void);
 /* Returns the captured text (static buffer, valid until the next begin). */
 const char *h_stderr_end(void);
 
+/* ---- the daemon's control socket, and the iio simulator ------------------ */
+
+/* Connect to the daemon's socket at path and send req (one JSON line); returns the fd. */
+int h_ctl_connect(const char *path, const char *req);
+/* The next line from fd within timeout_ms, newline removed, in buf [size: len]; "" on timeout. */
+const char *h_next_line(int fd, char *buf, size_t len, int timeout_ms);
+/* Skip lines of fd until one contains needle (each within timeout_ms); fails otherwise. */
+void h_wait_line(int fd, const char *needle, int timeout_ms);
+/*
+ * Start tests/fake_iiod.py streaming the interleaved int32 counts of
+ * data_path (nch per frame), with extra options (NULL-terminated, may be
+ * NULL). *port: where it listens on 127.0.0.1. Returns its pid.
+ */
+int h_sim_start(const char *data_path, int nch, char *const *extra, int *port);
+/* Stop the simulator started by h_sim_start. */
+void h_sim_stop(int pid);
+
 /* ---- fixture truth ---------------------------------------------------- */
 
 #define H_MAXM 32

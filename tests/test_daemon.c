@@ -130,7 +130,7 @@ static void test_daemon_lifecycle(void **state)
 	assert_non_null(strstr(err, "no session is running"));
 	free(out), free(err);
 	assert_int_equal(ctl(&out, &err, "accept-last", NULL, NULL), 1);
-	assert_non_null(strstr(err, "accept-last: overriding a verdict is not available"));
+	assert_non_null(strstr(err, "no session is running"));
 	free(out), free(err);
 	assert_int_equal(ctl(&out, &err, "start", NULL, NULL), 2);
 	assert_non_null(strstr(err, "start needs --wheel ID"));

@@ -12,17 +12,14 @@
 #include "drv.h"
 
 #include <errno.h>
-#include <fcntl.h>
 #include <signal.h>
 #include <sndfile.h>
-#include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
-
-extern char **environ;
 
 #define FRAMES 20000
 
@@ -30,7 +27,7 @@ static const char *dir;
 static int32_t raw[FRAMES * 4];
 
 struct sim {
-	pid_t pid;
+	int pid;
 	int port;
 };
 
@@ -67,47 +64,34 @@ static int teardown(void **state)
 	return 0;
 }
 
-static struct sim start_sim(int nch, const char *fmt, int frames)
+/* extra: more options for the simulator (faults), NULL-terminated; may be NULL */
+static struct sim start_sim_with(int nch, const char *fmt, int frames, char *const *extra)
 {
-	char data[600], nchs[8], py[1024];
-	char *argv[] = { "/usr/bin/python3", py, "--channels", nchs, "--data", data, "--format",
-			 (char *)fmt, NULL };
-	posix_spawn_file_actions_t fa;
+	char data[600], *argv[24] = { "--format", (char *)fmt };
 	struct sim s = { 0, 0 };
-	int fd[2];
-	char line[32] = "";
 	FILE *f;
+	int n = 2;
 
-	snprintf(py, sizeof(py), "%s/../tests/fake_iiod.py", FIXTURE_DIR);
-	snprintf(nchs, sizeof(nchs), "%d", nch);
+	for (int i = 0; extra && extra[i] && n < 23; i++)
+		argv[n++] = extra[i];
+	argv[n] = NULL;
 	snprintf(data, sizeof(data), "%s/raw%d.bin", dir, nch);
 	f = fopen(data, "wb");
 	assert_non_null(f);
 	assert_int_equal(fwrite(raw, sizeof(int32_t), (size_t)(frames * nch), f), (size_t)(frames * nch));
 	fclose(f);
-	assert_int_equal(pipe(fd), 0);
-	posix_spawn_file_actions_init(&fa);
-	posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
-	posix_spawn_file_actions_addclose(&fa, fd[0]);
-	if (posix_spawn(&s.pid, argv[0], &fa, NULL, argv, environ) != 0)
-		fail_msg("cannot start %s", py);
-	posix_spawn_file_actions_destroy(&fa);
-	close(fd[1]);
-	f = fdopen(fd[0], "r");
-	if (fgets(line, sizeof(line), f) == NULL)
-		fail_msg("the simulator did not start");
-	fclose(f);
-	s.port = atoi(line);
-	assert_true(s.port > 0);
+	s.pid = h_sim_start(data, nch, argv, &s.port);
 	return s;
+}
+
+static struct sim start_sim(int nch, const char *fmt, int frames)
+{
+	return start_sim_with(nch, fmt, frames, NULL);
 }
 
 static void stop_sim(struct sim s)
 {
-	int st;
-
-	kill(s.pid, SIGTERM);
-	waitpid(s.pid, &st, 0);
+	h_sim_stop(s.pid);
 }
 
 static void make_cfg(struct cfg *c, int port, int nch, double rate)
@@ -149,8 +133,9 @@ static void stream_and_check(int nch, const char *fmt)
 		for (ssize_t k = 0; k < n; k++)
 			for (int ch = 0; ch < nch; ch++) {
 				int32_t r = raw[(size_t)(got + k) * (size_t)nch + (size_t)c.ch[ch].index];
-				float want = (float)((double)r * (0.000596046 / 1000.0 *
-							  cfg_channel_units_per_volt(&c.ch[ch])));
+				/* volts = count * scale [mV] / 1000, as float, times units per volt */
+				float want = (float)((double)r * (0.00059604644775390625 / 1000.0)) *
+					     (float)cfg_channel_units_per_volt(&c.ch[ch]);
 
 				if (memcmp(&frames[k * nch + ch], &want, sizeof(float)) != 0)
 					fail_msg("%s, %d channels: frame %d channel %d: %.9g, expected %.9g",
@@ -239,6 +224,102 @@ static void test_rate_the_device_cannot_do(void **s)
 	assert_true(rc < 0);
 }
 
+/* The first of n frames that differs from the counts from frame `first` on, or -1. */
+static int first_wrong(const struct cfg *c, const float *frames, ssize_t n, int first)
+{
+	for (ssize_t k = 0; k < n; k++)
+		for (size_t ch = 0; ch < c->nch; ch++) {
+			int32_t r = raw[(size_t)(first + k) * c->nch + (size_t)c->ch[ch].index];
+			float want = (float)((double)r * (0.00059604644775390625 / 1000.0)) *
+				     (float)cfg_channel_units_per_volt(&c->ch[ch]);
+
+			if (memcmp(&frames[(size_t)k * c->nch + ch], &want, sizeof(float)) != 0)
+				return first + (int)k;
+		}
+	return -1;
+}
+
+static double mono_s(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/*
+ * The device drops the connection in the buffer of frame 10000 and is
+ * down for 0.6 s (a restart), then stalls in the buffer of frame 20000 for longer
+ * than the timeout: each time the driver reports -ENOTCONN, reconnects by
+ * itself, applies the rate again, and the stream resumes bit-exact with
+ * the frames after the lost buffer (4096 frames each: 8192..12287 and
+ * 16384..20479).
+ */
+static void test_drop_restart_stall(void **s)
+{
+	static struct cfg c;
+	static float frames[4096 * 2];
+	char *faults[] = { "--drop-at", "10000", "--down", "0.6", "--stall-at", "20000",
+			   "--stall-for", "3", NULL };
+	struct sim sim = start_sim_with(2, "le", 40000, faults);
+	struct drv *d;
+	int next = 0, losses = 0, wrong = -1;
+	ssize_t bad_read = 0;
+	double t_last = mono_s(), outage[2] = { 0, 0 };
+	bool lost = false;
+	const int32_t *counts;
+	const char *err;
+
+	(void)s;
+	make_cfg(&c, sim.port, 2, 51200);
+	assert_int_equal(drv_open(&d, &c, false), 0);
+	assert_int_equal(drv_start(d), 0);
+	h_stderr_begin();	/* the loop only records: cmocka's messages go to stderr */
+	while (next < 24576 && wrong < 0 && losses <= 2) {
+		ssize_t n = drv_read(d, frames, 4096);
+
+		if (n == -ENOTCONN) {
+			lost = true;
+			continue;
+		}
+		if (n <= 0) {
+			bad_read = n;
+			break;
+		}
+		if (lost) {	/* the frames after a lost buffer */
+			if (losses < 2)
+				outage[losses] = mono_s() - t_last;	/* no data for this long */
+			next = losses == 0 ? 12288 : 20480;
+			losses++;
+			lost = false;
+		}
+		wrong = first_wrong(&c, frames, n, next);
+		counts = drv_get_raw(d);	/* the counts as delivered */
+		for (ssize_t k = 0; k < n && wrong < 0; k++)
+			if (counts == NULL || counts[2 * k] != raw[(size_t)(next + k) * 2 + 1])
+				wrong = next + (int)k;
+		next += (int)n;
+		t_last = mono_s();
+		if (next > (losses == 0 ? 8192 : losses == 1 ? 16384 : 40000))
+			wrong = next;	/* a lost buffer was delivered */
+	}
+	err = h_stderr_end();
+	if (wrong >= 0 || bad_read)
+		fail_msg("frame %d wrong, or a read returned %zd; the log:\n%s", wrong, bad_read, err);
+	if (strstr(err, "device lost") == NULL || strstr(err, "reconnected") == NULL)
+		fail_msg("the log does not tell the loss and the reconnection:\n%s", err);
+	print_message("outages: %.2f s, %.2f s\n", outage[0], outage[1]);
+	assert_int_equal(losses, 2);
+	assert_true(outage[0] >= 0.6);		/* refused while the device restarted */
+	assert_true(outage[0] < 0.6 + 2.5);	/* capped backoff: no long wait after it is back */
+	assert_true(outage[1] >= 1.9);		/* the stall is found by the 2 s timeout */
+	assert_true(outage[1] < 2.0 + 2.5);
+	assert_near(drv_get_rate(d), 51200, 0);
+	drv_stop(d);
+	drv_close(d);
+	stop_sim(sim);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -246,6 +327,7 @@ int main(void)
 		cmocka_unit_test(test_four_channels),
 		cmocka_unit_test(test_big_endian_shifted),
 		cmocka_unit_test(test_rate_the_device_cannot_do),
+		cmocka_unit_test(test_drop_restart_stall),
 	};
 
 	return cmocka_run_group_tests_name("iio", tests, setup, teardown);

@@ -9,16 +9,16 @@
  */
 #include "harness.h"
 
+#include "cfg.h"
+#include "spec.h"
+
 #include <errno.h>
-#include <poll.h>
 #include <signal.h>
 #include <sqlite3.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/socket.h>
-#include <sys/un.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -47,49 +47,7 @@ static int ctl(char **out, char **err, char *const args[])
 
 static int watcher(void)
 {
-	struct sockaddr_un sa = { .sun_family = AF_UNIX };
-	int fd = socket(AF_UNIX, SOCK_STREAM, 0);
-	static const char req[] = "{\"v\":1,\"cmd\":\"watch\"}\n";
-
-	memcpy(sa.sun_path, sock, strlen(sock) + 1);
-	assert_int_equal(connect(fd, (struct sockaddr *)&sa, sizeof(sa)), 0);
-	assert_int_equal(send(fd, req, sizeof(req) - 1, MSG_NOSIGNAL), (ssize_t)sizeof(req) - 1);
-	return fd;
-}
-
-/* the next line from fd within timeout_ms, newline removed; "" on timeout */
-static const char *next_line(int fd, char *buf, size_t len, int timeout_ms)
-{
-	size_t n = 0;
-
-	while (n + 1 < len) {
-		struct pollfd p = { .fd = fd, .events = POLLIN };
-
-		if (poll(&p, 1, timeout_ms) <= 0 || recv(fd, buf + n, 1, 0) != 1)
-			break;
-		if (buf[n] == '\n') {
-			buf[n] = '\0';
-			return buf;
-		}
-		n++;
-	}
-	buf[0] = '\0';
-	return buf;
-}
-
-/* skip lines until one contains needle (within timeout_ms each); fails otherwise */
-static void wait_for(int fd, const char *needle, int timeout_ms)
-{
-	char buf[2048];
-
-	for (;;) {
-		const char *l = next_line(fd, buf, sizeof(buf), timeout_ms);
-
-		if (l[0] == '\0')
-			fail_msg("no line with '%s'", needle);
-		if (strstr(l, needle))
-			return;
-	}
+	return h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
 }
 
 static long long count(const char *sql)
@@ -173,7 +131,7 @@ static void test_session_completes_like_replay(void **state)
 		}
 	}
 	w = watcher();
-	assert_string_equal(next_line(w, buf, sizeof(buf), 5000), "{\"v\":1,\"ok\":true,\"watching\":true}");
+	assert_string_equal(h_next_line(w, buf, sizeof(buf), 5000), "{\"v\":1,\"ok\":true,\"watching\":true}");
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-S", "--averages", "3",
 						    "--operator", "ann", "--notes", "axle 2, \"left\"", NULL }), 0);
 	assert_string_equal(out, "{\"v\":1,\"ok\":true,\"state\":\"armed\",\"wheel\":\"W-S\",\"target\":3}\n");
@@ -197,7 +155,7 @@ static void test_session_completes_like_replay(void **state)
 		};
 
 		while (!stored) {
-			const char *l = next_line(w, buf, sizeof(buf), 20000);
+			const char *l = h_next_line(w, buf, sizeof(buf), 20000);
 
 			assert_true(l[0] != '\0');	/* a line within 20 s */
 			if (strstr(l, "\"event\":\"hit\"")) {
@@ -241,7 +199,7 @@ static void test_session_completes_like_replay(void **state)
 	/* stop mid-session: stored, its id in the reply */
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-U", NULL }), 0);
 	free(out), free(err);
-	wait_for(w, "\"event\":\"hit\",\"index\":1,", 20000);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":1,", 20000);
 	assert_int_equal(ctl(&out, &err, (char *[]){ "stop", NULL }), 0);
 	assert_string_equal(out, "{\"v\":1,\"ok\":true,\"run_id\":2}\n");
 	free(out), free(err);
@@ -254,9 +212,9 @@ static void test_session_completes_like_replay(void **state)
 	/* SIGTERM mid-session: store_on_term = on (the default) keeps it */
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-W", NULL }), 0);
 	free(out), free(err);
-	wait_for(w, "{\"v\":1,\"event\":\"stored\",\"run_id\":2}", 5000);
-	wait_for(w, "{\"v\":1,\"event\":\"discarded\"}", 5000);
-	wait_for(w, "\"event\":\"hit\",\"index\":1,", 20000);
+	h_wait_line(w, "{\"v\":1,\"event\":\"stored\",\"run_id\":2}", 5000);
+	h_wait_line(w, "{\"v\":1,\"event\":\"discarded\"}", 5000);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":1,", 20000);
 	assert_int_equal(kill(pid, SIGTERM), 0);
 	assert_int_equal(waitpid(pid, &status, 0), pid);
 	pid = 0;
@@ -321,10 +279,168 @@ static void test_session_completes_like_replay(void **state)
 				     " FROM runs WHERE id = ?", 1, 4), 1);
 }
 
+/*
+ * The averaged radial spectrum of run `run` equals spec's average of the
+ * stored records of hits in `hits` (computed here, in this order), bit for
+ * bit: nothing of a hit the operator rejected is left in it.
+ */
+static void spectrum_is_average_of(long long run, const int *hits, int nhits)
+{
+	static struct cfg c;
+	struct spec *sp;
+	struct spec_params p;
+	static float rec[2 * 32768];
+	static double amp[16385];
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	int bins = 0;
+
+	assert_int_equal(cfg_load(&c, conf), 0);
+	p = (struct spec_params){ .nfft = c.an.block, .rate = c.acq.sample_rate, .nch = 2,
+				  .force_ch = -1, .pre = (size_t)llround(c.trig.pretrigger * c.acq.sample_rate),
+				  .window = SPEC_WIN_EXP, .exp_end = c.an.exp_end };
+	assert_int_equal(c.an.block, 32768);
+	assert_int_equal(spec_create(&sp, &p), 0);
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(d, "SELECT samples FROM hit_records WHERE run_id = ?"
+					    " AND hit_idx = ? AND position = ?", -1, &q, NULL), SQLITE_OK);
+	for (int i = 0; i < nhits; i++) {
+		for (int ch = 0; ch < 2; ch++) {
+			sqlite3_bind_int64(q, 1, run);
+			sqlite3_bind_int(q, 2, hits[i]);
+			sqlite3_bind_int(q, 3, ch);
+			assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+			assert_int_equal(sqlite3_column_bytes(q, 0), 32768 * 4);
+			memcpy(rec + ch * 32768, sqlite3_column_blob(q, 0), 32768 * 4);
+			sqlite3_reset(q);
+		}
+		spec_add(sp, rec);
+	}
+	sqlite3_finalize(q);
+	assert_int_equal(spec_get_amplitude(sp, 0, amp), 0);
+	assert_int_equal(sqlite3_prepare_v2(d, "SELECT b.bin, b.magnitude FROM spectra s JOIN spectrum_bins b"
+					    " ON b.spectrum_id = s.id WHERE s.run_id = ? AND s.channel = 'radial'"
+					    " AND s.quantity = 'acceleration_spectrum' ORDER BY b.bin", -1, &q, NULL),
+			 SQLITE_OK);
+	sqlite3_bind_int64(q, 1, run);
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		int k = sqlite3_column_int(q, 0);
+		double m = sqlite3_column_double(q, 1);
+
+		if (memcmp(&m, &amp[k], sizeof(m)) != 0)
+			fail_msg("bin %d: stored %.17g, average of the hits %.17g", k, m, amp[k]);
+		bins++;
+	}
+	assert_int_equal(bins, 16385);
+	sqlite3_finalize(q);
+	sqlite3_close(d);
+	spec_destroy(sp);
+}
+
+/* reply of one request, first line */
+static char *ask(const char *cmd)
+{
+	char *out, *err;
+
+	ctl(&out, &err, (char *[]){ (char *)cmd, NULL });
+	if (out[0] == '\0') {	/* an error: the message is on stderr */
+		free(out);
+		return err;
+	}
+	free(err);
+	return out;
+}
+
+/*
+ * The technician overrides verdicts: rejects hit 1 (accepted by QC), tries
+ * again (already rejected), accepts hit 3 (a double hit by QC); the session
+ * reaches its target of 3 with hit 4. The stored run says which verdicts
+ * were overridden, and its spectrum is the average of hits 2, 3 and 4 bit
+ * for bit.
+ */
+static void test_overrides(void **state)
+{
+	char buf[2048], *r, *e;
+	int w, status;
+
+	(void)state;
+	start_daemon();
+	w = watcher();
+	h_wait_line(w, "\"watching\":true", 5000);
+	r = ask("accept-last");
+	assert_non_null(strstr(r, "no session is running"));
+	free(r);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-O", "--averages", "3", NULL }), 0);
+	free(r), free(e);
+	r = ask("reject-last");
+	assert_non_null(strstr(r, "no hit yet in this session"));
+	free(r);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":1,", 20000);
+	r = ask("reject-last");
+	assert_string_equal(r, "{\"v\":1,\"ok\":true,\"index\":1,\"status\":\"rejected\"}\n");
+	free(r);
+	assert_string_equal(h_next_line(w, buf, sizeof(buf), 5000),
+			    "{\"v\":1,\"event\":\"override\",\"index\":1,\"status\":\"rejected\","
+			    "\"reason\":\"operator\",\"overrode\":\"accepted\",\"accepted\":0,"
+			    "\"rejected\":1,\"target\":3}");
+	r = ask("reject-last");
+	assert_non_null(strstr(r, "hit 1 is already rejected (operator)"));
+	free(r);
+	h_wait_line(w, "\"index\":2,\"time_s\":2.00", 20000);
+	h_wait_line(w, "\"index\":3,\"time_s\":3.50", 20000);
+	r = ask("accept-last");
+	assert_string_equal(r, "{\"v\":1,\"ok\":true,\"index\":3,\"status\":\"accepted\"}\n");
+	free(r);
+	assert_non_null(strstr(h_next_line(w, buf, sizeof(buf), 5000),
+			       "\"event\":\"override\",\"index\":3,\"status\":\"accepted\",\"reason\":null,"
+			       "\"overrode\":\"double_hit\",\"accepted\":2,\"rejected\":1"));
+	r = ask("status");
+	assert_non_null(strstr(r, "2/3 accepted, 1 rejected\nlast hit at 3.5"));
+	assert_non_null(strstr(r, " s: accepted\n"));
+	free(r);
+	h_wait_line(w, "\"index\":4,\"time_s\":5.00", 20000);
+	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	close(w);
+	assert_int_equal(kill(pid, SIGTERM), 0);
+	assert_int_equal(waitpid(pid, &status, 0), pid);
+	pid = 0;
+
+	{
+		long long run = count("SELECT max(id) FROM runs WHERE wheel = 'W-O'");
+		char sql[512];
+		static const int kept[] = { 2, 3, 4 };
+
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld AND ("
+			 "(idx = 1 AND status = 'rejected' AND reason = 'operator' AND overrode = 'accepted') OR"
+			 "(idx = 2 AND status = 'accepted' AND overrode IS NULL) OR"
+			 "(idx = 3 AND status = 'accepted' AND reason IS NULL AND overrode = 'double_hit') OR"
+			 "(idx = 4 AND status = 'accepted' AND overrode IS NULL))", run);
+		assert_int_equal(count(sql), 4);
+		snprintf(sql, sizeof(sql), "SELECT accepted * 10 + rejected FROM runs WHERE id = %lld", run);
+		assert_int_equal(count(sql), 31);
+		spectrum_is_average_of(run, kept, 3);
+		/* reprocessed with the same settings, the operator's verdicts stay */
+		{
+			char exe[512], id[24];
+			char *argv[] = { exe, "--db", db, "reprocess", id, NULL };
+
+			snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+			snprintf(id, sizeof(id), "%lld", run);
+			assert_int_equal(h_run(argv, NULL, NULL), 0);
+			assert_int_equal(h_same_rows(db, "SELECT idx, status, reason, overrode FROM hits"
+						     " WHERE run_id = ? ORDER BY idx", run, run + 1), 4);
+			assert_true(h_same_rows(db, "SELECT channel, quantity, frequency_hz, magnitude"
+						" FROM spectrum_lines WHERE run_id = ?"
+						" ORDER BY channel, quantity, frequency_hz", run, run + 1) > 30000);
+		}
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_session_completes_like_replay),
+		cmocka_unit_test(test_overrides),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);

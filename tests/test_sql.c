@@ -117,7 +117,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 5);
+	assert_int_equal(sqlite3_column_int(st, 0), 6);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
@@ -127,9 +127,9 @@ static void test_schema_identity(void **s)
 }
 
 /*
- * A database of schema 4 (made here by taking version 5's additions back
- * out of a new one): readers refuse it with a clear message, and the next
- * stored run migrates it to 5 in place, keeping what it held.
+ * A database of schema 4 (made here by taking the additions of versions 5
+ * and 6 back out of a new one): readers refuse it with a clear message, and
+ * the next stored run migrates it to 6 in place, keeping what it held.
  */
 static void test_migration_from_v4(void **s)
 {
@@ -146,7 +146,10 @@ static void test_migration_from_v4(void **s)
 	snprintf(db, sizeof(db), "%s", old);
 	assert_int_equal(replay("wheel_wear_0", "wheel_wear_0.flac", "W-OLD"), 0);
 	assert_int_equal(sqlite3_open(old, &d), SQLITE_OK);
-	assert_int_equal(sqlite3_exec(d, "ALTER TABLE runs DROP COLUMN notes;"
+	assert_int_equal(sqlite3_exec(d, "DROP TABLE gaps;"
+				      "ALTER TABLE hits DROP COLUMN overrode;"
+				      "ALTER TABLE runs DROP COLUMN recording;"
+				      "ALTER TABLE runs DROP COLUMN notes;"
 				      "ALTER TABLE runs DROP COLUMN operator;"
 				      "PRAGMA user_version = 4;", NULL, NULL, NULL), SQLITE_OK);
 	sqlite3_close(d);
@@ -154,12 +157,14 @@ static void test_migration_from_v4(void **s)
 
 	assert_int_equal(h_run(runs, out, err), 1);
 	text = h_slurp(err);
-	assert_non_null(strstr(text, "schema version 4 is older than this program's (5)"));
+	assert_non_null(strstr(text, "schema version 4 is older than this program's (6)"));
 	free(text);
 
 	assert_int_equal(replay("wheel_wear_1", "wheel_wear_1.flac", "W-NEW"), 0);
 	memcpy(db, saved, sizeof(saved));
-	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 5);
+	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 6);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM gaps"), 0);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE recording IS NULL"), 2);
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs"), 2);
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE id = 1 AND wheel = 'W-OLD'"), 1);
 	assert_true(h_sql_int(old, "SELECT count(*) FROM spectrum_bins JOIN spectra ON spectra.id = spectrum_id"

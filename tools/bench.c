@@ -19,6 +19,14 @@
  * measures and logs it: max <= 10 ms. And the CPU of a real-time-paced
  * replay of a 4-channel stream without a hit (armed and waiting; it decodes
  * FLAC too, which a live device spares): <= 5 % of one core.
+ *
+ * And no sample lost in a 10-minute session paced in real time: the daemon
+ * on the libiio driver, reading tests/fake_iiod.py, which streams the
+ * 4-channel minute in a loop at 51.2 kHz through the iiod protocol; after
+ * BENCH_LIVE_SECONDS (600) the session is stopped and stored. Met when the
+ * run holds no gap, status never showed an overrun or a lost device, the
+ * frames processed keep up with the wall clock, and every hit the loop
+ * holds was found.
  */
 #include <errno.h>
 #include <signal.h>
@@ -32,6 +40,7 @@
 #include <time.h>
 #include <unistd.h>
 #include <fcntl.h>
+#include <sndfile.h>
 #include <sqlite3.h>
 
 extern char **environ;
@@ -322,6 +331,187 @@ static int bench_store(const char *b, const char *db)
 	return ok;
 }
 
+/* One integer from the database at path (-1 when none). */
+static long long sql_int(const char *path, const char *sql)
+{
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	long long v = -1;
+
+	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
+	    sqlite3_prepare_v2(d, sql, -1, &q, NULL) == SQLITE_OK) {
+		if (sqlite3_step(q) == SQLITE_ROW)
+			v = sqlite3_column_int64(q, 0);
+		sqlite3_finalize(q);
+	}
+	sqlite3_close(d);
+	return v;
+}
+
+/* Start argv with its stdout into a pipe and stderr to err_path; *out: the pipe. */
+static pid_t spawn_piped(char *const argv[], const char *err_path, FILE **out)
+{
+	posix_spawn_file_actions_t fa;
+	pid_t pid;
+	int fd[2];
+
+	if (pipe(fd) != 0)
+		exit(1);
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_adddup2(&fa, fd[1], 1);
+	posix_spawn_file_actions_addclose(&fa, fd[0]);
+	posix_spawn_file_actions_addopen(&fa, 2, err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0) {
+		fprintf(stderr, "bench: cannot run %s\n", argv[0]);
+		exit(1);
+	}
+	posix_spawn_file_actions_destroy(&fa);
+	close(fd[1]);
+	*out = fdopen(fd[0], "r");
+	return pid;
+}
+
+/* impactctl --socket sock CMD [ARGS]; its reply line into buf [size: len]. */
+static void ctl(const char *b, const char *sock, char *const args[], char *buf, size_t len)
+{
+	char exe[512];
+	char *argv[12] = { exe, "--socket", (char *)sock, "--json" };
+	FILE *f;
+	pid_t pid;
+	int n = 4;
+
+	for (; args[n - 4] && n < 11; n++)
+		argv[n] = args[n - 4];
+	argv[n] = NULL;
+	snprintf(exe, sizeof(exe), "%s/impactctl", b);
+	pid = spawn_piped(argv, "/dev/null", &f);
+	buf[0] = '\0';
+	if (fgets(buf, (int)len, f) == NULL)
+		buf[0] = '\0';
+	fclose(f);
+	waitpid(pid, NULL, 0);
+}
+
+/* The 10-minute live session; returns 1 when no sample was lost. */
+static int bench_session(const char *b, const char *dir)
+{
+	char flac[600], counts[600], conf[600], iconf[600], db[600], sock[600], err[600], serr[600];
+	char py[600], exe[512], port[32] = "", buf[4096], line[512];
+	char *sim_argv[] = { "/usr/bin/python3", py, "--channels", "4", "--data", counts,
+			     "--realtime", "--loop", NULL };
+	double seconds = getenv("BENCH_LIVE_SECONDS") ? atof(getenv("BENCH_LIVE_SECONDS")) : 600;
+	long long frames, gaps, hits, expect;
+	int ok = 1, worst_overruns = 0, lost_seen = 0;
+	pid_t sim, daemon;
+	FILE *f, *in, *out;
+	struct rusage ru;
+	double t0, wall, cpu;
+	int st;
+
+	snprintf(flac, sizeof(flac), "%s/bench_4ch.flac", dir);
+	snprintf(counts, sizeof(counts), "%s/bench_4ch.counts", dir);
+	snprintf(conf, sizeof(conf), "%s/bench_4ch.conf", dir);
+	snprintf(iconf, sizeof(iconf), "%s/bench_iio.conf", dir);
+	snprintf(db, sizeof(db), "%s/session.db", dir);
+	snprintf(sock, sizeof(sock), "%s/session.sock", dir);
+	snprintf(err, sizeof(err), "%s/session.err", dir);
+	snprintf(serr, sizeof(serr), "%s/sim.err", dir);
+	snprintf(py, sizeof(py), "tests/fake_iiod.py");
+	snprintf(exe, sizeof(exe), "%s/impactd", b);
+	unlink(db);
+	{	/* the minute's counts, as the device streams them */
+		SF_INFO info = { 0 };
+		SNDFILE *sf = sf_open(flac, SFM_READ, &info);
+		int32_t v[4 * 1024];
+		sf_count_t n;
+
+		out = fopen(counts, "wb");
+		if (sf == NULL || out == NULL || info.channels != 4) {
+			fprintf(stderr, "bench: cannot convert %s\n", flac);
+			exit(1);
+		}
+		while ((n = sf_readf_int(sf, v, 1024)) > 0) {
+			for (sf_count_t k = 0; k < 4 * n; k++)
+				v[k] >>= 8;
+			fwrite(v, sizeof(int32_t), (size_t)(4 * n), out);
+		}
+		fclose(out);
+		sf_close(sf);
+	}
+	sim = spawn_piped(sim_argv, serr, &f);
+	if (fgets(port, sizeof(port), f) == NULL || atoi(port) <= 0) {
+		fprintf(stderr, "bench: the simulator did not start: see %s\n", serr);
+		exit(1);
+	}
+	fclose(f);
+	in = fopen(conf, "r");
+	out = fopen(iconf, "w");
+	while (in && out && fgets(line, sizeof(line), in)) {
+		fputs(line, out);
+		if (strncmp(line, "[acquisition]", 13) == 0)
+			fprintf(out, "driver = iio\nuri = ip:127.0.0.1:%d\ndevice = cf_axi_adc\n", atoi(port));
+	}
+	if (in == NULL || out == NULL)
+		exit(1);
+	fprintf(out, "[store]\ndb = %s\n", db);
+	fclose(in);
+	fclose(out);
+	{
+		char *d[] = { exe, "--config", iconf, "--socket", sock, NULL };
+		posix_spawn_file_actions_t fa;
+		struct stat sb;
+
+		unlink(sock);
+		posix_spawn_file_actions_init(&fa);
+		posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+		if (posix_spawn(&daemon, exe, &fa, NULL, d, environ) != 0)
+			exit(1);
+		posix_spawn_file_actions_destroy(&fa);
+		for (int i = 0; i < 200 && stat(sock, &sb) != 0; i++)
+			usleep(25000);
+	}
+	printf("bench: live session over iio, 4 ch 51.2 kHz paced in real time, %.0f s...\n", seconds);
+	fflush(stdout);
+	ctl(b, sock, (char *[]){ "start", "--wheel", "BENCH", "--averages", "0", NULL }, buf, sizeof(buf));
+	if (strstr(buf, "\"ok\":true") == NULL) {
+		fprintf(stderr, "bench: the session did not start: %s (see %s)\n", buf, err);
+		exit(1);
+	}
+	t0 = now();
+	while (now() - t0 < seconds) {
+		const char *p;
+
+		usleep(200000);
+		ctl(b, sock, (char *[]){ "status", NULL }, buf, sizeof(buf));
+		if ((p = strstr(buf, "\"overruns\":")) && atoi(p + 11) > worst_overruns)
+			worst_overruns = atoi(p + 11);
+		if (strstr(buf, "\"state\":\"device_lost\""))
+			lost_seen = 1;
+	}
+	ctl(b, sock, (char *[]){ "stop", NULL }, buf, sizeof(buf));
+	wall = now() - t0;
+	kill(daemon, SIGTERM);
+	while (wait4(daemon, &st, 0, &ru) < 0 && errno == EINTR)
+		;
+	kill(sim, SIGTERM);
+	waitpid(sim, NULL, 0);
+	cpu = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
+	      (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
+	frames = sql_int(db, "SELECT frames FROM runs WHERE wheel = 'BENCH'");
+	gaps = sql_int(db, "SELECT count(*) FROM gaps");
+	hits = sql_int(db, "SELECT count(*) FROM hits WHERE reason IS NOT 'truncated'");
+	expect = 29 * (frames / (60 * 51200));	/* 29 hits in each whole minute of the loop */
+	printf("bench: live session: %lld frames in %.1f s (%.1f frames/s, 51200 paced), gaps %lld, "
+	       "overruns %d, device lost %s, %lld hits (>= %lld), impactd %.2f %% of one core\n",
+	       frames, wall, (double)frames / wall, gaps, worst_overruns, lost_seen ? "yes" : "never",
+	       hits, expect, 100 * cpu / wall);
+	if (frames < 0 || gaps != 0 || worst_overruns || lost_seen || hits < expect ||
+	    (double)frames < 51200.0 * (wall - 1.0))
+		ok = 0;
+	printf("bench: no sample lost in the live session: %s\n", ok ? "yes" : "NO");
+	return ok;
+}
+
 int main(int argc, char **argv)
 {
 	const char *b = argc > 1 ? argv[1] : "build";
@@ -409,6 +599,8 @@ int main(int argc, char **argv)
 			ok = 0;
 	}
 	if (!bench_live(b, dir))
+		ok = 0;
+	if (!bench_session(b, dir))
 		ok = 0;
 	printf("bench: %s\n", ok ? "all targets met" : "TARGET MISSED");
 	return ok ? 0 : 1;

@@ -1,0 +1,388 @@
+/*
+ * test_live.c - live sessions end to end over the libiio driver: impactd
+ * in daemon mode reads tests/fake_iiod.py, which streams a generated
+ * fixture's counts as a 24-bit device paced in real time, through the real
+ * libiio client.
+ *
+ * 1. A clean session: hits arrive, status shows the progress, the session
+ *    completes at its target, and the stored run equals `impactd --replay`
+ *    of the same fixture, verdicts, records and spectra bit for bit. The
+ *    session's recording (record = on) replayed stores the same run again.
+ * 2. Faults: the device drops the connection inside the second hit's
+ *    record and is down for a second (a restart), then stalls inside the
+ *    seventh hit's record past the timeout. The daemon says device_lost,
+ *    reconnects, completes the session; the two hits across the gaps are
+ *    rejected as data_gap, the gaps are stored, and every accepted record is
+ *    one of the replay's records, bit for bit: nothing spliced was averaged.
+ */
+#include "harness.h"
+
+#include <errno.h>
+#include <signal.h>
+#include <sndfile.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#define FIX "wheel_2acc_51k2"
+
+static const char *dir;
+static char sock[256], db[256], counts[256], recdir[256];
+static int daemon_pid, sim_pid;
+
+/* The fixture's counts, as the device streams them: interleaved int32, 24-bit values. */
+static void write_counts(void)
+{
+	char path[1024];
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	FILE *out;
+	int32_t buf[2 * 1024];
+	sf_count_t n;
+
+	snprintf(path, sizeof(path), "%s/%s.flac", GEN_DIR, FIX);
+	sf = sf_open(path, SFM_READ, &info);
+	assert_non_null(sf);
+	assert_int_equal(info.channels, 2);
+	assert_int_equal(info.format & SF_FORMAT_SUBMASK, SF_FORMAT_PCM_24);
+	out = fopen(counts, "wb");
+	assert_non_null(out);
+	while ((n = sf_readf_int(sf, buf, 1024)) > 0) {
+		for (sf_count_t k = 0; k < 2 * n; k++)
+			buf[k] >>= 8;		/* libsndfile gives 24-bit samples << 8 */
+		assert_int_equal(fwrite(buf, sizeof(int32_t), (size_t)(2 * n), out), (size_t)(2 * n));
+	}
+	fclose(out);
+	sf_close(sf);
+}
+
+/* The fixture's configuration on the iio driver at port, into path. */
+static void write_conf(const char *path, int port, bool record)
+{
+	char src[600], line[512];
+	FILE *in, *out;
+
+	snprintf(src, sizeof(src), "%s/%s.conf", FIXTURE_DIR, FIX);
+	in = fopen(src, "r");
+	out = fopen(path, "w");
+	assert_non_null(in);
+	assert_non_null(out);
+	while (fgets(line, sizeof(line), in)) {
+		fputs(line, out);
+		if (strncmp(line, "[acquisition]", 13) == 0)
+			fprintf(out, "driver = iio\nuri = ip:127.0.0.1:%d\ndevice = cf_axi_adc\n", port);
+	}
+	fprintf(out, "\n[store]\ndb = %s\n\n[daemon]\nrecord = %s\nrecord_dir = %s\n", db,
+		record ? "on" : "off", recdir);
+	fclose(in);
+	fclose(out);
+}
+
+static void start_daemon(const char *conf, const char *errlog)
+{
+	char exe[512];
+	char *argv[] = { exe, "--config", (char *)conf, "--socket", sock, NULL };
+
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	unlink(sock);
+	daemon_pid = h_spawn(argv, NULL, errlog, NULL);
+	for (int i = 0; i < 200 && !h_exists(sock); i++)
+		usleep(25000);
+	assert_true(h_exists(sock));
+}
+
+static void stop_daemon(void)
+{
+	int status;
+
+	assert_int_equal(kill(daemon_pid, SIGTERM), 0);
+	assert_int_equal(waitpid(daemon_pid, &status, 0), daemon_pid);
+	daemon_pid = 0;
+	assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+}
+
+/* One request, one reply line into buf. */
+static const char *request(const char *req, char *buf, size_t len)
+{
+	int fd = h_ctl_connect(sock, req);
+
+	h_next_line(fd, buf, len, 5000);
+	close(fd);
+	return buf;
+}
+
+/* impactd --replay of the fixture with conf into db (the next run id). */
+static void replay(const char *file, const char *conf, const char *averages)
+{
+	char exe[512], set[64];
+	char *argv[] = { exe, "--replay", (char *)file, "--config", (char *)conf, "--db", db,
+			 "--wheel", "W-L", "--set", set, NULL };
+
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(set, sizeof(set), "analysis.averages=%s", averages);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+}
+
+/*
+ * Run a and run b hold the same first 4 hits and records, and the same
+ * spectra and peaks, bit for bit (a replay of the whole file goes on after
+ * the target: its later hits are not_used).
+ */
+static void same_run(long long a, long long b)
+{
+	assert_int_equal(h_same_rows(db, "SELECT idx, sample_index, time_s, status, reason,"
+				     " double_hit_ratio FROM hits WHERE run_id = ? AND idx <= 4 ORDER BY idx",
+				     a, b), 4);
+	assert_int_equal(h_same_rows(db, "SELECT hit_idx, position, start_frame, samples FROM hit_records"
+				     " WHERE run_id = ? AND hit_idx <= 4 ORDER BY hit_idx, position", a, b),
+			 8);
+	assert_true(h_same_rows(db, "SELECT channel, quantity, frequency_hz, magnitude, phase_deg,"
+				" coherence FROM spectrum_lines WHERE run_id = ?"
+				" ORDER BY channel, quantity, frequency_hz", a, b) > 30000);
+	assert_true(h_same_rows(db, "SELECT channel, kind, frequency_hz, level_db, damping_ratio"
+				" FROM peaks WHERE run_id = ? ORDER BY channel, frequency_hz", a, b) > 10);
+	assert_int_equal(h_same_rows(db, "SELECT accepted, averages_target FROM runs WHERE id = ?",
+				     a, b), 1);
+}
+
+/*
+ * Start the simulator with sim_args, the daemon on it (configuration and
+ * log dir/NAME.conf, dir/NAME.err), a watcher, and a session with the start
+ * request req. Returns the watcher's fd; conf and errlog [600] are filled.
+ */
+static int begin_session(char *const *sim_args, const char *name, bool record, const char *req,
+			 char *conf, char *errlog)
+{
+	char buf[4096];
+	int w, port;
+
+	sim_pid = h_sim_start(counts, 2, sim_args, &port);
+	snprintf(conf, 600, "%s/%s.conf", dir, name);
+	snprintf(errlog, 600, "%s/%s.err", dir, name);
+	write_conf(conf, port, record);
+	start_daemon(conf, errlog);
+	w = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
+	h_wait_line(w, "\"watching\":true", 5000);
+	request(req, buf, sizeof(buf));
+	if (strstr(buf, "\"ok\":true,\"state\":\"armed\"") == NULL)
+		fail_msg("start: %s", buf);
+	return w;
+}
+
+static int setup(void **state)
+{
+	(void)state;
+	signal(SIGPIPE, SIG_IGN);
+	dir = h_tmpdir();
+	snprintf(sock, sizeof(sock), "%s/ctl.sock", dir);
+	snprintf(db, sizeof(db), "%s/live.db", dir);
+	snprintf(counts, sizeof(counts), "%s/counts.bin", dir);
+	snprintf(recdir, sizeof(recdir), "%s/rec", dir);
+	return 0;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	h_kill(daemon_pid);
+	h_sim_stop(sim_pid);
+	h_rmdir(dir);
+	return 0;
+}
+
+static void test_session_equals_replay_and_recording(void **state)
+{
+	char conf[600], errlog[600], buf[4096], fixture[600], rec[1200] = "", *log;
+	int w, hits = 0;
+	char *rt[] = { "--realtime", NULL };
+
+	(void)state;
+	write_counts();
+	assert_int_equal(mkdir(recdir, 0755), 0);
+	w = begin_session(rt, "live", true, "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-L\",\"averages\":3}\n",
+			  conf, errlog);
+	for (;;) {
+		const char *l = h_next_line(w, buf, sizeof(buf), 20000);
+
+		assert_true(l[0] != '\0');
+		if (strstr(l, "\"event\":\"stored\"")) {
+			assert_string_equal(l, "{\"v\":1,\"event\":\"stored\",\"run_id\":1}");
+			break;
+		}
+		if (strstr(l, "\"event\":\"hit\"") && ++hits == 2) {	/* progress, mid-session */
+			char st[4096];
+
+			request("{\"v\":1,\"cmd\":\"status\"}\n", st, sizeof(st));
+			if (!strstr(st, "\"state\":\"armed\",\"session\":{\"wheel\":\"W-L\",\"accepted\":2,"
+				    "\"rejected\":0,\"target\":3}") ||
+			    !strstr(st, "\"device\":{\"driver\":\"iio\",\"sample_rate\":51200,") ||
+			    !strstr(st, "\"overruns\":0,\"overrun_frames\":0,\"gaps\":0}"))
+				fail_msg("status mid-session: %s", st);
+		}
+	}
+	close(w);
+	assert_int_equal(hits, 4);	/* accepted, accepted, double hit, accepted */
+	stop_daemon();
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+
+	/* the live run equals the replay of the fixture's file (run 2) */
+	snprintf(fixture, sizeof(fixture), "%s/%s.flac", GEN_DIR, FIX);
+	replay(fixture, conf, "3");
+	same_run(1, 2);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs WHERE id = 1 AND source LIKE 'ip:127.0.0.1:%'"), 1);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM gaps"), 0);
+
+	/* its recording: a finished 24-bit FLAC in record_dir, named in the run */
+	log = h_slurp(errlog);
+	{
+		const char *p = strstr(log, "recording to ");
+
+		if (p == NULL)
+			fail_msg("the daemon does not say where it records:\n%s", log);
+		sscanf(p + 13, "%1023s", rec);
+	}
+	free(log);
+	assert_true(strncmp(rec, recdir, strlen(recdir)) == 0);
+	assert_true(h_exists(rec));
+	{
+		char part[1300], sql[1500];
+		SF_INFO info = { 0 };
+		SNDFILE *sf = sf_open(rec, SFM_READ, &info);
+
+		snprintf(part, sizeof(part), "%s.part", rec);
+		assert_false(h_exists(part));
+		assert_non_null(sf);
+		assert_int_equal(info.format, SF_FORMAT_FLAC | SF_FORMAT_PCM_24);
+		assert_int_equal(info.channels, 2);
+		assert_int_equal(info.samplerate, 51200);
+		assert_non_null(strstr(sf_get_string(sf, SF_STR_COMMENT),
+				       "channel radial index=0 kind=acceleration sensitivity=10 "
+				       "vpc=5.9604644775390625e-07 offset=0\n"));
+		assert_string_equal(sf_get_string(sf, SF_STR_TITLE), "W-L");
+		/* it holds the frames the session read: those of the run */
+		assert_int_equal(info.frames, h_sql_int(db, "SELECT frames FROM runs WHERE id = 1"));
+		sf_close(sf);
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM runs WHERE id = 1 AND recording = '%s'", rec);
+		assert_int_equal(h_sql_int(db, sql), 1);
+	}
+	/* replayed, it stores the session's run again (run 3), to its last frame */
+	replay(rec, conf, "3");
+	same_run(1, 3);
+	assert_int_equal(h_same_rows(db, "SELECT accepted, rejected, frames FROM runs WHERE id = ?",
+				     1, 3), 1);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM hits WHERE run_id = 3"), 4);
+}
+
+/* Poll status until the session is stored; whether device_lost was seen. */
+static bool watch_faults(int w, int *lost_events, int *back_events)
+{
+	char buf[4096];
+	bool seen_lost = false;
+
+	for (int i = 0; i < 4000; i++) {
+		const char *l = h_next_line(w, buf, sizeof(buf), 20);
+
+		if (strstr(l, "\"event\":\"device\",\"state\":\"device_lost\""))
+			(*lost_events)++;
+		if (strstr(l, "\"event\":\"device\",\"state\":\"armed\""))
+			(*back_events)++;
+		if (strstr(l, "\"event\":\"stored\""))
+			return seen_lost;
+		if (strstr(request("{\"v\":1,\"cmd\":\"status\"}\n", buf, sizeof(buf)),
+			   "\"state\":\"device_lost\""))
+			seen_lost = true;
+	}
+	fail_msg("the session did not end");
+	return false;
+}
+
+static void test_faults(void **state)
+{
+	char conf[600], errlog[600], fixture[600];
+	/* frame 112640 (2.2 s) is in hit 2's record, 471040 (9.2 s) in hit 7's */
+	char *faults[] = { "--realtime", "--drop-at", "112640", "--down", "1.0", "--stall-at",
+			   "471040", "--stall-for", "3", NULL };
+	int w, lost = 0, back = 0;
+	long long run;
+
+	(void)state;
+	w = begin_session(faults, "faults", false,
+			  "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-F\",\"averages\":4}\n", conf, errlog);
+	assert_true(watch_faults(w, &lost, &back));	/* status said device_lost meanwhile */
+	close(w);
+	assert_int_equal(lost, 2);
+	assert_int_equal(back, 2);
+	stop_daemon();
+	{
+		char *log = h_slurp(errlog);
+
+		if (!strstr(log, "device lost") || !strstr(log, "reconnected"))
+			fail_msg("the daemon's log:\n%s", log);
+		free(log);
+	}
+	run = h_sql_int(db, "SELECT max(id) FROM runs WHERE wheel = 'W-F'");
+	assert_true(run > 0);
+	/* the session completed: its target reached past both gaps */
+	assert_int_equal(h_sql_int(db, "SELECT accepted FROM runs WHERE wheel = 'W-F'"), 4);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM gaps g JOIN runs r ON r.id = g.run_id"
+				  " WHERE r.wheel = 'W-F' AND g.kind = 'device_lost'"), 2);
+	/* the hits across a gap, and only those, are data_gap: the 2nd and the 6th detected */
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM hits h JOIN runs r ON r.id = h.run_id"
+				  " WHERE r.wheel = 'W-F' AND h.reason = 'data_gap' AND h.idx IN (2, 6)"), 2);
+	{
+		long long gap_hits = h_sql_int(db,
+			"SELECT count(*) FROM hits h JOIN runs r ON r.id = h.run_id"
+			" WHERE r.wheel = 'W-F' AND h.reason = 'data_gap'");
+		long long spanning = h_sql_int(db,
+			"SELECT count(DISTINCT h.idx) FROM hits h JOIN runs r ON r.id = h.run_id"
+			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+			" JOIN gaps g ON g.run_id = h.run_id"
+			" WHERE r.wheel = 'W-F' AND g.sample_index > k.start_frame"
+			" AND g.sample_index < k.start_frame + r.block");
+		long long accepted_spanning = h_sql_int(db,
+			"SELECT count(*) FROM hits h JOIN runs r ON r.id = h.run_id"
+			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+			" JOIN gaps g ON g.run_id = h.run_id"
+			" WHERE r.wheel = 'W-F' AND h.status = 'accepted' AND g.sample_index > k.start_frame"
+			" AND g.sample_index < k.start_frame + r.block");
+
+		assert_int_equal(gap_hits, 2);
+		assert_int_equal(spanning, 2);
+		assert_int_equal(accepted_spanning, 0);
+	}
+	/* every accepted record is one of the replay's (all hits of the file), bit for bit */
+	snprintf(fixture, sizeof(fixture), "%s/%s.flac", GEN_DIR, FIX);
+	replay(fixture, conf, "0");
+	{
+		char sql[1024];
+		long long full = h_sql_int(db, "SELECT max(id) FROM runs");
+
+		snprintf(sql, sizeof(sql),
+			 "SELECT count(*) FROM hits h JOIN hit_records k ON k.run_id = h.run_id"
+			 " AND k.hit_idx = h.idx WHERE h.run_id = %lld AND h.status = 'accepted'"
+			 " AND k.samples NOT IN (SELECT samples FROM hit_records WHERE run_id = %lld)",
+			 run, full);
+		assert_int_equal(h_sql_int(db, sql), 0);
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld"
+			 " AND status = 'accepted'", run);
+		assert_int_equal(h_sql_int(db, sql), 4);
+	}
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_session_equals_replay_and_recording),
+		cmocka_unit_test(test_faults),
+	};
+
+	return cmocka_run_group_tests_name("live", tests, setup, teardown);
+}
