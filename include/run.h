@@ -52,6 +52,7 @@ struct run_opts {
 	bool realtime;			/* pace replay at the file's sample rate: a live source */
 	const char *record;		/* write the raw counts here (rec.h), or NULL */
 	bool overrides;			/* keep what run_override needs (a copy per hit) */
+	size_t ring_frames;		/* ring capacity [frames]; 0: the default, 10 s of 2 ch */
 	volatile sig_atomic_t *stop;	/* set (by a signal handler) to abandon the run; may be NULL */
 	volatile sig_atomic_t *finish;	/* set to end the stream now and keep the run; may be NULL */
 	bool stop_at_target;		/* end the stream at the hit that reaches an.averages */

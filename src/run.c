@@ -378,7 +378,8 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	r->rate = drv_get_rate(r->drv);
 	rc = -ENOMEM;
-	if (ring_create(&r->ring, r->nch, RUN_RING_BYTES / (sizeof(float) * r->nch)) < 0)
+	if (ring_create(&r->ring, r->nch, o->ring_frames ? o->ring_frames
+						       : RUN_RING_BYTES / (sizeof(float) * r->nch)) < 0)
 		goto fail;
 	dp = (struct detect_params){
 		.nch = r->nch, .trig_ch = (size_t)c->trig.ch, .level = c->trig.level,

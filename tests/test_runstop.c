@@ -12,9 +12,11 @@
 #include "store.h"
 
 #include <signal.h>
+#include <sndfile.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define TARGET 3
 
@@ -145,11 +147,73 @@ static void test_finish_keeps_what_it_has(void **state)
 	assert_string_equal(e.reason[1], "accepted");
 }
 
+static void slow_first_hit(void *arg, const struct run_hit_event *ev)
+{
+	(void)arg;
+	if (ev->index == 1)
+		usleep(1000000);	/* the processing thread stalls for a second */
+}
+
+/*
+ * A live source (replay paced in real time) into a ring of 0.16 s while the
+ * processing thread stalls for a second: the frames that do not fit are
+ * dropped and counted, never hidden. Every frame of the file is either
+ * processed or counted as dropped; the overrun is a stored gap; no accepted
+ * hit spans it.
+ */
+static void test_overrun_is_counted(void **state)
+{
+	static struct cfg c;
+	struct run_opts o = { .wheel = "W-OVR", .realtime = true, .on_hit = slow_first_hit,
+			      .ring_frames = 8192 };
+	struct run_result res;
+	struct run_live live;
+	struct store *st;
+	struct run *r;
+	char conf[600], sql[1024];
+
+	(void)state;
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	assert_int_equal(cfg_load(&c, conf), 0);
+	snprintf(c.acq.file, sizeof(c.acq.file), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	assert_int_equal(run_create(&r, &c, &o), 0);
+	h_stderr_begin();
+	assert_int_equal(run_execute(r), 0);
+	assert_non_null(strstr(h_stderr_end(), "(overrun)"));
+	run_get_live(r, &live);
+	assert_int_equal(store_open(&st, db, STORE_RW), 0);
+	assert_int_equal(run_save(r, st), 0);
+	store_close(st);
+	run_get_result(r, &res);
+	run_destroy(r);
+	assert_true(live.overruns >= 1);
+	assert_true(live.gaps >= 1 && !live.device_lost);
+	assert_true(live.overrun_frames > 40000);	/* most of a second at 51.2 kHz */
+	{	/* the file's length, from libsndfile */
+		SF_INFO info = { 0 };
+		SNDFILE *sf = sf_open(c.acq.file, SFM_READ, &info);
+
+		assert_non_null(sf);
+		sf_close(sf);
+		assert_int_equal(res.frames + live.overrun_frames, (uint64_t)info.frames);
+	}
+	snprintf(sql, sizeof(sql), "SELECT count(*) FROM gaps WHERE run_id = %lld AND kind = 'overrun'",
+		 (long long)res.run_id);
+	assert_int_equal(h_sql_int(db, sql), live.gaps);
+	snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits h JOIN hit_records k"
+		 " ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+		 " JOIN gaps g ON g.run_id = h.run_id WHERE h.run_id = %lld AND h.status = 'accepted'"
+		 " AND g.sample_index > k.start_frame AND g.sample_index < k.start_frame + 32768",
+		 (long long)res.run_id);
+	assert_int_equal(h_sql_int(db, sql), 0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_stop_at_target_equals_replay),
 		cmocka_unit_test(test_finish_keeps_what_it_has),
+		cmocka_unit_test(test_overrun_is_counted),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);
