@@ -67,6 +67,7 @@ struct run_result {
 	int hits, accepted, rejected;	/* rejected includes not_used */
 	double hit_ms_mean, hit_ms_max;	/* [ms] from a complete record to its verdict and the
 					 * updated averages, keeping the record included */
+	const char *recording;		/* the finished recording stored with the run, or "" */
 };
 
 /* A session's stream as it goes, for status; any thread may ask. */

@@ -24,6 +24,7 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <systemd/sd-daemon.h>
 #include <time.h>
 #include <unistd.h>
@@ -222,10 +223,18 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	ss->device_lost = false;
 	ss->finish = ss->abort_ = 0;
 	ss->record[0] = '\0';
-	if (ss->cfg.daemon.record &&
-	    record_path(&ss->cfg, ss->wheel, ss->record, sizeof(ss->record)) < 0) {
-		snprintf(msg, len, "[daemon] record_dir: no room for a recording's name");
-		return -ENAMETOOLONG;
+	if (ss->cfg.daemon.record) {
+		if (mkdir(ss->cfg.daemon.record_dir, 0750) != 0 && errno != EEXIST) {
+			int err = errno;
+
+			snprintf(msg, len, "[daemon] record_dir %.160s: %s", ss->cfg.daemon.record_dir,
+				 strerror(err));
+			return -err;
+		}
+		if (record_path(&ss->cfg, ss->wheel, ss->record, sizeof(ss->record)) < 0) {
+			snprintf(msg, len, "[daemon] record_dir: no room for a recording's name");
+			return -ENAMETOOLONG;
+		}
 	}
 	atomic_store(&ss->done, 0);
 	ro = (struct run_opts){
@@ -309,7 +318,7 @@ static int64_t session_end(struct daemon *d, bool keep)
 	struct session *ss = &d->ss;
 	struct run_result res = { 0 };
 	struct store *st = NULL;
-	char line[256];
+	char line[CFG_PATH_MAX + 128];
 	int64_t id = 0;
 	int rc;
 
@@ -328,8 +337,20 @@ static int64_t session_end(struct daemon *d, bool keep)
 		d->last_run = id;
 		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
 			 (long long)id, ss->wheel, res.accepted, res.rejected);
-		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld}",
-			 CTL_VERSION, (long long)id);
+		if (res.recording[0]) {
+			FILE *f = fmemopen(line, sizeof(line), "w");
+
+			fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld,\"recording\":",
+				CTL_VERSION, (long long)id);
+			json_str(f, res.recording);
+			fputc('}', f);
+			fputc('\0', f);
+			fclose(f);
+			line[sizeof(line) - 1] = '\0';
+		} else {
+			snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld}",
+				 CTL_VERSION, (long long)id);
+		}
 	} else if (rc == 0 || rc == -EINTR) {
 		log_info("session discarded: wheel %s", ss->wheel);
 		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"discarded\"}", CTL_VERSION);

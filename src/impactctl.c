@@ -318,7 +318,11 @@ static void print_event(const char *line)
 			printf(" accepted\n");
 		}
 	} else if (strcmp(ev, "stored") == 0) {
-		printf("session stored as run %s\n", reply_field(line, "run_id", run, sizeof(run)));
+		char rec[1024];
+
+		reply_field(line, "recording", rec, sizeof(rec));
+		printf("session stored as run %s%s%s%s\n", reply_field(line, "run_id", run, sizeof(run)),
+		       rec[0] ? " (recording " : "", rec, rec[0] ? ")" : "");
 	} else if (strcmp(ev, "discarded") == 0) {
 		puts("session discarded");
 	} else if (strcmp(ev, "device") == 0) {

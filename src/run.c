@@ -140,6 +140,7 @@ struct run {
 	bool reprocess;
 	int64_t run_id;
 	uint64_t frames;
+	char recorded[CFG_PATH_MAX];	/* the recording stored with the run, "" = none */
 };
 
 /* ---- threads ----------------------------------------------------------- */
@@ -814,8 +815,10 @@ static int store_run(struct run *r)
 		char path[sizeof(sr.recording)];
 
 		snprintf(path, sizeof(path), "%s", rec_get_path(r->rec));
-		if (rec_close(r->rec, !r->rec_failed) == 0 && !r->rec_failed)
+		if (rec_close(r->rec, !r->rec_failed) == 0 && !r->rec_failed) {
 			snprintf(sr.recording, sizeof(sr.recording), "%s", path);
+			snprintf(r->recorded, sizeof(r->recorded), "%s", path);
+		}
 		else
 			log_warn("%s: the session's recording is incomplete: removed", path);
 		r->rec = NULL;
@@ -1159,4 +1162,5 @@ void run_get_result(const struct run *r, struct run_result *res)
 	res->rejected = r->rejected;
 	res->hit_ms_mean = r->timed ? r->hit_ms_sum / r->timed : 0;
 	res->hit_ms_max = r->hit_ms_max;
+	res->recording = r->recorded;
 }

@@ -24,7 +24,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -202,16 +201,20 @@ static void test_session_equals_replay_and_recording(void **state)
 	char *rt[] = { "--realtime", NULL };
 
 	(void)state;
-	write_counts();
-	assert_int_equal(mkdir(recdir, 0755), 0);
+	write_counts();		/* record_dir does not exist yet: the daemon makes it */
 	w = begin_session(rt, "live", true, "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-L\",\"averages\":3}\n",
 			  conf, errlog);
 	for (;;) {
 		const char *l = h_next_line(w, buf, sizeof(buf), 20000);
 
 		assert_true(l[0] != '\0');
-		if (strstr(l, "\"event\":\"stored\"")) {
-			assert_string_equal(l, "{\"v\":1,\"event\":\"stored\",\"run_id\":1}");
+		if (strstr(l, "\"event\":\"stored\"")) {	/* with the recording's path */
+			static const char head[] = "{\"v\":1,\"event\":\"stored\",\"run_id\":1,\"recording\":\"";
+
+			if (strncmp(l, head, sizeof(head) - 1) != 0 || strlen(l) < sizeof(head) + 2)
+				fail_msg("stored: %s", l);
+			snprintf(rec, sizeof(rec), "%s", l + sizeof(head) - 1);
+			rec[strlen(rec) - 2] = '\0';	/* the closing quote and brace */
 			break;
 		}
 		if (strstr(l, "\"event\":\"hit\"") && ++hits == 2) {	/* progress, mid-session */
@@ -238,15 +241,10 @@ static void test_session_equals_replay_and_recording(void **state)
 	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs WHERE id = 1 AND source LIKE 'ip:127.0.0.1:%'"), 1);
 	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM gaps"), 0);
 
-	/* its recording: a finished 24-bit FLAC in record_dir, named in the run */
+	/* its recording: a finished 24-bit FLAC in record_dir, named in the run and the log */
 	log = h_slurp(errlog);
-	{
-		const char *p = strstr(log, "recording to ");
-
-		if (p == NULL)
-			fail_msg("the daemon does not say where it records:\n%s", log);
-		sscanf(p + 13, "%1023s", rec);
-	}
+	if (strstr(log, "recording to ") == NULL || strstr(log, rec) == NULL)
+		fail_msg("the daemon does not say where it records:\n%s", log);
 	free(log);
 	assert_true(strncmp(rec, recdir, strlen(recdir)) == 0);
 	assert_true(h_exists(rec));
