@@ -318,7 +318,7 @@ static int64_t session_end(struct daemon *d, bool keep)
 	struct session *ss = &d->ss;
 	struct run_result res = { 0 };
 	struct store *st = NULL;
-	char line[CFG_PATH_MAX + 128];
+	char line[CFG_PATH_MAX + 128], recorded[CFG_PATH_MAX];
 	int64_t id = 0;
 	int rc;
 
@@ -329,6 +329,7 @@ static int64_t session_end(struct daemon *d, bool keep)
 		rc = run_save(ss->run, st);
 	store_close(st);
 	run_get_result(ss->run, &res);
+	snprintf(recorded, sizeof(recorded), "%s", res.recording);	/* borrowed from the run */
 	run_destroy(ss->run);
 	ss->run = NULL;
 	ss->active = false;
@@ -337,12 +338,12 @@ static int64_t session_end(struct daemon *d, bool keep)
 		d->last_run = id;
 		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
 			 (long long)id, ss->wheel, res.accepted, res.rejected);
-		if (res.recording[0]) {
+		if (recorded[0]) {
 			FILE *f = fmemopen(line, sizeof(line), "w");
 
 			fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld,\"recording\":",
 				CTL_VERSION, (long long)id);
-			json_str(f, res.recording);
+			json_str(f, recorded);
 			fputc('}', f);
 			fputc('\0', f);
 			fclose(f);
