@@ -132,6 +132,8 @@ int store_get_record(struct store *st, int64_t run, int hit, int position, int64
  */
 int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, const char *kind);
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected);
+/* Gaps stored with run. Returns the count or a negative errno. */
+int store_get_gap_count(struct store *st, int64_t run);
 /* Roll back the open run. */
 void store_abort_run(struct store *st);
 

@@ -68,6 +68,8 @@ static int run_row(void *arg, const struct store_run *r)
 		json_str_or_null(o, r->operator_[0] ? r->operator_ : NULL);
 		fputs(", \"notes\": ", o);
 		json_str_or_null(o, r->notes[0] ? r->notes : NULL);
+		fputs(", \"recording\": ", o);
+		json_str_or_null(o, r->recording[0] ? r->recording : NULL);
 		fputc('}', o);
 	} else if (c->fmt == REPORT_CSV) {
 		if (c->n == 0)
@@ -125,15 +127,17 @@ static int hit_row(void *arg, const struct store_hit *h)
 		json_str_or_null(o, h->reason);
 		fputs(", \"double_hit_ratio\": ", o);
 		json_num(o, h->double_hit_ratio);
+		fputs(", \"overrode\": ", o);
+		json_str_or_null(o, h->overrode);
 		fputc('}', o);
 	} else if (c->fmt == REPORT_CSV) {
 		if (c->n == 0)
-			fputs("index,sample_index,time_s,status,reason,double_hit_ratio\n", o);
+			fputs("index,sample_index,time_s,status,reason,double_hit_ratio,overrode\n", o);
 		fprintf(o, "%d,%lld,%.6f,%s,%s,", h->index, (long long)h->sample_index, h->time_s,
 			h->accepted ? "accepted" : "rejected", h->reason ? h->reason : "");
 		if (isfinite(h->double_hit_ratio))
 			fprintf(o, "%.4f", h->double_hit_ratio);
-		fputc('\n', o);
+		fprintf(o, ",%s\n", h->overrode ? h->overrode : "");
 	} else {
 		if (c->n == 0)
 			fprintf(o, "%5s  %10s  %10s  %-8s  %-10s  %s\n", "hit", "frame", "time [s]",
@@ -144,6 +148,8 @@ static int hit_row(void *arg, const struct store_hit *h)
 			fprintf(o, "%.3f", h->double_hit_ratio);
 		else
 			fputs("-", o);
+		if (h->overrode)
+			fprintf(o, "  (the operator's; automatic: %s)", h->overrode);
 		fputc('\n', o);
 	}
 	c->n++;
@@ -369,6 +375,12 @@ int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 		fprintf(out, "  notes      %s\n", r.notes);
 	if (r.parent_id)
 		fprintf(out, "  parent     run %lld\n", (long long)r.parent_id);
+	if (r.recording[0])
+		fprintf(out, "  recording  %s\n", r.recording);
+	if ((rc = store_get_gap_count(st, run)) < 0)
+		return rc;
+	if (rc > 0)
+		fprintf(out, "  gaps       %d in the stream (table gaps); a hit across one is data_gap\n", rc);
 	fprintf(out, "  sampling   %g Hz, %lld frames (%.3f s); records of %lld frames, df %.4g Hz\n",
 		r.sample_rate, (long long)r.frames, (double)r.frames / r.sample_rate,
 		(long long)r.block, r.sample_rate / (double)r.block);

@@ -93,6 +93,7 @@ struct run {
 	float *scratch;			/* [RUN_CHUNK * nch] frames read while the ring is full */
 	struct gap gapq[RUN_GAPQ];
 	atomic_uint gaps_pub, gaps_got;	/* published, collected */
+	atomic_uint gaps_begun;		/* gaps so far, the one going on included */
 	int gap_pending;		/* acquisition side: kind of a gap not published yet */
 	uint64_t acq_frames;		/* acquisition side: frames committed */
 	atomic_bool lost;		/* the device is lost now */
@@ -170,6 +171,7 @@ static void drop(struct run *r, size_t n, int kind)
 {
 	if (r->gap_pending == 0) {
 		r->gap_pending = kind;
+		atomic_fetch_add(&r->gaps_begun, 1);
 		if (kind == RUN_GAP_OVERRUN)
 			atomic_fetch_add(&r->overruns, 1);
 	}
@@ -214,8 +216,10 @@ static void *acq_main(void *arg)
 		}
 		got = full ? drv_read(r->drv, r->scratch, RUN_CHUNK) : drv_read(r->drv, room, n);
 		if (got == -ENOTCONN) {		/* the driver reconnects; we keep asking */
-			if (!atomic_load(&r->lost) && r->gap_pending == 0)
+			if (!atomic_load(&r->lost) && r->gap_pending == 0) {
 				r->gap_pending = RUN_GAP_DEVICE_LOST;
+				atomic_fetch_add(&r->gaps_begun, 1);
+			}
 			atomic_store(&r->lost, true);
 			continue;
 		}
@@ -977,6 +981,8 @@ static int stream(struct run *r)
 			break;
 	}
 	run_join(r);
+	if (r->gap_pending && publish_gap(r))	/* the stream ended in a gap: a lost device */
+		collect_gaps(r);
 	if ((rc = atomic_load(&r->acq_status)) < 0)
 		return rc;	/* the driver logged what went wrong; nothing is stored */
 	if (!at_target(r) && detect_finish(r->det) == 1) {
@@ -1148,7 +1154,7 @@ out:
 void run_get_live(struct run *r, struct run_live *live)
 {
 	live->device_lost = atomic_load(&r->lost);
-	live->gaps = atomic_load(&r->gaps_pub);
+	live->gaps = atomic_load(&r->gaps_begun);
 	live->overruns = atomic_load(&r->overruns);
 	live->overrun_frames = atomic_load(&r->overrun_frames);
 }

@@ -156,7 +156,7 @@ static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
-	Q_PRED_INS, Q_REC_INS, Q_GAP_INS,
+	Q_PRED_INS, Q_REC_INS, Q_GAP_INS, Q_GAP_CNT,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
 	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
 };
@@ -176,6 +176,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_PRED_INS] = "INSERT INTO predictions VALUES (?,?,?,?,?,?)",
 	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
 	[Q_GAP_INS] = "INSERT INTO gaps VALUES (?,?,?,?)",
+	[Q_GAP_CNT] = "SELECT count(*) FROM gaps WHERE run_id = ?",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
@@ -729,6 +730,20 @@ int store_get_channels(struct store *st, int64_t run, struct store_channel *out,
 		rc = SQLITE_DONE;
 	rc = read_end(st, q, rc, 0);
 	return rc < 0 ? rc : (int)n;
+}
+
+int store_get_gap_count(struct store *st, int64_t run)
+{
+	sqlite3_stmt *q = st->q[Q_GAP_CNT];
+	int rc, n = 0;
+
+	sqlite3_bind_int64(q, 1, run);
+	if ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+		n = sqlite3_column_int(q, 0);
+		rc = SQLITE_DONE;
+	}
+	rc = read_end(st, q, rc, 0);
+	return rc < 0 ? rc : n;
 }
 
 int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)

@@ -375,11 +375,60 @@ static void test_faults(void **state)
 	sim_pid = 0;
 }
 
+static double mono_s(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/*
+ * SIGTERM while the device is lost (the simulator drops at 2.93 s, after
+ * the second hit, and stays down): the daemon stops within seconds, and
+ * stores the session as configured, with its two hits and the gap.
+ */
+static void test_sigterm_while_device_lost(void **state)
+{
+	char conf[600], errlog[600], buf[4096];
+	char *faults[] = { "--realtime", "--drop-at", "150000", "--down", "600", NULL };
+	int w, status;
+	double t0;
+
+	(void)state;
+	w = begin_session(faults, "lost", false,
+			  "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-T\",\"averages\":0}\n", conf, errlog);
+	h_wait_line(w, "\"event\":\"device\",\"state\":\"device_lost\"", 10000);
+	request("{\"v\":1,\"cmd\":\"status\"}\n", buf, sizeof(buf));
+	assert_non_null(strstr(buf, "\"state\":\"device_lost\",\"session\":{\"wheel\":\"W-T\","
+				    "\"accepted\":2,\"rejected\":0"));
+	assert_non_null(strstr(buf, "\"gaps\":1}"));
+	t0 = mono_s();
+	assert_int_equal(kill(daemon_pid, SIGTERM), 0);
+	assert_int_equal(waitpid(daemon_pid, &status, 0), daemon_pid);
+	daemon_pid = 0;
+	assert_true(mono_s() - t0 < 5.0);	/* not stuck in a reconnection */
+	assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+	close(w);
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs WHERE wheel = 'W-T' AND accepted = 2"
+				  " AND rejected = 0"), 1);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM gaps g JOIN runs r ON r.id = g.run_id"
+				  " WHERE r.wheel = 'W-T' AND g.kind = 'device_lost'"), 1);
+	/* the gap comes after both hits' records, at a buffer's edge */
+	assert_int_equal(h_sql_int(db, "SELECT g.sample_index FROM gaps g JOIN runs r ON r.id = g.run_id"
+				  " WHERE r.wheel = 'W-T'") % 4096, 0);
+	assert_true(h_sql_int(db, "SELECT g.sample_index FROM gaps g JOIN runs r ON r.id = g.run_id"
+			      " WHERE r.wheel = 'W-T'") >= 2 * 51200 + 32768);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_session_equals_replay_and_recording),
 		cmocka_unit_test(test_faults),
+		cmocka_unit_test(test_sigterm_while_device_lost),
 	};
 
 	return cmocka_run_group_tests_name("live", tests, setup, teardown);

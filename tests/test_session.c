@@ -433,6 +433,28 @@ static void test_overrides(void **state)
 						" FROM spectrum_lines WHERE run_id = ?"
 						" ORDER BY channel, quantity, frequency_hz", run, run + 1) > 30000);
 		}
+		/* analysts see the override in impacts and show */
+		{
+			char exe[512], id[24], o[600], *text;
+			char *imp[] = { exe, "--db", db, "impacts", id, "--json", NULL };
+			char *show[] = { exe, "--db", db, "show", id, NULL };
+
+			snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+			snprintf(id, sizeof(id), "%lld", run);
+			snprintf(o, sizeof(o), "%s/imp.out", dir);
+			assert_int_equal(h_run(imp, o, NULL), 0);
+			text = h_slurp(o);
+			assert_non_null(strstr(text, "\"status\": \"rejected\", \"reason\": \"operator\","));
+			assert_non_null(strstr(text, "\"overrode\": \"double_hit\"}"));
+			assert_non_null(strstr(text, "\"overrode\": \"accepted\"}"));
+			free(text);
+			assert_int_equal(h_run(show, o, NULL), 0);
+			text = h_slurp(o);
+			assert_non_null(strstr(text, "rejected  operator    0."));
+			assert_non_null(strstr(text, "  (the operator's; automatic: accepted)\n"));
+			assert_non_null(strstr(text, "  (the operator's; automatic: double_hit)\n"));
+			free(text);
+		}
 	}
 }
 
