@@ -9,9 +9,11 @@
  * and reads it back (drivers round: a rate the device did not take is an
  * error that lists the ones it can do), reads scale and offset, and
  * converts every scan format libiio describes with iio_channel_convert:
- * volts = (raw + offset) * scale / 1000 (the IIO ABI's millivolts), as a
- * float, then times the channel's units per volt (as a float, like
- * replay). Blocking refills. SIGPIPE must be ignored by the program
+ * volts = (raw + offset) * scale / 1000 (the IIO ABI's millivolts); each
+ * frame value is those volts as a fraction of [acquisition] range_v, as a
+ * float, times range_v * units per volt, as a float: replay's arithmetic,
+ * so a device whose counts span range_v over 2^23 gives exactly the frames
+ * of a 24-bit file of the same counts. Blocking refills. SIGPIPE must be ignored by the program
  * (0.24's network backend sends without MSG_NOSIGNAL).
  *
  * A refill that fails (a dropped connection, a stalled device, -EPIPE or
@@ -52,7 +54,8 @@ struct iiodrv {
 	size_t nch;
 	int index[CFG_MAX_CHANNELS];
 	char name[CFG_MAX_CHANNELS][CFG_NAME_MAX];
-	float upv[CFG_MAX_CHANNELS];		/* physical units per volt */
+	double range;				/* [V] range_v */
+	float gain[CFG_MAX_CHANNELS];		/* range_v * physical units per volt */
 
 	pthread_mutex_t mu;			/* buf against stop's cancel */
 	bool stopping;
@@ -222,11 +225,12 @@ static int iiod_open(struct drv *d, const struct cfg *c)
 	snprintf(p->uri, sizeof(p->uri), "%s", c->acq.uri);
 	snprintf(p->device, sizeof(p->device), "%s", c->acq.device);
 	p->rate = c->acq.sample_rate;
+	p->range = c->acq.range_v;
 	p->nch = c->nch;
 	for (size_t i = 0; i < c->nch; i++) {
 		p->index[i] = c->ch[i].index;
 		snprintf(p->name[i], sizeof(p->name[i]), "%s", c->ch[i].name);
-		p->upv[i] = (float)cfg_channel_units_per_volt(&c->ch[i]);
+		p->gain[i] = (float)(c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]));
 	}
 	p->backoff_ms = IIO_BACKOFF_MS;
 	if ((rc = connect_device(d, false)) < 0) {
@@ -328,15 +332,15 @@ static ssize_t iiod_read(struct drv *d, float *frames, size_t max_frames)
 	step = (size_t)iio_buffer_step(p->buf);
 	for (size_t c = 0; c < d->nch; c++) {
 		const char *src = (const char *)iio_buffer_first(p->buf, p->ch[c]) + p->done * step;
-		double vpc = d->vpc[c], off = d->offset[c];
-		float upv = p->upv[c];
+		double vpc = d->vpc[c], off = d->offset[c], range = p->range;
+		float gain = p->gain[c];
 
 		for (size_t k = 0; k < n; k++, src += step) {
 			int32_t raw = 0;
 
 			iio_channel_convert(p->ch[c], &raw, src);
 			p->raw[k * d->nch + c] = raw;
-			frames[k * d->nch + c] = (float)(((double)raw + off) * vpc) * upv;
+			frames[k * d->nch + c] = (float)(((double)raw + off) * vpc / range) * gain;
 		}
 	}
 	p->pending -= n;

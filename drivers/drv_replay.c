@@ -4,9 +4,10 @@
  * Reads any format libsndfile reads (WAV, W64, RF64, FLAC, ...) in chunks,
  * never the whole file, and converts each sample to physical units:
  * PCM full scale +-1.0 is +-range_v volts, a float file holds volts, then
- * volts / sensitivity. Both steps round to float, the way the iio driver
- * converts counts, so a 24-bit file and a device streaming its counts
- * at a scale of range_v / 2^23 V give the same frames bit for bit. It checks the channel count and the sample rate
+ * volts / sensitivity, as one float multiply by range_v * units per volt.
+ * The iio driver converts counts the same way (the count as a fraction of
+ * range_v, then that multiply), so a 24-bit file and a device streaming its
+ * counts at a scale of range_v / 2^23 V give the same frames bit for bit. It checks the channel count and the sample rate
  * against the configuration, and refuses NaN/Inf samples and files that end
  * early, naming the file and the frame.
  */
@@ -31,8 +32,8 @@ struct replay {
 	SF_INFO info;
 	size_t nfile;			/* channels in the file */
 	int col[64];			/* file column of each configured channel */
-	float volts;			/* volts of a sample of 1.0 */
-	float gainf[64];		/* volts -> physical unit, per configured channel */
+	double range;			/* [V] of a sample of 1.0 (an impactd recording: range_v) */
+	float gainf[64];		/* sample -> physical unit, per configured channel */
 	bool identity;			/* file columns are the configured channels, in order */
 	bool is_float;			/* float or double samples: may hold NaN or infinity */
 	bool counts;			/* an impactd recording: per-channel count conversion */
@@ -149,10 +150,10 @@ static int replay_open(struct drv *d, const struct cfg *c)
 	volts_per_unit = r->is_float ? 1.0 : c->acq.range_v;
 	for (size_t i = 0; i < c->nch; i++)
 		snprintf(r->name[i], sizeof(r->name[i]), "%s", c->ch[i].name);
-	r->volts = (float)volts_per_unit;
+	r->range = c->acq.range_v;
 	r->identity = r->nfile == c->nch;
 	for (size_t i = 0; i < c->nch; i++) {
-		r->gainf[i] = (float)cfg_channel_units_per_volt(&c->ch[i]);
+		r->gainf[i] = (float)(volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]));
 		r->identity &= r->col[i] == (int)i;
 	}
 	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
@@ -169,7 +170,7 @@ fail:
 }
 
 /*
- * out[i][c] = (buf[i][col[c]] * v) * g[c] in float for n frames of nch channels, and,
+ * out[i][c] = buf[i][col[c]] * g[c] for n frames of nch channels, and,
  * with check set, whether every sample was finite (NaN and infinity have an
  * exponent of all ones: tested on the bits, so the loop vectorises). PCM
  * decodes to finite values only, so only float files are checked. The
@@ -177,8 +178,8 @@ fail:
  * channels, get loops with a constant channel count.
  */
 static inline bool replay_convert_n(const float *restrict in, float *restrict out, size_t n,
-				    size_t nch, size_t nfile, const int *col, float v,
-				    const float *g, bool identity, bool check)
+				    size_t nch, size_t nfile, const int *col, const float *g,
+				    bool identity, bool check)
 {
 	uint32_t bad = 0;
 
@@ -192,7 +193,7 @@ static inline bool replay_convert_n(const float *restrict in, float *restrict ou
 				memcpy(&b, &x, sizeof(b));
 				bad |= (~b & 0x7f800000u) == 0;
 			}
-			out[i * nch + c] = (x * v) * g[c];
+			out[i * nch + c] = x * g[c];
 		}
 	return bad == 0;
 }
@@ -206,21 +207,22 @@ static bool replay_convert(const struct replay *r, float *out, size_t n, size_t 
 			for (size_t c = 0; c < nch; c++) {
 				double count = (double)r->buf[i * r->nfile + (size_t)r->col[c]] * 8388608.0;
 
-				out[i * nch + c] = (float)((count + r->offset[c]) * r->vpc[c]) * r->gainf[c];
+				out[i * nch + c] = (float)((count + r->offset[c]) * r->vpc[c] / r->range) *
+						   r->gainf[c];
 			}
 		return true;
 	}
 
 	if (r->identity && nch == 2)
-		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->volts, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->volts, r->gainf, true, false);
+		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, false);
 	if (r->identity && nch == 3)
-		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->volts, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->volts, r->gainf, true, false);
+		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, false);
 	if (r->identity && nch == 4)
-		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->volts, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->volts, r->gainf, true, false);
-	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->volts, r->gainf, false, chk);
+		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, true)
+			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, false);
+	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false, chk);
 }
 
 static int replay_start(struct drv *d)

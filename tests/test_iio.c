@@ -133,9 +133,11 @@ static void stream_and_check(int nch, const char *fmt)
 		for (ssize_t k = 0; k < n; k++)
 			for (int ch = 0; ch < nch; ch++) {
 				int32_t r = raw[(size_t)(got + k) * (size_t)nch + (size_t)c.ch[ch].index];
-				/* volts = count * scale [mV] / 1000, as float, times units per volt */
-				float want = (float)((double)r * (0.00059604644775390625 / 1000.0)) *
-					     (float)cfg_channel_units_per_volt(&c.ch[ch]);
+				/* volts = count * scale [mV] / 1000; over range_v, as float,
+				 * times range_v * units per volt */
+				float want = (float)((double)r * (0.00059604644775390625 / 1000.0) /
+						     c.acq.range_v) *
+					     (float)(c.acq.range_v * cfg_channel_units_per_volt(&c.ch[ch]));
 
 				if (memcmp(&frames[k * nch + ch], &want, sizeof(float)) != 0)
 					fail_msg("%s, %d channels: frame %d channel %d: %.9g, expected %.9g",
@@ -230,8 +232,9 @@ static int first_wrong(const struct cfg *c, const float *frames, ssize_t n, int 
 	for (ssize_t k = 0; k < n; k++)
 		for (size_t ch = 0; ch < c->nch; ch++) {
 			int32_t r = raw[(size_t)(first + k) * c->nch + (size_t)c->ch[ch].index];
-			float want = (float)((double)r * (0.00059604644775390625 / 1000.0)) *
-				     (float)cfg_channel_units_per_volt(&c->ch[ch]);
+			float want = (float)((double)r * (0.00059604644775390625 / 1000.0) /
+					     c->acq.range_v) *
+				     (float)(c->acq.range_v * cfg_channel_units_per_volt(&c->ch[ch]));
 
 			if (memcmp(&frames[(size_t)k * c->nch + ch], &want, sizeof(float)) != 0)
 				return first + (int)k;

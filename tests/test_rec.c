@@ -181,7 +181,8 @@ static void test_parse(void **s)
 
 /*
  * Replayed, a recording gives the frames the device gave: each count
- * converted with the recorded conversion, volts as float, then units; its
+ * converted with the recorded conversion, as a fraction of range_v in
+ * float, times range_v * units per volt in float; its
  * channels are found by name, in any configured order, and a configured
  * channel it does not hold is an error naming it.
  */
@@ -217,8 +218,9 @@ static void test_replay_of_a_recording(void **s)
 	for (int k = 0; k < 500; k++)
 		for (int ch = 0; ch < 2; ch++) {
 			int src = 1 - ch;	/* recorded column */
-			float want = (float)(((double)counts[2 * k + src] + d.offset[src]) * d.vpc[src]) *
-				     (float)cfg_channel_units_per_volt(&rc.ch[ch]);
+			float want = (float)(((double)counts[2 * k + src] + d.offset[src]) * d.vpc[src] /
+					     rc.acq.range_v) *
+				     (float)(rc.acq.range_v * cfg_channel_units_per_volt(&rc.ch[ch]));
 
 			if (memcmp(&frames[2 * k + ch], &want, sizeof(float)) != 0)
 				fail_msg("frame %d channel %d: %.9g, expected %.9g", k, ch,
