@@ -92,6 +92,25 @@ int h_spawn(char *const argv[], const char *out_path, const char *err_path, cons
 	return (int)pid;
 }
 
+int h_impactctl(const char *sock, const char *dir, char **out, char **err, char *const args[])
+{
+	char exe[512], o[512], e[512];
+	char *argv[16] = { exe, "--socket", (char *)sock };
+	int n = 3, rc;
+
+	for (; args[n - 3] && n < 15; n++)
+		argv[n] = args[n - 3];
+	argv[n] = NULL;
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	snprintf(o, sizeof(o), "%s/ctl.out", dir);
+	snprintf(e, sizeof(e), "%s/ctl.err", dir);
+	rc = h_run(argv, o, e);
+	*out = h_slurp(o);
+	if (err)
+		*err = h_slurp(e);
+	return rc;
+}
+
 int h_ctl_connect(const char *path, const char *req)
 {
 	struct sockaddr_un sa = { .sun_family = AF_UNIX };

@@ -67,6 +67,12 @@ const char *h_stderr_end(void);
 
 /* ---- the daemon's control socket, and the iio simulator ------------------ */
 
+/*
+ * Run build/impactctl --socket sock ARGS (NULL-terminated), its output in
+ * files of dir; *out and *err (err may be NULL): its stdout and stderr,
+ * malloc'ed. Returns its exit status.
+ */
+int h_impactctl(const char *sock, const char *dir, char **out, char **err, char *const args[]);
 /* Connect to the daemon's socket at path and send req (one JSON line); returns the fd. */
 int h_ctl_connect(const char *path, const char *req);
 /* The next line from fd within timeout_ms, newline removed, in buf [size: len]; "" on timeout. */

@@ -4,7 +4,8 @@
  * fixture's counts as a 24-bit device paced in real time, through the real
  * libiio client.
  *
- * 1. A clean session: hits arrive, status shows the progress, the session
+ * 1. A clean session (impactctl start): hits arrive, impactctl status shows
+ *    the progress, the session
  *    completes at its target, and the stored run equals `impactd --replay`
  *    of the same fixture, verdicts, records and spectra bit for bit. The
  *    session's recording (record = on) replayed stores the same run again.
@@ -14,6 +15,8 @@
  *    reconnects, completes the session; the two hits across the gaps are
  *    rejected as data_gap, the gaps are stored, and every accepted record is
  *    one of the replay's records, bit for bit: nothing spliced was averaged.
+ * 3. SIGTERM while the device is lost: a prompt, clean stop, the session
+ *    stored with its gap.
  */
 #include "harness.h"
 
@@ -105,6 +108,12 @@ static void stop_daemon(void)
 	assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
 }
 
+/* impactctl --socket sock ARGS...; its stdout (malloc'ed) and exit status. */
+static int impactctl(char **out, char *const args[])
+{
+	return h_impactctl(sock, dir, out, NULL, args);
+}
+
 /* One request, one reply line into buf. */
 static const char *request(const char *req, char *buf, size_t len)
 {
@@ -151,13 +160,13 @@ static void same_run(long long a, long long b)
 
 /*
  * Start the simulator with sim_args, the daemon on it (configuration and
- * log dir/NAME.conf, dir/NAME.err), a watcher, and a session with the start
- * request req. Returns the watcher's fd; conf and errlog [600] are filled.
+ * log dir/NAME.conf, dir/NAME.err), a watcher, and a session with
+ * `impactctl start` and the arguments start. Returns the watcher's fd; conf and errlog [600] are filled.
  */
-static int begin_session(char *const *sim_args, const char *name, bool record, const char *req,
+static int begin_session(char *const *sim_args, const char *name, bool record, char *const *start,
 			 char *conf, char *errlog)
 {
-	char buf[4096];
+	char *out;
 	int w, port;
 
 	sim_pid = h_sim_start(counts, 2, sim_args, &port);
@@ -167,9 +176,9 @@ static int begin_session(char *const *sim_args, const char *name, bool record, c
 	start_daemon(conf, errlog);
 	w = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
 	h_wait_line(w, "\"watching\":true", 5000);
-	request(req, buf, sizeof(buf));
-	if (strstr(buf, "\"ok\":true,\"state\":\"armed\"") == NULL)
-		fail_msg("start: %s", buf);
+	if (impactctl(&out, start) != 0 || strstr(out, "\"ok\":true,\"state\":\"armed\"") == NULL)
+		fail_msg("impactctl start: %s", out);
+	free(out);
 	return w;
 }
 
@@ -202,7 +211,7 @@ static void test_session_equals_replay_and_recording(void **state)
 
 	(void)state;
 	write_counts();		/* record_dir does not exist yet: the daemon makes it */
-	w = begin_session(rt, "live", true, "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-L\",\"averages\":3}\n",
+	w = begin_session(rt, "live", true, (char *[]){ "start", "--wheel", "W-L", "--averages", "3", NULL },
 			  conf, errlog);
 	for (;;) {
 		const char *l = h_next_line(w, buf, sizeof(buf), 20000);
@@ -218,8 +227,12 @@ static void test_session_equals_replay_and_recording(void **state)
 			break;
 		}
 		if (strstr(l, "\"event\":\"hit\"") && ++hits == 2) {	/* progress, mid-session */
-			char st[4096];
+			char st[4096], *out;
 
+			assert_int_equal(impactctl(&out, (char *[]){ "status", NULL }), 0);
+			if (strncmp(out, "armed: wheel W-L, 2/3 accepted, 0 rejected\nlast hit at 2.00", 58) != 0)
+				fail_msg("impactctl status: %s", out);
+			free(out);
 			request("{\"v\":1,\"cmd\":\"status\"}\n", st, sizeof(st));
 			if (!strstr(st, "\"state\":\"armed\",\"session\":{\"wheel\":\"W-L\",\"accepted\":2,"
 				    "\"rejected\":0,\"target\":3}") ||
@@ -311,7 +324,7 @@ static void test_faults(void **state)
 
 	(void)state;
 	w = begin_session(faults, "faults", false,
-			  "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-F\",\"averages\":4}\n", conf, errlog);
+			  (char *[]){ "start", "--wheel", "W-F", "--averages", "4", NULL }, conf, errlog);
 	assert_true(watch_faults(w, &lost, &back));	/* status said device_lost meanwhile */
 	close(w);
 	assert_int_equal(lost, 2);
@@ -397,7 +410,7 @@ static void test_sigterm_while_device_lost(void **state)
 
 	(void)state;
 	w = begin_session(faults, "lost", false,
-			  "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W-T\",\"averages\":0}\n", conf, errlog);
+			  (char *[]){ "start", "--wheel", "W-T", "--averages", "0", NULL }, conf, errlog);
 	h_wait_line(w, "\"event\":\"device\",\"state\":\"device_lost\"", 10000);
 	request("{\"v\":1,\"cmd\":\"status\"}\n", buf, sizeof(buf));
 	assert_non_null(strstr(buf, "\"state\":\"device_lost\",\"session\":{\"wheel\":\"W-T\","

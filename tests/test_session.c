@@ -29,20 +29,7 @@ static pid_t pid, wpid;
 
 static int ctl(char **out, char **err, char *const args[])
 {
-	char exe[512], o[512], e[512];
-	char *argv[16] = { exe, "--socket", sock };
-	int n = 3, rc;
-
-	for (; args[n - 3] && n < 15; n++)
-		argv[n] = args[n - 3];
-	argv[n] = NULL;
-	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
-	snprintf(o, sizeof(o), "%s/ctl.out", dir);
-	snprintf(e, sizeof(e), "%s/ctl.err", dir);
-	rc = h_run(argv, o, e);
-	*out = h_slurp(o);
-	*err = h_slurp(e);
-	return rc;
+	return h_impactctl(sock, dir, out, err, args);
 }
 
 static int watcher(void)
