@@ -488,8 +488,8 @@ static int bench_session(const char *b, const char *dir)
 		if (strstr(buf, "\"state\":\"device_lost\""))
 			lost_seen = 1;
 	}
+	wall = now() - t0;	/* the stream's time: stop then stores the run */
 	ctl(b, sock, (char *[]){ "stop", NULL }, buf, sizeof(buf));
-	wall = now() - t0;
 	kill(daemon, SIGTERM);
 	while (wait4(daemon, &st, 0, &ru) < 0 && errno == EINTR)
 		;
@@ -505,8 +505,9 @@ static int bench_session(const char *b, const char *dir)
 	       "overruns %d, device lost %s, %lld hits (>= %lld), impactd %.2f %% of one core\n",
 	       frames, wall, (double)frames / wall, gaps, worst_overruns, lost_seen ? "yes" : "never",
 	       hits, expect, 100 * cpu / wall);
+	/* kept up with the clock: all but the last half second (the buffers in flight at stop) */
 	if (frames < 0 || gaps != 0 || worst_overruns || lost_seen || hits < expect ||
-	    (double)frames < 51200.0 * (wall - 1.0))
+	    (double)frames < 51200.0 * (wall - 0.5))
 		ok = 0;
 	printf("bench: no sample lost in the live session: %s\n", ok ? "yes" : "NO");
 	return ok;
