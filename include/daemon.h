@@ -7,11 +7,14 @@
  * WatchdogSec= asks for it) and serves requests until SIGTERM or SIGINT.
  * SIGHUP reloads the configuration, but only a valid one: a bad file keeps
  * the running configuration and logs why. A session (start) is one run
- * over the configured driver (replay paced in real time) on its own
- * thread; it ends at its target, on stop (stored) or abort (discarded),
- * and on SIGTERM as [daemon] store_on_term says. Watchers get one line per
- * hit. It does not override verdicts (accept-last, reject-last), reconnect
- * a lost device, or record sessions yet.
+ * over the configured driver (a device through libiio, or replay paced in
+ * real time) on its own thread; it ends at its target, on stop (stored) or
+ * abort (discarded), and on SIGTERM as [daemon] store_on_term says. The
+ * technician may override the last verdict (accept-last, reject-last);
+ * status says device_lost while the driver reconnects; with [daemon]
+ * record the session is recorded to record_dir. Watchers get one line per
+ * hit, override and device change, and one when the session ends. It does
+ * not analyse anything itself (run.h) or parse requests (ctlproto.h).
  *
  * Invariant: signal handlers only set the flags it is given; all work
  * but the session's happens in its loop, which wakes at least every
