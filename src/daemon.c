@@ -338,6 +338,8 @@ static int64_t session_end(struct daemon *d, bool keep)
 		d->last_run = id;
 		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
 			 (long long)id, ss->wheel, res.accepted, res.rejected);
+		log_info("%d hits judged; from a complete record to its verdict and the updated "
+			 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
 		if (recorded[0]) {
 			FILE *f = fmemopen(line, sizeof(line), "w");
 

@@ -26,7 +26,8 @@
  * BENCH_LIVE_SECONDS (600) the session is stopped and stored. Met when the
  * run holds no gap, status never showed an overrun or a lost device, the
  * frames processed keep up with the wall clock, and every hit the loop
- * holds was found.
+ * holds was found. The session's own per-hit latency (which includes the
+ * copies accept-last and reject-last need) is held to the 10 ms too.
  */
 #include <errno.h>
 #include <signal.h>
@@ -510,6 +511,25 @@ static int bench_session(const char *b, const char *dir)
 	    (double)frames < 51200.0 * (wall - 0.5))
 		ok = 0;
 	printf("bench: no sample lost in the live session: %s\n", ok ? "yes" : "NO");
+	{	/* the session's own latency: with the copies that verdict overrides need */
+		char *text = NULL, *at;
+		size_t len = 0;
+		double m, x;
+
+		f = fopen(err, "r");
+		if (f == NULL || getdelim(&text, &len, '\0', f) < 0 ||
+		    (at = strstr(text, "updated averages: mean ")) == NULL ||
+		    sscanf(at, "updated averages: mean %lf ms, max %lf ms", &m, &x) != 2) {
+			fprintf(stderr, "bench: no latency line in %s\n", err);
+			exit(1);
+		}
+		fclose(f);
+		free(text);
+		printf("bench: live session, record -> verdict + averages: mean %.2f ms, max %.2f ms "
+		       "(<= 10)\n", m, x);
+		if (x > 10)
+			ok = 0;
+	}
 	return ok;
 }
 
