@@ -400,9 +400,12 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		rc = -ENOMEM;
 		goto fail;
 	}
-	if (o->overrides && (r->lastrec = malloc(sizeof(float) * r->nch * r->block)) == NULL) {
-		rc = -ENOMEM;
-		goto fail;
+	if (o->overrides) {	/* faulted in now, not at the first hit */
+		if ((r->lastrec = malloc(sizeof(float) * r->nch * r->block)) == NULL) {
+			rc = -ENOMEM;
+			goto fail;
+		}
+		memset(r->lastrec, 0, sizeof(float) * r->nch * r->block);
 	}
 	if (o->record && ((rc = ring_create(&r->cring, r->nch, ring_get_capacity(r->ring))) < 0 ||
 			  (rc = rec_open(&r->rec, o->record, c, r->drv, o->wheel)) < 0))

@@ -93,6 +93,7 @@ int spec_create(struct spec **out, const struct spec_params *p)
 
 		if (zero == NULL)
 			goto fail;
+		spec_mark(s);		/* spec_mark's copies are faulted in too */
 		spec_add(s, zero);
 		free(zero);
 		spec_reset(s);

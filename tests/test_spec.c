@@ -157,6 +157,52 @@ static void test_spec_frf_of_known_system(void **s)
 	spec_destroy(sp);
 }
 
+/*
+ * spec_undo takes back exactly what came after spec_mark: the sums of
+ * records A and B then undo equal the sums of A alone, computed by a second
+ * spec, bit for bit (H1, coherence, amplitude, count); undo without a mark
+ * is -ENOENT.
+ */
+static void test_spec_mark_undo(void **s)
+{
+	enum { N = 256 };
+	struct spec_params p = { .nfft = N, .rate = 2048, .nch = 2, .force_ch = 0, .pre = 8,
+				 .window = SPEC_WIN_EXP, .exp_end = 0.1, .force_window = 0.02 };
+	static float a[2 * N], b[2 * N];
+	double complex h[N / 2 + 1], ref_h[N / 2 + 1];
+	double g[N / 2 + 1], ref_g[N / 2 + 1], m[N / 2 + 1], ref_m[N / 2 + 1];
+	struct spec *sp, *ref;
+
+	(void)s;
+	for (size_t i = 0; i < 2 * N; i++) {
+		a[i] = (float)grand();
+		b[i] = (float)(3.0 * grand());
+	}
+	assert_int_equal(spec_create(&sp, &p), 0);
+	assert_int_equal(spec_create(&ref, &p), 0);
+	assert_int_equal(spec_undo(sp), -ENOENT);
+	spec_add(ref, a);
+	spec_mark(sp);
+	spec_add(sp, a);
+	spec_mark(sp);			/* before B */
+	spec_add(sp, b);
+	assert_int_equal(spec_get_count(sp), 2);
+	assert_int_equal(spec_undo(sp), 0);
+	assert_int_equal(spec_undo(sp), -ENOENT);	/* one level */
+	assert_int_equal(spec_get_count(sp), 1);
+	assert_int_equal(spec_get_h1(sp, 1, h), 0);
+	assert_int_equal(spec_get_h1(ref, 1, ref_h), 0);
+	assert_int_equal(spec_get_coherence(sp, 1, g), 0);
+	assert_int_equal(spec_get_coherence(ref, 1, ref_g), 0);
+	assert_int_equal(spec_get_amplitude(sp, 1, m), 0);
+	assert_int_equal(spec_get_amplitude(ref, 1, ref_m), 0);
+	assert_memory_equal(h, ref_h, sizeof(h));
+	assert_memory_equal(g, ref_g, sizeof(g));
+	assert_memory_equal(m, ref_m, sizeof(m));
+	spec_destroy(sp);
+	spec_destroy(ref);
+}
+
 /* With noise on the response: |H1| <= |H2| and 0 <= coherence < 1. */
 static void test_spec_noise_lowers_coherence(void **s)
 {
@@ -229,6 +275,7 @@ int main(void)
 		cmocka_unit_test(test_spec_frf_of_known_system),
 		cmocka_unit_test(test_spec_noise_lowers_coherence),
 		cmocka_unit_test(test_spec_noise_floor),
+		cmocka_unit_test(test_spec_mark_undo),
 	};
 
 	return cmocka_run_group_tests_name("spec", tests, NULL, NULL);
