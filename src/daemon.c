@@ -340,19 +340,17 @@ static int64_t session_end(struct daemon *d, bool keep)
 			 (long long)id, ss->wheel, res.accepted, res.rejected);
 		log_info("%d hits judged; from a complete record to its verdict and the updated "
 			 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
-		if (recorded[0]) {
+		{	/* the recording's path is JSON-escaped; line has room for it */
 			FILE *f = fmemopen(line, sizeof(line), "w");
 
-			fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld,\"recording\":",
-				CTL_VERSION, (long long)id);
-			json_str(f, recorded);
-			fputc('}', f);
+			fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld", CTL_VERSION,
+				(long long)id);
+			if (recorded[0])
+				fputs(",\"recording\":", f), json_str(f, recorded);
+			fputs("}", f);
 			fputc('\0', f);
 			fclose(f);
 			line[sizeof(line) - 1] = '\0';
-		} else {
-			snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld}",
-				 CTL_VERSION, (long long)id);
 		}
 	} else if (rc == 0 || rc == -EINTR) {
 		log_info("session discarded: wheel %s", ss->wheel);

@@ -107,8 +107,8 @@ struct run {
 	 * the sums before the last accepted record (spec_mark) and a copy of the
 	 * last record make it exact both ways.
 	 */
-	float *lastrec;			/* [nch * block], with opts.overrides */
-	bool lastrec_ok;		/* it holds the last hit's complete record */
+	float *lastrec;			/* [nch * block], with opts.overrides: the last
+					 * complete record (a truncated hit has none) */
 	pthread_mutex_t ov_mu;
 	pthread_cond_t ov_cv;
 	atomic_int ov_req;		/* 0 none, 1 accept, -1 reject */
@@ -551,7 +551,7 @@ static int on_hit(struct run *r, const struct detect_hit *dh, const char *fixed)
 	} else {
 		r->rejected++;
 	}
-	if (r->lastrec && (r->lastrec_ok = !dh->truncated))	/* accept-last adds this */
+	if (r->lastrec && !dh->truncated)	/* accept-last adds this */
 		memcpy(r->lastrec, dh->data, sizeof(float) * r->nch * r->block);
 	{
 		double ms = mono_ms() - t0;
@@ -597,7 +597,7 @@ static int apply_override(struct run *r, bool accept, char *msg, size_t len)
 		return -EALREADY;
 	}
 	if (accept) {
-		if (!r->lastrec_ok || strcmp(h->reason, "truncated") == 0 ||
+		if (strcmp(h->reason, "truncated") == 0 ||
 		    strcmp(h->reason, "data_gap") == 0) {
 			snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx, h->reason);
 			return -EINVAL;

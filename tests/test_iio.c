@@ -114,13 +114,31 @@ static void make_cfg(struct cfg *c, int port, int nch, double rate)
 	assert_int_equal(cfg_finish(c), 0);
 }
 
+/* The first of n frames that differs from the counts from frame `first` on, or -1. */
+static int first_wrong(const struct cfg *c, const float *frames, ssize_t n, int first)
+{
+	for (ssize_t k = 0; k < n; k++)
+		for (size_t ch = 0; ch < c->nch; ch++) {
+			int32_t r = raw[(size_t)(first + k) * c->nch + (size_t)c->ch[ch].index];
+			/* volts = count * scale [mV] / 1000; over range_v, as float,
+			 * times range_v * units per volt */
+			float want = (float)((double)r * (0.00059604644775390625 / 1000.0) /
+					     c->acq.range_v) *
+				     (float)(c->acq.range_v * cfg_channel_units_per_volt(&c->ch[ch]));
+
+			if (memcmp(&frames[(size_t)k * c->nch + ch], &want, sizeof(float)) != 0)
+				return first + (int)k;
+		}
+	return -1;
+}
+
 static void stream_and_check(int nch, const char *fmt)
 {
 	static struct cfg c;
 	static float frames[4096 * 4];
 	struct sim s = start_sim(nch, fmt, FRAMES);
 	struct drv *d;
-	int got = 0;
+	int got = 0, wrong;
 
 	make_cfg(&c, s.port, nch, 51200);
 	assert_int_equal(drv_open(&d, &c, false), 0);
@@ -130,19 +148,8 @@ static void stream_and_check(int nch, const char *fmt)
 		ssize_t n = drv_read(d, frames, 4096);
 
 		assert_true(n > 0);
-		for (ssize_t k = 0; k < n; k++)
-			for (int ch = 0; ch < nch; ch++) {
-				int32_t r = raw[(size_t)(got + k) * (size_t)nch + (size_t)c.ch[ch].index];
-				/* volts = count * scale [mV] / 1000; over range_v, as float,
-				 * times range_v * units per volt */
-				float want = (float)((double)r * (0.00059604644775390625 / 1000.0) /
-						     c.acq.range_v) *
-					     (float)(c.acq.range_v * cfg_channel_units_per_volt(&c.ch[ch]));
-
-				if (memcmp(&frames[k * nch + ch], &want, sizeof(float)) != 0)
-					fail_msg("%s, %d channels: frame %d channel %d: %.9g, expected %.9g",
-						 fmt, nch, got + (int)k, ch, frames[k * nch + ch], want);
-			}
+		if ((wrong = first_wrong(&c, frames, n, got)) >= 0)
+			fail_msg("%s, %d channels: frame %d differs from its counts", fmt, nch, wrong);
 		got += (int)n;
 	}
 	drv_stop(d);
@@ -224,22 +231,6 @@ static void test_rate_the_device_cannot_do(void **s)
 	rc = drv_open(&d, &c, false);
 	h_stderr_end();
 	assert_true(rc < 0);
-}
-
-/* The first of n frames that differs from the counts from frame `first` on, or -1. */
-static int first_wrong(const struct cfg *c, const float *frames, ssize_t n, int first)
-{
-	for (ssize_t k = 0; k < n; k++)
-		for (size_t ch = 0; ch < c->nch; ch++) {
-			int32_t r = raw[(size_t)(first + k) * c->nch + (size_t)c->ch[ch].index];
-			float want = (float)((double)r * (0.00059604644775390625 / 1000.0) /
-					     c->acq.range_v) *
-				     (float)(c->acq.range_v * cfg_channel_units_per_volt(&c->ch[ch]));
-
-			if (memcmp(&frames[(size_t)k * c->nch + ch], &want, sizeof(float)) != 0)
-				return first + (int)k;
-		}
-	return -1;
 }
 
 static double mono_s(void)

@@ -104,6 +104,23 @@ static double run_cpu(char *const argv[], const char *err_path, double *cpu_s)
 }
 
 /* 4 channels at 51.2 kHz: hammer + 3 accelerometers; a hit every 2 s when hits */
+/* The per-hit latency impactd logged into err_path: *mean and *max [ms]; exits if absent. */
+static void read_latency(const char *err_path, double *mean, double *max)
+{
+	char *text = NULL, *at;
+	size_t len = 0;
+	FILE *f = fopen(err_path, "r");
+
+	if (f == NULL || getdelim(&text, &len, '\0', f) < 0 ||
+	    (at = strstr(text, "updated averages: mean ")) == NULL ||
+	    sscanf(at, "updated averages: mean %lf ms, max %lf ms", mean, max) != 2) {
+		fprintf(stderr, "bench: no latency line in %s\n", err_path);
+		exit(1);
+	}
+	fclose(f);
+	free(text);
+}
+
 static void make_spec4(const char *path, const char *conf, const char *out, double seconds, int hits)
 {
 	static const char chans[] = "[channel force]\nindex = 0\nsensitivity_mv_n = 2.25\n"
@@ -165,21 +182,10 @@ static int bench_live(const char *b, const char *dir)
 	snprintf(file, sizeof(file), "%s/bench_4ch.flac", dir);
 	for (int rep = 0; rep < 3; rep++) {
 		char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
-		char *text = NULL, *at;
-		size_t len = 0;
 		double m, x;
-		FILE *f;
 
 		run_cpu(r, err, &cpu);
-		f = fopen(err, "r");
-		if (f == NULL || getdelim(&text, &len, '\0', f) < 0 ||
-		    (at = strstr(text, "updated averages: mean ")) == NULL ||
-		    sscanf(at, "updated averages: mean %lf ms, max %lf ms", &m, &x) != 2) {
-			fprintf(stderr, "bench: no latency line in %s\n", err);
-			exit(1);
-		}
-		fclose(f);
-		free(text);
+		read_latency(err, &m, &x);
 		worst = x > worst ? x : worst;
 		mean += m / 3;
 	}
@@ -512,19 +518,9 @@ static int bench_session(const char *b, const char *dir)
 		ok = 0;
 	printf("bench: no sample lost in the live session: %s\n", ok ? "yes" : "NO");
 	{	/* the session's own latency: with the copies that verdict overrides need */
-		char *text = NULL, *at;
-		size_t len = 0;
 		double m, x;
 
-		f = fopen(err, "r");
-		if (f == NULL || getdelim(&text, &len, '\0', f) < 0 ||
-		    (at = strstr(text, "updated averages: mean ")) == NULL ||
-		    sscanf(at, "updated averages: mean %lf ms, max %lf ms", &m, &x) != 2) {
-			fprintf(stderr, "bench: no latency line in %s\n", err);
-			exit(1);
-		}
-		fclose(f);
-		free(text);
+		read_latency(err, &m, &x);
 		printf("bench: live session, record -> verdict + averages: mean %.2f ms, max %.2f ms "
 		       "(<= 10)\n", m, x);
 		if (x > 10)
