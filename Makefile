@@ -3,7 +3,8 @@
 #   make            build/impactd and build/impactctl
 #   make deps       install the Debian packages the build needs (apt-get, as root)
 #   make demo       replay a generated fixture through the whole pipeline
-#   make test       unit + end-to-end tests, then the same tests under ASan/UBSan
+#   make test       unit + end-to-end tests, then the same tests under ASan/UBSan,
+#                   then the threaded ones under TSan (each in its own tree)
 #   make bench      replay speed and memory against a bare libsndfile decode
 #   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
 #   make fuzz       libFuzzer on the control protocol parser, FUZZ_SECONDS (60)
@@ -24,27 +25,31 @@ PKG_CONFIG ?= pkg-config
 WITH_IIO   ?= 1
 B          ?= build
 VERSION     = 0.1.0
-GIT_REV    := $(shell git describe --always --dirty 2>/dev/null || echo unknown)
 
 CFLAGS ?= -O3 -g
 
+# One object tree per sanitizer configuration: build-address-undefined,
+# build-thread, ... (never an ASan object in a TSan link).
+comma := ,
+BASE  := $(B)
 ifneq ($(SANITIZE),)
-B         := $(B)-san
+override B := $(B)-$(subst $(comma),-,$(SANITIZE))
 SAN_FLAGS  = -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recover=all
 endif
 
-# Debian packages: build dependencies, and the tools the tests call.
+# Debian packages: build dependencies, the tools the tests call, and clang
+# for `make fuzz`. Only `make deps` installs them.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
+           clang \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd $(if $(filter 1,$(WITH_IIO)),libiio)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
-ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) \
-               -DIMPACTD_VERSION=\"$(VERSION)\" -DIMPACTD_REV=\"$(GIT_REV)\" -MMD -MP $(CPPFLAGS)
+ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -MMD -MP $(CPPFLAGS)
 ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                -Wmissing-prototypes -pthread \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
@@ -52,23 +57,31 @@ ALL_LDFLAGS  = -pthread -Wl,--as-needed $(SAN_FLAGS) $(LDFLAGS)
 ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lm $(LDLIBS)
 TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 
-# plot.c (PLplot) serves impactctl only; --as-needed keeps its libraries out of impactd
-CTL_ONLY = src/plot.c
-CORE_SRC = $(filter-out src/impactd.c src/impactctl.c $(CTL_ONLY),$(wildcard src/*.c)) $(wildcard drivers/*.c)
-CORE     = $(patsubst %.c,$(B)/%.o,$(CORE_SRC))
-TESTS    = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
-TOOLS    = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench
+# What links where. The daemon side (acquisition, sessions, socket, drivers)
+# is impactd's; the query, model and plot side is impactctl's; both share
+# the configuration, the analysis and the store. Tests and tools get all.
+MAINS      = src/impactd.c src/impactctl.c
+DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/ctlsock.c src/ctlproto.c \
+               src/ring.c src/rec.c src/detect.c src/hash.c) $(wildcard drivers/*.c)
+CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/history.c \
+               src/model.c src/match.c src/reprocess.c)
+COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
+objs       = $(patsubst %.c,$(B)/%.o,$(1))
+COMMON     = $(call objs,$(COMMON_SRC)) $(B)/gen/version.o
+ALL_OBJ    = $(COMMON) $(call objs,$(DAEMON_SRC) $(CTL_SRC))
+TESTS      = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
+TOOLS      = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench
 
 all: $(B)/impactd $(B)/impactctl
 
-$(B)/impactd: $(B)/src/impactd.o $(CORE)
+$(B)/impactd: $(B)/src/impactd.o $(COMMON) $(call objs,$(DAEMON_SRC))
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
-$(B)/impactctl: $(B)/src/impactctl.o $(patsubst %.c,$(B)/%.o,$(CTL_ONLY)) $(CORE)
+$(B)/impactctl: $(B)/src/impactctl.o $(COMMON) $(call objs,$(CTL_SRC))
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 
-$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(CORE)
+$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
-$(B)/tools/%: $(B)/tools/%.o $(CORE)
+$(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
@@ -79,26 +92,41 @@ $(B)/tests/%.o: ALL_CFLAGS += $(shell $(PKG_CONFIG) --cflags cmocka zlib libxml-
 $(B)/%.o: %.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(CC) $(ALL_CPPFLAGS) $(ALL_CFLAGS) -c -o $@ $<
+$(B)/gen/version.o: $(B)/gen/version.c | $(B)/.deps-ok
+	$(CC) $(ALL_CPPFLAGS) $(ALL_CFLAGS) -c -o $@ $<
+
+# The revision every binary and every stored run names: rewritten (and so
+# recompiled and relinked) only when `git describe` says something new.
+$(B)/gen/version.c: FORCE
+	@mkdir -p $(@D)
+	@rev=$$(git describe --always --dirty 2>/dev/null || echo unknown); \
+	printf '/* generated by the Makefile: do not edit */\n#include "version.h"\n%s\n%s\n' \
+	    "const char version_number[] = \"$(VERSION)\";" \
+	    "const char version_rev[] = \"$$rev\";" > $@.tmp; \
+	if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+FORCE:
 
 # --- Debian packages -------------------------------------------------------
-# Checked once per build tree; installs what is missing when run as root.
+# A build tree checks once that the packages are there, and says what to
+# run when they are not; `make deps` (as root) is the one place that
+# installs them.
+missing_pkgs = for p in $(DEB_PKGS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done
 $(B)/.deps-ok: Makefile
-	@missing=""; for p in $(DEB_PKGS); do \
-	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; \
-	done; \
+	@missing=$$($(missing_pkgs)); \
 	if [ -n "$$missing" ]; then \
-	  if [ "$$(id -u)" = 0 ]; then \
-	    echo "deps: installing$$missing"; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null || exit 1; \
-	  else \
-	    echo "deps: missing Debian packages:$$missing" >&2; \
-	    echo "deps: run 'sudo make deps' or 'sudo apt-get install$$missing'" >&2; exit 1; \
-	  fi; \
+	  echo "deps: missing Debian packages:" $$missing >&2; \
+	  echo "deps: run 'make deps' as root (it runs apt-get install)" >&2; exit 1; \
 	fi
 	@mkdir -p $(@D) && touch $@
 deps:
-	@rm -f $(B)/.deps-ok
-	@$(MAKE) --no-print-directory $(B)/.deps-ok
+	@missing=$$($(missing_pkgs)); \
+	if [ -z "$$missing" ]; then echo "deps: every Debian package is installed"; \
+	elif [ "$$(id -u)" != 0 ]; then \
+	  echo "deps: run as root to install:" $$missing >&2; exit 1; \
+	else echo "deps: installing" $$missing; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
 
 # --- fixtures, demo, tests, bench -----------------------------------------
 # Fixtures are generated from known modal parameters (tools/genfix.c and
@@ -120,14 +148,16 @@ demo: all $(B)/fixtures/.stamp
 	@echo "demo: the radial spectrum is plotted in $(B)/demo.png"
 
 check: all $(TESTS) $(B)/fixtures/.stamp
-	@export LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0; \
-	fail=0; pass=0; for t in $(TESTS); do \
-	  if ./$$t; then pass=$$((pass+1)); else fail=$$((fail+1)); echo "FAILED: $$t"; fi; \
-	done; \
-	echo "test binaries in $(B)/:"; echo "check: $$pass passed, $$fail failed"; [ $$fail = 0 ]
+	@LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
+	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
+
+# The threaded parts again under ThreadSanitizer, in their own tree.
+TSAN_TESTS = test_ring test_runstop test_iio test_daemon test_session test_live test_ctlsock
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check
+	@$(MAKE) --no-print-directory SANITIZE=thread CHECK="$(TSAN_TESTS)" check
 
 bench: all $(TOOLS)
 	$(B)/tools/bench $(B)
@@ -137,10 +167,6 @@ bench: all $(TOOLS)
 FUZZ_SECONDS ?= 60
 FUZZ_CC      ?= clang
 $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.deps-ok
-	@command -v $(FUZZ_CC) >/dev/null || { \
-	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && \
-	    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq clang >/dev/null || exit 1; \
-	  else echo "fuzz: $(FUZZ_CC) is missing: run 'sudo apt-get install clang'" >&2; exit 1; fi; }
 	@mkdir -p $(@D)
 	$(FUZZ_CC) -Iinclude -D_GNU_SOURCE -std=c11 -g -O1 -Wall -Wextra -Werror \
 	    -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
@@ -177,9 +203,10 @@ uninstall:
 	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
 	-rmdir $(DESTDIR)$(DOCDIR) 2>/dev/null
 
+# every tree: build, and build-SANITIZERS for each configuration made
 clean:
-	rm -rf build build-san
+	rm -rf $(BASE) $(BASE)-*
 
 .SECONDARY:
-.PHONY: all deps demo check test bench fuzz install uninstall fixtures clean
+.PHONY: all deps demo check test bench fuzz install uninstall fixtures clean FORCE
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

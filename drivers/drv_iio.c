@@ -32,6 +32,7 @@
 
 #include <errno.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -58,7 +59,7 @@ struct iiodrv {
 	float gain[CFG_MAX_CHANNELS];		/* range_v * physical units per volt */
 
 	pthread_mutex_t mu;			/* buf against stop's cancel */
-	bool stopping;
+	atomic_bool stopping;			/* set by stop (any thread), read by read */
 	struct iio_context *ctx;
 	struct iio_device *dev;
 	struct iio_buffer *buf;
@@ -187,7 +188,7 @@ static int create_buffer(struct drv *d, bool quiet)
 	int rc = 0;
 
 	pthread_mutex_lock(&p->mu);
-	if (p->stopping)
+	if (atomic_load(&p->stopping))
 		rc = -ECANCELED;
 	else if ((p->buf = iio_device_create_buffer(p->dev, IIO_SAMPLES, false)) == NULL)
 		rc = quiet ? -(errno ? errno : EIO) : iio_err("cannot create a buffer on", d->source, errno);
@@ -317,7 +318,7 @@ static ssize_t iiod_read(struct drv *d, float *frames, size_t max_frames)
 	if (p->pending == 0) {
 		ssize_t got = iio_buffer_refill(p->buf);
 
-		if (got < 0 && p->stopping)
+		if (got < 0 && atomic_load(&p->stopping))
 			return -ECANCELED;	/* stop cancelled the refill */
 		if (got < 0) {
 			lose(d, (int)got);
@@ -355,7 +356,7 @@ static int iiod_stop(struct drv *d)
 	if (p == NULL)
 		return 0;
 	pthread_mutex_lock(&p->mu);
-	p->stopping = true;
+	atomic_store(&p->stopping, true);
 	if (p->buf)
 		iio_buffer_cancel(p->buf);	/* thread-safe: a blocked refill returns */
 	pthread_mutex_unlock(&p->mu);

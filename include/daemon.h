@@ -16,6 +16,10 @@
  * hit, override and device change, and one when the session ends. It does
  * not analyse anything itself (run.h) or parse requests (ctlproto.h).
  *
+ * Threads: daemon_main runs on the main thread, the only one that takes
+ * signals (every worker blocks them, thread.h); the session runs on a
+ * thread of its own, told to finish or abort through atomic flags.
+ *
  * Invariant: signal handlers only set the flags it is given; all work
  * but the session's happens in its loop, which wakes at least every
  * DAEMON_TICK_MS; a session's run is stored whole or not at all.
@@ -23,7 +27,7 @@
 #ifndef IMPACTD_DAEMON_H
 #define IMPACTD_DAEMON_H
 
-#include <signal.h>
+#include <stdatomic.h>
 #include <stddef.h>
 
 #define DAEMON_TICK_MS 250
@@ -34,8 +38,8 @@ struct daemon_opts {
 	size_t nsets;
 	const char *db;			/* --db: overrides [store] db; may be NULL */
 	const char *socket;		/* --socket: overrides [daemon] socket; may be NULL */
-	volatile sig_atomic_t *term;	/* set by SIGTERM/SIGINT: leave the loop */
-	volatile sig_atomic_t *hup;	/* set by SIGHUP: reload; cleared here */
+	atomic_int *term;		/* set by SIGTERM/SIGINT: leave the loop */
+	atomic_int *hup;		/* set by SIGHUP: reload; cleared here */
 };
 
 /*

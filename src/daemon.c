@@ -14,6 +14,7 @@
 #include "log.h"
 #include "run.h"
 #include "store.h"
+#include "thread.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -43,15 +44,13 @@ struct session {
 	pthread_t thread;
 	atomic_int done;		/* run_execute returned */
 	int rc;				/* what it returned */
-	volatile sig_atomic_t finish, abort_;
+	atomic_int finish, abort_;	/* set by the loop, read by the session thread */
 	pthread_mutex_t mu;
 	char wheel[CTL_MAX_TEXT], operator_[CTL_MAX_TEXT], notes[CTL_MAX_TEXT];
 	int target, accepted, rejected;
 	bool has_last;
 	struct run_hit_event last;
-	char last_reason[32];
 	struct run_hit_event q[SESSION_QUEUE];
-	char q_reason[SESSION_QUEUE][32];
 	int qn, lost;
 	bool device_lost;		/* as the loop last saw it */
 	char record[CFG_PATH_MAX];	/* the session's recording, "" = none */
@@ -95,7 +94,7 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 static void reply_status(struct daemon *d, FILE *f)
 {
 	struct session *ss = &d->ss;
-	struct run_live live = { 0 };
+	struct run_acq_live live = { 0 };
 
 	if (ss->active)
 		run_get_live(ss->run, &live);
@@ -114,8 +113,9 @@ static void reply_status(struct daemon *d, FILE *f)
 	if (ss->has_last) {
 		fputs("{\"time_s\":", f);
 		json_num(f, ss->last.time_s);
-		fprintf(f, ",\"status\":\"%s\",\"reason\":", ss->last.reason ? "rejected" : "accepted");
-		json_str_or_null(f, ss->last.reason ? ss->last_reason : NULL);
+		fprintf(f, ",\"status\":\"%s\",\"reason\":",
+			ss->last.verdict == VERDICT_ACCEPTED ? "accepted" : "rejected");
+		json_str_or_null(f, ss->last.verdict == VERDICT_ACCEPTED ? NULL : verdict_name(ss->last.verdict));
 		fputc('}', f);
 	} else {
 		fputs("null", f);
@@ -146,12 +146,9 @@ static void session_on_hit(void *arg, const struct run_hit_event *ev)
 	ss->accepted = ev->accepted;
 	ss->rejected = ev->rejected;
 	ss->last = *ev;
-	snprintf(ss->last_reason, sizeof(ss->last_reason), "%s", ev->reason ? ev->reason : "");
 	ss->has_last = true;
 	if (ss->qn < SESSION_QUEUE) {
-		ss->q[ss->qn] = *ev;
-		memcpy(ss->q_reason[ss->qn], ss->last_reason, sizeof(ss->last_reason));
-		ss->qn++;
+		ss->q[ss->qn++] = *ev;
 	} else {
 		ss->lost++;
 	}
@@ -221,7 +218,8 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	ss->accepted = ss->rejected = ss->qn = ss->lost = 0;
 	ss->has_last = false;
 	ss->device_lost = false;
-	ss->finish = ss->abort_ = 0;
+	atomic_store(&ss->finish, 0);
+	atomic_store(&ss->abort_, 0);
 	ss->record[0] = '\0';
 	if (ss->cfg.daemon.record) {
 		if (mkdir(ss->cfg.daemon.record_dir, 0750) != 0 && errno != EEXIST) {
@@ -248,7 +246,7 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 			 ss->record[0] ? " or its recording" : "", strerror(-rc));
 		return rc;
 	}
-	if (pthread_create(&ss->thread, NULL, session_main, ss) != 0) {
+	if (thread_start(&ss->thread, session_main, ss) < 0) {
 		run_destroy(ss->run);
 		snprintf(msg, len, "cannot start the session thread");
 		return -EAGAIN;
@@ -265,7 +263,7 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 static void session_events(struct daemon *d)
 {
 	struct session *ss = &d->ss;
-	struct run_live live;
+	struct run_acq_live live;
 	char line[512];
 
 	run_get_live(ss->run, &live);
@@ -283,23 +281,24 @@ static void session_events(struct daemon *d)
 	for (int i = 0; i < ss->qn; i++) {
 		const struct run_hit_event *ev = &ss->q[i];
 
-		if (ev->override) {
-			snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"override\",\"index\":%d,"
-				 "\"status\":\"%s\",\"reason\":%s%s%s,\"overrode\":%s%s%s,"
-				 "\"accepted\":%d,\"rejected\":%d,\"target\":%d}", CTL_VERSION,
-				 ev->index, ev->reason ? "rejected" : "accepted", ev->reason ? "\"" : "",
-				 ev->reason ? ss->q_reason[i] : "null", ev->reason ? "\"" : "",
-				 ev->overrode ? "\"" : "", ev->overrode ? ev->overrode : "null",
-				 ev->overrode ? "\"" : "", ev->accepted, ev->rejected, ss->target);
-			ctlsock_broadcast(d->s, line);
+		const char *reason = ev->verdict == VERDICT_ACCEPTED ? NULL : verdict_name(ev->verdict);
+		FILE *f = fmemopen(line, sizeof(line), "w");
+
+		if (f == NULL)
 			continue;
-		}
-		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"hit\",\"index\":%d,\"time_s\":%.6f,"
-			 "\"status\":\"%s\",\"reason\":%s%s%s,\"accepted\":%d,\"rejected\":%d,"
-			 "\"target\":%d}", CTL_VERSION, ev->index, ev->time_s,
-			 ev->reason ? "rejected" : "accepted", ev->reason ? "\"" : "",
-			 ev->reason ? ss->q_reason[i] : "null", ev->reason ? "\"" : "", ev->accepted,
-			 ev->rejected, ss->target);
+		fprintf(f, "{\"v\":%d,\"event\":\"%s\",\"index\":%d,", CTL_VERSION,
+			ev->override ? "override" : "hit", ev->index);
+		if (!ev->override)
+			fprintf(f, "\"time_s\":%.6f,", ev->time_s);
+		fprintf(f, "\"status\":\"%s\",\"reason\":", reason ? "rejected" : "accepted");
+		json_str_or_null(f, reason);
+		if (ev->override)
+			fputs(",\"overrode\":", f), json_str_or_null(f, verdict_name(ev->overrode));
+		fprintf(f, ",\"accepted\":%d,\"rejected\":%d,\"target\":%d}", ev->accepted,
+			ev->rejected, ss->target);
+		fputc('\0', f);
+		fclose(f);
+		line[sizeof(line) - 1] = '\0';
 		ctlsock_broadcast(d->s, line);
 	}
 	if (ss->qn)
@@ -326,7 +325,7 @@ static int64_t session_end(struct daemon *d, bool keep)
 	session_events(d);
 	rc = ss->rc;
 	if (rc == 0 && keep && (rc = store_open(&st, ss->cfg.store.db, STORE_RW)) == 0)
-		rc = run_save(ss->run, st);
+		rc = run_store(ss->run, st);
 	store_close(st);
 	run_get_result(ss->run, &res);
 	snprintf(recorded, sizeof(recorded), "%s", res.recording);	/* borrowed from the run */
@@ -395,9 +394,9 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 			break;
 		}
 		if (req->cmd == CTL_STOP)
-			d->ss.finish = 1;
+			atomic_store(&d->ss.finish, 1);
 		else
-			d->ss.abort_ = 1;
+			atomic_store(&d->ss.abort_, 1);
 		id = session_end(d, req->cmd == CTL_STOP);
 		if (id < 0) {
 			snprintf(msg, sizeof(msg), "the session failed (%s): nothing stored", strerror((int)-id));
@@ -478,7 +477,7 @@ int daemon_main(const struct daemon_opts *opts)
 	sd_notifyf(0, "READY=1\nSTATUS=idle: waiting for a session\nMAINPID=%lu",
 		   (unsigned long)getpid());
 
-	while (!*opts->term) {
+	while (!atomic_load(opts->term)) {
 		rc = ctlsock_poll(s, DAEMON_TICK_MS);
 		if (rc < 0 && rc != -EINTR) {
 			log_err("control socket: %s", strerror(-rc));
@@ -489,10 +488,8 @@ int daemon_main(const struct daemon_opts *opts)
 			if (atomic_load(&d.ss.done))	/* target reached, or the device failed */
 				session_end(&d, true);
 		}
-		if (opts->hup && *opts->hup) {
-			*opts->hup = 0;
+		if (opts->hup && atomic_exchange(opts->hup, 0))
 			reload(&d);
-		}
 		if (wd_usec && now_us() - wd_last >= wd_usec / 2) {
 			sd_notify(0, "WATCHDOG=1");
 			wd_last = now_us();
@@ -502,9 +499,9 @@ int daemon_main(const struct daemon_opts *opts)
 	log_info("stopping (signal)");
 	if (d.ss.active) {	/* [daemon] store_on_term: keep what the session has, or not */
 		if (d.cfg.daemon.store_on_term)
-			d.ss.finish = 1;
+			atomic_store(&d.ss.finish, 1);
 		else
-			d.ss.abort_ = 1;
+			atomic_store(&d.ss.abort_, 1);
 		session_end(&d, d.cfg.daemon.store_on_term);
 	}
 	ctlsock_close(s);

@@ -11,8 +11,9 @@
 #include "history.h"
 #include "json.h"
 #include "plot.h"
-#include "run.h"
+#include "reprocess.h"
 #include "log.h"
+#include "version.h"
 #include "model.h"
 #include "report.h"
 #include "store.h"
@@ -168,8 +169,7 @@ static int reprocess(const char *db, int64_t run, const char *const *sets, size_
 	static struct cfg parent_cfg, cfg;
 	static char text[16384];
 	struct store *st;
-	struct run *r = NULL;
-	struct run_result res;
+	int64_t id = 0;
 	int rc;
 
 	if (store_open(&st, db, STORE_RW) < 0)
@@ -187,16 +187,9 @@ static int reprocess(const char *db, int64_t run, const char *const *sets, size_
 			store_close(st);
 			return 2;
 		}
-	rc = run_create_reprocess(&r, &cfg, &parent_cfg, st, run);
+	rc = reprocess_run(st, run, &cfg, &parent_cfg, &id);
 	if (rc == 0)
-		rc = run_execute_reprocess(r);
-	if (rc == 0)
-		rc = run_save(r, st);
-	if (r)
-		run_get_result(r, &res);
-	run_destroy(r);
-	if (rc == 0)
-		rc = report_summary(st, res.run_id, fmt == REPORT_JSON ? REPORT_JSON : REPORT_TABLE, stdout);
+		rc = report_summary(st, id, fmt == REPORT_JSON ? REPORT_JSON : REPORT_TABLE, stdout);
 	store_close(st);
 	return rc == -EINVAL ? 2 : rc < 0 ? 1 : 0;
 }
@@ -481,7 +474,7 @@ int main(int argc, char **argv)
 			averages = (long)a;
 			break;
 		}
-		case 'V': printf("impactctl %s (%s)\n", IMPACTD_VERSION, IMPACTD_REV); return 0;
+		case 'V': printf("impactctl %s (%s)\n", version_number, version_rev); return 0;
 		case 'j': fmt = REPORT_JSON; break;
 		case 'c': fmt = REPORT_CSV; break;
 		case 'C': channel = optarg; break;

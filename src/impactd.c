@@ -11,6 +11,7 @@
 #include "cfg.h"
 #include "daemon.h"
 #include "log.h"
+#include "version.h"
 #include "report.h"
 #include "run.h"
 #include "store.h"
@@ -18,19 +19,21 @@
 #include <errno.h>
 #include <getopt.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-static volatile sig_atomic_t got_signal, got_hup;
+/* lock-free atomics: safe to set from a handler, to read from any thread */
+static atomic_int got_signal, got_hup;
 
 static void on_signal(int sig)
 {
 	if (sig == SIGHUP)
-		got_hup = 1;
+		atomic_store(&got_hup, 1);
 	else
-		got_signal = sig;
+		atomic_store(&got_signal, sig);
 }
 
 /* SIGINT, SIGTERM (and SIGHUP, in daemon mode) only set flags; SIGPIPE is ignored. */
@@ -103,7 +106,7 @@ int main(int argc, char **argv)
 		case 'C': check = optarg; break;
 		case 'S': sock = optarg; break;
 		case 'v': log_set_level(LOG_LVL_DEBUG); break;
-		case 'V': printf("impactd %s (%s)\n", IMPACTD_VERSION, IMPACTD_REV); return 0;
+		case 'V': printf("impactd %s (%s)\n", version_number, version_rev); return 0;
 		case 'h': usage(stdout); return 0;
 		case 's':
 			if (nsets == sizeof(sets) / sizeof(sets[0])) {
@@ -166,13 +169,13 @@ int main(int argc, char **argv)
 		return 1;
 	rc = run_execute(run);
 	if (rc == 0 && (rc = store_open(&st, cfg.store.db, STORE_RW)) == 0)
-		rc = run_save(run, st);
+		rc = run_store(run, st);
 	run_get_result(run, &res);
 	run_destroy(run);
 	if (rc == -EINTR) {
-		log_err("interrupted by signal %d: nothing stored", (int)got_signal);
+		log_err("interrupted by signal %d: nothing stored", atomic_load(&got_signal));
 		store_close(st);
-		return 128 + (int)got_signal;
+		return 128 + atomic_load(&got_signal);
 	}
 	if (rc < 0) {
 		log_err("%s: run not stored", replay);

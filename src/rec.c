@@ -8,6 +8,7 @@
 #include "cfg.h"
 #include "drv.h"
 #include "log.h"
+#include "version.h"
 
 #include <errno.h>
 #include <math.h>
@@ -81,7 +82,7 @@ int rec_open(struct rec **out, const char *path, const struct cfg *c, const stru
 	}
 	gmtime_r(&now, &tm);
 	strftime(date, sizeof(date), "%Y-%m-%dT%H:%M:%SZ", &tm);
-	snprintf(software, sizeof(software), "impactd %s", IMPACTD_VERSION);
+	snprintf(software, sizeof(software), "impactd %s", version_number);
 	if (sf_set_string(w->sf, SF_STR_COMMENT, meta) != 0 ||
 	    sf_set_string(w->sf, SF_STR_SOFTWARE, software) != 0 ||
 	    sf_set_string(w->sf, SF_STR_DATE, date) != 0 ||

@@ -29,7 +29,7 @@ struct events {
 	struct run_hit_event ev[64];
 	char reason[64][32];
 	int finish_after;		/* set *finish after this many hits (0: never) */
-	volatile sig_atomic_t *finish;
+	atomic_int *finish;
 };
 
 static void on_hit(void *arg, const struct run_hit_event *ev)
@@ -38,14 +38,14 @@ static void on_hit(void *arg, const struct run_hit_event *ev)
 
 	assert_true(e->n < 64);
 	e->ev[e->n] = *ev;
-	snprintf(e->reason[e->n], sizeof(e->reason[0]), "%s", ev->reason ? ev->reason : "accepted");
+	snprintf(e->reason[e->n], sizeof(e->reason[0]), "%s", verdict_name(ev->verdict));
 	e->n++;
 	if (e->finish_after && e->n == e->finish_after)
 		*e->finish = 1;
 }
 
 /* replay the 2-accelerometer fixture with averages = TARGET; returns the run id */
-static int64_t one_run(bool stop_at_target, struct events *e, volatile sig_atomic_t *finish)
+static int64_t one_run(bool stop_at_target, struct events *e, atomic_int *finish)
 {
 	static struct cfg c;
 	struct run_opts o = { .wheel = "W-S", .stop_at_target = stop_at_target, .on_hit = on_hit,
@@ -62,7 +62,7 @@ static int64_t one_run(bool stop_at_target, struct events *e, volatile sig_atomi
 	assert_int_equal(run_create(&r, &c, &o), 0);
 	assert_int_equal(run_execute(r), 0);
 	assert_int_equal(store_open(&st, db, STORE_RW), 0);
-	assert_int_equal(run_save(r, st), 0);
+	assert_int_equal(run_store(r, st), 0);
 	run_get_result(r, &res);
 	store_close(st);
 	run_destroy(r);
@@ -136,7 +136,7 @@ static void test_stop_at_target_equals_replay(void **state)
 static void test_finish_keeps_what_it_has(void **state)
 {
 	static struct events e;
-	volatile sig_atomic_t finish = 0;
+	atomic_int finish = 0;
 
 	(void)state;
 	e.finish_after = 2;
@@ -167,7 +167,7 @@ static void test_overrun_is_counted(void **state)
 	struct run_opts o = { .wheel = "W-OVR", .realtime = true, .on_hit = slow_first_hit,
 			      .ring_frames = 8192 };
 	struct run_result res;
-	struct run_live live;
+	struct run_acq_live live;
 	struct store *st;
 	struct run *r;
 	char conf[600], sql[1024];
@@ -182,7 +182,7 @@ static void test_overrun_is_counted(void **state)
 	assert_non_null(strstr(h_stderr_end(), "(overrun)"));
 	run_get_live(r, &live);
 	assert_int_equal(store_open(&st, db, STORE_RW), 0);
-	assert_int_equal(run_save(r, st), 0);
+	assert_int_equal(run_store(r, st), 0);
 	store_close(st);
 	run_get_result(r, &res);
 	run_destroy(r);

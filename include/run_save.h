@@ -1,0 +1,66 @@
+/*
+ * run_save.h - a run's results as rows of the store, written in one
+ * transaction.
+ *
+ * run_save keeps the raw record of every complete hit while the run goes
+ * on (a temporary file, when [store] keep_records is on), and at the end
+ * turns the verdicts and the averaged spectra into rows: the run and its
+ * channels, hits and records, gaps, every spectrum of every channel, the
+ * peaks and antiresonances (peaks.h) and the wheel model's predictions
+ * (wheel.h). Everything that is computed is computed before the
+ * transaction opens; inside it, only rows are written. It does not judge
+ * hits (verdict.h) or read a stream (run.h, reprocess.h).
+ *
+ * Invariant: a run is in the store whole or not at all. Every buffer is
+ * sized in run_save_create; keeping a record writes to the file and
+ * allocates nothing. One thread calls it: the run's processing thread.
+ */
+#ifndef IMPACTD_RUN_SAVE_H
+#define IMPACTD_RUN_SAVE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+struct cfg;
+struct run_acq_gap;
+struct store;
+struct verdict;
+struct run_save;
+
+/* What the run was, besides its verdicts and spectra; strings borrowed, "" = none. */
+struct run_save_meta {
+	const char *wheel, *operator_, *notes;
+	const char *source;		/* the file replayed, or the device */
+	const char *source_sha256;	/* hex of the source's bytes, "" when unknown */
+	const char *started_at;		/* ISO 8601 UTC; "" = now */
+	const char *recording;		/* the session's finished recording */
+	int64_t parent_id;		/* reprocessing: the run analysed again; 0 = none */
+	double sample_rate;		/* [Hz] */
+	uint64_t frames;		/* frames in the stream */
+	const struct run_acq_gap *gaps;	/* [ngaps], in stream order (run_acq.h) */
+	size_t ngaps;
+};
+
+/*
+ * Sized for cfg (borrowed; must outlive s): its channels, block, and
+ * whether records are kept. Returns 0, or a negative errno (logged).
+ */
+int run_save_create(struct run_save **out, const struct cfg *cfg);
+/* NULL is a no-op. */
+void run_save_destroy(struct run_save *s);
+
+/*
+ * Keep one hit's record [nch][block] (borrowed) until the run is written.
+ * Returns its index (>= 0), -1 when records are not kept, or -EIO (logged).
+ */
+long run_save_keep(struct run_save *s, const float *rec);
+
+/*
+ * Compute the results of v's hits and spectra, then write the run into st
+ * (an open read-write store, borrowed) in one transaction. Returns 0 with
+ * *run_id set, or a negative errno with nothing stored.
+ */
+int run_save_write(struct run_save *s, struct store *st, const struct verdict *v,
+		   const struct run_save_meta *m, int64_t *run_id);
+
+#endif

@@ -1,0 +1,327 @@
+/*
+ * run_acq.c - the acquisition side of a run (see run_acq.h).
+ */
+#include "run_acq.h"
+#include "drv.h"
+#include "hash.h"
+#include "log.h"
+#include "rec.h"
+#include "ring.h"
+#include "thread.h"
+
+#include <errno.h>
+#include <pthread.h>
+#include <sched.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define ACQ_CHUNK 4096			/* frames per driver read */
+#define ACQ_IDLE_US 500			/* consumer's nap on an empty ring: lets a batch gather */
+#define ACQ_GAPQ 256			/* gaps published and not yet collected, at most */
+
+static const char gap_device_lost[] = "device_lost", gap_overrun[] = "overrun";
+
+struct run_acq {
+	struct run_acq_params p;
+	struct ring *ring;
+	struct ring *cring;		/* with rec: the frames' raw counts (int32 in float slots) */
+	float *scratch;			/* [ACQ_CHUNK * nch] frames read while the ring is full */
+	bool rec_failed;
+
+	/* acquisition thread -> processing thread: gaps before the frames after them */
+	struct run_acq_gap gapq[ACQ_GAPQ];
+	atomic_uint gaps_pub, gaps_got;	/* published, collected */
+	atomic_uint gaps_begun;		/* gaps so far, the one going on included */
+	const char *gap_pending;	/* acquisition side: kind of a gap not published yet */
+	uint64_t acq_frames;		/* acquisition side: frames committed */
+	atomic_bool lost;		/* the device is lost now */
+	atomic_uint overruns;
+	atomic_uint_fast64_t overrun_frames;
+	struct run_acq_gap *gaps;	/* processing side: collected, in stream order */
+	size_t ngaps, cap_gaps;
+
+	pthread_t acq_thread, hash_thread;
+	bool acq_started, hash_started;
+	atomic_int done;		/* the acquisition thread has finished */
+	atomic_int status;		/* 0 end of data, <0 error */
+	atomic_int quit;		/* ask the acquisition thread to stop */
+	int hash_rc;
+	char sha256[65];
+};
+
+int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
+{
+	struct run_acq *a = calloc(1, sizeof(*a));
+
+	if (a == NULL)
+		return -ENOMEM;
+	a->p = *p;
+	a->hash_rc = -ENOTSUP;
+	atomic_init(&a->done, 0);
+	atomic_init(&a->status, 0);
+	atomic_init(&a->quit, 0);
+	if (ring_create(&a->ring, p->nch, p->ring_frames) < 0 ||
+	    (p->rec && ring_create(&a->cring, p->nch, ring_get_capacity(a->ring)) < 0) ||
+	    (a->scratch = malloc(sizeof(float) * ACQ_CHUNK * p->nch)) == NULL) {
+		run_acq_destroy(a);
+		return -ENOMEM;
+	}
+	*out = a;
+	return 0;
+}
+
+void run_acq_destroy(struct run_acq *a)
+{
+	if (a == NULL)
+		return;
+	run_acq_stop(a);
+	ring_destroy(a->ring);
+	ring_destroy(a->cring);
+	free(a->scratch);
+	free(a->gaps);
+	free(a);
+}
+
+/* ---- the acquisition thread ---------------------------------------------- */
+
+static void nap(long usec)
+{
+	struct timespec t = { 0, usec * 1000 };
+
+	nanosleep(&t, NULL);
+}
+
+/* Publish the pending gap, unless the queue is full. */
+static bool publish_gap(struct run_acq *a)
+{
+	unsigned pub = atomic_load_explicit(&a->gaps_pub, memory_order_relaxed);
+
+	if (pub - atomic_load_explicit(&a->gaps_got, memory_order_acquire) >= ACQ_GAPQ)
+		return false;
+	a->gapq[pub % ACQ_GAPQ] = (struct run_acq_gap){ .pos = a->acq_frames, .kind = a->gap_pending };
+	atomic_store_explicit(&a->gaps_pub, pub + 1, memory_order_release);
+	a->gap_pending = NULL;
+	return true;
+}
+
+/* A gap begins (unless one is pending): counted now, published before the next frames. */
+static void begin_gap(struct run_acq *a, const char *kind)
+{
+	if (a->gap_pending)
+		return;
+	a->gap_pending = kind;
+	atomic_fetch_add(&a->gaps_begun, 1);
+	if (kind == gap_overrun)
+		atomic_fetch_add(&a->overruns, 1);
+}
+
+static void *acq_main(void *arg)
+{
+	struct run_acq *a = arg;
+	size_t nch = a->p.nch;
+	int status = 0;
+
+	/* the driver writes straight into the ring: no copy on the way */
+	while (!atomic_load(&a->quit)) {
+		float *room, *croom = NULL;
+		size_t n = ring_reserve(a->ring, &room, ACQ_CHUNK);
+		bool full;
+		ssize_t got;
+
+		if (a->cring)	/* the counts ring moves in lockstep: the same room */
+			n = ring_reserve(a->cring, &croom, n);
+		full = n == 0;
+		if (full && !a->p.live) {	/* a file waits for the consumer */
+			nap(50);
+			continue;
+		}
+		got = drv_read(a->p.drv, full ? a->scratch : room, full ? ACQ_CHUNK : n);
+		if (got == -ENOTCONN) {		/* the driver reconnects; we keep asking */
+			if (!atomic_load(&a->lost))
+				begin_gap(a, gap_device_lost);
+			atomic_store(&a->lost, true);
+			continue;
+		}
+		if (got == -ENODATA)
+			break;
+		if (got < 0) {
+			if (!atomic_load(&a->quit))	/* else: stop cancelled the read */
+				status = (int)got;
+			break;
+		}
+		if (got == 0)
+			continue;
+		atomic_store(&a->lost, false);
+		if (full || (a->gap_pending && !publish_gap(a))) {
+			begin_gap(a, gap_overrun);
+			atomic_fetch_add(&a->overrun_frames, (uint_fast64_t)got);
+			continue;
+		}
+		if (a->cring) {	/* committed first: the consumer sees its counts with the frames */
+			memcpy(croom, drv_get_raw(a->p.drv), sizeof(int32_t) * nch * (size_t)got);
+			ring_commit(a->cring, (size_t)got);
+		}
+		ring_commit(a->ring, (size_t)got);
+		a->acq_frames += (uint64_t)got;
+	}
+	atomic_store(&a->status, status);
+	atomic_store(&a->done, 1);
+	return NULL;
+}
+
+static void *hash_main(void *arg)
+{
+	struct run_acq *a = arg;
+	struct sched_param sp = { 0 };
+
+	/* provenance only: run when a core is idle, never ahead of acquisition */
+	pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
+	a->hash_rc = hash_file_sha256(a->p.hash_path, a->sha256);
+	return NULL;
+}
+
+int run_acq_start(struct run_acq *a)
+{
+	int rc;
+
+	if ((rc = drv_start(a->p.drv)) < 0)
+		return rc;
+	if ((rc = thread_start(&a->acq_thread, acq_main, a)) < 0)
+		return rc;
+	a->acq_started = true;
+	if (a->p.hash_path && thread_start(&a->hash_thread, hash_main, a) == 0)
+		a->hash_started = true;
+	return 0;
+}
+
+void run_acq_stop(struct run_acq *a)
+{
+	if (a->acq_started) {
+		atomic_store(&a->quit, 1);
+		drv_stop(a->p.drv);	/* a blocked read returns now */
+		pthread_join(a->acq_thread, NULL);
+		a->acq_started = false;
+	}
+	if (a->hash_started) {
+		pthread_join(a->hash_thread, NULL);
+		a->hash_started = false;
+	}
+}
+
+/* ---- the processing side ------------------------------------------------- */
+
+/* Take the gaps published so far (before the frames after them). */
+static int collect_gaps(struct run_acq *a)
+{
+	unsigned pub = atomic_load_explicit(&a->gaps_pub, memory_order_acquire);
+	unsigned got = atomic_load_explicit(&a->gaps_got, memory_order_relaxed);
+
+	for (; got != pub; got++) {
+		if (a->ngaps == a->cap_gaps) {		/* rare: a gap is an event */
+			size_t cap = a->cap_gaps ? 2 * a->cap_gaps : 64;
+			struct run_acq_gap *g = realloc(a->gaps, cap * sizeof(*g));
+
+			if (g == NULL)
+				return -ENOMEM;
+			a->gaps = g;
+			a->cap_gaps = cap;
+		}
+		a->gaps[a->ngaps++] = a->gapq[got % ACQ_GAPQ];
+		log_warn("stream gap before frame %llu (%s)",
+			 (unsigned long long)a->gaps[a->ngaps - 1].pos, a->gaps[a->ngaps - 1].kind);
+		atomic_store_explicit(&a->gaps_got, got + 1, memory_order_release);
+	}
+	return 0;
+}
+
+long run_acq_peek(struct run_acq *a, const float **frames, size_t max)
+{
+	size_t n = ring_peek(a->ring, frames, max);
+	int rc = collect_gaps(a);	/* after the peek: they come before its frames */
+
+	return rc < 0 ? rc : (long)n;
+}
+
+/* Record the counts of the fed frames; a failed recording ends there, the run goes on. */
+static void record(struct run_acq *a, const float *counts, size_t n)
+{
+	for (size_t off = 0; off < n && !a->rec_failed; off += REC_MAX_FRAMES) {
+		size_t m = n - off < REC_MAX_FRAMES ? n - off : REC_MAX_FRAMES;
+
+		if (rec_write(a->p.rec, (const int32_t *)(const void *)(counts + off * a->p.nch), m) < 0) {
+			log_err("the session's recording stopped: the run goes on without it");
+			a->rec_failed = true;
+		}
+	}
+}
+
+void run_acq_consume(struct run_acq *a, size_t n, size_t fed)
+{
+	if (a->cring) {		/* exactly the frames the pipeline took */
+		const float *c;
+
+		ring_peek(a->cring, &c, n);
+		record(a, c, fed);
+		ring_consume(a->cring, n);
+	}
+	ring_consume(a->ring, n);
+}
+
+bool run_acq_drained(const struct run_acq *a)
+{
+	return atomic_load(&a->done) && ring_get_fill(a->ring) == 0;
+}
+
+void run_acq_idle(struct run_acq *a)
+{
+	(void)a;
+	nap(ACQ_IDLE_US);
+}
+
+int run_acq_finish(struct run_acq *a)
+{
+	if (a->gap_pending && publish_gap(a))	/* the stream ended in a gap: a lost device */
+		collect_gaps(a);
+	if (a->hash_rc < 0 && a->hash_rc != -ENOTSUP)
+		log_warn("%s: cannot hash the source file: %s", a->p.hash_path, strerror(-a->hash_rc));
+	return atomic_load(&a->status);
+}
+
+bool run_acq_spans_gap(const struct run_acq *a, int64_t start, size_t block)
+{
+	for (size_t i = a->ngaps; i-- > 0;) {
+		int64_t pos = (int64_t)a->gaps[i].pos;
+
+		if (pos <= start)
+			return false;
+		if (pos < start + (int64_t)block)
+			return true;
+	}
+	return false;
+}
+
+const struct run_acq_gap *run_acq_get_gaps(const struct run_acq *a, size_t *n)
+{
+	*n = a->ngaps;
+	return a->gaps;
+}
+
+const char *run_acq_get_sha256(const struct run_acq *a)
+{
+	return a->hash_rc == 0 ? a->sha256 : "";
+}
+
+bool run_acq_record_failed(const struct run_acq *a)
+{
+	return a->rec_failed;
+}
+
+void run_acq_get_live(struct run_acq *a, struct run_acq_live *live)
+{
+	live->device_lost = atomic_load(&a->lost);
+	live->gaps = atomic_load(&a->gaps_begun);
+	live->overruns = atomic_load(&a->overruns);
+	live->overrun_frames = atomic_load(&a->overrun_frames);
+}

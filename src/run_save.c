@@ -1,0 +1,378 @@
+/*
+ * run_save.c - a run's results as rows, in one transaction (see run_save.h).
+ *
+ * Order of work in run_save_write:
+ *   1. compute: every spectrum of every channel, the noise floors, the
+ *      peaks, the predictions, the configuration snapshot;
+ *   2. write, in one transaction: run, channels, hits and their records,
+ *      gaps, spectra and peaks channel by channel, predictions.
+ */
+#include "run_save.h"
+#include "run_acq.h"
+#include "cfg.h"
+#include "log.h"
+#include "peaks.h"
+#include "quantity.h"
+#include "spec.h"
+#include "store.h"
+#include "verdict.h"
+#include "version.h"
+#include "wheel.h"
+
+#include <complex.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define SAVE_MAX_PEAKS 512		/* per channel */
+#define SAVE_CFG_TEXT 16384		/* bytes of configuration snapshot */
+#define SAVE_MAX_PREDICTIONS 1024	/* wheel model modes per run (modes <= 200: 3 per n) */
+#define SAVE_ROWS_PER_CH 4		/* a response with a hammer: A, H2, receptance H1, H1 */
+
+/* One spectrum to store: a quantity of a channel. */
+struct row {
+	const struct quantity *q;
+	size_t ch;
+	double *mag, *phase;		/* [nb]; phase NULL unless q->is_complex */
+};
+
+/* One channel's results. */
+struct chan {
+	int nrows;
+	struct row rows[SAVE_ROWS_PER_CH];
+	double *coh;			/* [nb] with a hammer, else NULL */
+	double noise_floor;		/* amplitude noise floor [unit/Hz], NaN if unknown */
+	struct peaks_item *items;	/* [SAVE_MAX_PEAKS] */
+	int npeaks;
+};
+
+struct run_save {
+	const struct cfg *cfg;
+	size_t nch, block, nb;
+	FILE *records;			/* raw records of the hits, until the run is written */
+	long nrec;
+	float *recbuf;			/* [nch * block] one record read back */
+	struct chan ch[CFG_MAX_CHANNELS];
+	double *floor_;			/* [nb] scratch */
+	double complex *frf;		/* [nb] scratch */
+	struct wheel_mode pred[SAVE_MAX_PREDICTIONS];
+	int npred;
+	char *cfgtext;			/* [SAVE_CFG_TEXT] */
+};
+
+static double *alloc_bins(size_t nb)
+{
+	return malloc(sizeof(double) * nb);
+}
+
+int run_save_create(struct run_save **out, const struct cfg *c)
+{
+	struct run_save *s = calloc(1, sizeof(*s));
+	bool frf = c->force_ch >= 0;
+
+	if (s == NULL)
+		return -ENOMEM;
+	s->cfg = c;
+	s->nch = c->nch;
+	s->block = c->an.block;
+	s->nb = s->block / 2 + 1;
+	if ((s->floor_ = alloc_bins(s->nb)) == NULL ||
+	    (s->frf = malloc(sizeof(double complex) * s->nb)) == NULL ||
+	    (s->cfgtext = malloc(SAVE_CFG_TEXT)) == NULL ||
+	    (s->recbuf = malloc(sizeof(float) * s->nch * s->block)) == NULL)
+		goto nomem;
+	for (size_t i = 0; i < s->nch; i++) {
+		static const enum quantity_id response[] = { QUANTITY_ACCELERATION,
+			QUANTITY_ACCELERANCE_H2, QUANTITY_RECEPTANCE_H1, QUANTITY_ACCELERANCE_H1 };
+		struct chan *ch = &s->ch[i];
+		bool force = (int)i == c->force_ch;
+		int n = force ? 1 : frf ? SAVE_ROWS_PER_CH : 1;
+
+		for (int k = 0; k < n; k++) {
+			struct row *r = &ch->rows[ch->nrows++];
+
+			r->q = quantity_get(force ? QUANTITY_FORCE : response[k]);
+			r->ch = i;
+			if ((r->mag = alloc_bins(s->nb)) == NULL ||
+			    (r->q->is_complex && (r->phase = alloc_bins(s->nb)) == NULL))
+				goto nomem;
+		}
+		if ((!force && frf && (ch->coh = alloc_bins(s->nb)) == NULL) ||
+		    (!force && (ch->items = malloc(sizeof(*ch->items) * SAVE_MAX_PEAKS)) == NULL))
+			goto nomem;
+	}
+	if (c->store.keep_records && (s->records = tmpfile()) == NULL) {
+		int err = errno;
+
+		log_err("cannot create a temporary file for the hit records: %s", strerror(err));
+		run_save_destroy(s);
+		return -err;
+	}
+	*out = s;
+	return 0;
+nomem:
+	run_save_destroy(s);
+	return -ENOMEM;
+}
+
+void run_save_destroy(struct run_save *s)
+{
+	if (s == NULL)
+		return;
+	for (size_t i = 0; i < CFG_MAX_CHANNELS; i++) {
+		for (int k = 0; k < s->ch[i].nrows; k++) {
+			free(s->ch[i].rows[k].mag);
+			free(s->ch[i].rows[k].phase);
+		}
+		free(s->ch[i].coh);
+		free(s->ch[i].items);
+	}
+	if (s->records)
+		fclose(s->records);
+	free(s->recbuf);
+	free(s->floor_);
+	free(s->frf);
+	free(s->cfgtext);
+	free(s);
+}
+
+long run_save_keep(struct run_save *s, const float *rec)
+{
+	size_t n = s->nch * s->block;
+
+	if (s->records == NULL)
+		return -1;
+	if (fwrite(rec, sizeof(float), n, s->records) != n) {
+		log_err("cannot keep a hit record: %s", strerror(errno));
+		return -EIO;
+	}
+	return s->nrec++;
+}
+
+/* ---- 1. compute --------------------------------------------------------- */
+
+/* An FRF as a row: magnitude and phase of H, or of H/(-w^2) for a receptance. */
+static void frf_row(struct run_save *s, const struct spec *sp, struct row *r)
+{
+	double df = spec_get_df(sp);
+	bool receptance = r->q->id == QUANTITY_RECEPTANCE_H1;
+
+	if (r->q->id == QUANTITY_ACCELERANCE_H2)
+		spec_get_h2(sp, r->ch, s->frf);
+	else
+		spec_get_h1(sp, r->ch, s->frf);
+	for (size_t k = 0; k < s->nb; k++) {
+		double w = 2.0 * M_PI * df * (double)k;
+		double complex h = receptance ? (k ? s->frf[k] / (-w * w) : NAN) : s->frf[k];
+
+		r->mag[k] = cabs(h);
+		r->phase[k] = carg(h) * 180.0 / M_PI;
+	}
+}
+
+/* Every spectrum of channel i, and its peaks. */
+static int compute_channel(struct run_save *s, const struct spec *sp, size_t i)
+{
+	const struct cfg *c = s->cfg;
+	struct chan *ch = &s->ch[i];
+	bool frf = c->force_ch >= 0;
+	const double *searched = ch->rows[ch->nrows - 1].mag;	/* |H1| with a hammer, else A */
+	struct peaks_params pp = {
+		.df = spec_get_df(sp), .fmin = c->an.fmin, .fmax = c->an.fmax,
+		.prominence_db = c->an.peak_prominence_db, .decay_rate = spec_get_decay_rate(sp),
+	};
+
+	for (int k = 0; k < ch->nrows; k++) {
+		struct row *r = &ch->rows[k];
+
+		if (r->q->is_complex)
+			frf_row(s, sp, r);
+		else
+			spec_get_amplitude(sp, i, r->mag);
+	}
+	if ((int)i == c->force_ch)
+		return 0;
+	if (frf)
+		spec_get_coherence(sp, i, ch->coh);
+	spec_get_noise_floor(sp, i, frf, s->floor_);
+	ch->npeaks = peaks_find(searched, s->floor_, s->nb, &pp, ch->items, SAVE_MAX_PEAKS);
+	return ch->npeaks < 0 ? ch->npeaks : 0;
+}
+
+static int compute(struct run_save *s, const struct spec *sp)
+{
+	int rc;
+
+	for (size_t i = 0; i < s->nch; i++) {
+		s->ch[i].noise_floor = NAN;
+		s->ch[i].npeaks = 0;
+		if (spec_get_count(sp) == 0)
+			continue;
+		if (spec_get_noise_floor(sp, i, 0, s->floor_) == 0)
+			s->ch[i].noise_floor = s->floor_[0];
+		if ((rc = compute_channel(s, sp, i)) < 0)
+			return rc;
+	}
+	s->npred = wheel_predict(&s->cfg->wheel, s->pred, SAVE_MAX_PREDICTIONS);
+	if (cfg_format(s->cfg, s->cfgtext, SAVE_CFG_TEXT) < 0)
+		return -ENOSPC;
+	return 0;
+}
+
+/* ---- 2. write ----------------------------------------------------------- */
+
+static void copy(char *dst, size_t len, const char *src)
+{
+	snprintf(dst, len, "%s", src ? src : "");
+}
+
+static void fill_run(const struct run_save *s, const struct spec *sp, const struct run_save_meta *m,
+		     struct store_run *sr)
+{
+	const struct cfg *c = s->cfg;
+
+	memset(sr, 0, sizeof(*sr));
+	copy(sr->wheel, sizeof(sr->wheel), m->wheel);
+	copy(sr->operator_, sizeof(sr->operator_), m->operator_);
+	copy(sr->notes, sizeof(sr->notes), m->notes);
+	copy(sr->recording, sizeof(sr->recording), m->recording);
+	copy(sr->source, sizeof(sr->source), m->source);
+	copy(sr->source_sha256, sizeof(sr->source_sha256), m->source_sha256);
+	copy(sr->started_at, sizeof(sr->started_at), m->started_at);
+	sr->parent_id = m->parent_id;
+	sr->sample_rate = m->sample_rate;
+	sr->block = (int64_t)s->block;
+	sr->frames = (int64_t)m->frames;
+	copy(sr->window, sizeof(sr->window), cfg_window_name(c->an.window));
+	sr->exp_decay = spec_get_decay_rate(sp);
+	sr->force_window = c->force_ch >= 0 ? c->an.force_window : 0;
+	sr->averages_target = c->an.averages;
+	sr->config = s->cfgtext;
+	snprintf(sr->program_version, sizeof(sr->program_version), "impactd %s (%s)", version_number,
+		 version_rev);
+}
+
+static int write_hits(struct run_save *s, struct store *st, int64_t id, const struct verdict *v)
+{
+	size_t n = s->nch * s->block;
+	int rc;
+
+	for (size_t i = 0; i < verdict_get_count(v); i++) {
+		const struct verdict_hit *h = verdict_get_hit(v, i);
+		struct store_hit sh = {
+			.index = (int)i + 1, .sample_index = h->frame, .time_s = h->time_s,
+			.accepted = h->kind == VERDICT_ACCEPTED,
+			.reason = h->kind == VERDICT_ACCEPTED ? NULL : verdict_name(h->kind),
+			.double_hit_ratio = h->ratio, .nch = s->nch,
+			.peak = h->has_peak ? h->peak : NULL, .overrode = verdict_name(h->overrode),
+		};
+
+		if ((rc = store_add_hit(st, id, &sh)) < 0)
+			return rc;
+		if (h->record < 0)
+			continue;
+		if (fseek(s->records, h->record * (long)(n * sizeof(float)), SEEK_SET) != 0 ||
+		    fread(s->recbuf, sizeof(float), n, s->records) != n) {
+			log_err("cannot read a hit record back: %s", strerror(errno));
+			return -EIO;
+		}
+		for (size_t ch = 0; ch < s->nch; ch++)
+			if ((rc = store_add_record(st, id, sh.index, (int)ch, h->start,
+						   s->recbuf + ch * s->block, s->block)) < 0)
+				return rc;
+	}
+	return 0;
+}
+
+static int write_channel_results(struct run_save *s, struct store *st, int64_t id,
+				 const struct spec *sp, size_t i)
+{
+	const struct chan *ch = &s->ch[i];
+	const char *name = s->cfg->ch[i].name;
+	double df = spec_get_df(sp);
+	int rc;
+
+	for (int k = 0; k < ch->nrows; k++) {
+		const struct row *r = &ch->rows[k];
+
+		if ((rc = store_add_spectrum(st, id, name, r->q->name, r->q->unit, s->nb, df, r->mag,
+					     r->phase, r->q->is_complex ? ch->coh : NULL)) < 0)
+			return rc;
+	}
+	for (int k = 0; k < ch->npeaks; k++) {
+		const struct peaks_item *it = &ch->items[k];
+		struct store_peak p = {
+			.channel = name, .antiresonance = it->kind == PEAKS_ANTI,
+			.frequency_hz = it->frequency, .level_db = it->level_db,
+			.damping_ratio = it->damping, .coherence = ch->coh ? ch->coh[it->bin] : NAN,
+			.prominence_db = it->prominence_db,
+		};
+
+		if ((rc = store_add_peak(st, id, &p)) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+static int write_rows(struct run_save *s, struct store *st, int64_t id, const struct verdict *v,
+		      const struct run_save_meta *m)
+{
+	const struct cfg *c = s->cfg;
+	const struct spec *sp = verdict_get_spec(v);
+	int rc;
+
+	for (size_t i = 0; i < s->nch; i++) {
+		struct store_channel sc = {
+			.position = (int)i, .file_index = c->ch[i].index,
+			.force = c->ch[i].kind == CFG_CHAN_FORCE, .sensitivity = c->ch[i].sensitivity,
+			.noise_floor = s->ch[i].noise_floor,
+		};
+
+		copy(sc.name, sizeof(sc.name), c->ch[i].name);
+		if ((rc = store_add_channel(st, id, &sc)) < 0)
+			return rc;
+	}
+	if ((rc = write_hits(s, st, id, v)) < 0)
+		return rc;
+	for (size_t i = 0; i < m->ngaps; i++)
+		if ((rc = store_add_gap(st, id, (int)i + 1, (int64_t)m->gaps[i].pos, m->gaps[i].kind)) < 0)
+			return rc;
+	for (size_t i = 0; spec_get_count(sp) > 0 && i < s->nch; i++)
+		if ((rc = write_channel_results(s, st, id, sp, i)) < 0)
+			return rc;
+	for (int i = 0; i < s->npred; i++) {
+		const struct wheel_mode *w = &s->pred[i];
+		struct store_prediction p = {
+			.axial = w->axial, .n = w->n, .hub = w->hub, .torsion = w->torsion,
+			.frequency_hz = w->frequency,
+		};
+
+		if ((rc = store_add_prediction(st, id, &p)) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+int run_save_write(struct run_save *s, struct store *st, const struct verdict *v,
+		   const struct run_save_meta *m, int64_t *run_id)
+{
+	const struct spec *sp = verdict_get_spec(v);
+	struct store_run sr;
+	int rc;
+
+	if ((rc = compute(s, sp)) < 0)
+		return rc;
+	fill_run(s, sp, m, &sr);
+	if ((rc = store_begin_run(st, &sr)) < 0)
+		return rc;
+	if ((rc = write_rows(s, st, sr.id, v, m)) < 0) {
+		store_abort_run(st);
+		return rc;
+	}
+	if ((rc = store_commit_run(st, sr.id, verdict_get_accepted(v), verdict_get_rejected(v))) < 0)
+		return rc;
+	*run_id = sr.id;
+	return 0;
+}

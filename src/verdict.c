@@ -1,0 +1,257 @@
+/*
+ * verdict.c - each hit's verdict and the averages that follow (see verdict.h).
+ */
+#include "verdict.h"
+#include "detect.h"
+#include "qc.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *const names[VERDICT_COUNT] = {
+	[VERDICT_ACCEPTED] = "accepted",	[VERDICT_DOUBLE_HIT] = "double_hit",
+	[VERDICT_OVERLOAD] = "overload",	[VERDICT_TRUNCATED] = "truncated",
+	[VERDICT_NOT_USED] = "not_used",	[VERDICT_DATA_GAP] = "data_gap",
+	[VERDICT_OPERATOR] = "operator",
+};
+
+struct verdict {
+	struct verdict_params p;
+	size_t nch, block;
+	struct spec *spec;
+	double *qc_work;		/* [qc_lpc_work_size(block)] */
+	struct verdict_hit *hits;
+	size_t n, cap;
+	int accepted, rejected;
+	float *last;			/* with overrides: the last complete record [nch * block] */
+};
+
+const char *verdict_name(enum verdict_kind k)
+{
+	return k >= 0 && k < VERDICT_COUNT ? names[k] : NULL;
+}
+
+enum verdict_kind verdict_parse(const char *s)
+{
+	for (int k = 0; s && k < VERDICT_COUNT; k++)
+		if (strcmp(s, names[k]) == 0)
+			return (enum verdict_kind)k;
+	return VERDICT_NONE;
+}
+
+void verdict_params_init(struct verdict_params *p, const struct cfg *c, bool overrides)
+{
+	memset(p, 0, sizeof(*p));
+	p->spec = (struct spec_params){
+		.nfft = c->an.block, .rate = c->acq.sample_rate, .nch = c->nch,
+		.force_ch = c->force_ch, .pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate),
+		.window = c->an.window == CFG_WIN_EXP ? SPEC_WIN_EXP : SPEC_WIN_RECT,
+		.exp_end = c->an.exp_end, .force_window = c->force_ch >= 0 ? c->an.force_window : 0,
+	};
+	p->trig_ch = c->trig.ch;
+	for (size_t i = 0; i < c->nch; i++)	/* PCM full scale, or range_v of a float file */
+		p->full_scale[i] = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+	p->target = c->an.averages;
+	p->overrides = overrides;
+}
+
+int verdict_create(struct verdict **out, const struct verdict_params *p)
+{
+	struct verdict *v;
+	size_t rec;
+	int rc;
+
+	if (p->spec.nch == 0 || p->spec.nch > CFG_MAX_CHANNELS || p->trig_ch < 0 ||
+	    (size_t)p->trig_ch >= p->spec.nch || p->target < 0)
+		return -EINVAL;
+	if ((v = calloc(1, sizeof(*v))) == NULL)
+		return -ENOMEM;
+	v->p = *p;
+	v->nch = p->spec.nch;
+	v->block = p->spec.nfft;
+	rec = v->nch * v->block;
+	if ((rc = spec_create(&v->spec, &p->spec)) < 0)
+		goto fail;
+	rc = -ENOMEM;
+	v->cap = 1024;
+	if ((v->hits = malloc(sizeof(*v->hits) * v->cap)) == NULL ||
+	    (v->qc_work = malloc(sizeof(double) * qc_lpc_work_size(v->block))) == NULL ||
+	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL))
+		goto fail;
+	/* fault the per-hit buffers in now, not at the first hit */
+	memset(v->qc_work, 0, sizeof(double) * qc_lpc_work_size(v->block));
+	if (v->last)
+		memset(v->last, 0, sizeof(float) * rec);
+	*out = v;
+	return 0;
+fail:
+	verdict_destroy(v);
+	return rc;
+}
+
+void verdict_destroy(struct verdict *v)
+{
+	if (v == NULL)
+		return;
+	spec_destroy(v->spec);
+	free(v->qc_work);
+	free(v->hits);
+	free(v->last);
+	free(v);
+}
+
+/* The verdict of one complete record [nch][block]. */
+static enum verdict_kind judge(struct verdict *v, const float *rec, struct verdict_hit *h)
+{
+	const struct spec_params *sp = &v->p.spec;
+	bool overload = false;
+
+	for (size_t ch = 0; ch < v->nch; ch++) {
+		float m;
+
+		if (qc_overload(rec + ch * v->block, v->block, v->p.full_scale[ch], &m))
+			overload = true;
+		h->peak[ch] = m;
+	}
+	h->has_peak = true;
+	if (overload)
+		return VERDICT_OVERLOAD;
+	if (sp->force_ch >= 0) {
+		h->ratio = qc_double_force(rec + (size_t)sp->force_ch * v->block, v->block, sp->pre,
+					   sp->rate);
+		return h->ratio > QC_FORCE_RATIO ? VERDICT_DOUBLE_HIT : VERDICT_ACCEPTED;
+	}
+	/* no force: the trigger channel, which the impact excites most directly */
+	h->ratio = qc_double_lpc(rec + (size_t)v->p.trig_ch * v->block, v->block, sp->pre, sp->rate,
+				 v->qc_work, &h->z);
+	return h->ratio > QC_LPC_RATIO && h->z > QC_LPC_MIN_Z ? VERDICT_DOUBLE_HIT
+							       : VERDICT_ACCEPTED;
+}
+
+int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kind fixed,
+		enum verdict_kind overrode, long record)
+{
+	struct verdict_hit *h;
+
+	if (v->n == v->cap) {		/* rare: doubles a few times per run */
+		struct verdict_hit *n = realloc(v->hits, sizeof(*n) * v->cap * 2);
+
+		if (n == NULL)
+			return -ENOMEM;
+		v->hits = n;
+		v->cap *= 2;
+	}
+	h = &v->hits[v->n++];
+	memset(h, 0, sizeof(*h));
+	h->frame = (int64_t)dh->trigger_frame;
+	h->time_s = dh->time_s;
+	h->start = dh->start_frame;
+	h->ratio = NAN;
+	h->z = NAN;
+	h->overrode = overrode;
+	h->record = record;
+	if (dh->truncated)
+		h->kind = VERDICT_TRUNCATED;
+	else if (fixed != VERDICT_NONE)
+		h->kind = fixed;	/* across a gap, or an operator's verdict kept */
+	else
+		h->kind = judge(v, dh->data, h);
+	if (h->kind == VERDICT_ACCEPTED && verdict_at_target(v))
+		h->kind = VERDICT_NOT_USED;	/* the run had reached its target */
+	if (h->kind == VERDICT_ACCEPTED) {
+		if (v->last)
+			spec_mark(v->spec);	/* a reject of this hit restores this */
+		spec_add(v->spec, dh->data);
+		v->accepted++;
+	} else {
+		v->rejected++;
+	}
+	if (v->last && !dh->truncated)	/* an accept of this hit adds this */
+		memcpy(v->last, dh->data, sizeof(float) * v->nch * v->block);
+	return (int)v->n;
+}
+
+int verdict_override(struct verdict *v, bool accept, char *msg, size_t len)
+{
+	struct verdict_hit *h;
+	int idx = (int)v->n;
+
+	if (v->last == NULL) {
+		snprintf(msg, len, "this run takes no override");
+		return -ENOTSUP;
+	}
+	if (v->n == 0) {
+		snprintf(msg, len, "no hit yet in this session");
+		return -ENOENT;
+	}
+	h = &v->hits[v->n - 1];
+	if (accept == (h->kind == VERDICT_ACCEPTED)) {
+		if (accept)
+			snprintf(msg, len, "hit %d is already accepted", idx);
+		else
+			snprintf(msg, len, "hit %d is already rejected (%s)", idx, names[h->kind]);
+		return -EALREADY;
+	}
+	if (accept) {
+		if (h->kind == VERDICT_TRUNCATED || h->kind == VERDICT_DATA_GAP) {
+			snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx,
+				 names[h->kind]);
+			return -EINVAL;
+		}
+		if (h->kind == VERDICT_NOT_USED) {
+			snprintf(msg, len, "hit %d came after the target was reached", idx);
+			return -EINVAL;
+		}
+		spec_mark(v->spec);
+		spec_add(v->spec, v->last);
+		/* accepting an operator's reject undoes it: the automatic verdict again */
+		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : h->kind;
+		h->kind = VERDICT_ACCEPTED;
+		v->accepted++;
+		v->rejected--;
+	} else {
+		if (spec_undo(v->spec) < 0) {	/* cannot happen: the last accept marked */
+			snprintf(msg, len, "hit %d: its spectra cannot be taken back", idx);
+			return -EIO;
+		}
+		h->kind = h->overrode != VERDICT_NONE ? h->overrode : VERDICT_OPERATOR;
+		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : VERDICT_ACCEPTED;
+		v->accepted--;
+		v->rejected++;
+	}
+	snprintf(msg, len, "hit %d %s", idx, accept ? "accepted" : "rejected");
+	return idx;
+}
+
+size_t verdict_get_count(const struct verdict *v)
+{
+	return v->n;
+}
+
+const struct verdict_hit *verdict_get_hit(const struct verdict *v, size_t i)
+{
+	return i < v->n ? &v->hits[i] : NULL;
+}
+
+int verdict_get_accepted(const struct verdict *v)
+{
+	return v->accepted;
+}
+
+int verdict_get_rejected(const struct verdict *v)
+{
+	return v->rejected;
+}
+
+bool verdict_at_target(const struct verdict *v)
+{
+	return v->p.target > 0 && v->accepted >= v->p.target;
+}
+
+const struct spec *verdict_get_spec(const struct verdict *v)
+{
+	return v->spec;
+}
