@@ -19,6 +19,63 @@ struct store_filter;
 
 enum report_fmt { REPORT_TABLE, REPORT_JSON, REPORT_CSV };
 
+/* ---- rows: each row type described once, rendered three ways ------------ */
+
+enum report_type { REPORT_STR, REPORT_INT, REPORT_NUM };
+
+#define REPORT_NOTE 1u		/* table: after the row, only when not null, no header */
+#define REPORT_NO_TABLE 2u	/* JSON and CSV only */
+
+/* One column of a row type. */
+struct report_col {
+	const char *key;		/* JSON key and CSV header */
+	enum report_type type;
+	const char *table;		/* table format with its width: "%10.2f", "%-10s" */
+	const char *csv;		/* CSV format of a number ("%.4f"); NULL: JSON's %.10g */
+	const char *head;		/* table header; NULL: key */
+	unsigned flags;			/* REPORT_NOTE, REPORT_NO_TABLE */
+};
+
+/* A value: s for REPORT_STR (NULL = null), i for INT, d for NUM (NaN = null). */
+struct report_val {
+	const char *s;
+	long long i;
+	double d;
+};
+
+/*
+ * A list of rows being written: a table (a header line, aligned columns,
+ * "-" for null), CSV (a header line, RFC 4180 quoting, empty for null) or
+ * a JSON list of objects (null for null). Strings are escaped for each:
+ * control characters never reach a terminal or break a line.
+ */
+struct report_rows {
+	FILE *out;
+	enum report_fmt fmt;
+	const struct report_col *cols;
+	size_t ncols;
+	const char *indent;		/* table: before every line ("" by default) */
+	int n;				/* rows written */
+};
+
+/* Begin a list of rows of cols [ncols] on out. */
+void report_rows_begin(struct report_rows *r, FILE *out, enum report_fmt fmt,
+		       const struct report_col *cols, size_t ncols);
+/* One row: v [ncols], in the order of the columns. */
+void report_row(struct report_rows *r, const struct report_val *v);
+/* End the list; a table with no rows says none. */
+void report_rows_end(struct report_rows *r, const char *none);
+/* One row as a JSON object, not in a list. */
+void report_object(FILE *out, const struct report_col *cols, size_t ncols,
+		   const struct report_val *v);
+/* A string as a table shows it: control characters as '?'. */
+void report_text(FILE *out, const char *fmt, const char *s);
+
+#define REPORT_STRV(x) ((struct report_val){ .s = (x) })
+#define REPORT_INTV(x) ((struct report_val){ .i = (x) })
+#define REPORT_NUMV(x) ((struct report_val){ .d = (x) })
+#define REPORT_N(cols) (sizeof(cols) / sizeof((cols)[0]))
+
 /* Each returns 0, -ENOENT (no such run/channel/quantity: logged), or <0. */
 int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out);
 int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
@@ -36,6 +93,13 @@ int report_spectrum(struct store *st, int64_t run, const char *channel, const ch
  * the configuration snapshot.
  */
 int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
+/*
+ * The quantity shown of a channel when none is asked for: its force
+ * spectrum for a force channel, else accelerance_h1 when the run has it,
+ * else its acceleration spectrum. A static name.
+ */
+struct store_channel;
+const char *report_default_quantity(struct store *st, int64_t run, const struct store_channel *ch);
 /* impactd's summary of a run: header, hit verdicts, peak table. */
 int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 

@@ -4,101 +4,251 @@
 #include "report.h"
 #include "json.h"
 #include "log.h"
+#include "cfg.h"
+#include "quantity.h"
 #include "store.h"
 
 #include <errno.h>
 #include <math.h>
+#include <stdbool.h>
 #include <string.h>
 
-struct ctx {
-	FILE *out;
-	enum report_fmt fmt;
-	int n;			/* rows written */
-};
+/* ---- the renderer ----------------------------------------------------- */
 
-/* A JSON list opens with '['; a table with no rows says so. */
-static void list_begin(const struct ctx *c)
+/* The field width of a printf format ("%-10s": -10, "%10.2f": 10, "%.3f": 0). */
+static int width(const char *fmt)
 {
-	if (c->fmt == REPORT_JSON)
-		fputc('[', c->out);
+	const char *p = strchr(fmt, '%');
+	int sign = 1, w = 0;
+
+	if (p == NULL)
+		return 0;
+	for (p++; *p == '-' || *p == '+' || *p == ' '; p++)
+		if (*p == '-')
+			sign = -1;
+	for (; *p >= '0' && *p <= '9'; p++)
+		w = 10 * w + (*p - '0');
+	return sign * w;
 }
 
-static void list_end(const struct ctx *c, const char *none)
+void report_text(FILE *out, const char *fmt, const char *s)
 {
-	if (c->fmt == REPORT_JSON)
-		fputs(c->n ? "\n]\n" : "]\n", c->out);
-	else if (c->fmt == REPORT_TABLE && c->n == 0)
-		fprintf(c->out, "%s\n", none);
+	char buf[2048];
+	size_t n = 0;
+
+	for (; *s && n + 1 < sizeof(buf); s++)
+		buf[n++] = (unsigned char)*s < 0x20 || *s == 0x7f ? '?' : *s;
+	buf[n] = '\0';
+	fprintf(out, fmt, buf);
+}
+
+/* A CSV field: quoted, with quotes doubled, when it holds a comma, a quote or a line break. */
+static void csv_str(FILE *out, const char *s)
+{
+	if (strpbrk(s, ",\"\r\n") == NULL) {
+		fputs(s, out);
+		return;
+	}
+	fputc('"', out);
+	for (; *s; s++) {
+		if (*s == '"')
+			fputc('"', out);
+		fputc(*s, out);
+	}
+	fputc('"', out);
+}
+
+static bool is_null(const struct report_col *c, const struct report_val *v)
+{
+	return c->type == REPORT_STR ? v->s == NULL : c->type == REPORT_NUM ? !isfinite(v->d) : false;
+}
+
+static bool in_table(const struct report_col *c)
+{
+	return !(c->flags & (REPORT_NOTE | REPORT_NO_TABLE));
+}
+
+static void table_cell(FILE *o, const struct report_col *c, const struct report_val *v)
+{
+	if (is_null(c, v) || (c->type == REPORT_STR && v->s[0] == '\0'))
+		fprintf(o, "%*s", width(c->table), "-");
+	else if (c->type == REPORT_STR)
+		report_text(o, c->table, v->s);
+	else if (c->type == REPORT_INT)
+		fprintf(o, c->table, v->i);
+	else
+		fprintf(o, c->table, v->d);
+}
+
+static void json_value(FILE *o, const struct report_col *c, const struct report_val *v)
+{
+	if (c->type == REPORT_STR)
+		json_str_or_null(o, v->s);
+	else if (c->type == REPORT_INT)
+		fprintf(o, "%lld", v->i);
+	else
+		json_num(o, v->d);
+}
+
+void report_object(FILE *out, const struct report_col *cols, size_t ncols,
+		   const struct report_val *v)
+{
+	fputc('{', out);
+	for (size_t i = 0; i < ncols; i++) {
+		fputs(i ? ", " : "", out);
+		json_str(out, cols[i].key);
+		fputs(": ", out);
+		json_value(out, &cols[i], &v[i]);
+	}
+	fputc('}', out);
+}
+
+static void header(struct report_rows *r)
+{
+	FILE *o = r->out;
+	bool first = true;
+
+	if (r->fmt == REPORT_CSV) {
+		for (size_t i = 0; i < r->ncols; i++)
+			fprintf(o, "%s%s", i ? "," : "", r->cols[i].key);
+		fputc('\n', o);
+		return;
+	}
+	fputs(r->indent, o);
+	for (size_t i = 0; i < r->ncols; i++) {
+		const struct report_col *c = &r->cols[i];
+
+		if (!in_table(c))
+			continue;
+		fprintf(o, "%s%*s", first ? "" : "  ", width(c->table), c->head ? c->head : c->key);
+		first = false;
+	}
+	fputc('\n', o);
+}
+
+void report_rows_begin(struct report_rows *r, FILE *out, enum report_fmt fmt,
+		       const struct report_col *cols, size_t ncols)
+{
+	*r = (struct report_rows){ .out = out, .fmt = fmt, .cols = cols, .ncols = ncols, .indent = "" };
+	if (fmt == REPORT_JSON)
+		fputc('[', out);
+	if (fmt == REPORT_CSV)
+		header(r);	/* a CSV has its header even without rows */
+}
+
+void report_row(struct report_rows *r, const struct report_val *v)
+{
+	FILE *o = r->out;
+	bool first = true;
+
+	if (r->fmt == REPORT_JSON) {
+		fputs(r->n++ ? ",\n " : "\n ", o);
+		report_object(o, r->cols, r->ncols, v);
+		return;
+	}
+	if (r->n++ == 0 && r->fmt == REPORT_TABLE)
+		header(r);
+	if (r->fmt == REPORT_CSV) {
+		for (size_t i = 0; i < r->ncols; i++) {
+			const struct report_col *c = &r->cols[i];
+
+			fputs(i ? "," : "", o);
+			if (is_null(c, &v[i]))
+				continue;
+			if (c->type == REPORT_STR)
+				csv_str(o, v[i].s);
+			else if (c->type == REPORT_INT)
+				fprintf(o, "%lld", v[i].i);
+			else
+				fprintf(o, c->csv ? c->csv : "%.10g", v[i].d);
+		}
+		fputc('\n', o);
+		return;
+	}
+	fputs(r->indent, o);
+	for (size_t i = 0; i < r->ncols; i++) {
+		if (!in_table(&r->cols[i]))
+			continue;
+		fputs(first ? "" : "  ", o);
+		table_cell(o, &r->cols[i], &v[i]);
+		first = false;
+	}
+	for (size_t i = 0; i < r->ncols; i++)
+		if ((r->cols[i].flags & REPORT_NOTE) && !is_null(&r->cols[i], &v[i]))
+			table_cell(o, &r->cols[i], &v[i]);
+	fputc('\n', o);
+}
+
+void report_rows_end(struct report_rows *r, const char *none)
+{
+	if (r->fmt == REPORT_JSON)
+		fputs(r->n ? "\n]\n" : "]\n", r->out);
+	else if (r->fmt == REPORT_TABLE && r->n == 0 && none)
+		fprintf(r->out, "%s%s\n", r->indent, none);
 }
 
 /* ---- runs ------------------------------------------------------------ */
 
+static const struct report_col run_cols[] = {
+	{ "id", REPORT_INT, "%4lld", NULL, NULL, 0 },
+	{ "wheel", REPORT_STR, "%-12s", NULL, NULL, 0 },
+	{ "started_at", REPORT_STR, "%-20s", NULL, "started (UTC)", 0 },
+	{ "sample_rate", REPORT_NUM, "%9g", NULL, "rate [Hz]", 0 },
+	{ "block", REPORT_INT, "%6lld", NULL, NULL, 0 },
+	{ "window", REPORT_STR, "%-11s", NULL, NULL, 0 },
+	{ "accepted", REPORT_INT, "%8lld", NULL, NULL, 0 },
+	{ "rejected", REPORT_INT, "%8lld", NULL, NULL, 0 },
+	{ "source", REPORT_STR, "%s", NULL, NULL, 0 },
+	{ "source_sha256", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "frames", REPORT_INT, "%lld", NULL, NULL, REPORT_NO_TABLE },
+	{ "exp_decay_per_s", REPORT_NUM, "%g", NULL, NULL, REPORT_NO_TABLE },
+	{ "averages_target", REPORT_INT, "%lld", NULL, NULL, REPORT_NO_TABLE },
+	{ "parent", REPORT_INT, "%lld", NULL, NULL, REPORT_NO_TABLE },
+	{ "program_version", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "operator", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "notes", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "recording", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+};
+
+static const char *or_null(const char *s)
+{
+	return s[0] ? s : NULL;
+}
+
+/* v [REPORT_N(run_cols)] from r; "parent" is null (NaN-less INT: -1 shown as null) when none */
+static void run_vals(const struct store_run *r, struct report_val *v)
+{
+	struct report_val x[] = {
+		REPORT_INTV(r->id), REPORT_STRV(r->wheel), REPORT_STRV(r->started_at),
+		REPORT_NUMV(r->sample_rate), REPORT_INTV(r->block), REPORT_STRV(r->window),
+		REPORT_INTV(r->accepted), REPORT_INTV(r->rejected), REPORT_STRV(r->source),
+		REPORT_STRV(or_null(r->source_sha256)), REPORT_INTV(r->frames),
+		REPORT_NUMV(r->exp_decay), REPORT_INTV(r->averages_target),
+		REPORT_NUMV(r->parent_id ? (double)r->parent_id : NAN),
+		REPORT_STRV(r->program_version), REPORT_STRV(or_null(r->operator_)),
+		REPORT_STRV(or_null(r->notes)), REPORT_STRV(or_null(r->recording)),
+	};
+
+	memcpy(v, x, sizeof(x));
+}
+
 static int run_row(void *arg, const struct store_run *r)
 {
-	struct ctx *c = arg;
-	FILE *o = c->out;
+	struct report_val v[REPORT_N(run_cols)];
 
-	if (c->fmt == REPORT_JSON) {
-		fputs(c->n ? ",\n " : "\n ", o);
-		fprintf(o, "{\"id\": %lld, \"wheel\": ", (long long)r->id);
-		json_str(o, r->wheel);
-		fputs(", \"started_at\": ", o);
-		json_str(o, r->started_at);
-		fputs(", \"source\": ", o);
-		json_str(o, r->source);
-		fputs(", \"source_sha256\": ", o);
-		json_str_or_null(o, r->source_sha256[0] ? r->source_sha256 : NULL);
-		fputs(", \"sample_rate\": ", o);
-		json_num(o, r->sample_rate);
-		fprintf(o, ", \"block\": %lld, \"frames\": %lld, \"window\": ", (long long)r->block,
-			(long long)r->frames);
-		json_str(o, r->window);
-		fputs(", \"exp_decay_per_s\": ", o);
-		json_num(o, r->exp_decay);
-		fprintf(o, ", \"averages_target\": %lld, \"accepted\": %lld, \"rejected\": %lld, "
-			"\"parent\": ", (long long)r->averages_target, (long long)r->accepted,
-			(long long)r->rejected);
-		if (r->parent_id)
-			fprintf(o, "%lld", (long long)r->parent_id);
-		else
-			fputs("null", o);
-		fputs(", \"program_version\": ", o);
-		json_str(o, r->program_version);
-		fputs(", \"operator\": ", o);
-		json_str_or_null(o, r->operator_[0] ? r->operator_ : NULL);
-		fputs(", \"notes\": ", o);
-		json_str_or_null(o, r->notes[0] ? r->notes : NULL);
-		fputs(", \"recording\": ", o);
-		json_str_or_null(o, r->recording[0] ? r->recording : NULL);
-		fputc('}', o);
-	} else if (c->fmt == REPORT_CSV) {
-		if (c->n == 0)
-			fputs("id,wheel,started_at,source,sample_rate,block,window,accepted,rejected\n", o);
-		fprintf(o, "%lld,\"%s\",%s,\"%s\",%g,%lld,%s,%lld,%lld\n", (long long)r->id, r->wheel,
-			r->started_at, r->source, r->sample_rate, (long long)r->block, r->window,
-			(long long)r->accepted, (long long)r->rejected);
-	} else {
-		if (c->n == 0)
-			fprintf(o, "%4s  %-12s  %-20s  %9s  %6s  %-11s  %8s  %8s  %s\n", "id", "wheel",
-				"started (UTC)", "rate [Hz]", "block", "window", "accepted", "rejected",
-				"source");
-		fprintf(o, "%4lld  %-12s  %-20s  %9g  %6lld  %-11s  %8lld  %8lld  %s\n",
-			(long long)r->id, r->wheel[0] ? r->wheel : "-", r->started_at, r->sample_rate,
-			(long long)r->block, r->window, (long long)r->accepted, (long long)r->rejected,
-			r->source);
-	}
-	c->n++;
+	run_vals(r, v);
+	report_row(arg, v);
 	return 0;
 }
 
 int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out)
 {
-	struct ctx c = { out, fmt, 0 };
+	struct report_rows r;
 	int rc;
 
-	list_begin(&c);
-	rc = store_foreach_run(st, f, run_row, &c);
-	list_end(&c, "no runs");
+	report_rows_begin(&r, out, fmt, run_cols, REPORT_N(run_cols));
+	rc = store_foreach_run(st, f, run_row, &r);
+	report_rows_end(&r, "no runs");
 	return rc;
 }
 
@@ -113,181 +263,110 @@ static int need_run(struct store *st, int64_t run, struct store_run *r)
 
 /* ---- impacts --------------------------------------------------------- */
 
+static const struct report_col hit_cols[] = {
+	{ "index", REPORT_INT, "%5lld", NULL, "hit", 0 },
+	{ "sample_index", REPORT_INT, "%10lld", NULL, "frame", 0 },
+	{ "time_s", REPORT_NUM, "%10.4f", "%.6f", "time [s]", 0 },
+	{ "status", REPORT_STR, "%-8s", NULL, NULL, 0 },
+	{ "reason", REPORT_STR, "%-10s", NULL, NULL, 0 },
+	{ "double_hit_ratio", REPORT_NUM, "%.3f", "%.4f", "2nd-hit ratio", 0 },
+	{ "overrode", REPORT_STR, "  (the operator's; automatic: %s)", NULL, NULL, REPORT_NOTE },
+};
+
 static int hit_row(void *arg, const struct store_hit *h)
 {
-	struct ctx *c = arg;
-	FILE *o = c->out;
+	struct report_val v[] = {
+		REPORT_INTV(h->index), REPORT_INTV(h->sample_index), REPORT_NUMV(h->time_s),
+		REPORT_STRV(h->accepted ? "accepted" : "rejected"), REPORT_STRV(h->reason),
+		REPORT_NUMV(h->double_hit_ratio), REPORT_STRV(h->overrode),
+	};
 
-	if (c->fmt == REPORT_JSON) {
-		fputs(c->n ? ",\n " : "\n ", o);
-		fprintf(o, "{\"index\": %d, \"sample_index\": %lld, \"time_s\": ", h->index,
-			(long long)h->sample_index);
-		json_num(o, h->time_s);
-		fprintf(o, ", \"status\": \"%s\", \"reason\": ", h->accepted ? "accepted" : "rejected");
-		json_str_or_null(o, h->reason);
-		fputs(", \"double_hit_ratio\": ", o);
-		json_num(o, h->double_hit_ratio);
-		fputs(", \"overrode\": ", o);
-		json_str_or_null(o, h->overrode);
-		fputc('}', o);
-	} else if (c->fmt == REPORT_CSV) {
-		if (c->n == 0)
-			fputs("index,sample_index,time_s,status,reason,double_hit_ratio,overrode\n", o);
-		fprintf(o, "%d,%lld,%.6f,%s,%s,", h->index, (long long)h->sample_index, h->time_s,
-			h->accepted ? "accepted" : "rejected", h->reason ? h->reason : "");
-		if (isfinite(h->double_hit_ratio))
-			fprintf(o, "%.4f", h->double_hit_ratio);
-		fprintf(o, ",%s\n", h->overrode ? h->overrode : "");
-	} else {
-		if (c->n == 0)
-			fprintf(o, "%5s  %10s  %10s  %-8s  %-10s  %s\n", "hit", "frame", "time [s]",
-				"status", "reason", "2nd-hit ratio");
-		fprintf(o, "%5d  %10lld  %10.4f  %-8s  %-10s  ", h->index, (long long)h->sample_index,
-			h->time_s, h->accepted ? "accepted" : "rejected", h->reason ? h->reason : "-");
-		if (isfinite(h->double_hit_ratio))
-			fprintf(o, "%.3f", h->double_hit_ratio);
-		else
-			fputs("-", o);
-		if (h->overrode)
-			fprintf(o, "  (the operator's; automatic: %s)", h->overrode);
-		fputc('\n', o);
-	}
-	c->n++;
+	report_row(arg, v);
 	return 0;
 }
 
 int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 {
-	struct ctx c = { out, fmt, 0 };
-	struct store_run r;
+	struct report_rows r;
+	struct store_run sr;
 	int rc;
 
-	if ((rc = need_run(st, run, &r)) < 0)
+	if ((rc = need_run(st, run, &sr)) < 0)
 		return rc;
-	list_begin(&c);
-	rc = store_foreach_hit(st, run, hit_row, &c);
-	list_end(&c, "no hits");
+	report_rows_begin(&r, out, fmt, hit_cols, REPORT_N(hit_cols));
+	rc = store_foreach_hit(st, run, hit_row, &r);
+	report_rows_end(&r, "no hits");
 	return rc;
 }
 
 /* ---- peaks ----------------------------------------------------------- */
 
+static const struct report_col peak_cols[] = {
+	{ "channel", REPORT_STR, "%-10s", NULL, NULL, 0 },
+	{ "kind", REPORT_STR, "%-13s", NULL, NULL, 0 },
+	{ "frequency_hz", REPORT_NUM, "%14.2f", "%.4f", "frequency [Hz]", 0 },
+	{ "level_db", REPORT_NUM, "%10.2f", "%.3f", "level [dB]", 0 },
+	{ "damping_ratio", REPORT_NUM, "%10.5f", "%.6f", "damping", 0 },
+	{ "coherence", REPORT_NUM, "%9.3f", "%.4f", NULL, 0 },
+	{ "prominence_db", REPORT_NUM, "%15.2f", "%.2f", "prominence [dB]", 0 },
+};
+
 static int peak_row(void *arg, const struct store_peak *p)
 {
-	struct ctx *c = arg;
-	FILE *o = c->out;
-	const char *kind = p->antiresonance ? "antiresonance" : "peak";
+	struct report_val v[] = {
+		REPORT_STRV(p->channel), REPORT_STRV(p->antiresonance ? "antiresonance" : "peak"),
+		REPORT_NUMV(p->frequency_hz), REPORT_NUMV(p->level_db), REPORT_NUMV(p->damping_ratio),
+		REPORT_NUMV(p->coherence), REPORT_NUMV(p->prominence_db),
+	};
 
-	if (c->fmt == REPORT_JSON) {
-		fputs(c->n ? ",\n " : "\n ", o);
-		fputs("{\"channel\": ", o);
-		json_str(o, p->channel);
-		fprintf(o, ", \"kind\": \"%s\", \"frequency_hz\": ", kind);
-		json_num(o, p->frequency_hz);
-		fputs(", \"level_db\": ", o);
-		json_num(o, p->level_db);
-		fputs(", \"damping_ratio\": ", o);
-		json_num(o, p->damping_ratio);
-		fputs(", \"coherence\": ", o);
-		json_num(o, p->coherence);
-		fputs(", \"prominence_db\": ", o);
-		json_num(o, p->prominence_db);
-		fputc('}', o);
-	} else if (c->fmt == REPORT_CSV) {
-		if (c->n == 0)
-			fputs("channel,kind,frequency_hz,level_db,damping_ratio,coherence\n", o);
-		fprintf(o, "%s,%s,%.4f,%.3f,", p->channel, kind, p->frequency_hz, p->level_db);
-		if (isfinite(p->damping_ratio))
-			fprintf(o, "%.6f", p->damping_ratio);
-		fputc(',', o);
-		if (isfinite(p->coherence))
-			fprintf(o, "%.4f", p->coherence);
-		fputc('\n', o);
-	} else {
-		if (c->n == 0)
-			fprintf(o, "%-10s  %-13s  %14s  %10s  %10s  %9s\n", "channel", "kind",
-				"frequency [Hz]", "level [dB]", "damping", "coherence");
-		fprintf(o, "%-10s  %-13s  %14.2f  %10.2f  ", p->channel, kind, p->frequency_hz,
-			p->level_db);
-		if (isfinite(p->damping_ratio))
-			fprintf(o, "%10.5f  ", p->damping_ratio);
-		else
-			fprintf(o, "%10s  ", "-");
-		if (isfinite(p->coherence))
-			fprintf(o, "%9.3f\n", p->coherence);
-		else
-			fprintf(o, "%9s\n", "-");
-	}
-	c->n++;
+	report_row(arg, v);
 	return 0;
 }
 
 int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 {
-	struct ctx c = { out, fmt, 0 };
-	struct store_run r;
+	struct report_rows r;
+	struct store_run sr;
 	int rc;
 
-	if ((rc = need_run(st, run, &r)) < 0)
+	if ((rc = need_run(st, run, &sr)) < 0)
 		return rc;
-	list_begin(&c);
-	rc = store_foreach_peak(st, run, NULL, peak_row, &c);
-	list_end(&c, "no peaks");
+	report_rows_begin(&r, out, fmt, peak_cols, REPORT_N(peak_cols));
+	rc = store_foreach_peak(st, run, NULL, peak_row, &r);
+	report_rows_end(&r, "no peaks");
 	return rc;
 }
 
 /* ---- spectrum -------------------------------------------------------- */
 
-struct line_ctx {
-	struct ctx c;
-	int with_phase;
+/* The lines of a complex quantity (an FRF); a spectrum's are the first two. */
+static const struct report_col line_cols[] = {
+	{ "frequency_hz", REPORT_NUM, "%14.6f", "%.6f", "frequency [Hz]", 0 },
+	{ "magnitude", REPORT_NUM, "%16.9g", "%.9g", NULL, 0 },
+	{ "phase_deg", REPORT_NUM, "%12.6f", "%.6f", "phase [deg]", 0 },
+	{ "coherence", REPORT_NUM, "%9.6f", "%.6f", NULL, 0 },
 };
 
 static int line_row(void *arg, double f, double mag, double ph, double coh)
 {
-	struct line_ctx *l = arg;
-	FILE *o = l->c.out;
+	struct report_val v[] = { REPORT_NUMV(f), REPORT_NUMV(mag), REPORT_NUMV(ph), REPORT_NUMV(coh) };
 
-	if (l->c.fmt == REPORT_JSON) {
-		fputs(l->c.n ? ",\n " : "\n ", o);
-		fputs("{\"frequency_hz\": ", o);
-		json_num(o, f);
-		fputs(", \"magnitude\": ", o);
-		fprintf(o, "%.9g", mag);
-		if (l->with_phase) {
-			fputs(", \"phase_deg\": ", o);
-			json_num(o, ph);
-			fputs(", \"coherence\": ", o);
-			json_num(o, coh);
-		}
-		fputc('}', o);
-	} else {
-		fprintf(o, "%.6f,%.9g", f, mag);
-		if (l->with_phase) {
-			fputc(',', o);
-			if (isfinite(ph))
-				fprintf(o, "%.6f", ph);
-			fputc(',', o);
-			if (isfinite(coh))
-				fprintf(o, "%.6f", coh);
-		}
-		fputc('\n', o);
-	}
-	l->c.n++;
+	report_row(arg, v);
 	return 0;
 }
 
 int report_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity,
 		    double flo, double fhi, enum report_fmt fmt, FILE *out)
 {
-	struct line_ctx l = { { out, fmt, 0 }, 0 };
-	struct store_channel ch[32];
-	struct store_run r;
+	struct store_channel ch[CFG_MAX_CHANNELS];
+	const struct quantity *q;
+	struct report_rows r;
+	struct store_run sr;
 	int rc, n, found = -1;
 
-	if ((rc = need_run(st, run, &r)) < 0)
+	if ((rc = need_run(st, run, &sr)) < 0)
 		return rc;
-	if ((n = store_get_channels(st, run, ch, 32)) < 0)
+	if ((n = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return n;
 	for (int i = 0; i < n; i++)
 		if (strcmp(ch[i].name, channel) == 0)
@@ -296,120 +375,137 @@ int report_spectrum(struct store *st, int64_t run, const char *channel, const ch
 		log_err("run %lld has no channel '%s'", (long long)run, channel);
 		return -ENOENT;
 	}
-	if (quantity == NULL) {
-		if (ch[found].force)
-			quantity = "force_spectrum";
-		else
-			quantity = store_has_spectrum(st, run, channel, "accelerance_h1") == 1
-					   ? "accelerance_h1" : "acceleration_spectrum";
-	}
+	if (quantity == NULL)
+		quantity = report_default_quantity(st, run, &ch[found]);
 	if ((rc = store_has_spectrum(st, run, channel, quantity)) <= 0) {
 		if (rc == 0)
 			log_err("run %lld has no %s spectrum for channel '%s'", (long long)run, quantity,
 				channel);
 		return rc < 0 ? rc : -ENOENT;
 	}
-	l.with_phase = strcmp(quantity, "acceleration_spectrum") != 0 &&
-		       strcmp(quantity, "force_spectrum") != 0;
-	if (fmt == REPORT_JSON)
-		fputc('[', out);
-	else
-		fputs(l.with_phase ? "frequency_hz,magnitude,phase_deg,coherence\n"
-				   : "frequency_hz,magnitude\n", out);
-	rc = store_foreach_line(st, run, channel, quantity, flo, fhi, line_row, &l);
-	if (fmt == REPORT_JSON)
-		fputs(l.c.n ? "\n]\n" : "]\n", out);
+	q = quantity_find(quantity);
+	report_rows_begin(&r, out, fmt, line_cols, q && q->is_complex ? 4 : 2);
+	rc = store_foreach_line(st, run, channel, quantity, flo, fhi, line_row, &r);
+	report_rows_end(&r, "no lines in the band");
 	return rc;
+}
+
+const char *report_default_quantity(struct store *st, int64_t run, const struct store_channel *ch)
+{
+	const char *h1 = quantity_get(QUANTITY_ACCELERANCE_H1)->name;
+
+	if (ch->force)
+		return quantity_get(QUANTITY_FORCE)->name;
+	return store_has_spectrum(st, run, ch->name, h1) == 1 ? h1
+	       : quantity_get(QUANTITY_ACCELERATION)->name;
 }
 
 /* ---- show: the complete provenance of a run ---------------------------- */
 
-int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
+static const struct report_col channel_cols[] = {
+	{ "position", REPORT_INT, "%3lld", NULL, "pos", 0 },
+	{ "name", REPORT_STR, "%-10s", NULL, "channel", 0 },
+	{ "file_index", REPORT_INT, "%6lld", NULL, "column", 0 },
+	{ "kind", REPORT_STR, "%-12s", NULL, NULL, 0 },
+	{ "unit", REPORT_STR, "%-5s", NULL, NULL, 0 },
+	{ "sensitivity", REPORT_NUM, "%11.4g", NULL, NULL, 0 },
+	{ "sensitivity_unit", REPORT_STR, "%-4s", NULL, "(per)", 0 },
+	{ "noise_floor", REPORT_NUM, "%18.3g", NULL, "noise floor [/Hz]", 0 },
+};
+
+static void channel_rows(const struct store_channel *ch, int n, enum report_fmt fmt, FILE *out)
 {
-	static char cfgtext[16384];
-	struct store_channel ch[32];
-	struct store_run r;
-	int rc, n;
+	struct report_rows r;
 
-	if ((rc = need_run(st, run, &r)) < 0)
-		return rc;
-	if ((n = store_get_channels(st, run, ch, 32)) < 0)
-		return n;
-	if ((rc = store_get_config(st, run, cfgtext, sizeof(cfgtext))) < 0)
-		return rc;
-	if (fmt == REPORT_JSON) {
-		struct ctx c = { out, REPORT_JSON, 0 };
+	report_rows_begin(&r, out, fmt, channel_cols, REPORT_N(channel_cols));
+	for (int i = 0; i < n; i++) {
+		struct report_val v[] = {
+			REPORT_INTV(ch[i].position), REPORT_STRV(ch[i].name),
+			REPORT_INTV(ch[i].file_index),
+			REPORT_STRV(ch[i].force ? "force" : "acceleration"),
+			REPORT_STRV(ch[i].force ? "N" : "m/s^2"), REPORT_NUMV(ch[i].sensitivity),
+			REPORT_STRV(ch[i].force ? "mV/N" : "mV/g"), REPORT_NUMV(ch[i].noise_floor),
+		};
 
-		fputs("{\"run\": ", out);
-		run_row(&c, &r);
-		fputs(",\n\"force_window_s\": ", out);
-		json_num(out, r.force_window);
-		fputs(",\n\"channels\": [", out);
-		for (int i = 0; i < n; i++) {
-			fprintf(out, "%s{\"position\": %d, \"name\": ", i ? ", " : "", ch[i].position);
-			json_str(out, ch[i].name);
-			fprintf(out, ", \"file_index\": %d, \"kind\": \"%s\", \"unit\": \"%s\", "
-				     "\"sensitivity\": %.10g, \"sensitivity_unit\": \"%s\", \"noise_floor\": ",
-				ch[i].file_index, ch[i].force ? "force" : "acceleration",
-				ch[i].force ? "N" : "m/s^2", ch[i].sensitivity, ch[i].force ? "mV/N" : "mV/g");
-			json_num(out, ch[i].noise_floor);
-			fputc('}', out);
-		}
-		fputs("],\n\"impacts\": ", out);
-		if ((rc = report_impacts(st, run, REPORT_JSON, out)) < 0)
-			return rc;
-		fputs(",\n\"config\": ", out);
-		json_str(out, cfgtext);
-		fputs("}\n", out);
-		return 0;
+		report_row(&r, v);
 	}
-	fprintf(out, "run %lld\n", (long long)r.id);
-	fprintf(out, "  wheel      %s\n", r.wheel[0] ? r.wheel : "-");
-	fprintf(out, "  started    %s\n", r.started_at);
-	fprintf(out, "  source     %s\n", r.source);
-	fprintf(out, "  sha256     %s\n", r.source_sha256[0] ? r.source_sha256 : "-");
-	fprintf(out, "  program    %s\n", r.program_version);
-	if (r.operator_[0])
-		fprintf(out, "  operator   %s\n", r.operator_);
-	if (r.notes[0])
-		fprintf(out, "  notes      %s\n", r.notes);
-	if (r.parent_id)
-		fprintf(out, "  parent     run %lld\n", (long long)r.parent_id);
-	if (r.recording[0])
-		fprintf(out, "  recording  %s\n", r.recording);
-	if ((rc = store_get_gap_count(st, run)) < 0)
+	if (fmt == REPORT_JSON)
+		fputc(']', out);	/* inside the run's object: no line break */
+	else
+		report_rows_end(&r, "no channels");
+}
+
+static int show_json(struct store *st, const struct store_run *r, const struct store_channel *ch,
+		     int n, const char *cfgtext, FILE *out)
+{
+	struct report_val v[REPORT_N(run_cols)];
+	int rc;
+
+	run_vals(r, v);
+	fputs("{\"run\": ", out);
+	report_object(out, run_cols, REPORT_N(run_cols), v);
+	fputs(",\n\"force_window_s\": ", out);
+	json_num(out, r->force_window);
+	fputs(",\n\"channels\": ", out);
+	channel_rows(ch, n, REPORT_JSON, out);
+	fputs(",\n\"impacts\": ", out);
+	if ((rc = report_impacts(st, r->id, REPORT_JSON, out)) < 0)
+		return rc;
+	fputs(",\n\"config\": ", out);
+	json_str(out, cfgtext);
+	fputs("}\n", out);
+	return 0;
+}
+
+/* "  label      value\n", the value as a table shows text */
+static void field(FILE *out, const char *label, const char *value)
+{
+	fprintf(out, "  %-10s ", label);
+	report_text(out, "%s\n", value);
+}
+
+static int show_table(struct store *st, const struct store_run *r, const struct store_channel *ch,
+		      int n, const char *cfgtext, FILE *out)
+{
+	char line[160];
+	int rc;
+
+	fprintf(out, "run %lld\n", (long long)r->id);
+	field(out, "wheel", r->wheel[0] ? r->wheel : "-");
+	field(out, "started", r->started_at);
+	field(out, "source", r->source);
+	field(out, "sha256", r->source_sha256[0] ? r->source_sha256 : "-");
+	field(out, "program", r->program_version);
+	if (r->operator_[0])
+		field(out, "operator", r->operator_);
+	if (r->notes[0])
+		field(out, "notes", r->notes);
+	if (r->parent_id)
+		fprintf(out, "  %-10s run %lld\n", "parent", (long long)r->parent_id);
+	if (r->recording[0])
+		field(out, "recording", r->recording);
+	if ((rc = store_get_gap_count(st, r->id)) < 0)
 		return rc;
 	if (rc > 0)
 		fprintf(out, "  gaps       %d in the stream (table gaps); a hit across one is data_gap\n", rc);
 	fprintf(out, "  sampling   %g Hz, %lld frames (%.3f s); records of %lld frames, df %.4g Hz\n",
-		r.sample_rate, (long long)r.frames, (double)r.frames / r.sample_rate,
-		(long long)r.block, r.sample_rate / (double)r.block);
-	if (strcmp(r.window, "exponential") == 0)
-		fprintf(out, "  window     exponential, decay %.4g 1/s (removed from the damping ratios)\n",
-			r.exp_decay);
+		r->sample_rate, (long long)r->frames, (double)r->frames / r->sample_rate,
+		(long long)r->block, r->sample_rate / (double)r->block);
+	if (strcmp(r->window, "exponential") == 0)
+		snprintf(line, sizeof(line), "exponential, decay %.4g 1/s (removed from the damping "
+			 "ratios)", r->exp_decay);
 	else
-		fprintf(out, "  window     %s\n", r.window);
-	if (r.force_window > 0)
-		fprintf(out, "  force      force window %.4g s after the trigger\n", r.force_window);
-	if (r.averages_target)
-		fprintf(out, "  hits       %lld accepted, %lld rejected (target: %lld averages)\n",
-			(long long)r.accepted, (long long)r.rejected, (long long)r.averages_target);
-	else
-		fprintf(out, "  hits       %lld accepted, %lld rejected (target: every accepted hit)\n",
-			(long long)r.accepted, (long long)r.rejected);
-	fprintf(out, "\n%3s  %-10s  %6s  %-12s  %14s  %22s\n", "pos", "channel", "column", "kind",
-		"sensitivity", "noise floor");
-	for (int i = 0; i < n; i++) {
-		fprintf(out, "%3d  %-10s  %6d  %-12s  %9.4g %-4s  ", ch[i].position, ch[i].name,
-			ch[i].file_index, ch[i].force ? "force" : "acceleration", ch[i].sensitivity,
-			ch[i].force ? "mV/N" : "mV/g");
-		if (isfinite(ch[i].noise_floor))
-			fprintf(out, "%11.3g %s/Hz\n", ch[i].noise_floor, ch[i].force ? "N" : "(m/s^2)");
-		else
-			fprintf(out, "%22s\n", "-");
-	}
+		snprintf(line, sizeof(line), "%s", r->window);
+	field(out, "window", line);
+	if (r->force_window > 0)
+		fprintf(out, "  force      force window %.4g s after the trigger\n", r->force_window);
+	if (r->averages_target)
+		snprintf(line, sizeof(line), "target: %lld averages", (long long)r->averages_target);
+	fprintf(out, "  hits       %lld accepted, %lld rejected (%s)\n\n", (long long)r->accepted,
+		(long long)r->rejected, r->averages_target ? line : "target: every accepted hit");
+	channel_rows(ch, n, REPORT_TABLE, out);
 	fputc('\n', out);
-	if ((rc = report_impacts(st, run, REPORT_TABLE, out)) < 0)
+	if ((rc = report_impacts(st, r->id, REPORT_TABLE, out)) < 0)
 		return rc;
 	fputs("\nconfiguration:\n", out);
 	for (const char *p = cfgtext; *p;) {
@@ -422,6 +518,23 @@ int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 	return 0;
 }
 
+int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
+{
+	static char cfgtext[16384];
+	struct store_channel ch[CFG_MAX_CHANNELS];
+	struct store_run r;
+	int rc, n;
+
+	if ((rc = need_run(st, run, &r)) < 0)
+		return rc;
+	if ((n = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
+		return n;
+	if ((rc = store_get_config(st, run, cfgtext, sizeof(cfgtext))) < 0)
+		return rc;
+	return fmt == REPORT_JSON ? show_json(st, &r, ch, n, cfgtext, out)
+				  : show_table(st, &r, ch, n, cfgtext, out);
+}
+
 /* ---- summary --------------------------------------------------------- */
 
 int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
@@ -432,10 +545,11 @@ int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out
 	if ((rc = need_run(st, run, &r)) < 0)
 		return rc;
 	if (fmt == REPORT_JSON) {
-		struct ctx c = { out, REPORT_JSON, 0 };
+		struct report_val v[REPORT_N(run_cols)];
 
+		run_vals(&r, v);
 		fputs("{\"run\": ", out);
-		run_row(&c, &r);
+		report_object(out, run_cols, REPORT_N(run_cols), v);
 		fputs(",\n\"impacts\": ", out);
 		if ((rc = report_impacts(st, run, REPORT_JSON, out)) < 0)
 			return rc;
@@ -445,8 +559,9 @@ int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out
 		fputs("}\n", out);
 		return 0;
 	}
-	fprintf(out, "run %lld  wheel %s  source %s\n", (long long)r.id, r.wheel[0] ? r.wheel : "-",
-		r.source);
+	fprintf(out, "run %lld  wheel ", (long long)r.id);
+	report_text(out, "%s", r.wheel[0] ? r.wheel : "-");
+	report_text(out, "  source %s\n", r.source);
 	fprintf(out, "  %g Hz, block %lld (df %.4g Hz), window %s (decay %.4g 1/s), %lld frames\n",
 		r.sample_rate, (long long)r.block, r.sample_rate / (double)r.block, r.window,
 		r.exp_decay, (long long)r.frames);
