@@ -21,7 +21,7 @@ enum report_fmt { REPORT_TABLE, REPORT_JSON, REPORT_CSV };
 
 /* ---- rows: each row type described once, rendered three ways ------------ */
 
-enum report_type { REPORT_STR, REPORT_INT, REPORT_NUM };
+enum report_type { REPORT_STR, REPORT_INT, REPORT_NUM, REPORT_BOOL };
 
 #define REPORT_NOTE 1u		/* table: after the row, only when not null, no header */
 #define REPORT_NO_TABLE 2u	/* JSON and CSV only */
@@ -36,7 +36,7 @@ struct report_col {
 	unsigned flags;			/* REPORT_NOTE, REPORT_NO_TABLE */
 };
 
-/* A value: s for REPORT_STR (NULL = null), i for INT, d for NUM (NaN = null). */
+/* A value: s for REPORT_STR (NULL = null), i for INT and BOOL, d for NUM (NaN = null). */
 struct report_val {
 	const char *s;
 	long long i;

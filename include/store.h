@@ -18,7 +18,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define STORE_SCHEMA_VERSION 6
+#include "schema.h"
+
+#define STORE_SCHEMA_VERSION SCHEMA_VERSION
 
 struct store;
 

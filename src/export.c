@@ -15,6 +15,8 @@
 #include "export.h"
 #include "json.h"
 #include "log.h"
+#include "quantity.h"
+#include "report.h"
 #include "store.h"
 
 #include <complex.h>
@@ -27,13 +29,12 @@
 
 /* UFF specific data types (R8-R11 F1) */
 #define UFF_UNKNOWN 0
-#define UFF_DISPLACEMENT 8
-#define UFF_ACCELERATION 12
 #define UFF_FORCE 13
 #define UFF_FREQUENCY 18
 
 struct series {
 	char channel[64], quantity[64], unit[32];
+	const struct quantity *q;	/* NULL: a quantity this program does not know */
 	double df;
 	size_t n, cap;
 	double *f, *mag, *ph, *coh;
@@ -49,6 +50,7 @@ struct exp_ctx {
 	int nch;
 	int count;			/* datasets / spectra written */
 	struct series s;
+	struct report_rows rows;	/* CSV: every line of every spectrum */
 };
 
 static int take_line(void *arg, double f, double mag, double ph, double coh)
@@ -135,9 +137,11 @@ static void uff_dataset(struct exp_ctx *c, int func, const char *what)
 	const struct series *s = &c->s;
 	const struct store_channel *rsp = find_channel(c, s->channel), *ref = force_channel(c);
 	int rnode, rdir, fnode = 0, fdir = 0, complex_ = func == 4;
-	int num_type = UFF_ACCELERATION, num_len = 1, num_force = 0;
+	/* the numerator as the quantity table has it: m/s^2, m or N */
+	int num_type = s->q->uff_ordinate, num_force = num_type == UFF_FORCE;
+	int num_len = num_force ? 0 : 1;
 	int den_type = UFF_UNKNOWN, den_force = 0;
-	const char *num_label = "Acceleration", *num_units = "m/s^2", *den_label = "NONE",
+	const char *num_label = s->q->uff_label, *num_units = s->q->uff_units, *den_label = "NONE",
 		   *den_units = "NONE";
 	char date[32];
 	FILE *o = c->out;
@@ -146,17 +150,7 @@ static void uff_dataset(struct exp_ctx *c, int func, const char *what)
 	node_dir(rsp, &rnode, &rdir);
 	if (func == 4)
 		node_dir(ref, &fnode, &fdir);
-	if (strcmp(s->quantity, "receptance_h1") == 0) {
-		num_type = UFF_DISPLACEMENT;
-		num_label = "Displacement";
-		num_units = "m";
-	} else if (strcmp(s->quantity, "force_spectrum") == 0) {
-		num_type = UFF_FORCE;
-		num_len = 0;
-		num_force = 1;
-		num_label = "Force";
-		num_units = "N";
-	} else if (func == 6) {
+	if (func == 6) {
 		num_type = UFF_UNKNOWN;
 		num_len = 0;
 		num_label = "Coherence";
@@ -215,20 +209,28 @@ static void uff_dataset(struct exp_ctx *c, int func, const char *what)
 	c->count++;
 }
 
+static const struct report_col line_cols[] = {
+	{ "channel", REPORT_STR, "%s", NULL, NULL, 0 },
+	{ "quantity", REPORT_STR, "%s", NULL, NULL, 0 },
+	{ "unit", REPORT_STR, "%s", NULL, NULL, 0 },
+	{ "frequency_hz", REPORT_NUM, "%.6f", "%.6f", NULL, 0 },
+	{ "magnitude", REPORT_NUM, "%.12g", "%.12g", NULL, 0 },
+	{ "phase_deg", REPORT_NUM, "%.9g", "%.9g", NULL, 0 },
+	{ "coherence", REPORT_NUM, "%.9g", "%.9g", NULL, 0 },
+};
+
 static void csv_series(struct exp_ctx *c)
 {
 	const struct series *s = &c->s;
 
-	if (c->count == 0)
-		fputs("channel,quantity,unit,frequency_hz,magnitude,phase_deg,coherence\n", c->out);
 	for (size_t k = 0; k < s->n; k++) {
-		fprintf(c->out, "%s,%s,%s,%.6f,%.12g,", s->channel, s->quantity, s->unit, s->f[k], s->mag[k]);
-		if (isfinite(s->ph[k]))
-			fprintf(c->out, "%.9g", s->ph[k]);
-		fputc(',', c->out);
-		if (isfinite(s->coh[k]))
-			fprintf(c->out, "%.9g", s->coh[k]);
-		fputc('\n', c->out);
+		struct report_val v[] = {
+			REPORT_STRV(s->channel), REPORT_STRV(s->quantity), REPORT_STRV(s->unit),
+			REPORT_NUMV(s->f[k]), REPORT_NUMV(s->mag[k]), REPORT_NUMV(s->ph[k]),
+			REPORT_NUMV(s->coh[k]),
+		};
+
+		report_row(&c->rows, v);
 	}
 	c->count++;
 }
@@ -274,28 +276,40 @@ static void series_reset(struct series *s, const char *channel, const char *quan
 	snprintf(s->channel, sizeof(s->channel), "%s", channel);
 	snprintf(s->quantity, sizeof(s->quantity), "%s", quantity);
 	snprintf(s->unit, sizeof(s->unit), "%s", unit);
+	s->q = quantity_find(quantity);
 	s->df = df;
 	s->n = 0;
 }
 
 /* Spectrum headers of the run, collected first (the iterator holds its statement). */
 struct headers {
-	int n;
-	char channel[64][64], quantity[64][64], unit[64][32];
-	double df[64];
+	size_t n, cap;
+	struct header {
+		char channel[64], quantity[64], unit[32];
+		double df;
+	} *h;
 };
 
 static int take_header(void *arg, const char *channel, const char *quantity, const char *unit,
 		       double df)
 {
 	struct headers *h = arg;
+	struct header *e;
 
-	if (h->n < 64) {
-		snprintf(h->channel[h->n], sizeof(h->channel[0]), "%s", channel);
-		snprintf(h->quantity[h->n], sizeof(h->quantity[0]), "%s", quantity);
-		snprintf(h->unit[h->n], sizeof(h->unit[0]), "%s", unit);
-		h->df[h->n++] = df;
+	if (h->n == h->cap) {
+		size_t cap = h->cap ? 2 * h->cap : 64;
+		void *n = realloc(h->h, cap * sizeof(*h->h));
+
+		if (n == NULL)
+			return -ENOMEM;
+		h->h = n;
+		h->cap = cap;
 	}
+	e = &h->h[h->n++];
+	snprintf(e->channel, sizeof(e->channel), "%s", channel);
+	snprintf(e->quantity, sizeof(e->quantity), "%s", quantity);
+	snprintf(e->unit, sizeof(e->unit), "%s", unit);
+	e->df = df;
 	return 0;
 }
 
@@ -315,7 +329,7 @@ int export_parse_format(const char *name, enum export_fmt *fmt)
 int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *path)
 {
 	static struct exp_ctx c;
-	static struct headers h;
+	struct headers h = { 0 };
 	char tmp[1100];
 	int rc;
 
@@ -330,20 +344,22 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 	}
 	if ((c.nch = store_get_channels(st, run, c.ch, 32)) < 0)
 		return c.nch;
-	h.n = 0;
 	if ((rc = store_foreach_spectrum(st, run, take_header, &h)) < 0)
-		return rc;
+		goto out;
 	if (h.n == 0) {
 		log_err("run %lld has no spectra to export (no accepted hit)", (long long)run);
-		return -ENOENT;
+		rc = -ENOENT;
+		goto out;
 	}
-	if (snprintf(tmp, sizeof(tmp), "%s.tmp-%d", path, (int)getpid()) >= (int)sizeof(tmp))
-		return -ENAMETOOLONG;
+	if (snprintf(tmp, sizeof(tmp), "%s.tmp-%d", path, (int)getpid()) >= (int)sizeof(tmp)) {
+		rc = -ENAMETOOLONG;
+		goto out;
+	}
 	c.out = fopen(tmp, "w");
 	if (c.out == NULL) {
 		rc = -errno;
 		log_err("%s: cannot write: %s", path, strerror(errno));
-		return rc;
+		goto out;
 	}
 	if (fmt == EXPORT_JSON) {
 		fprintf(c.out, "{\"run\": %lld, \"wheel\": ", (long long)run);
@@ -354,11 +370,13 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 		json_str(c.out, c.r.started_at);
 		fputs(", \"spectra\": [", c.out);
 	}
-	for (int i = 0; i < h.n && rc == 0; i++) {
+	if (fmt == EXPORT_CSV)
+		report_rows_begin(&c.rows, c.out, REPORT_CSV, line_cols, REPORT_N(line_cols));
+	for (size_t i = 0; i < h.n && rc == 0; i++) {
 		struct series *s = &c.s;
 		char what[160];
 
-		series_reset(s, h.channel[i], h.quantity[i], h.unit[i], h.df[i]);
+		series_reset(s, h.h[i].channel, h.h[i].quantity, h.h[i].unit, h.h[i].df);
 		if ((rc = store_foreach_line(st, run, s->channel, s->quantity, 0, INFINITY, take_line,
 					     s)) < 0)
 			break;
@@ -368,13 +386,10 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 			csv_series(&c);
 		} else if (fmt == EXPORT_JSON) {
 			json_series(&c);
-		} else {
-			int frf = strstr(s->quantity, "accelerance_") == s->quantity ||
-				  strcmp(s->quantity, "receptance_h1") == 0;
-
+		} else if (s->q) {
 			snprintf(what, sizeof(what), "%s %s (impactd)", s->channel, s->quantity);
-			uff_dataset(&c, frf ? 4 : 12, what);
-			if (strcmp(s->quantity, "accelerance_h1") == 0) {
+			uff_dataset(&c, s->q->uff_function, what);
+			if (s->q->id == QUANTITY_ACCELERANCE_H1) {
 				snprintf(what, sizeof(what), "%s coherence (impactd)", s->channel);
 				uff_dataset(&c, 6, what);
 			}
@@ -396,5 +411,7 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 	}
 	if (rc < 0)
 		unlink(tmp);
+out:
+	free(h.h);
 	return rc;
 }

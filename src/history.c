@@ -5,6 +5,7 @@
 #include "json.h"
 #include "log.h"
 #include "match.h"
+#include "cfg.h"
 #include "store.h"
 
 #include <errno.h>
@@ -13,7 +14,6 @@
 #include <string.h>
 
 #define HIST_PEAKS MATCH_MAX
-#define HIST_RUNS 4096
 
 struct peakset {
 	const char *channel;	/* only this channel */
@@ -26,10 +26,14 @@ static int take_peak(void *arg, const struct store_peak *p)
 {
 	struct peakset *s = arg;
 
-	if (!p->antiresonance && s->n < HIST_PEAKS) {
-		s->f[s->n] = p->frequency_hz;
-		s->zeta[s->n++] = p->damping_ratio;
+	if (p->antiresonance)
+		return 0;
+	if (s->n == HIST_PEAKS) {	/* a run stores fewer per channel: never silently cut */
+		log_err("channel '%s': more than %d peaks to compare", p->channel, HIST_PEAKS);
+		return -E2BIG;
 	}
+	s->f[s->n] = p->frequency_hz;
+	s->zeta[s->n++] = p->damping_ratio;
 	return 0;
 }
 
@@ -51,104 +55,104 @@ static int need_run(struct store *st, int64_t id, struct store_run *r)
 
 /* ---- diff --------------------------------------------------------------- */
 
-int history_diff(struct store *st, int64_t a, int64_t b, double tol, enum report_fmt fmt,
-		 FILE *out)
+static const struct report_col pair_cols[] = {
+	{ "channel", REPORT_STR, "%-10s", NULL, NULL, 0 },
+	{ "frequency_a_hz", REPORT_NUM, "%13.2f", "%.4f", "run a [Hz]", 0 },
+	{ "frequency_b_hz", REPORT_NUM, "%13.2f", "%.4f", "run b [Hz]", 0 },
+	{ "shift_hz", REPORT_NUM, "%+10.2f", "%.4f", "shift [Hz]", 0 },
+	{ "shift_percent", REPORT_NUM, "%+9.3f", "%.4f", "shift [%]", 0 },
+	{ "only_in_run", REPORT_NUM, "  only in run %.0f", NULL, NULL, REPORT_NOTE },
+};
+
+/* One pair of peaks (a NaN frequency: the peak is in the other run only, run `only`). */
+static void pair_row(struct report_rows *r, const char *channel, double fa, double fb, double only)
+{
+	struct report_val v[] = {
+		REPORT_STRV(channel), REPORT_NUMV(fa), REPORT_NUMV(fb), REPORT_NUMV(fb - fa),
+		REPORT_NUMV(100 * (fb - fa) / fa), REPORT_NUMV(only),
+	};
+
+	report_row(r, v);
+}
+
+/* The pairs of one channel's peaks in runs a and b. */
+static int diff_channel(struct store *st, int64_t a, int64_t b, const char *channel, double tol,
+			struct report_rows *r)
 {
 	static struct peakset pa, pb;
 	static int ma[HIST_PEAKS], mb[HIST_PEAKS];
-	struct store_channel ca[32], cb[32];
+	int rc;
+
+	if ((rc = load_peaks(st, a, channel, &pa)) < 0 || (rc = load_peaks(st, b, channel, &pb)) < 0)
+		return rc;
+	if ((rc = match_nearest(pa.f, (size_t)pa.n, pb.f, (size_t)pb.n, tol, ma, mb)) < 0)
+		return rc;
+	for (int k = 0; k < pa.n; k++)
+		pair_row(r, channel, pa.f[k], ma[k] >= 0 ? pb.f[ma[k]] : NAN, ma[k] >= 0 ? NAN : (double)a);
+	for (int k = 0; k < pb.n; k++)
+		if (mb[k] < 0)
+			pair_row(r, channel, NAN, pb.f[k], (double)b);
+	return 0;
+}
+
+int history_diff(struct store *st, int64_t a, int64_t b, double tol, enum report_fmt fmt,
+		 FILE *out)
+{
+	struct store_channel ca[CFG_MAX_CHANNELS], cb[CFG_MAX_CHANNELS];
 	struct store_run ra, rb;
-	int rc, na, nb, rows = 0;
+	struct report_rows r;
+	int rc, na, nb;
 
 	if ((rc = need_run(st, a, &ra)) < 0 || (rc = need_run(st, b, &rb)) < 0)
 		return rc;
-	if ((na = store_get_channels(st, a, ca, 32)) < 0 || (nb = store_get_channels(st, b, cb, 32)) < 0)
+	if ((na = store_get_channels(st, a, ca, CFG_MAX_CHANNELS)) < 0 ||
+	    (nb = store_get_channels(st, b, cb, CFG_MAX_CHANNELS)) < 0)
 		return na < 0 ? na : nb;
 	if (fmt == REPORT_JSON)
-		fprintf(out, "{\"run_a\": %lld, \"run_b\": %lld, \"tolerance_percent\": %.10g, \"pairs\": [",
+		fprintf(out, "{\"run_a\": %lld, \"run_b\": %lld, \"tolerance_percent\": %.10g, \"pairs\": ",
 			(long long)a, (long long)b, 100 * tol);
-	else if (fmt == REPORT_CSV)
-		fputs("channel,frequency_a_hz,frequency_b_hz,shift_hz,shift_percent\n", out);
-	else
-		fprintf(out, "run %lld (%s) -> run %lld (%s)\n\n%-10s  %13s  %13s  %10s  %9s\n",
-			(long long)a, ra.started_at, (long long)b, rb.started_at, "channel", "run a [Hz]",
-			"run b [Hz]", "shift [Hz]", "shift [%]");
+	else if (fmt == REPORT_TABLE)
+		fprintf(out, "run %lld (%s) -> run %lld (%s)\n\n", (long long)a, ra.started_at,
+			(long long)b, rb.started_at);
+	report_rows_begin(&r, out, fmt, pair_cols, REPORT_N(pair_cols));
 	for (int i = 0; i < na; i++) {
 		int in_b = 0;
 
 		for (int j = 0; j < nb; j++)
 			in_b |= strcmp(ca[i].name, cb[j].name) == 0;
-		if (!in_b || ca[i].force)
-			continue;
-		if ((rc = load_peaks(st, a, ca[i].name, &pa)) < 0 ||
-		    (rc = load_peaks(st, b, ca[i].name, &pb)) < 0)
+		if (in_b && !ca[i].force && (rc = diff_channel(st, a, b, ca[i].name, tol, &r)) < 0)
 			return rc;
-		if ((rc = match_nearest(pa.f, (size_t)pa.n, pb.f, (size_t)pb.n, tol, ma, mb)) < 0)
-			return rc;
-		for (int k = 0; k < pa.n; k++) {
-			double fa = pa.f[k], fb = ma[k] >= 0 ? pb.f[ma[k]] : NAN;
-
-			if (fmt == REPORT_JSON) {
-				fprintf(out, "%s{\"channel\": ", rows++ ? ",\n " : "\n ");
-				json_str(out, ca[i].name);
-				fprintf(out, ", \"frequency_a_hz\": %.10g, \"frequency_b_hz\": ", fa);
-				json_num(out, fb);
-				fputs(", \"shift_hz\": ", out);
-				json_num(out, fb - fa);
-				fputs(", \"shift_percent\": ", out);
-				json_num(out, 100 * (fb - fa) / fa);
-				fputc('}', out);
-			} else if (fmt == REPORT_CSV) {
-				fprintf(out, "%s,%.4f,", ca[i].name, fa);
-				if (isfinite(fb))
-					fprintf(out, "%.4f,%.4f,%.4f\n", fb, fb - fa, 100 * (fb - fa) / fa);
-				else
-					fputs(",,\n", out);
-			} else if (isfinite(fb)) {
-				fprintf(out, "%-10s  %13.2f  %13.2f  %+10.2f  %+9.3f\n", ca[i].name, fa, fb,
-					fb - fa, 100 * (fb - fa) / fa);
-			} else {
-				fprintf(out, "%-10s  %13.2f  %13s  only in run %lld\n", ca[i].name, fa, "-",
-					(long long)a);
-			}
-		}
-		for (int k = 0; k < pb.n; k++) {
-			if (mb[k] >= 0)
-				continue;
-			if (fmt == REPORT_JSON) {
-				fprintf(out, "%s{\"channel\": ", rows++ ? ",\n " : "\n ");
-				json_str(out, ca[i].name);
-				fprintf(out, ", \"frequency_a_hz\": null, \"frequency_b_hz\": %.10g, "
-					     "\"shift_hz\": null, \"shift_percent\": null}", pb.f[k]);
-			} else if (fmt == REPORT_CSV) {
-				fprintf(out, "%s,,%.4f,,\n", ca[i].name, pb.f[k]);
-			} else {
-				fprintf(out, "%-10s  %13s  %13.2f  only in run %lld\n", ca[i].name, "-",
-					pb.f[k], (long long)b);
-			}
-		}
 	}
 	if (fmt == REPORT_JSON)
-		fputs("\n]}\n", out);
+		fputs(r.n ? "\n]}\n" : "]}\n", out);
+	else
+		report_rows_end(&r, "no peaks to compare");
 	return 0;
 }
 
 /* ---- trend -------------------------------------------------------------- */
 
+/* A wheel's runs, oldest first. */
 struct runlist {
-	int n;
-	int64_t id[HIST_RUNS];
-	char started[HIST_RUNS][32];
+	size_t n, cap;
+	struct { int64_t id; char started[32]; } *r;
 };
 
 static int take_run(void *arg, const struct store_run *r)
 {
 	struct runlist *l = arg;
 
-	if (l->n < HIST_RUNS) {
-		l->id[l->n] = r->id;
-		snprintf(l->started[l->n++], sizeof(l->started[0]), "%s", r->started_at);
+	if (l->n == l->cap) {
+		size_t cap = l->cap ? 2 * l->cap : 256;
+		void *n = realloc(l->r, cap * sizeof(*l->r));
+
+		if (n == NULL)
+			return -ENOMEM;
+		l->r = n;
+		l->cap = cap;
 	}
+	l->r[l->n].id = r->id;
+	snprintf(l->r[l->n++].started, sizeof(l->r[0].started), "%s", r->started_at);
 	return 0;
 }
 
@@ -163,122 +167,143 @@ static int nearest(const struct peakset *s, double f, double tol)
 	return best;
 }
 
-int history_trend(struct store *st, const char *wheel, const char *channel, double near,
-		  double tol, enum report_fmt fmt, FILE *out)
+/* The modes to follow: the one nearest `near` (> 0), else every peak of the first run. */
+static int references(struct store *st, const struct runlist *runs, const char *wheel,
+		      const char *channel, double near, double tol, double *refs)
 {
-	static struct runlist runs;
-	static struct peakset first, cur;
-	static double refs[HIST_PEAKS];
-	struct store_filter f = { .wheel = wheel };
-	int rc, nref = 0;
+	static struct peakset first;
+	int rc, k = -1;
 
-	runs.n = 0;
-	if ((rc = store_foreach_run(st, &f, take_run, &runs)) < 0)
-		return rc;
-	if (runs.n == 0) {
-		log_err("no run of wheel '%s' in the database", wheel);
-		return -ENOENT;
-	}
-	if ((rc = load_peaks(st, runs.id[0], channel, &first)) < 0)
-		return rc;
-	if (near > 0) {
-		int k = -1;
-
-		/* the mode nearest `near` in the first run that has one within tol */
-		for (int r = 0; r < runs.n && k < 0; r++) {
-			if ((rc = load_peaks(st, runs.id[r], channel, &first)) < 0)
-				return rc;
-			k = nearest(&first, near, tol);
-		}
-		if (k < 0) {
-			log_err("wheel '%s': no peak on channel '%s' within %.3g %% of %g Hz", wheel,
-				channel, 100 * tol, near);
-			return -ENOENT;
-		}
-		refs[nref++] = first.f[k];
-	} else {
-		for (int i = 0; i < first.n; i++)
-			refs[nref++] = first.f[i];
-		if (nref == 0) {
+	if (near <= 0) {
+		if ((rc = load_peaks(st, runs->r[0].id, channel, &first)) < 0)
+			return rc;
+		if (first.n == 0) {
 			log_err("wheel '%s': the first run has no peak on channel '%s'", wheel, channel);
 			return -ENOENT;
 		}
+		memcpy(refs, first.f, sizeof(double) * (size_t)first.n);
+		return first.n;
 	}
+	/* the mode nearest `near` in the first run that has one within tol */
+	for (size_t r = 0; r < runs->n && k < 0; r++) {
+		if ((rc = load_peaks(st, runs->r[r].id, channel, &first)) < 0)
+			return rc;
+		k = nearest(&first, near, tol);
+	}
+	if (k < 0) {
+		log_err("wheel '%s': no peak on channel '%s' within %.3g %% of %g Hz", wheel, channel,
+			100 * tol, near);
+		return -ENOENT;
+	}
+	refs[0] = first.f[k];
+	return 1;
+}
+
+static const struct report_col point_cols[] = {
+	{ "reference_hz", REPORT_NUM, "%.1f", "%.4f", NULL, REPORT_NO_TABLE },
+	{ "run_id", REPORT_INT, "%4lld", NULL, "run", 0 },
+	{ "started_at", REPORT_STR, "%-20s", NULL, "started (UTC)", 0 },
+	{ "frequency_hz", REPORT_NUM, "%14.2f", "%.4f", "frequency [Hz]", 0 },
+	{ "shift_hz", REPORT_NUM, "%+10.2f", "%.4f", "shift [Hz]", 0 },
+	{ "shift_percent", REPORT_NUM, "%+9.3f", "%.4f", "shift [%]", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+};
+
+/* One mode followed over the runs, as it moves; r: its rows. */
+static int series(struct store *st, const struct runlist *runs, const char *channel, double ref,
+		  double tol, struct report_rows *r)
+{
+	static struct peakset cur;
+	double track = ref, f0 = NAN, last = NAN;
+	int rc;
+
+	for (size_t i = 0; i < runs->n; i++) {
+		int k;
+
+		if ((rc = load_peaks(st, runs->r[i].id, channel, &cur)) < 0)
+			return rc;
+		if ((k = nearest(&cur, track, tol)) >= 0) {
+			track = last = cur.f[k];	/* follow the mode as it moves */
+			if (isnan(f0))
+				f0 = track;
+		}
+		{
+			double f = k >= 0 ? cur.f[k] : NAN;
+			struct report_val v[] = {
+				REPORT_NUMV(ref), REPORT_INTV(runs->r[i].id), REPORT_STRV(runs->r[i].started),
+				REPORT_NUMV(f), REPORT_NUMV(f - f0), REPORT_NUMV(100 * (f - f0) / f0),
+				REPORT_NUMV(k >= 0 ? cur.zeta[k] : NAN),
+			};
+
+			report_row(r, v);
+		}
+	}
+	if (r->fmt == REPORT_TABLE && isfinite(f0) && last != f0)
+		fprintf(r->out, "  %s %.2f Hz (%+.3f %%) since the first run%s\n",
+			last > f0 ? "rose" : "fell", fabs(last - f0), 100 * (last - f0) / f0,
+			last > f0 ? ": as a thinner (worn) tread does" : "");
+	return 0;
+}
+
+static int trend(struct store *st, const struct runlist *runs, const char *wheel,
+		 const char *channel, const double *refs, int nref, double tol, enum report_fmt fmt,
+		 FILE *out)
+{
+	struct report_rows r;
+	int rc;
+
 	if (fmt == REPORT_JSON) {
 		fputs("{\"wheel\": ", out);
 		json_str(out, wheel);
 		fputs(", \"channel\": ", out);
 		json_str(out, channel);
 		fputs(", \"series\": [", out);
-	} else if (fmt == REPORT_CSV) {
-		fputs("reference_hz,run_id,started_at,frequency_hz,shift_hz,shift_percent,damping_ratio\n",
-		      out);
-	} else {
-		fprintf(out, "wheel %s, channel %s, %d run%s\n", wheel, channel, runs.n,
-			runs.n == 1 ? "" : "s");
+	} else if (fmt == REPORT_TABLE) {
+		report_text(out, "wheel %s", wheel);
+		report_text(out, ", channel %s", channel);
+		fprintf(out, ", %zu run%s\n", runs->n, runs->n == 1 ? "" : "s");
+	} else {	/* CSV: one list for every mode */
+		report_rows_begin(&r, out, fmt, point_cols, REPORT_N(point_cols));
 	}
 	for (int m = 0; m < nref; m++) {
-		double track = refs[m], f0 = NAN, last = NAN;
-		int points = 0;
-
 		if (fmt == REPORT_JSON)
-			fprintf(out, "%s{\"reference_hz\": %.10g, \"points\": [", m ? ",\n " : "\n ", refs[m]);
+			fprintf(out, "%s{\"reference_hz\": %.10g, \"points\": ", m ? ",\n " : "\n ", refs[m]);
 		else if (fmt == REPORT_TABLE)
-			fprintf(out, "\nmode near %.1f Hz\n  %4s  %-20s  %14s  %10s  %9s  %9s\n", refs[m],
-				"run", "started (UTC)", "frequency [Hz]", "shift [Hz]", "shift [%]", "damping");
-		for (int r = 0; r < runs.n; r++) {
-			int k;
-
-			if ((rc = load_peaks(st, runs.id[r], channel, &cur)) < 0)
-				return rc;
-			k = nearest(&cur, track, tol);
-			if (k >= 0) {
-				track = cur.f[k];	/* follow the mode as it moves */
-				if (isnan(f0))
-					f0 = track;
-				last = track;
-			}
-			if (fmt == REPORT_JSON) {
-				fprintf(out, "%s{\"run_id\": %lld, \"started_at\": \"%s\", \"frequency_hz\": ",
-					points++ ? ", " : "", (long long)runs.id[r], runs.started[r]);
-				json_num(out, k >= 0 ? cur.f[k] : NAN);
-				fputs(", \"shift_hz\": ", out);
-				json_num(out, k >= 0 ? cur.f[k] - f0 : NAN);
-				fputs(", \"shift_percent\": ", out);
-				json_num(out, k >= 0 ? 100 * (cur.f[k] - f0) / f0 : NAN);
-				fputs(", \"damping_ratio\": ", out);
-				json_num(out, k >= 0 ? cur.zeta[k] : NAN);
-				fputc('}', out);
-			} else if (fmt == REPORT_CSV) {
-				fprintf(out, "%.4f,%lld,%s,", refs[m], (long long)runs.id[r], runs.started[r]);
-				if (k >= 0)
-					fprintf(out, "%.4f,%.4f,%.4f,", cur.f[k], cur.f[k] - f0,
-						100 * (cur.f[k] - f0) / f0);
-				else
-					fputs(",,,", out);
-				if (k >= 0 && isfinite(cur.zeta[k]))
-					fprintf(out, "%.6f", cur.zeta[k]);
-				fputc('\n', out);
-			} else if (k >= 0) {
-				fprintf(out, "  %4lld  %-20s  %14.2f  %+10.2f  %+9.3f  ", (long long)runs.id[r],
-					runs.started[r], cur.f[k], cur.f[k] - f0, 100 * (cur.f[k] - f0) / f0);
-				if (isfinite(cur.zeta[k]))
-					fprintf(out, "%9.5f\n", cur.zeta[k]);
-				else
-					fprintf(out, "%9s\n", "-");
-			} else {
-				fprintf(out, "  %4lld  %-20s  %14s  (no peak within %.3g %%)\n",
-					(long long)runs.id[r], runs.started[r], "-", 100 * tol);
-			}
+			fprintf(out, "\nmode near %.1f Hz (a mode not within %.3g %% of the last one "
+				     "found: -)\n", refs[m], 100 * tol);
+		if (fmt != REPORT_CSV) {
+			report_rows_begin(&r, out, fmt, point_cols, REPORT_N(point_cols));
+			r.indent = "  ";
 		}
+		if ((rc = series(st, runs, channel, refs[m], tol, &r)) < 0)
+			return rc;
 		if (fmt == REPORT_JSON)
 			fputs("]}", out);
-		else if (fmt == REPORT_TABLE && isfinite(f0) && last != f0)
-			fprintf(out, "  %s %.2f Hz (%+.3f %%) since the first run%s\n",
-				last > f0 ? "rose" : "fell", fabs(last - f0), 100 * (last - f0) / f0,
-				last > f0 ? ": as a thinner (worn) tread does" : "");
 	}
 	if (fmt == REPORT_JSON)
 		fputs("\n]}\n", out);
 	return 0;
+}
+
+int history_trend(struct store *st, const char *wheel, const char *channel, double near,
+		  double tol, enum report_fmt fmt, FILE *out)
+{
+	static double refs[HIST_PEAKS];
+	struct store_filter f = { .wheel = wheel };
+	struct runlist runs = { 0 };
+	int rc, nref;
+
+	if ((rc = store_foreach_run(st, &f, take_run, &runs)) < 0)
+		goto out;
+	if (runs.n == 0) {
+		log_err("no run of wheel '%s' in the database", wheel);
+		rc = -ENOENT;
+		goto out;
+	}
+	if ((rc = nref = references(st, &runs, wheel, channel, near, tol, refs)) < 0)
+		goto out;
+	rc = trend(st, &runs, wheel, channel, refs, nref, tol, fmt, out);
+out:
+	free(runs.r);
+	return rc;
 }

@@ -6,6 +6,7 @@
 #include "json.h"
 #include "log.h"
 #include "match.h"
+#include "quantity.h"
 #include "store.h"
 #include "wheel.h"
 
@@ -67,12 +68,36 @@ static void print_modes_json(const struct wheel_mode *m, int nm, FILE *o)
 	fputc(']', o);
 }
 
+/* A predicted mode as a row; a sweep's value first, named by the parameter swept. */
+static const struct report_col mode_cols[] = {
+	{ "value", REPORT_NUM, "%12.6g", NULL, NULL, 0 },
+	{ "direction", REPORT_STR, "%-9s", NULL, NULL, 0 },
+	{ "n", REPORT_INT, "%3lld", NULL, NULL, 0 },
+	{ "branch", REPORT_STR, "%-9s", NULL, "model", 0 },
+	{ "frequency_hz", REPORT_NUM, "%14.1f", "%.4f", "frequency [Hz]", 0 },
+};
+
+/* The modes m [nm] as rows; with the swept value first when swept. */
+static void mode_rows(struct report_rows *r, bool swept, double value, const struct wheel_mode *m,
+		      int nm)
+{
+	for (int i = 0; i < nm; i++) {
+		struct report_val v[] = {
+			REPORT_NUMV(value), REPORT_STRV(m[i].axial ? "axial" : "radial"),
+			REPORT_INTV(m[i].n), REPORT_STRV(mode_label(&m[i])), REPORT_NUMV(m[i].frequency),
+		};
+
+		report_row(r, swept ? v : v + 1);
+	}
+}
+
 int model_print_modes(const struct wheel_params *p, enum report_fmt fmt, FILE *out)
 {
 	struct wheel_mode m[MODEL_MAX];
 	int nm = wheel_predict(p, m, MODEL_MAX);
+	struct report_rows r;
 
-	if (fmt == REPORT_JSON) {
+	if (fmt == REPORT_JSON) {	/* the public document: modes by direction, and the parameters */
 		fputc('{', out);
 		print_modes_json(m, nm, out);
 		fputs(", \"parameters\": ", out);
@@ -80,59 +105,49 @@ int model_print_modes(const struct wheel_params *p, enum report_fmt fmt, FILE *o
 		fputs("}\n", out);
 		return 0;
 	}
-	if (fmt == REPORT_CSV) {
-		fputs("direction,n,branch,frequency_hz\n", out);
-		for (int i = 0; i < nm; i++)
-			fprintf(out, "%s,%d,%s,%.4f\n", m[i].axial ? "axial" : "radial", m[i].n,
-				mode_label(&m[i]), m[i].frequency);
-		return 0;
-	}
-	fprintf(out, "wheel: r %.4g m, tread %.4g x %.4g m, web %.4g m, E %.4g Pa, nu %.3g, "
-		     "rho %.5g kg/m^3, hub %.4g kg\n\n", p->radius, p->tread_width, p->tread_thickness,
-		p->web_thickness, p->youngs_modulus, p->poisson_ratio, p->density, p->hub_mass);
-	fprintf(out, "%-9s  %3s  %-9s  %14s\n", "direction", "n", "model", "frequency [Hz]");
-	for (int i = 0; i < nm; i++)
-		fprintf(out, "%-9s  %3d  %-9s  %14.1f\n", m[i].axial ? "axial" : "radial", m[i].n,
-			mode_label(&m[i]), m[i].frequency);
+	if (fmt == REPORT_TABLE)
+		fprintf(out, "wheel: r %.4g m, tread %.4g x %.4g m, web %.4g m, E %.4g Pa, nu %.3g, "
+			     "rho %.5g kg/m^3, hub %.4g kg\n\n", p->radius, p->tread_width,
+			p->tread_thickness, p->web_thickness, p->youngs_modulus, p->poisson_ratio,
+			p->density, p->hub_mass);
+	report_rows_begin(&r, out, fmt, mode_cols + 1, REPORT_N(mode_cols) - 1);
+	mode_rows(&r, false, NAN, m, nm);
+	report_rows_end(&r, "no modes");
 	return 0;
 }
 
 /* ---- receptance and sweeps ------------------------------------------------- */
 
+static const struct report_col receptance_cols[] = {
+	{ "frequency_hz", REPORT_NUM, "%12.6f", "%.6f", "frequency [Hz]", 0 },
+	{ "magnitude", REPORT_NUM, "%16.9g", "%.9g", NULL, 0 },
+	{ "phase_deg", REPORT_NUM, "%12.6f", "%.6f", "phase [deg]", 0 },
+	{ "tread_only_magnitude", REPORT_NUM, "%20.9g", "%.9g", NULL, 0 },
+	{ "tread_only_phase_deg", REPORT_NUM, "%20.6f", "%.6f", NULL, 0 },
+};
+
 int model_print_receptance(const struct wheel_params *p, int axial, double theta, double flo,
 			   double fhi, double df, enum report_fmt fmt, FILE *out)
 {
+	struct report_rows r;
 	int n = 0;
 
 	if (!(flo > 0) || !(fhi > flo) || !(df > 0) || (fhi - flo) / df > 1e7)
 		return -EINVAL;
-	if (fmt == REPORT_JSON)
-		fputc('[', out);
-	else
-		fputs(axial ? "frequency_hz,magnitude,phase_deg\n"
-			    : "frequency_hz,magnitude,phase_deg,tread_only_magnitude,tread_only_phase_deg\n",
-		      out);
+	/* axial: the tread alone is the model; radial: with the hub, and the tread alone */
+	report_rows_begin(&r, out, fmt, receptance_cols, axial ? 3 : 5);
 	for (double f = flo; f <= fhi + 1e-9 * df; f = flo + df * ++n) {
 		double complex a = axial ? wheel_axial_receptance(p, theta, f)
 					 : wheel_radial_receptance(p, theta, f, 1);
 		double complex t = axial ? 0 : wheel_radial_receptance(p, theta, f, 0);
+		struct report_val v[] = {
+			REPORT_NUMV(f), REPORT_NUMV(cabs(a)), REPORT_NUMV(carg(a) * 180 / M_PI),
+			REPORT_NUMV(cabs(t)), REPORT_NUMV(carg(t) * 180 / M_PI),
+		};
 
-		if (fmt == REPORT_JSON) {
-			fprintf(out, "%s{\"frequency_hz\": %.10g, \"magnitude\": %.10g, \"phase_deg\": %.10g",
-				n ? ",\n " : "\n ", f, cabs(a), carg(a) * 180 / M_PI);
-			if (!axial)
-				fprintf(out, ", \"tread_only_magnitude\": %.10g, \"tread_only_phase_deg\": %.10g",
-					cabs(t), carg(t) * 180 / M_PI);
-			fputc('}', out);
-		} else if (axial) {
-			fprintf(out, "%.6f,%.9g,%.6f\n", f, cabs(a), carg(a) * 180 / M_PI);
-		} else {
-			fprintf(out, "%.6f,%.9g,%.6f,%.9g,%.6f\n", f, cabs(a), carg(a) * 180 / M_PI,
-				cabs(t), carg(t) * 180 / M_PI);
-		}
+		report_row(&r, v);
 	}
-	if (fmt == REPORT_JSON)
-		fputs("\n]\n", out);
+	report_rows_end(&r, NULL);
 	return 0;
 }
 
@@ -141,6 +156,8 @@ int model_print_sweep(const struct wheel_params *p, const char *key, double lo, 
 {
 	struct wheel_params q = *p;
 	struct wheel_mode m[MODEL_MAX];
+	struct report_col cols[REPORT_N(mode_cols)];
+	struct report_rows r;
 	int k = 0;
 
 	if (wheel_set(&q, key, lo) < 0) {
@@ -150,10 +167,12 @@ int model_print_sweep(const struct wheel_params *p, const char *key, double lo, 
 	}
 	if (!(step > 0) || !(hi >= lo) || (hi - lo) / step > 100000)
 		return -EINVAL;
+	memcpy(cols, mode_cols, sizeof(cols));
+	cols[0].key = key;		/* the swept parameter names its column */
 	if (fmt == REPORT_JSON)
 		fputs("{\"parameter\": ", out), json_str(out, key), fputs(", \"sweep\": [", out);
 	else
-		fprintf(out, "%s,direction,n,branch,frequency_hz\n", key);
+		report_rows_begin(&r, out, fmt, cols, REPORT_N(cols));
 	for (double v = lo; v <= hi + 1e-9 * step; v = lo + step * ++k) {
 		int nm;
 
@@ -164,13 +183,13 @@ int model_print_sweep(const struct wheel_params *p, const char *key, double lo, 
 			print_modes_json(m, nm, out);
 			fputc('}', out);
 		} else {
-			for (int i = 0; i < nm; i++)
-				fprintf(out, "%.10g,%s,%d,%s,%.4f\n", v, m[i].axial ? "axial" : "radial", m[i].n,
-					mode_label(&m[i]), m[i].frequency);
+			mode_rows(&r, true, v, m, nm);
 		}
 	}
 	if (fmt == REPORT_JSON)
 		fputs("\n]}\n", out);
+	else
+		report_rows_end(&r, NULL);
 	return 0;
 }
 
@@ -269,17 +288,132 @@ static void octave_bands(struct band_acc *b, double flo, double fhi)
 	}
 }
 
+static const char *const dir_names[2] = { "radial", "axial" };
+
+static const struct report_col cmp_cols[] = {
+	{ "direction", REPORT_STR, "%-9s", NULL, NULL, 0 },
+	{ "n", REPORT_INT, "%3lld", NULL, NULL, 0 },
+	{ "model", REPORT_STR, "%-9s", NULL, NULL, 0 },
+	{ "predicted_hz", REPORT_NUM, "%15.1f", "%.4f", "predicted [Hz]", 0 },
+	{ "matched", REPORT_BOOL, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "measured_hz", REPORT_NUM, "%14.1f", "%.4f", "measured [Hz]", 0 },
+	{ "deviation_percent", REPORT_NUM, "%+13.2f", "%.4f", "deviation [%]", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+	{ "channel", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "unmatched", REPORT_STR, "  unmatched: %s", NULL, NULL, REPORT_NOTE },
+};
+
+static const struct report_col extra_cols[] = {
+	{ "channel", REPORT_STR, "%-7s", NULL, NULL, 0 },
+	{ "frequency_hz", REPORT_NUM, "%10.1f", "%.4f", "frequency [Hz]", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+};
+
+static const struct report_col band_cols[] = {
+	{ "channel", REPORT_STR, "%-7s", NULL, NULL, 0 },
+	{ "band_lo_hz", REPORT_NUM, "%7.0f", "%.4f", "from [Hz]", 0 },
+	{ "band_hi_hz", REPORT_NUM, "%7.0f", "%.4f", "to [Hz]", 0 },
+	{ "lines", REPORT_INT, "%5lld", NULL, NULL, 0 },
+	{ "mean_difference_db", REPORT_NUM, "%+20.1f", "%.4f", "measured - model [dB]", 0 },
+};
+
+/* The predictions with the peaks paired to them. */
+static void compare_modes(const struct cmp *c, const struct pairing *pr, struct report_rows *r)
+{
+	for (int d = 0; d < 2; d++)
+		for (int i = 0; i < pr[d].np; i++) {
+			const struct wheel_mode *m = &c->pred[pr[d].pidx[i]];
+			int j = pr[d].pm[i];
+			double f = j >= 0 ? c->f[d][j] : NAN;
+			struct report_val v[] = {
+				REPORT_STRV(dir_names[d]), REPORT_INTV(m->n), REPORT_STRV(mode_label(m)),
+				REPORT_NUMV(m->frequency), REPORT_INTV(j >= 0), REPORT_NUMV(f),
+				REPORT_NUMV(100 * (f - m->frequency) / m->frequency),
+				REPORT_NUMV(j >= 0 ? c->zeta[d][j] : NAN),
+				REPORT_STRV(c->have[d] ? dir_names[d] : NULL),
+				REPORT_STRV(j >= 0 ? NULL : c->have[d] ? "no peak within the tolerance"
+								       : "the run has no channel of this name"),
+			};
+
+			report_row(r, v);
+		}
+}
+
+/* The measured peaks no prediction explains. */
+static void compare_extra(const struct cmp *c, const struct pairing *pr, struct report_rows *r)
+{
+	for (int d = 0; d < 2; d++)
+		for (int j = 0; j < c->nf[d]; j++)
+			if (pr[d].mp[j] < 0) {
+				struct report_val v[] = {
+					REPORT_STRV(dir_names[d]), REPORT_NUMV(c->f[d][j]),
+					REPORT_NUMV(c->zeta[d][j]),
+				};
+
+				report_row(r, v);
+			}
+}
+
+/* The measured receptance against the model's, by octave. */
+static void compare_bands(const struct band_acc *bands, struct report_rows *r)
+{
+	for (int d = 0; d < 2; d++)
+		for (int i = 0; i < bands[d].nb; i++) {
+			struct report_val v[] = {
+				REPORT_STRV(dir_names[d]), REPORT_NUMV(bands[d].lo[i]),
+				REPORT_NUMV(bands[d].hi[i]), REPORT_INTV(bands[d].n[i]),
+				REPORT_NUMV(bands[d].n[i] ? bands[d].sum[i] / bands[d].n[i] : NAN),
+			};
+
+			report_row(r, v);
+		}
+}
+
+/* The three lists: JSON keys, or table sections; CSV: the modes only. */
+static void print_compare(const struct cmp *c, const struct pairing *pr,
+			  const struct band_acc *bands, int64_t run, double tol, enum report_fmt fmt,
+			  FILE *out)
+{
+	struct report_rows r;
+
+	if (fmt == REPORT_JSON)
+		fprintf(out, "{\"run\": %lld, \"tolerance_percent\": %.10g,\n\"modes\": ",
+			(long long)run, 100 * tol);
+	else if (fmt == REPORT_TABLE)
+		fprintf(out, "run %lld against the wheel model (tolerance %.3g %%)\n\n", (long long)run,
+			100 * tol);
+	report_rows_begin(&r, out, fmt, cmp_cols, REPORT_N(cmp_cols));
+	compare_modes(c, pr, &r);
+	report_rows_end(&r, "no predictions");
+	if (fmt == REPORT_CSV)
+		return;
+	fputs(fmt == REPORT_JSON ? ",\n\"unexplained\": "
+	      : "\nmeasured peaks no prediction explains (axle, disc or coupled modes):\n", out);
+	report_rows_begin(&r, out, fmt, extra_cols, REPORT_N(extra_cols));
+	r.indent = "  ";
+	compare_extra(c, pr, &r);
+	report_rows_end(&r, "none");
+	fputs(fmt == REPORT_JSON ? ",\n\"receptance\": "
+	      : "\nreceptance, measured H1/(-w^2) against the model, by octave:\n", out);
+	report_rows_begin(&r, out, fmt, band_cols, REPORT_N(band_cols));
+	r.indent = "  ";
+	compare_bands(bands, &r);
+	report_rows_end(&r, "no receptance (the run has no force channel)");
+	if (fmt == REPORT_JSON)
+		fputs("}\n", out);
+}
+
 int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt, FILE *out)
 {
-	static const char *const names[2] = { "radial", "axial" };
+	const char *receptance = quantity_get(QUANTITY_RECEPTANCE_H1)->name;
 	static struct cmp c;
 	static struct pairing pr[2];
 	static struct band_acc bands[2];
 	static char text[16384];
 	static struct cfg cfg;
 	struct store_run r;
-	struct store_channel ch[32];
-	int rc, nch, rows = 0, have_cfg;
+	struct store_channel ch[CFG_MAX_CHANNELS];
+	int rc, nch, have_cfg;
 
 	if ((rc = store_get_run(st, run, &r)) < 0) {
 		if (rc == -ENOENT)
@@ -289,147 +423,29 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 	memset(&c, 0, sizeof(c));
 	if ((rc = store_foreach_prediction(st, run, take_pred, &c)) < 0)
 		return rc;
-	if ((nch = store_get_channels(st, run, ch, 32)) < 0)
+	if ((nch = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return nch;
 	/* the run's own [wheel] section, for the receptance curves */
 	have_cfg = store_get_config(st, run, text, sizeof(text)) == 0 &&
 		   cfg_load_text(&cfg, text, "the run's configuration") == 0;
 	for (int d = 0; d < 2; d++) {
 		for (int i = 0; i < nch; i++)
-			c.have[d] |= strcmp(ch[i].name, names[d]) == 0;
+			c.have[d] |= strcmp(ch[i].name, dir_names[d]) == 0;
 		c.dir = d;
-		if (c.have[d] && (rc = store_foreach_peak(st, run, names[d], take_peak, &c)) < 0)
+		if (c.have[d] && (rc = store_foreach_peak(st, run, dir_names[d], take_peak, &c)) < 0)
 			return rc;
 		if ((rc = pair_direction(&c, d, tol, &pr[d])) < 0)
 			return rc;
 		bands[d].nb = 0;
-		if (have_cfg && c.have[d] &&
-		    store_has_spectrum(st, run, names[d], "receptance_h1") == 1) {
+		if (have_cfg && c.have[d] && store_has_spectrum(st, run, dir_names[d], receptance) == 1) {
 			bands[d].w = &cfg.wheel;
 			bands[d].axial = d;
 			octave_bands(&bands[d], cfg.an.fmin, cfg.an.fmax);
-			if ((rc = store_foreach_line(st, run, names[d], "receptance_h1", cfg.an.fmin,
+			if ((rc = store_foreach_line(st, run, dir_names[d], receptance, cfg.an.fmin,
 						     cfg.an.fmax, take_line, &bands[d])) < 0)
 				return rc;
 		}
 	}
-
-	if (fmt == REPORT_JSON) {
-		fprintf(out, "{\"run\": %lld, \"tolerance_percent\": %.10g,\n\"modes\": [",
-			(long long)run, 100 * tol);
-		for (int d = 0; d < 2; d++)
-			for (int i = 0; i < pr[d].np; i++) {
-				const struct wheel_mode *m = &c.pred[pr[d].pidx[i]];
-				int j = pr[d].pm[i];
-
-				fprintf(out, "%s{\"direction\": \"%s\", \"n\": %d, \"model\": \"%s\", ",
-					rows++ ? ",\n " : "\n ", names[d], m->n, mode_label(m));
-				if (m->axial)
-					fprintf(out, "\"branch\": \"%s\", ", mode_label(m));
-				fprintf(out, "\"predicted_hz\": %.10g, \"matched\": %s, \"measured_hz\": ",
-					m->frequency, j >= 0 ? "true" : "false");
-				json_num(out, j >= 0 ? c.f[d][j] : NAN);
-				fputs(", \"deviation_percent\": ", out);
-				json_num(out, j >= 0 ? 100 * (c.f[d][j] - m->frequency) / m->frequency : NAN);
-				fputs(", \"damping_ratio\": ", out);
-				json_num(out, j >= 0 ? c.zeta[d][j] : NAN);
-				fputs(", \"channel\": ", out);
-				json_str_or_null(out, c.have[d] ? names[d] : NULL);
-				fputc('}', out);
-			}
-		fputs("\n],\n\"unexplained\": [", out);
-		rows = 0;
-		for (int d = 0; d < 2; d++)
-			for (int j = 0; j < c.nf[d]; j++)
-				if (pr[d].mp[j] < 0) {
-					fprintf(out, "%s{\"channel\": \"%s\", \"frequency_hz\": %.10g, "
-						     "\"damping_ratio\": ", rows++ ? ",\n " : "\n ", names[d],
-						c.f[d][j]);
-					json_num(out, c.zeta[d][j]);
-					fputc('}', out);
-				}
-		fputs("\n],\n\"receptance\": [", out);
-		rows = 0;
-		for (int d = 0; d < 2; d++)
-			for (int i = 0; i < bands[d].nb; i++) {
-				fprintf(out, "%s{\"channel\": \"%s\", \"band_lo_hz\": %.10g, \"band_hi_hz\": "
-					     "%.10g, \"lines\": %d, \"mean_difference_db\": ",
-					rows++ ? ",\n " : "\n ", names[d], bands[d].lo[i], bands[d].hi[i],
-					bands[d].n[i]);
-				json_num(out, bands[d].n[i] ? bands[d].sum[i] / bands[d].n[i] : NAN);
-				fputc('}', out);
-			}
-		fputs("\n]}\n", out);
-		return 0;
-	}
-
-	if (fmt == REPORT_CSV) {	/* the modes; unexplained peaks as rows without a prediction */
-		fputs("direction,n,model,predicted_hz,measured_hz,deviation_percent,damping_ratio\n", out);
-		for (int d = 0; d < 2; d++) {
-			for (int i = 0; i < pr[d].np; i++) {
-				const struct wheel_mode *m = &c.pred[pr[d].pidx[i]];
-				int j = pr[d].pm[i];
-
-				fprintf(out, "%s,%d,%s,%.4f,", names[d], m->n, mode_label(m), m->frequency);
-				if (j >= 0) {
-					fprintf(out, "%.4f,%.4f,", c.f[d][j],
-						100 * (c.f[d][j] - m->frequency) / m->frequency);
-					if (isfinite(c.zeta[d][j]))
-						fprintf(out, "%.6f", c.zeta[d][j]);
-				} else {
-					fputs(",,", out);
-				}
-				fputc('\n', out);
-			}
-			for (int j = 0; j < c.nf[d]; j++)
-				if (pr[d].mp[j] < 0)
-					fprintf(out, "%s,,,,%.4f,,\n", names[d], c.f[d][j]);
-		}
-		return 0;
-	}
-	fprintf(out, "run %lld against the wheel model (tolerance %.3g %%)\n\n", (long long)run,
-		100 * tol);
-	fprintf(out, "%-9s  %3s  %-9s  %15s  %14s  %13s  %9s\n", "direction", "n", "model",
-		"predicted [Hz]", "measured [Hz]", "deviation [%]", "damping");
-	for (int d = 0; d < 2; d++)
-		for (int i = 0; i < pr[d].np; i++) {
-			const struct wheel_mode *m = &c.pred[pr[d].pidx[i]];
-			int j = pr[d].pm[i];
-
-			fprintf(out, "%-9s  %3d  %-9s  %15.1f  ", names[d], m->n, mode_label(m), m->frequency);
-			if (j < 0)
-				fprintf(out, "%s\n", c.have[d] ? "unmatched: no peak within the tolerance"
-							   : "unmatched: the run has no channel of this name");
-			else if (isfinite(c.zeta[d][j]))
-				fprintf(out, "%14.1f  %+13.2f  %9.5f\n", c.f[d][j],
-					100 * (c.f[d][j] - m->frequency) / m->frequency, c.zeta[d][j]);
-			else
-				fprintf(out, "%14.1f  %+13.2f  %9s\n", c.f[d][j],
-					100 * (c.f[d][j] - m->frequency) / m->frequency, "-");
-		}
-	fputs("\nmeasured peaks no prediction explains (axle, disc or coupled modes):\n", out);
-	rows = 0;
-	for (int d = 0; d < 2; d++)
-		for (int j = 0; j < c.nf[d]; j++)
-			if (pr[d].mp[j] < 0) {
-				fprintf(out, "  %-7s %10.1f Hz\n", names[d], c.f[d][j]);
-				rows++;
-			}
-	if (rows == 0)
-		fputs("  none\n", out);
-	for (int d = 0; d < 2; d++) {
-		if (bands[d].nb == 0)
-			continue;
-		fprintf(out, "\n%s receptance, measured H1/(-w^2) against the model, by octave:\n",
-			names[d]);
-		for (int i = 0; i < bands[d].nb; i++) {
-			fprintf(out, "  %7.0f - %7.0f Hz  ", bands[d].lo[i], bands[d].hi[i]);
-			if (bands[d].n[i])
-				fprintf(out, "%+7.1f dB  (%d lines)\n", bands[d].sum[i] / bands[d].n[i],
-					bands[d].n[i]);
-			else
-				fputs("no lines\n", out);
-		}
-	}
+	print_compare(&c, pr, bands, run, tol, fmt, out);
 	return 0;
 }

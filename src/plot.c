@@ -5,6 +5,7 @@
 #include "cfg.h"
 #include "wheel.h"
 #include "log.h"
+#include "report.h"
 #include "store.h"
 
 #include <complex.h>
@@ -195,9 +196,7 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	}
 	channel = ch[found].name;
 	if (quantity == NULL)
-		quantity = ch[found].force ? "force_spectrum"
-			   : store_has_spectrum(st, run, channel, "accelerance_h1") == 1 ? "accelerance_h1"
-			   : "acceleration_spectrum";
+		quantity = report_default_quantity(st, run, &ch[found]);
 	if (store_has_spectrum(st, run, channel, quantity) != 1) {
 		log_err("run %lld has no %s spectrum for channel '%s'", (long long)run, quantity, channel);
 		return -ENOENT;

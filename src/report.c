@@ -11,6 +11,7 @@
 #include <errno.h>
 #include <math.h>
 #include <stdbool.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* ---- the renderer ----------------------------------------------------- */
@@ -68,16 +69,45 @@ static bool in_table(const struct report_col *c)
 	return !(c->flags & (REPORT_NOTE | REPORT_NO_TABLE));
 }
 
-static void table_cell(FILE *o, const struct report_col *c, const struct report_val *v)
+/* A table column's width: its format's, or its header's when wider; < 0: left-aligned. */
+static int col_width(const struct report_col *c)
+{
+	const char *pct = strchr(c->table, '%');
+	int w = width(c->table), h = (int)strlen(c->head ? c->head : c->key);
+	bool left = (pct && pct[1] == '-') || (w == 0 && c->type == REPORT_STR);
+
+	w = abs(w) > h ? abs(w) : h;
+	return left ? -w : w;
+}
+
+/* A cell as its format writes it, into buf [size: len]. */
+static void cell_text(const struct report_col *c, const struct report_val *v, char *buf, size_t len)
 {
 	if (is_null(c, v) || (c->type == REPORT_STR && v->s[0] == '\0'))
-		fprintf(o, "%*s", width(c->table), "-");
+		snprintf(buf, len, "-");
 	else if (c->type == REPORT_STR)
-		report_text(o, c->table, v->s);
+		snprintf(buf, len, c->table, v->s);
 	else if (c->type == REPORT_INT)
-		fprintf(o, c->table, v->i);
+		snprintf(buf, len, c->table, v->i);
+	else if (c->type == REPORT_BOOL)
+		snprintf(buf, len, c->table, v->i ? "yes" : "no");
 	else
-		fprintf(o, c->table, v->d);
+		snprintf(buf, len, c->table, v->d);
+}
+
+/* A cell padded to its column's width (a note: as it is), control characters as '?'. */
+static void table_cell(FILE *o, const struct report_col *c, const struct report_val *v)
+{
+	char buf[2048];
+	int w = col_width(c);
+
+	cell_text(c, v, buf, sizeof(buf));
+	if (c->flags & REPORT_NOTE)
+		w = 0;
+	for (char *p = buf; *p; p++)
+		if ((unsigned char)*p < 0x20 || *p == 0x7f)
+			*p = '?';
+	fprintf(o, w < 0 ? "%-*s" : "%*s", abs(w), buf);
 }
 
 static void json_value(FILE *o, const struct report_col *c, const struct report_val *v)
@@ -86,6 +116,8 @@ static void json_value(FILE *o, const struct report_col *c, const struct report_
 		json_str_or_null(o, v->s);
 	else if (c->type == REPORT_INT)
 		fprintf(o, "%lld", v->i);
+	else if (c->type == REPORT_BOOL)
+		fputs(v->i ? "true" : "false", o);
 	else
 		json_num(o, v->d);
 }
@@ -120,7 +152,7 @@ static void header(struct report_rows *r)
 
 		if (!in_table(c))
 			continue;
-		fprintf(o, "%s%*s", first ? "" : "  ", width(c->table), c->head ? c->head : c->key);
+		fprintf(o, "%s%*s", first ? "" : "  ", col_width(c), c->head ? c->head : c->key);
 		first = false;
 	}
 	fputc('\n', o);
@@ -159,6 +191,8 @@ void report_row(struct report_rows *r, const struct report_val *v)
 				csv_str(o, v[i].s);
 			else if (c->type == REPORT_INT)
 				fprintf(o, "%lld", v[i].i);
+			else if (c->type == REPORT_BOOL)
+				fputs(v[i].i ? "true" : "false", o);
 			else
 				fprintf(o, c->csv ? c->csv : "%.10g", v[i].d);
 		}
@@ -269,7 +303,7 @@ static const struct report_col hit_cols[] = {
 	{ "time_s", REPORT_NUM, "%10.4f", "%.6f", "time [s]", 0 },
 	{ "status", REPORT_STR, "%-8s", NULL, NULL, 0 },
 	{ "reason", REPORT_STR, "%-10s", NULL, NULL, 0 },
-	{ "double_hit_ratio", REPORT_NUM, "%.3f", "%.4f", "2nd-hit ratio", 0 },
+	{ "double_hit_ratio", REPORT_NUM, "%-.3f", "%.4f", "2nd-hit ratio", 0 },
 	{ "overrode", REPORT_STR, "  (the operator's; automatic: %s)", NULL, NULL, REPORT_NOTE },
 };
 

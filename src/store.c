@@ -7,6 +7,7 @@
  */
 #include "store.h"
 #include "log.h"
+#include "schema.h"
 
 #include <errno.h>
 #include <math.h>
@@ -19,140 +20,6 @@
 
 #define STORE_APP_ID 0x494d5044	/* 'IMPD' */
 
-static const char schema_v1[] =
-	"CREATE TABLE runs ("
-	" id INTEGER PRIMARY KEY,"
-	" parent_run_id INTEGER REFERENCES runs(id),"
-	" wheel TEXT NOT NULL,"
-	" started_at TEXT NOT NULL,"
-	" source TEXT NOT NULL,"
-	" source_sha256 TEXT,"
-	" sample_rate REAL NOT NULL,"
-	" block INTEGER NOT NULL,"
-	" frames INTEGER NOT NULL,"
-	" window TEXT NOT NULL,"
-	" exp_decay_per_s REAL NOT NULL,"
-	" force_window_s REAL NOT NULL,"
-	" averages_target INTEGER NOT NULL,"
-	" accepted INTEGER NOT NULL,"
-	" rejected INTEGER NOT NULL,"
-	" config TEXT NOT NULL,"
-	" program_version TEXT NOT NULL) STRICT;"
-	"CREATE INDEX runs_wheel ON runs(wheel, started_at);"
-	"CREATE TABLE channels ("
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" position INTEGER NOT NULL,"
-	" name TEXT NOT NULL,"
-	" file_index INTEGER NOT NULL,"
-	" kind TEXT NOT NULL CHECK (kind IN ('acceleration', 'force')),"
-	" unit TEXT NOT NULL,"
-	" sensitivity REAL NOT NULL,"
-	" sensitivity_unit TEXT NOT NULL,"
-	" noise_floor REAL,"
-	" PRIMARY KEY (run_id, position),"
-	" UNIQUE (run_id, name)) STRICT;"
-	"CREATE TABLE hits ("
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" idx INTEGER NOT NULL,"
-	" sample_index INTEGER NOT NULL,"
-	" time_s REAL NOT NULL,"
-	" status TEXT NOT NULL CHECK (status IN ('accepted', 'rejected')),"
-	" reason TEXT,"
-	" double_hit_ratio REAL,"
-	" PRIMARY KEY (run_id, idx)) STRICT;"
-	"CREATE TABLE hit_channels ("
-	" run_id INTEGER NOT NULL,"
-	" hit_idx INTEGER NOT NULL,"
-	" position INTEGER NOT NULL,"
-	" peak REAL NOT NULL,"
-	" PRIMARY KEY (run_id, hit_idx, position),"
-	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;"
-	"CREATE TABLE spectra ("
-	" id INTEGER PRIMARY KEY,"
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" channel TEXT NOT NULL,"
-	" quantity TEXT NOT NULL,"
-	" df_hz REAL NOT NULL,"
-	" unit TEXT NOT NULL,"
-	" UNIQUE (run_id, channel, quantity)) STRICT;"
-	"CREATE TABLE spectrum_bins ("
-	" spectrum_id INTEGER NOT NULL REFERENCES spectra(id) ON DELETE CASCADE,"
-	" bin INTEGER NOT NULL,"
-	" frequency_hz REAL NOT NULL,"
-	" magnitude REAL NOT NULL,"
-	" phase_deg REAL,"
-	" coherence REAL,"
-	" PRIMARY KEY (spectrum_id, frequency_hz)) STRICT, WITHOUT ROWID;"
-	"CREATE INDEX spectra_quantity ON spectra(channel, quantity);"
-	"CREATE VIEW spectrum_lines AS"
-	" SELECT s.run_id, r.wheel, s.channel, s.quantity, b.frequency_hz, b.magnitude,"
-	" b.phase_deg, b.coherence"
-	" FROM spectrum_bins b JOIN spectra s ON s.id = b.spectrum_id JOIN runs r ON r.id = s.run_id;"
-	"CREATE TABLE peaks ("
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" channel TEXT NOT NULL,"
-	" kind TEXT NOT NULL CHECK (kind IN ('peak', 'antiresonance')),"
-	" frequency_hz REAL NOT NULL,"
-	" level_db REAL NOT NULL,"
-	" damping_ratio REAL,"
-	" coherence REAL,"
-	" prominence_db REAL NOT NULL) STRICT;"
-	"CREATE INDEX peaks_run ON peaks(run_id, channel, frequency_hz);";
-
-/* Version 2: the wheel model's predictions, stored with every run. */
-static const char schema_v2[] =
-	"CREATE TABLE predictions ("
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" direction TEXT NOT NULL CHECK (direction IN ('radial', 'axial')),"
-	" n INTEGER NOT NULL,"
-	" model TEXT NOT NULL CHECK (model IN ('ring', 'ring_hub')),"
-	" branch TEXT CHECK (branch IN ('bending', 'torsion')),"
-	" frequency_hz REAL NOT NULL) STRICT;"
-	"CREATE INDEX predictions_run ON predictions(run_id, direction, frequency_hz);";
-
-/* Version 3: the analysts' views (docs/schema.md). */
-static const char schema_v3[] =
-	"CREATE VIEW peak_list AS"
-	" SELECT p.run_id, r.wheel, p.channel, p.kind, p.frequency_hz, p.level_db, p.damping_ratio"
-	" FROM peaks p JOIN runs r ON r.id = p.run_id;"
-	"CREATE VIEW run_summary AS"
-	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected"
-	" FROM runs;";
-
-/* Version 4: the raw records of the hits, for reprocessing. */
-static const char schema_v4[] =
-	"CREATE TABLE hit_records ("
-	" run_id INTEGER NOT NULL,"
-	" hit_idx INTEGER NOT NULL,"
-	" position INTEGER NOT NULL,"
-	" start_frame INTEGER NOT NULL,"
-	" samples BLOB NOT NULL,"
-	" PRIMARY KEY (run_id, hit_idx, position),"
-	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;";
-
-/* Version 5: a measurement session's operator and notes (NULL for a replay). */
-static const char schema_v5[] =
-	"ALTER TABLE runs ADD COLUMN operator TEXT;"
-	"ALTER TABLE runs ADD COLUMN notes TEXT;";
-
-/*
- * Version 6: the discontinuities of a live stream (a lost device, a ring
- * overrun), the raw recording of a session, and the automatic verdict an
- * operator overrode (accept-last, reject-last).
- */
-static const char schema_v6[] =
-	"CREATE TABLE gaps ("
-	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
-	" idx INTEGER NOT NULL,"
-	" sample_index INTEGER NOT NULL,"
-	" kind TEXT NOT NULL CHECK (kind IN ('device_lost', 'overrun')),"
-	" PRIMARY KEY (run_id, idx)) STRICT;"
-	"ALTER TABLE runs ADD COLUMN recording TEXT;"
-	"ALTER TABLE hits ADD COLUMN overrode TEXT;";
-
-/* migrations[v] takes a database from user_version v to v + 1 */
-static const char *const migrations[STORE_SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
-							       schema_v4, schema_v5, schema_v6 };
 
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
@@ -311,7 +178,7 @@ static int migrate(struct store *st)
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
 	for (int v = version; v < STORE_SCHEMA_VERSION; v++)
-		if ((rc = exec(st, migrations[v])) < 0)
+		if ((rc = exec(st, schema_migration(v))) < 0)
 			goto fail;
 	snprintf(buf, sizeof(buf), "PRAGMA application_id = %d; PRAGMA user_version = %d;",
 		 STORE_APP_ID, STORE_SCHEMA_VERSION);
