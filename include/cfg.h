@@ -143,6 +143,12 @@ const char *cfg_channel_unit(const struct cfg_channel *ch);
 /* Position of the channel named name in c->ch[], or -1. */
 int cfg_find_channel(const struct cfg *c, const char *name);
 
+/*
+ * The i-th key of the key table: its section and name (static strings).
+ * Returns 0, or -ENOENT past the last. Any thread.
+ */
+int cfg_key(size_t i, const char **section, const char **name);
+
 /* Name of a window type: "rect" or "exponential". */
 const char *cfg_window_name(enum cfg_window w);
 

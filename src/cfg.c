@@ -78,6 +78,15 @@ _Static_assert(NKEYS <= sizeof(((struct cfg *)0)->set_line) / sizeof(int), "set_
 
 static const char *const win_names[] = { [CFG_WIN_RECT] = "rect", [CFG_WIN_EXP] = "exponential" };
 
+int cfg_key(size_t i, const char **section, const char **name)
+{
+	if (i >= NKEYS)
+		return -ENOENT;
+	*section = cfg_keys[i].sec;
+	*name = cfg_keys[i].name;
+	return 0;
+}
+
 const char *cfg_window_name(enum cfg_window w)
 {
 	return w <= CFG_WIN_EXP ? win_names[w] : "?";

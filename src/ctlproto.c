@@ -208,11 +208,83 @@ static int want_string(struct cur *c, const char *key, const struct value *v, ch
 	return 0;
 }
 
+/* What the members said, besides req's fields. */
+struct seen {
+	bool v, cmd, wheel;
+	char cmd_name[CTL_MAX_TEXT];
+};
+
+/* One member "key": v of the request object. 0 or a negative errno (err set). */
+static int take_member(struct cur *c, const char *key, struct value *v, struct ctl_request *req,
+		       struct seen *seen)
+{
+	int rc = 0;
+
+	if (strcmp(key, "v") == 0) {
+		if (v->type != V_NUMBER || v->num != floor(v->num))
+			return fail(c, "\"v\" must be a whole number");
+		req->version = v->num > 1e6 ? 1000000 : v->num < -1e6 ? -1000000 : (int)v->num;
+		seen->v = true;
+	} else if (strcmp(key, "cmd") == 0) {
+		rc = want_string(c, key, v, seen->cmd_name, sizeof(seen->cmd_name));
+		seen->cmd = true;
+	} else if (strcmp(key, "wheel") == 0) {
+		rc = want_string(c, key, v, req->wheel, sizeof(req->wheel));
+		seen->wheel = req->wheel[0] != '\0';
+	} else if (strcmp(key, "operator") == 0) {
+		rc = want_string(c, key, v, req->operator_, sizeof(req->operator_));
+	} else if (strcmp(key, "notes") == 0) {
+		rc = want_string(c, key, v, req->notes, sizeof(req->notes));
+	} else if (strcmp(key, "averages") == 0) {
+		if (v->type != V_NUMBER || v->num != floor(v->num) || v->num < 0 || v->num > 100000)
+			return fail(c, "\"averages\" must be a whole number from 0 to 100000");
+		req->averages = (int)v->num;
+	}
+	/* other keys are ignored: newer clients may send more */
+	return rc;
+}
+
+/* The members of the object, after its '{', up to and with its '}'. */
+static int read_members(struct cur *c, struct ctl_request *req, struct seen *seen)
+{
+	int rc;
+
+	skip_ws(c);
+	if (c->p < c->end && *c->p == '}') {
+		c->p++;
+		return 0;
+	}
+	for (;;) {
+		char key[64];
+		struct value v;
+
+		skip_ws(c);
+		if ((rc = read_string(c, key, sizeof(key))) < 0)
+			return rc;
+		skip_ws(c);
+		if (c->p >= c->end || *c->p != ':')
+			return fail(c, "expected ':' after \"%s\"", key);
+		c->p++;
+		skip_ws(c);
+		if ((rc = read_value(c, &v)) < 0 || (rc = take_member(c, key, &v, req, seen)) < 0)
+			return rc;
+		skip_ws(c);
+		if (c->p < c->end && *c->p == ',') {
+			c->p++;
+			continue;
+		}
+		if (c->p < c->end && *c->p == '}') {
+			c->p++;
+			return 0;
+		}
+		return fail(c, "expected ',' or '}'");
+	}
+}
+
 int ctl_parse(const char *line, size_t len, struct ctl_request *req, char *err, size_t errlen)
 {
 	struct cur c = { line, line, line + len, err, errlen };
-	bool have_v = false, have_cmd = false, have_wheel = false;
-	char cmd[CTL_MAX_TEXT] = "";
+	struct seen seen = { 0 };
 	int rc;
 
 	if (errlen)
@@ -226,65 +298,12 @@ int ctl_parse(const char *line, size_t len, struct ctl_request *req, char *err, 
 	if (c.p >= c.end || *c.p != '{')
 		return fail(&c, "a request is a JSON object");
 	c.p++;
-	skip_ws(&c);
-	if (c.p < c.end && *c.p == '}') {
-		c.p++;
-	} else {
-		for (;;) {
-			char key[64];
-			struct value v;
-
-			skip_ws(&c);
-			if ((rc = read_string(&c, key, sizeof(key))) < 0)
-				return rc;
-			skip_ws(&c);
-			if (c.p >= c.end || *c.p != ':')
-				return fail(&c, "expected ':' after \"%s\"", key);
-			c.p++;
-			skip_ws(&c);
-			if ((rc = read_value(&c, &v)) < 0)
-				return rc;
-			if (strcmp(key, "v") == 0) {
-				if (v.type != V_NUMBER || v.num != floor(v.num))
-					return fail(&c, "\"v\" must be a whole number");
-				req->version = v.num > 1e6 ? 1000000 : v.num < -1e6 ? -1000000 : (int)v.num;
-				have_v = true;
-			} else if (strcmp(key, "cmd") == 0) {
-				if ((rc = want_string(&c, key, &v, cmd, sizeof(cmd))) < 0)
-					return rc;
-				have_cmd = true;
-			} else if (strcmp(key, "wheel") == 0) {
-				if ((rc = want_string(&c, key, &v, req->wheel, sizeof(req->wheel))) < 0)
-					return rc;
-				have_wheel = req->wheel[0] != '\0';
-			} else if (strcmp(key, "operator") == 0) {
-				if ((rc = want_string(&c, key, &v, req->operator_, sizeof(req->operator_))) < 0)
-					return rc;
-			} else if (strcmp(key, "notes") == 0) {
-				if ((rc = want_string(&c, key, &v, req->notes, sizeof(req->notes))) < 0)
-					return rc;
-			} else if (strcmp(key, "averages") == 0) {
-				if (v.type != V_NUMBER || v.num != floor(v.num) || v.num < 0 || v.num > 100000)
-					return fail(&c, "\"averages\" must be a whole number from 0 to 100000");
-				req->averages = (int)v.num;
-			}
-			/* other keys are ignored: newer clients may send more */
-			skip_ws(&c);
-			if (c.p < c.end && *c.p == ',') {
-				c.p++;
-				continue;
-			}
-			if (c.p < c.end && *c.p == '}') {
-				c.p++;
-				break;
-			}
-			return fail(&c, "expected ',' or '}'");
-		}
-	}
+	if ((rc = read_members(&c, req, &seen)) < 0)
+		return rc;
 	skip_ws(&c);
 	if (c.p != c.end)
 		return fail(&c, "text after the object");
-	if (!have_v) {
+	if (!seen.v) {
 		snprintf(err, errlen, "\"v\" (the protocol version) is missing");
 		return -EINVAL;
 	}
@@ -293,19 +312,19 @@ int ctl_parse(const char *line, size_t len, struct ctl_request *req, char *err, 
 			 req->version, CTL_VERSION);
 		return -EINVAL;
 	}
-	if (!have_cmd) {
+	if (!seen.cmd) {
 		snprintf(err, errlen, "\"cmd\" is missing");
 		return -EINVAL;
 	}
 	for (size_t i = 0; i < sizeof(cmd_names) / sizeof(cmd_names[0]); i++)
-		if (strcmp(cmd, cmd_names[i]) == 0) {
+		if (strcmp(seen.cmd_name, cmd_names[i]) == 0) {
 			req->cmd = (enum ctl_cmd)i;
-			if (req->cmd == CTL_START && !have_wheel) {
+			if (req->cmd == CTL_START && !seen.wheel) {
 				snprintf(err, errlen, "start needs a \"wheel\"");
 				return -EINVAL;
 			}
 			return 0;
 		}
-	snprintf(err, errlen, "unknown command '%.64s'", cmd);
+	snprintf(err, errlen, "unknown command '%.64s'", seen.cmd_name);
 	return -EINVAL;
 }

@@ -13,6 +13,7 @@
  *   -1
  */
 #include "export.h"
+#include "cfg.h"
 #include "json.h"
 #include "log.h"
 #include "quantity.h"
@@ -46,7 +47,7 @@ struct exp_ctx {
 	enum export_fmt fmt;
 	FILE *out;
 	struct store_run r;
-	struct store_channel ch[32];
+	struct store_channel ch[CFG_MAX_CHANNELS];
 	int nch;
 	int count;			/* datasets / spectra written */
 	struct series s;
@@ -326,6 +327,47 @@ int export_parse_format(const char *name, enum export_fmt *fmt)
 	return 0;
 }
 
+/* Every spectrum of h, each read whole, written in c's format. 0 or a negative errno. */
+static int write_spectra(struct exp_ctx *c, const struct headers *h)
+{
+	struct series *s = &c->s;
+	char what[160];
+	int rc = 0;
+
+	if (c->fmt == EXPORT_JSON) {
+		fprintf(c->out, "{\"run\": %lld, \"wheel\": ", (long long)c->run);
+		json_str(c->out, c->r.wheel);
+		fputs(", \"source\": ", c->out);
+		json_str(c->out, c->r.source);
+		fputs(", \"started_at\": ", c->out);
+		json_str(c->out, c->r.started_at);
+		fputs(", \"spectra\": [", c->out);
+	} else if (c->fmt == EXPORT_CSV) {
+		report_rows_begin(&c->rows, c->out, REPORT_CSV, line_cols, REPORT_N(line_cols));
+	}
+	for (size_t i = 0; i < h->n && rc == 0; i++) {
+		series_reset(s, h->h[i].channel, h->h[i].quantity, h->h[i].unit, h->h[i].df);
+		if ((rc = store_foreach_line(c->st, c->run, s->channel, s->quantity, 0, INFINITY,
+					     take_line, s)) < 0 || s->n == 0)
+			continue;
+		if (c->fmt == EXPORT_CSV) {
+			csv_series(c);
+		} else if (c->fmt == EXPORT_JSON) {
+			json_series(c);
+		} else if (s->q) {
+			snprintf(what, sizeof(what), "%s %s (impactd)", s->channel, s->quantity);
+			uff_dataset(c, s->q->uff_function, what);
+			if (s->q->id == QUANTITY_ACCELERANCE_H1) {
+				snprintf(what, sizeof(what), "%s coherence (impactd)", s->channel);
+				uff_dataset(c, 6, what);
+			}
+		}
+	}
+	if (c->fmt == EXPORT_JSON)
+		fputs("\n]}\n", c->out);
+	return rc;
+}
+
 int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *path)
 {
 	static struct exp_ctx c;
@@ -342,7 +384,7 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 			log_err("no run %lld in the database", (long long)run);
 		return rc;
 	}
-	if ((c.nch = store_get_channels(st, run, c.ch, 32)) < 0)
+	if ((c.nch = store_get_channels(st, run, c.ch, CFG_MAX_CHANNELS)) < 0)
 		return c.nch;
 	if ((rc = store_foreach_spectrum(st, run, take_header, &h)) < 0)
 		goto out;
@@ -355,48 +397,12 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 		rc = -ENAMETOOLONG;
 		goto out;
 	}
-	c.out = fopen(tmp, "w");
-	if (c.out == NULL) {
+	if ((c.out = fopen(tmp, "w")) == NULL) {
 		rc = -errno;
 		log_err("%s: cannot write: %s", path, strerror(errno));
 		goto out;
 	}
-	if (fmt == EXPORT_JSON) {
-		fprintf(c.out, "{\"run\": %lld, \"wheel\": ", (long long)run);
-		json_str(c.out, c.r.wheel);
-		fputs(", \"source\": ", c.out);
-		json_str(c.out, c.r.source);
-		fputs(", \"started_at\": ", c.out);
-		json_str(c.out, c.r.started_at);
-		fputs(", \"spectra\": [", c.out);
-	}
-	if (fmt == EXPORT_CSV)
-		report_rows_begin(&c.rows, c.out, REPORT_CSV, line_cols, REPORT_N(line_cols));
-	for (size_t i = 0; i < h.n && rc == 0; i++) {
-		struct series *s = &c.s;
-		char what[160];
-
-		series_reset(s, h.h[i].channel, h.h[i].quantity, h.h[i].unit, h.h[i].df);
-		if ((rc = store_foreach_line(st, run, s->channel, s->quantity, 0, INFINITY, take_line,
-					     s)) < 0)
-			break;
-		if (s->n == 0)
-			continue;
-		if (fmt == EXPORT_CSV) {
-			csv_series(&c);
-		} else if (fmt == EXPORT_JSON) {
-			json_series(&c);
-		} else if (s->q) {
-			snprintf(what, sizeof(what), "%s %s (impactd)", s->channel, s->quantity);
-			uff_dataset(&c, s->q->uff_function, what);
-			if (s->q->id == QUANTITY_ACCELERANCE_H1) {
-				snprintf(what, sizeof(what), "%s coherence (impactd)", s->channel);
-				uff_dataset(&c, 6, what);
-			}
-		}
-	}
-	if (fmt == EXPORT_JSON)
-		fputs("\n]}\n", c.out);
+	rc = write_spectra(&c, &h);
 	free(c.s.f);
 	free(c.s.mag);
 	free(c.s.ph);

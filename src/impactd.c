@@ -65,7 +65,16 @@ static void usage(FILE *f)
 	      "serving the control socket.\n", f);
 }
 
-int main(int argc, char **argv)
+/* The command line. */
+struct args {
+	const char *replay, *config, *db, *wheel, *check, *socket;
+	const char *sets[64];
+	size_t nsets;
+	bool realtime, json;
+};
+
+/* Parse the options into a. Returns -1 to go on, else the exit status. */
+static int parse(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "replay", required_argument, NULL, 'r' },
@@ -82,38 +91,27 @@ int main(int argc, char **argv)
 		{ "help", no_argument, NULL, 'h' },
 		{ 0 }
 	};
-	const char *replay = NULL, *config = NULL, *db = NULL, *wheel = "", *check = NULL;
-	const char *sock = NULL;
-	const char *sets[64];
-	size_t nsets = 0;
-	bool realtime = false, json = false;
-	static struct cfg cfg;
-	struct store *st = NULL;
-	struct run *run = NULL;
-	struct run_result res;
-	struct run_opts ro;
-	int opt, rc;
+	int opt;
 
-	log_init("impactd");
 	while ((opt = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
 		switch (opt) {
-		case 'r': replay = optarg; break;
-		case 'c': config = optarg; break;
-		case 'd': db = optarg; break;
-		case 'w': wheel = optarg; break;
-		case 'R': realtime = true; break;
-		case 'j': json = true; break;
-		case 'C': check = optarg; break;
-		case 'S': sock = optarg; break;
+		case 'r': a->replay = optarg; break;
+		case 'c': a->config = optarg; break;
+		case 'd': a->db = optarg; break;
+		case 'w': a->wheel = optarg; break;
+		case 'R': a->realtime = true; break;
+		case 'j': a->json = true; break;
+		case 'C': a->check = optarg; break;
+		case 'S': a->socket = optarg; break;
 		case 'v': log_set_level(LOG_LVL_DEBUG); break;
 		case 'V': printf("impactd %s (%s)\n", version_number, version_rev); return 0;
 		case 'h': usage(stdout); return 0;
 		case 's':
-			if (nsets == sizeof(sets) / sizeof(sets[0])) {
+			if (a->nsets == sizeof(a->sets) / sizeof(a->sets[0])) {
 				log_err("too many --set options");
 				return 2;
 			}
-			sets[nsets++] = optarg;
+			a->sets[a->nsets++] = optarg;
 			break;
 		default: usage(stderr); return 2;
 		}
@@ -123,52 +121,49 @@ int main(int argc, char **argv)
 		usage(stderr);
 		return 2;
 	}
+	return -1;
+}
 
-	/* 2. configuration */
-	if (check) {
-		if (cfg_load(&cfg, check) < 0)
-			return 2;
-		printf("%s: configuration is valid\n", check);
-		return 0;
+/* A path from the command line into dst [size: len]; -1 (logged) when too long. */
+static int put_path(char *dst, size_t len, const char *path)
+{
+	if (strlen(path) >= len) {
+		log_err("%s: path too long", path);
+		return -1;
 	}
-	if (replay == NULL) {
-		struct daemon_opts d = { .config = config, .sets = sets, .nsets = nsets, .db = db,
-					 .socket = sock, .term = &got_signal, .hup = &got_hup };
+	memcpy(dst, path, strlen(path) + 1);
+	return 0;
+}
 
-		install_signals(true);
-		return daemon_main(&d);
-	}
-	if (sock) {
-		log_err("--socket is for daemon mode (without --replay)");
-		return 2;
-	}
-	rc = config ? cfg_load(&cfg, config) : cfg_defaults(&cfg);
-	for (size_t i = 0; rc == 0 && i < nsets; i++)
-		rc = cfg_set(&cfg, sets[i]);
+/* 2. the replay's configuration: the file or the defaults, the --set, the paths. 0 or -1. */
+static int configure(const struct args *a, struct cfg *c)
+{
+	int rc = a->config ? cfg_load(c, a->config) : cfg_defaults(c);
+
+	for (size_t i = 0; rc == 0 && i < a->nsets; i++)
+		rc = cfg_set(c, a->sets[i]);
 	if (rc < 0)
-		return 2;
-	snprintf(cfg.acq.driver, sizeof(cfg.acq.driver), "replay");
-	if (strlen(replay) >= sizeof(cfg.acq.file)) {
-		log_err("%s: path too long", replay);
-		return 2;
-	}
-	snprintf(cfg.acq.file, sizeof(cfg.acq.file), "%s", replay);
-	if (db && strlen(db) >= sizeof(cfg.store.db)) {
-		log_err("%s: path too long", db);
-		return 2;
-	}
-	if (db)
-		snprintf(cfg.store.db, sizeof(cfg.store.db), "%s", db);
+		return -1;
+	snprintf(c->acq.driver, sizeof(c->acq.driver), "replay");
+	if (put_path(c->acq.file, sizeof(c->acq.file), a->replay) < 0 ||
+	    (a->db && put_path(c->store.db, sizeof(c->store.db), a->db) < 0))
+		return -1;
+	return 0;
+}
 
-	/* 3. signals: only set a flag; the pipeline polls it */
-	install_signals(false);
+/* 4. pipeline, 5. store (opened only once there is a run to write), 6. report. */
+static int replay(const struct args *a, const struct cfg *c)
+{
+	struct run_opts ro = { .wheel = a->wheel, .realtime = a->realtime, .stop = &got_signal };
+	struct store *st = NULL;
+	struct run *run = NULL;
+	struct run_result res;
+	int rc;
 
-	/* 4. pipeline, 5. store: opened only once there is a run to write */
-	ro = (struct run_opts){ .wheel = wheel, .realtime = realtime, .stop = &got_signal };
-	if ((rc = run_create(&run, &cfg, &ro)) < 0)
+	if ((rc = run_create(&run, c, &ro)) < 0)
 		return 1;
 	rc = run_execute(run);
-	if (rc == 0 && (rc = store_open(&st, cfg.store.db, STORE_RW)) == 0)
+	if (rc == 0 && (rc = store_open(&st, c->store.db, STORE_RW)) == 0)
 		rc = run_store(run, st);
 	run_get_result(run, &res);
 	run_destroy(run);
@@ -178,16 +173,46 @@ int main(int argc, char **argv)
 		return 128 + atomic_load(&got_signal);
 	}
 	if (rc < 0) {
-		log_err("%s: run not stored", replay);
+		log_err("%s: run not stored", a->replay);
 		store_close(st);
 		return 1;
 	}
-
 	log_info("%d hits judged; from a complete record to its verdict and the updated "
 		 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
-
-	/* 6. report */
-	rc = report_summary(st, res.run_id, json ? REPORT_JSON : REPORT_TABLE, stdout);
+	rc = report_summary(st, res.run_id, a->json ? REPORT_JSON : REPORT_TABLE, stdout);
 	store_close(st);
 	return rc < 0 ? 1 : 0;
+}
+
+int main(int argc, char **argv)
+{
+	struct args a = { .wheel = "" };
+	static struct cfg cfg;
+	int rc;
+
+	log_init("impactd");
+	if ((rc = parse(argc, argv, &a)) >= 0)
+		return rc;
+	if (a.check) {
+		if (cfg_load(&cfg, a.check) < 0)
+			return 2;
+		printf("%s: configuration is valid\n", a.check);
+		return 0;
+	}
+	if (a.replay == NULL) {
+		struct daemon_opts d = { .config = a.config, .sets = a.sets, .nsets = a.nsets,
+					 .db = a.db, .socket = a.socket, .term = &got_signal,
+					 .hup = &got_hup };
+
+		install_signals(true);
+		return daemon_main(&d);
+	}
+	if (a.socket) {
+		log_err("--socket is for daemon mode (without --replay)");
+		return 2;
+	}
+	if (configure(&a, &cfg) < 0)
+		return 2;
+	install_signals(false);	/* 3. signals: only set a flag; the pipeline polls it */
+	return replay(&a, &cfg);
 }

@@ -87,25 +87,34 @@ static double half_power(const double *mag, size_t k, size_t lo, size_t hi, doub
 	}
 }
 
-int peaks_find(const double *mag, const double *floor_, size_t nbins,
-	       const struct peaks_params *p, struct peaks_item *out, size_t max)
+/* The damping of the peak at k (half-power bandwidth, less the window's decay), or NaN; -1: not a resonance. */
+static int peak_damping(const double *mag, size_t k, size_t lo, size_t hi, const struct peaks_params *p,
+			struct peaks_item *it)
 {
-	size_t lo, hi, n = 0, npk;
-	size_t idx[2048];
+	double hp = it->level_db - 10.0 * log10(2.0);
+	double b1 = half_power(mag, k, lo, hi, hp, it->level_db + 0.01, -1);
+	double b2 = half_power(mag, k, lo, hi, hp, it->level_db + 0.01, +1);
 
-	if (nbins < 3 || !(p->df > 0) || !(p->prominence_db > 0) || p->fmax <= p->fmin)
-		return -EINVAL;
-	lo = (size_t)ceil(p->fmin / p->df);
-	hi = (size_t)floor(p->fmax / p->df);
-	if (lo < 1)
-		lo = 1;
-	if (hi > nbins - 2)
-		hi = nbins - 2;
-	if (lo >= hi)
-		return 0;
+	it->damping = NAN;
+	if (b1 >= 0 && b2 >= 0 && b2 - b1 >= PEAKS_MIN_BW_BINS) {
+		double z = (b2 - b1) * p->df / (2.0 * it->frequency);
 
-	/* peaks */
-	for (size_t k = lo; k <= hi && n < max && n < sizeof(idx) / sizeof(idx[0]); k++) {
+		if (z > PEAKS_MAX_DAMPING)
+			return -1;	/* a broad bump, not a resonance */
+		z -= p->decay_rate / (2.0 * M_PI * it->frequency);
+		if (z > 0)
+			it->damping = z;
+	}
+	return 0;
+}
+
+/* The peaks in bins [lo, hi] into out [max], their bins into idx; their count. */
+static size_t find_peaks(const double *mag, const double *floor_, size_t lo, size_t hi,
+			 const struct peaks_params *p, struct peaks_item *out, size_t max, size_t *idx)
+{
+	size_t n = 0;
+
+	for (size_t k = lo; k <= hi && n < max; k++) {
 		double h = db(mag, k), prom, off, level, base;
 		struct peaks_item *it;
 
@@ -127,27 +136,17 @@ int peaks_find(const double *mag, const double *floor_, size_t nbins,
 		it->frequency = ((double)k + off) * p->df;
 		it->level_db = level;
 		it->prominence_db = prom;
-		it->damping = NAN;
-		{
-			double hp = level - 10.0 * log10(2.0);
-			double b1 = half_power(mag, k, lo, hi, hp, level + 0.01, -1);
-			double b2 = half_power(mag, k, lo, hi, hp, level + 0.01, +1);
-
-			if (b1 >= 0 && b2 >= 0 && b2 - b1 >= PEAKS_MIN_BW_BINS) {
-				double z = (b2 - b1) * p->df / (2.0 * it->frequency);
-
-				if (z > PEAKS_MAX_DAMPING)
-					continue;	/* a broad bump, not a resonance */
-				z -= p->decay_rate / (2.0 * M_PI * it->frequency);
-				if (z > 0)
-					it->damping = z;
-			}
-		}
+		if (peak_damping(mag, k, lo, hi, p, it) < 0)
+			continue;
 		idx[n++] = k;
 	}
-	npk = n;
+	return n;
+}
 
-	/* antiresonances: the deepest point between two neighbouring peaks */
+/* Antiresonances: the deepest point between two neighbouring peaks idx [npk]; appended at out[n]. */
+static size_t find_antis(const double *mag, const double *floor_, const size_t *idx, size_t npk,
+			 const struct peaks_params *p, struct peaks_item *out, size_t n, size_t max)
+{
 	for (size_t i = 0; i + 1 < npk && n < max; i++) {
 		size_t a = idx[i], b = idx[i + 1], m = a + 1;
 		double lower, depth, off, level;
@@ -173,6 +172,28 @@ int peaks_find(const double *mag, const double *floor_, size_t nbins,
 		it->prominence_db = depth;
 		it->damping = NAN;
 	}
+	return n;
+}
+
+int peaks_find(const double *mag, const double *floor_, size_t nbins,
+	       const struct peaks_params *p, struct peaks_item *out, size_t max)
+{
+	size_t lo, hi, n, npk;
+	size_t idx[2048];
+
+	if (nbins < 3 || !(p->df > 0) || !(p->prominence_db > 0) || p->fmax <= p->fmin)
+		return -EINVAL;
+	lo = (size_t)ceil(p->fmin / p->df);
+	hi = (size_t)floor(p->fmax / p->df);
+	if (lo < 1)
+		lo = 1;
+	if (hi > nbins - 2)
+		hi = nbins - 2;
+	if (lo >= hi)
+		return 0;
+	npk = find_peaks(mag, floor_, lo, hi, p, out,
+			 max < sizeof(idx) / sizeof(idx[0]) ? max : sizeof(idx) / sizeof(idx[0]), idx);
+	n = find_antis(mag, floor_, idx, npk, p, out, npk, max);
 
 	/* merge antiresonances into frequency order (insertion sort; n is small) */
 	for (size_t i = 1; i < n; i++) {

@@ -160,17 +160,133 @@ static PLFLT xval(double f, int logx)
 	return logx ? log10(f) : f;
 }
 
+/* The channel to plot: the one named, else radial, else the first response. -1 if none. */
+static int pick_channel(const struct store_channel *ch, int nch, const char *channel)
+{
+	int found = -1;
+
+	for (int i = 0; i < nch; i++)
+		if (channel ? strcmp(ch[i].name, channel) == 0 : (!ch[i].force && found < 0))
+			found = i;
+	if (!channel)
+		for (int i = 0; i < nch; i++)
+			if (strcmp(ch[i].name, "radial") == 0)
+				found = i;
+	return found;
+}
+
+/* A run's spectrum with its marks, ready to draw. */
+struct figure {
+	struct lines l;
+	struct marks mk;
+	struct preds pr;
+	bool has_pred;
+	PLFLT ymin, ymax, x0, x1;
+};
+
+/* The lines in the run's own search band (its stored configuration), peaks and predictions. */
+static int load(struct store *st, int64_t run, const char *channel, const char *quantity,
+		int logx, struct figure *fg)
+{
+	static char text[16384];
+	static struct cfg c;
+	struct lines *l = &fg->l;
+	int rc;
+
+	l->flo = logx ? 10 : 0;
+	l->fhi = INFINITY;
+	if (store_get_config(st, run, text, sizeof(text)) == 0 &&
+	    cfg_load_text(&c, text, "the run's configuration") == 0) {
+		l->flo = logx ? fmax(c.an.fmin, 10) : 0;
+		l->fhi = c.an.fmax;
+	}
+	if ((rc = store_foreach_line(st, run, channel, quantity, 0, INFINITY, take_line, l)) < 0)
+		return rc;
+	if (l->n < 2) {
+		log_err("run %lld: the %s of '%s' has too few lines to plot", (long long)run, quantity,
+			channel);
+		return -ENOENT;
+	}
+	fg->mk.n = 0;
+	fg->mk.channel = channel;
+	if ((rc = store_foreach_peak(st, run, channel, take_peak, &fg->mk)) < 0)
+		return rc;
+	fg->pr.n = 0;
+	fg->pr.axial = strcmp(channel, "axial") == 0;
+	fg->has_pred = strcmp(channel, "radial") == 0 || strcmp(channel, "axial") == 0;
+	if (fg->has_pred && (rc = store_foreach_prediction(st, run, take_pred, &fg->pr)) < 0)
+		return rc;
+	fg->ymin = INFINITY;
+	fg->ymax = -INFINITY;
+	for (size_t k = 0; k < l->n; k++) {
+		fg->ymin = fmin(fg->ymin, l->db[k]);
+		fg->ymax = fmax(fg->ymax, l->db[k]);
+		l->f[k] = xval(l->f[k], logx);
+	}
+	fg->ymin = floor(fg->ymin / 10) * 10;
+	fg->ymax = ceil(fg->ymax / 10) * 10 + 10;
+	fg->x0 = l->f[0];
+	fg->x1 = l->f[l->n - 1];
+	return 0;
+}
+
+/* The spectrum panel (and the coherence panel below it, for an FRF). */
+static void draw(const struct figure *fg, int logx, const char *title, const char *ylabel)
+{
+	const struct lines *l = &fg->l;
+
+	plvpor(0.10, 0.97, l->has_coh ? 0.40 : 0.12, 0.91);
+	plwind(fg->x0, fg->x1, fg->ymin, fg->ymax);
+	plcol0(1);
+	plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0, 0);
+	pllab(l->has_coh ? "" : "frequency [Hz]", ylabel, title);
+	for (int i = 0; i < fg->pr.n; i++) {		/* the model's frequencies */
+		PLFLT xs[2] = { xval(fg->pr.f[i], logx), xval(fg->pr.f[i], logx) };
+		PLFLT ys[2] = { fg->ymin, fg->ymax };
+
+		if (xs[0] < fg->x0 || xs[0] > fg->x1)
+			continue;
+		plcol0(5);
+		pllsty(2);
+		plline(2, xs, ys);
+		pllsty(1);
+	}
+	plcol0(2);
+	plwidth(1.5);
+	plline((PLINT)l->n, l->f, l->db);
+	plwidth(1);
+	for (int i = 0; i < fg->mk.n; i++) {
+		PLFLT x = xval(fg->mk.f[i], logx), y = fg->mk.db[i];
+
+		if (x < fg->x0 || x > fg->x1)
+			continue;
+		plcol0(fg->mk.anti[i] ? 4 : 3);
+		plpoin(1, &x, &y, fg->mk.anti[i] ? 7 : 5);	/* triangle: antiresonance, cross: peak */
+	}
+	plcol0(1);
+	plschr(0, 0.8);
+	plmtex("t", 0.5, 1.0, 1.0, fg->has_pred ? "x peak, triangle antiresonance, dashed: model"
+						: "x peak, triangle antiresonance");
+	plschr(0, 1.0);
+	if (l->has_coh) {
+		plvpor(0.10, 0.97, 0.12, 0.31);
+		plwind(fg->x0, fg->x1, 0, 1.05);
+		plcol0(1);
+		plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0.5, 5);
+		pllab("frequency [Hz]", "coherence", "");
+		plcol0(6);
+		plline((PLINT)l->n, l->f, l->coh);
+	}
+}
+
 int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity, int logx,
 	     const char *path)
 {
-	static struct lines l;
-	static struct marks mk;
-	static struct preds pr;
-	struct store_channel ch[32];
+	static struct figure fg;
+	struct store_channel ch[CFG_MAX_CHANNELS];
 	struct store_run r;
 	char tmp[1100], title[256], ylabel[128];
-	int rc, nch, found = -1, has_pred;
-	PLFLT ymin = INFINITY, ymax = -INFINITY, x0, x1;
+	int rc, nch, found;
 
 	if (!ends_with(path, ".png") && !ends_with(path, ".svg")) {
 		log_err("%s: the plot's file name must end in .png or .svg", path);
@@ -181,16 +297,9 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 			log_err("no run %lld in the database", (long long)run);
 		return rc;
 	}
-	if ((nch = store_get_channels(st, run, ch, 32)) < 0)
+	if ((nch = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return nch;
-	for (int i = 0; i < nch; i++)
-		if (channel ? strcmp(ch[i].name, channel) == 0 : (!ch[i].force && found < 0))
-			found = i;
-	if (!channel)
-		for (int i = 0; i < nch; i++)
-			if (strcmp(ch[i].name, "radial") == 0)
-				found = i;
-	if (found < 0) {
+	if ((found = pick_channel(ch, nch, channel)) < 0) {
 		log_err("run %lld has no channel '%s'", (long long)run, channel ? channel : "(response)");
 		return -ENOENT;
 	}
@@ -201,102 +310,18 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 		log_err("run %lld has no %s spectrum for channel '%s'", (long long)run, quantity, channel);
 		return -ENOENT;
 	}
-
-	/* the data: the run's own search band (its stored configuration), else all */
-	memset(&l, 0, sizeof(l));
-	l.flo = logx ? 10 : 0;
-	l.fhi = INFINITY;
-	{
-		static char text[16384];
-		static struct cfg c;
-
-		if (store_get_config(st, run, text, sizeof(text)) == 0 &&
-		    cfg_load_text(&c, text, "the run's configuration") == 0) {
-			l.flo = logx ? fmax(c.an.fmin, 10) : 0;
-			l.fhi = c.an.fmax;
-		}
+	memset(&fg, 0, sizeof(fg));
+	if ((rc = load(st, run, channel, quantity, logx, &fg)) == 0 &&
+	    (rc = plot_begin(path, tmp, sizeof(tmp))) == 0) {
+		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
+			 r.wheel[0] ? r.wheel : "-", channel, quantity);
+		snprintf(ylabel, sizeof(ylabel), "%s [dB]", quantity);
+		draw(&fg, logx, title, ylabel);
+		rc = plot_finish(tmp, path);
 	}
-	if ((rc = store_foreach_line(st, run, channel, quantity, 0, INFINITY, take_line, &l)) < 0)
-		goto out;
-	if (l.n < 2) {
-		log_err("run %lld: the %s of '%s' has too few lines to plot", (long long)run, quantity,
-			channel);
-		rc = -ENOENT;
-		goto out;
-	}
-	mk.n = 0;
-	mk.channel = channel;
-	if ((rc = store_foreach_peak(st, run, channel, take_peak, &mk)) < 0)
-		goto out;
-	pr.n = 0;
-	pr.axial = strcmp(channel, "axial") == 0;
-	has_pred = strcmp(channel, "radial") == 0 || strcmp(channel, "axial") == 0;
-	if (has_pred && (rc = store_foreach_prediction(st, run, take_pred, &pr)) < 0)
-		goto out;
-	for (size_t k = 0; k < l.n; k++) {
-		if (l.db[k] < ymin)
-			ymin = l.db[k];
-		if (l.db[k] > ymax)
-			ymax = l.db[k];
-		l.f[k] = xval(l.f[k], logx);
-	}
-	ymin = floor(ymin / 10) * 10;
-	ymax = ceil(ymax / 10) * 10 + 10;
-	x0 = l.f[0];
-	x1 = l.f[l.n - 1];
-
-	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
-		goto out;
-	snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
-		 r.wheel[0] ? r.wheel : "-", channel, quantity);
-	snprintf(ylabel, sizeof(ylabel), "%s [dB]", quantity);
-	plvpor(0.10, 0.97, l.has_coh ? 0.40 : 0.12, 0.91);
-	plwind(x0, x1, ymin, ymax);
-	plcol0(1);
-	plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0, 0);
-	pllab(l.has_coh ? "" : "frequency [Hz]", ylabel, title);
-	for (int i = 0; i < pr.n; i++) {		/* the model's frequencies */
-		PLFLT xs[2] = { xval(pr.f[i], logx), xval(pr.f[i], logx) }, ys[2] = { ymin, ymax };
-
-		if (xs[0] < x0 || xs[0] > x1)
-			continue;
-		plcol0(5);
-		pllsty(2);
-		plline(2, xs, ys);
-		pllsty(1);
-	}
-	plcol0(2);
-	plwidth(1.5);
-	plline((PLINT)l.n, l.f, l.db);
-	plwidth(1);
-	for (int i = 0; i < mk.n; i++) {
-		PLFLT x = xval(mk.f[i], logx), y = mk.db[i];
-
-		if (x < x0 || x > x1)
-			continue;
-		plcol0(mk.anti[i] ? 4 : 3);
-		plpoin(1, &x, &y, mk.anti[i] ? 7 : 5);	/* triangle: antiresonance, cross: peak */
-	}
-	plcol0(1);
-	plschr(0, 0.8);
-	plmtex("t", 0.5, 1.0, 1.0, has_pred ? "x peak, triangle antiresonance, dashed: model"
-					    : "x peak, triangle antiresonance");
-	plschr(0, 1.0);
-	if (l.has_coh) {
-		plvpor(0.10, 0.97, 0.12, 0.31);
-		plwind(x0, x1, 0, 1.05);
-		plcol0(1);
-		plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0.5, 5);
-		pllab("frequency [Hz]", "coherence", "");
-		plcol0(6);
-		plline((PLINT)l.n, l.f, l.coh);
-	}
-	rc = plot_finish(tmp, path);
-out:
-	free(l.f);
-	free(l.db);
-	free(l.coh);
-	memset(&l, 0, sizeof(l));
+	free(fg.l.f);
+	free(fg.l.db);
+	free(fg.l.coh);
 	return rc;
 }
 

@@ -90,18 +90,139 @@ int qc_levinson(const double *r, double *a, size_t order)
 	return 0;
 }
 
+/* The predictor of order p fitted to x[from, from + fit): autocorrelation r, coefficients a. */
+static int fit_predictor(const float *x, size_t from, size_t fit, size_t p, double *r, double *a)
+{
+	for (size_t lag = 0; lag <= p; lag++) {
+		double acc[4] = { 0, 0, 0, 0 };	/* four chains: no wait on each add */
+		size_t k = from + lag;
+
+		for (; k + 4 <= from + fit; k += 4)
+			for (size_t u = 0; u < 4; u++)
+				acc[u] += (double)x[k + u] * (double)x[k + u - lag];
+		for (; k < from + fit; k++)
+			acc[0] += (double)x[k] * (double)x[k - lag];
+		r[lag] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+	}
+	r[0] *= 1.0 + 1e-9;	/* white-noise floor: keeps the recursion stable */
+	return qc_levinson(r, a, p);
+}
+
+/* The prediction error e [n] of x under a, and its prefix energy cum [n + 1]. */
+static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
+			     float *restrict e, double *restrict cum)
+{
+	float af[QC_LPC_ORDER + 1];
+
+	/* loops ordered to vectorise */
+	for (size_t j = 0; j <= p; j++)
+		af[j] = (float)a[j];
+	for (size_t k = 0; k < n; k++)
+		e[k] = k < p ? 0 : x[k];
+	for (size_t j = 1; j <= p; j++)
+		for (size_t k = p; k < n; k++)
+			e[k] += af[j] * x[k - j];
+	/* prefix energy of the error: any window's energy in O(1) */
+	cum[0] = 0;
+	for (size_t k = 0; k < n; k++)
+		cum[k + 1] = cum[k] + (double)e[k] * e[k];
+}
+
+/* The error's energy in the window of L frames from k. */
+static double energy(const double *cum, size_t k, size_t L)
+{
+	return cum[k + L] - cum[k];
+}
+
+/*
+ * The matched filter's statistic over positions from .. from + m - 1 (see
+ * qc_double_lpc): the ratio of the best second spike, *z its jump in RMS.
+ */
+struct spike {
+	const float *e;			/* the prediction error */
+	float *c;			/* [m] scratch: the correlation */
+	const double *cum;		/* the error's prefix energy */
+	double *cc;			/* [m + 1] scratch: the correlation's */
+	size_t L, k1, from, m;		/* window, first spike, search start and length */
+	double e1;			/* the first spike's energy */
+	double fs;
+};
+
+/* The first position from which a window could reach QC_LPC_RATIO, less 10 ms; m if none. */
+static size_t search_start(const struct spike *s, double *bq)
+{
+	size_t W = (size_t)(0.010 * s->fs), k0 = s->m;
+	double thr = QC_LPC_RATIO * QC_LPC_RATIO * s->e1;
+
+	*bq = 0;
+	for (size_t k = 0; k < s->m; k++) {
+		double e = energy(s->cum, s->from + k, s->L), bound = sqrt(e / s->e1);
+
+		if (bound > *bq)
+			*bq = bound;
+		if (e > thr && k0 == s->m)
+			k0 = k > W ? k - W : 0;
+	}
+	return k0;
+}
+
+static double second_spike(struct spike *s, double *z)
+{
+	size_t W = (size_t)(0.010 * s->fs), G = (size_t)(0.0005 * s->fs) + 1, best = 0;
+	size_t W_min = (size_t)(0.001 * s->fs) + 1, m = s->m, k0;
+	float *c = s->c;
+	double *cc = s->cc, bz = -1, bq, acc = 0;
+
+	*z = 0;
+	if ((k0 = search_start(s, &bq)) == m)	/* nothing can reach the ratio: bq bounds it */
+		return bq;
+	for (size_t k = k0; k < m; k++)
+		c[k] = 0;
+	for (size_t j = 0; j < s->L; j++) {
+		float t = s->e[s->k1 + j];
+
+		for (size_t k = k0; k < m; k++)
+			c[k] += t * s->e[s->from + k + j];
+	}
+	bq = 0;
+	for (size_t k = k0; k < m; k++) {	/* cc[k] = sum of c^2 over [k0, k) */
+		cc[k] = acc;
+		acc += (double)c[k] * c[k];
+		c[k] = fabsf(c[k]);
+		if (c[k] / s->e1 > bq)
+			bq = c[k] / s->e1;
+	}
+	cc[m] = acc;
+	for (size_t k = k0; k < m; k++) {
+		double q = c[k] / s->e1, zk;
+		size_t w0 = k > k0 + W ? k - W : k0, w1 = k > k0 + G ? k - G : k0;
+
+		if (q <= QC_LPC_RATIO || w1 <= w0 || w1 - w0 < W_min)
+			continue;
+		zk = c[k] / sqrt((cc[w1] - cc[w0]) / (double)(w1 - w0) + 1e-300);
+		if (zk > bz) {
+			bz = zk;
+			best = k;
+		}
+	}
+	if (bz < 0)
+		return bq;
+	*z = bz;
+	return c[best] / s->e1;
+}
+
 double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work,
 		     double *z)
 {
 	const size_t p = QC_LPC_ORDER;
 	double *r = work, *a = work + (p + 1);
 	/* the error and the correlation in float: twice the SIMD width, ample precision */
-	float *restrict e = (float *)(work + 2 * (p + 1)), *restrict c = e + n;
-	double *restrict cum = work + 2 * (p + 1) + n;	/* after e and c (floats) */
-	float af[QC_LPC_ORDER + 1];
+	float *e = (float *)(work + 2 * (p + 1)), *c = e + n;
+	double *cum = work + 2 * (p + 1) + n;	/* after e and c (floats) */
 	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.002 * fs), near = (size_t)(0.001 * fs);
-	size_t fit = (size_t)(0.2 * fs), k1 = 0, lo, hi, from, m;
+	size_t fit = (size_t)(0.2 * fs), k1 = 0, lo, hi, from;
 	double e1 = 0;
+	struct spike sp;
 
 	*z = 0;
 	if (L < 4)
@@ -115,45 +236,19 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 	from = trig + guard;
 	if (fit > n - from)
 		fit = n - from;
-	for (size_t lag = 0; lag <= p; lag++) {
-		double acc[4] = { 0, 0, 0, 0 };	/* four chains: no wait on each add */
-		size_t k = from + lag;
-
-		for (; k + 4 <= from + fit; k += 4)
-			for (size_t u = 0; u < 4; u++)
-				acc[u] += (double)x[k + u] * (double)x[k + u - lag];
-		for (; k < from + fit; k++)
-			acc[0] += (double)x[k] * (double)x[k - lag];
-		r[lag] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-	}
-	r[0] *= 1.0 + 1e-9;	/* white-noise floor: keeps the recursion stable */
-	if (qc_levinson(r, a, p) < 0)
+	if (fit_predictor(x, from, fit, p, r, a) < 0)
 		return 0;
-	/* prediction error over the whole record (loops ordered to vectorise) */
-	for (size_t j = 0; j <= p; j++)
-		af[j] = (float)a[j];
-	for (size_t k = 0; k < n; k++)
-		e[k] = k < p ? 0 : x[k];
-	for (size_t j = 1; j <= p; j++)
-		for (size_t k = p; k < n; k++)
-			e[k] += af[j] * x[k - j];
-	/* prefix energy of the error: any window's energy in O(1) */
-	cum[0] = 0;
-	for (size_t k = 0; k < n; k++)
-		cum[k + 1] = cum[k] + (double)e[k] * e[k];
-#define ENERGY(k) (cum[(k) + L] - cum[(k)])
+	prediction_error(x, n, a, p, e, cum);
 	/* the first impact: the most energetic window near the trigger */
 	lo = trig > near ? trig - near : 0;
 	hi = trig + near;
 	for (size_t k = lo; k <= hi && k + L <= n; k++)
-		if (ENERGY(k) > e1) {
-			e1 = ENERGY(k);
+		if (energy(cum, k, L) > e1) {
+			e1 = energy(cum, k, L);
 			k1 = k;
 		}
 	if (!(e1 > 0) || k1 + guard + L > n)
 		return 0;
-	from = k1 + guard;
-	m = n - L + 1 - from;		/* matched-filter positions k = from .. n-L */
 	/*
 	 * Matched filter: correlate the rest of the error with the first
 	 * spike. By Cauchy-Schwarz |c| <= sqrt(E e1) for a window of energy E,
@@ -167,59 +262,9 @@ double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *w
 	 * decaying error after a long first pulse, or a predictor that leaves
 	 * much unwhitened, is large but does not jump.
 	 */
-	{
-		size_t W = (size_t)(0.010 * fs), G = (size_t)(0.0005 * fs) + 1, best = 0;
-		size_t W_min = (size_t)(0.001 * fs) + 1, k0 = m;
-		double thr = QC_LPC_RATIO * QC_LPC_RATIO * e1, bz = -1, bq = 0, acc = 0;
-		double *cc = cum + n + 1;	/* prefix of c^2, after the error's */
-
-		for (size_t k = 0; k < m; k++) {
-			double bound = sqrt(ENERGY(from + k) / e1);
-
-			if (bound > bq)
-				bq = bound;
-			if (ENERGY(from + k) > thr && k0 == m)
-				k0 = k > W ? k - W : 0;
-		}
-		if (k0 == m) {		/* nothing can reach the ratio: bq bounds it */
-			*z = 0;
-			return bq;
-		}
-		for (size_t k = k0; k < m; k++)
-			c[k] = 0;
-		for (size_t j = 0; j < L; j++) {
-			float t = e[k1 + j];
-
-			for (size_t k = k0; k < m; k++)
-				c[k] += t * e[from + k + j];
-		}
-		bq = 0;
-		for (size_t k = k0; k < m; k++) {	/* cc[k] = sum of c^2 over [k0, k) */
-			cc[k] = acc;
-			acc += (double)c[k] * c[k];
-			c[k] = fabsf(c[k]);
-			if (c[k] / e1 > bq)
-				bq = c[k] / e1;
-		}
-		cc[m] = acc;
-		for (size_t k = k0; k < m; k++) {
-			double q = c[k] / e1, zk;
-			size_t w0 = k > k0 + W ? k - W : k0, w1 = k > k0 + G ? k - G : k0;
-
-			if (q <= QC_LPC_RATIO || w1 <= w0 || w1 - w0 < W_min)
-				continue;
-			zk = c[k] / sqrt((cc[w1] - cc[w0]) / (double)(w1 - w0) + 1e-300);
-			if (zk > bz) {
-				bz = zk;
-				best = k;
-			}
-		}
-#undef ENERGY
-		if (bz < 0) {
-			*z = 0;
-			return bq;
-		}
-		*z = bz;
-		return c[best] / e1;
-	}
+	sp = (struct spike){
+		.e = e, .c = c, .cum = cum, .cc = cum + n + 1, .L = L, .k1 = k1, .from = k1 + guard,
+		.m = n - L + 1 - (k1 + guard), .e1 = e1, .fs = fs,
+	};
+	return second_spike(&sp, z);
 }

@@ -5,7 +5,7 @@
  * and reset after each use; SQLite's codes become negative errnos in
  * store_fail, the one place that reads sqlite3_errmsg.
  */
-#include "store.h"
+#include "store_int.h"
 #include "log.h"
 #include "schema.h"
 
@@ -20,13 +20,6 @@
 
 #define STORE_APP_ID 0x494d5044	/* 'IMPD' */
 
-
-enum {
-	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
-	Q_PRED_INS, Q_REC_INS, Q_GAP_INS, Q_GAP_CNT,
-	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
-	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
-};
 
 static const char *const sql[Q_COUNT] = {
 	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
@@ -80,15 +73,7 @@ static const char *const sql[Q_COUNT] = {
 		       " ORDER BY direction DESC, frequency_hz",
 };
 
-struct store {
-	sqlite3 *db;
-	char path[1024];
-	enum store_mode mode;
-	bool in_run;
-	sqlite3_stmt *q[Q_COUNT];
-};
-
-static int store_fail(struct store *st, int rc, const char *what)
+int store_int_fail(struct store *st, int rc, const char *what)
 {
 	log_err("%s: %s: %s", st->path, what, sqlite3_errmsg(st->db));
 	switch (rc & 0xff) {
@@ -117,7 +102,7 @@ static int exec(struct store *st, const char *s)
 {
 	int rc = sqlite3_exec(st->db, s, NULL, NULL, NULL);
 
-	return rc == SQLITE_OK ? 0 : store_fail(st, rc, s);
+	return rc == SQLITE_OK ? 0 : store_int_fail(st, rc, s);
 }
 
 static int pragma_int(struct store *st, const char *pragma, int *out)
@@ -126,10 +111,10 @@ static int pragma_int(struct store *st, const char *pragma, int *out)
 	int rc = sqlite3_prepare_v2(st->db, pragma, -1, &q, NULL);
 
 	if (rc != SQLITE_OK)
-		return store_fail(st, rc, "cannot read the database header");
+		return store_int_fail(st, rc, "cannot read the database header");
 	rc = sqlite3_step(q);
 	if (rc != SQLITE_ROW) {
-		rc = store_fail(st, rc, "cannot read the database header");
+		rc = store_int_fail(st, rc, "cannot read the database header");
 		sqlite3_finalize(q);
 		return rc;
 	}
@@ -207,7 +192,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	flags = mode == STORE_RO ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
 	rc = sqlite3_open_v2(path, &st->db, flags, NULL);
 	if (rc != SQLITE_OK) {
-		rc = st->db ? store_fail(st, rc, "cannot open database") : -ENOMEM;
+		rc = st->db ? store_int_fail(st, rc, "cannot open database") : -ENOMEM;
 		goto fail;
 	}
 	sqlite3_busy_timeout(st->db, 5000);
@@ -229,7 +214,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 			continue;
 		rc = sqlite3_prepare_v3(st->db, sql[i], -1, SQLITE_PREPARE_PERSISTENT, &st->q[i], NULL);
 		if (rc != SQLITE_OK) {
-			rc = store_fail(st, rc, "cannot prepare statement");
+			rc = store_int_fail(st, rc, "cannot prepare statement");
 			goto fail;
 		}
 	}
@@ -259,7 +244,7 @@ static int step_done(struct store *st, sqlite3_stmt *q, const char *what)
 
 	sqlite3_reset(q);
 	sqlite3_clear_bindings(q);
-	return rc == SQLITE_DONE ? 0 : store_fail(st, rc, what);
+	return rc == SQLITE_DONE ? 0 : store_int_fail(st, rc, what);
 }
 
 static void bind_real_or_null(sqlite3_stmt *q, int i, double v)
@@ -393,7 +378,7 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 		rc = sqlite3_step(q);
 		sqlite3_reset(q);	/* every column is bound again on the next line */
 		if (rc != SQLITE_DONE)
-			return store_fail(st, rc, "cannot store a spectrum");
+			return store_int_fail(st, rc, "cannot store a spectrum");
 	}
 	sqlite3_clear_bindings(q);
 	return 0;
@@ -477,281 +462,3 @@ void store_abort_run(struct store *st)
 	st->in_run = false;
 }
 
-/* ---- reading ---------------------------------------------------------- */
-
-static void text_col(sqlite3_stmt *q, int i, char *dst, size_t len)
-{
-	const unsigned char *t = sqlite3_column_text(q, i);
-
-	snprintf(dst, len, "%s", t ? (const char *)t : "");
-}
-
-static double real_col(sqlite3_stmt *q, int i)
-{
-	return sqlite3_column_type(q, i) == SQLITE_NULL ? NAN : sqlite3_column_double(q, i);
-}
-
-static void read_run(sqlite3_stmt *q, struct store_run *r)
-{
-	memset(r, 0, sizeof(*r));
-	r->id = sqlite3_column_int64(q, 0);
-	r->parent_id = sqlite3_column_int64(q, 1);
-	text_col(q, 2, r->wheel, sizeof(r->wheel));
-	text_col(q, 3, r->started_at, sizeof(r->started_at));
-	text_col(q, 4, r->source, sizeof(r->source));
-	text_col(q, 5, r->source_sha256, sizeof(r->source_sha256));
-	r->sample_rate = sqlite3_column_double(q, 6);
-	r->block = sqlite3_column_int64(q, 7);
-	r->frames = sqlite3_column_int64(q, 8);
-	text_col(q, 9, r->window, sizeof(r->window));
-	r->exp_decay = sqlite3_column_double(q, 10);
-	r->force_window = sqlite3_column_double(q, 11);
-	r->averages_target = sqlite3_column_int64(q, 12);
-	r->accepted = sqlite3_column_int64(q, 13);
-	r->rejected = sqlite3_column_int64(q, 14);
-	text_col(q, 15, r->program_version, sizeof(r->program_version));
-	text_col(q, 16, r->operator_, sizeof(r->operator_));
-	text_col(q, 17, r->notes, sizeof(r->notes));
-	text_col(q, 18, r->recording, sizeof(r->recording));
-}
-
-/* Finish a read loop: reset, and map the last step code. */
-static int read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)
-{
-	sqlite3_reset(q);
-	sqlite3_clear_bindings(q);
-	if (stop)
-		return stop;
-	return rc == SQLITE_DONE ? 0 : store_fail(st, rc, "cannot read");
-}
-
-int store_foreach_run(struct store *st, const struct store_filter *f, store_run_cb cb, void *ctx)
-{
-	sqlite3_stmt *q = st->q[Q_RUN_ALL];
-	struct store_run r;
-	int rc, stop = 0;
-
-	if (f && f->wheel)
-		sqlite3_bind_text(q, 1, f->wheel, -1, SQLITE_STATIC);
-	if (f && f->since)
-		sqlite3_bind_text(q, 2, f->since, -1, SQLITE_STATIC);
-	if (f && f->until)
-		sqlite3_bind_text(q, 3, f->until, -1, SQLITE_STATIC);
-	if (f && f->source)
-		sqlite3_bind_text(q, 4, f->source, -1, SQLITE_STATIC);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		read_run(q, &r);
-		stop = cb(ctx, &r);
-	}
-	return read_end(st, q, rc, stop);
-}
-
-int store_get_run(struct store *st, int64_t id, struct store_run *r)
-{
-	sqlite3_stmt *q = st->q[Q_RUN_ONE];
-	int rc;
-
-	sqlite3_bind_int64(q, 1, id);
-	rc = sqlite3_step(q);
-	if (rc == SQLITE_ROW) {
-		read_run(q, r);
-		return read_end(st, q, SQLITE_DONE, 0);
-	}
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
-}
-
-int store_get_config(struct store *st, int64_t id, char *buf, size_t len)
-{
-	sqlite3_stmt *q = st->q[Q_RUN_CFG];
-	int rc;
-
-	sqlite3_bind_int64(q, 1, id);
-	rc = sqlite3_step(q);
-	if (rc == SQLITE_ROW) {
-		text_col(q, 0, buf, len);
-		return read_end(st, q, SQLITE_DONE, 0);
-	}
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
-}
-
-int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max)
-{
-	sqlite3_stmt *q = st->q[Q_CHAN_SEL];
-	size_t n = 0;
-	int rc;
-
-	sqlite3_bind_int64(q, 1, run);
-	while ((rc = sqlite3_step(q)) == SQLITE_ROW && n < max) {
-		struct store_channel *c = &out[n++];
-
-		c->position = sqlite3_column_int(q, 0);
-		text_col(q, 1, c->name, sizeof(c->name));
-		c->file_index = sqlite3_column_int(q, 2);
-		c->force = sqlite3_column_int(q, 3) != 0;
-		c->sensitivity = sqlite3_column_double(q, 4);
-		c->noise_floor = real_col(q, 5);
-	}
-	if (rc == SQLITE_ROW)
-		rc = SQLITE_DONE;
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : (int)n;
-}
-
-int store_get_gap_count(struct store *st, int64_t run)
-{
-	sqlite3_stmt *q = st->q[Q_GAP_CNT];
-	int rc, n = 0;
-
-	sqlite3_bind_int64(q, 1, run);
-	if ((rc = sqlite3_step(q)) == SQLITE_ROW) {
-		n = sqlite3_column_int(q, 0);
-		rc = SQLITE_DONE;
-	}
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : n;
-}
-
-int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
-{
-	sqlite3_stmt *q = st->q[Q_HIT_SEL];
-	int rc, stop = 0;
-	char reason[32], overrode[32];
-
-	sqlite3_bind_int64(q, 1, run);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		struct store_hit h = { 0 };
-
-		h.index = sqlite3_column_int(q, 0);
-		h.sample_index = sqlite3_column_int64(q, 1);
-		h.time_s = sqlite3_column_double(q, 2);
-		h.accepted = sqlite3_column_int(q, 3) != 0;
-		text_col(q, 4, reason, sizeof(reason));
-		h.reason = sqlite3_column_type(q, 4) == SQLITE_NULL ? NULL : reason;
-		h.double_hit_ratio = real_col(q, 5);
-		text_col(q, 6, overrode, sizeof(overrode));
-		h.overrode = sqlite3_column_type(q, 6) == SQLITE_NULL ? NULL : overrode;
-		stop = cb(ctx, &h);
-	}
-	return read_end(st, q, rc, stop);
-}
-
-int store_foreach_peak(struct store *st, int64_t run, const char *channel, store_peak_cb cb,
-		       void *ctx)
-{
-	sqlite3_stmt *q = st->q[channel ? Q_PEAK_SEL_CH : Q_PEAK_SEL];
-	int rc, stop = 0;
-	char name[64];
-
-	sqlite3_bind_int64(q, 1, run);
-	if (channel)
-		sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		struct store_peak p;
-
-		text_col(q, 0, name, sizeof(name));
-		p.channel = name;
-		p.antiresonance = sqlite3_column_int(q, 1) != 0;
-		p.frequency_hz = sqlite3_column_double(q, 2);
-		p.level_db = sqlite3_column_double(q, 3);
-		p.damping_ratio = real_col(q, 4);
-		p.coherence = real_col(q, 5);
-		p.prominence_db = sqlite3_column_double(q, 6);
-		stop = cb(ctx, &p);
-	}
-	return read_end(st, q, rc, stop);
-}
-
-int store_foreach_line(struct store *st, int64_t run, const char *channel, const char *quantity,
-		       double flo, double fhi, store_line_cb cb, void *ctx)
-{
-	sqlite3_stmt *q = st->q[Q_LINE_SEL];
-	int rc, stop = 0;
-
-	sqlite3_bind_int64(q, 1, run);
-	sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
-	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
-	sqlite3_bind_double(q, 4, flo);
-	sqlite3_bind_double(q, 5, fhi);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW)
-		stop = cb(ctx, sqlite3_column_double(q, 0), sqlite3_column_double(q, 1),
-			  real_col(q, 2), real_col(q, 3));
-	return read_end(st, q, rc, stop);
-}
-
-int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx)
-{
-	sqlite3_stmt *q = st->q[Q_PRED_SEL];
-	int rc, stop = 0;
-
-	sqlite3_bind_int64(q, 1, run);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		struct store_prediction p = {
-			.axial = sqlite3_column_int(q, 0) != 0, .n = sqlite3_column_int(q, 1),
-			.hub = sqlite3_column_int(q, 2) != 0, .torsion = sqlite3_column_int(q, 3) != 0,
-			.frequency_hz = sqlite3_column_double(q, 4),
-		};
-
-		stop = cb(ctx, &p);
-	}
-	return read_end(st, q, rc, stop);
-}
-
-int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx)
-{
-	sqlite3_stmt *q = st->q[Q_SPEC_SEL];
-	int rc, stop = 0;
-	char ch[64], qty[64], unit[32];
-
-	sqlite3_bind_int64(q, 1, run);
-	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		text_col(q, 0, ch, sizeof(ch));
-		text_col(q, 1, qty, sizeof(qty));
-		text_col(q, 2, unit, sizeof(unit));
-		stop = cb(ctx, ch, qty, unit, sqlite3_column_double(q, 3));
-	}
-	return read_end(st, q, rc, stop);
-}
-
-int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity)
-{
-	sqlite3_stmt *q = st->q[Q_LINE_HAS];
-	int rc;
-
-	sqlite3_bind_int64(q, 1, run);
-	sqlite3_bind_text(q, 2, channel, -1, SQLITE_STATIC);
-	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
-	rc = sqlite3_step(q);
-	if (rc == SQLITE_ROW)
-		return read_end(st, q, SQLITE_DONE, 0) < 0 ? -EIO : 1;
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : 0;
-}
-
-int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
-		     float *samples, size_t n)
-{
-	sqlite3_stmt *q = st->q[Q_REC_SEL];
-	int rc;
-
-	sqlite3_bind_int64(q, 1, run);
-	sqlite3_bind_int(q, 2, hit);
-	sqlite3_bind_int(q, 3, position);
-	rc = sqlite3_step(q);
-	if (rc == SQLITE_ROW) {
-		size_t len = (size_t)sqlite3_column_bytes(q, 1);
-
-		if (len != n * sizeof(float)) {
-			read_end(st, q, SQLITE_DONE, 0);
-			log_err("%s: run %lld hit %d: a record of %zu bytes, not %zu", st->path,
-				(long long)run, hit, len, n * sizeof(float));
-			return -EPROTO;
-		}
-		*start_frame = sqlite3_column_int64(q, 0);
-		memcpy(samples, sqlite3_column_blob(q, 1), len);
-		return read_end(st, q, SQLITE_DONE, 0);
-	}
-	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
-}

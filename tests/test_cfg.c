@@ -7,6 +7,7 @@
 #include "cfg.h"
 
 #include <errno.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -74,6 +75,53 @@ static void test_shipped_file_is_the_default(void **s)
 	assert_true(cfg_format(&a, ta, sizeof(ta)) > 0);
 	assert_true(cfg_format(&b, tb, sizeof(tb)) > 0);
 	assert_string_equal(ta, tb);
+}
+
+/*
+ * Every key of the key table is in the shipped file, in its section: set
+ * ("key = value") or, for a key whose default is empty, shown commented
+ * ("#key = example"). Read as text, line by line, independently of cfg.
+ */
+static void test_shipped_file_lists_every_key(void **s)
+{
+	char path[512], *text, sec[64] = "";
+	const char *ksec, *kname;
+	size_t nkeys = 0, found = 0;
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/../config/impactd.conf", FIXTURE_DIR);
+	assert_non_null(text = h_slurp(path));
+	for (size_t i = 0; cfg_key(i, &ksec, &kname) == 0; i++, nkeys++) {
+		bool here = false;
+
+		sec[0] = '\0';
+		for (char *line = text; *line;) {
+			char *end = strchr(line, '\n'), *p = line, key[64];
+			size_t n;
+
+			if (end)
+				*end = '\0';
+			if (*p == '[')
+				sscanf(p, "[%63[^]]", sec);
+			if (*p == '#')
+				p++;
+			n = strcspn(p, " =");
+			if (n < sizeof(key) && strcmp(sec, ksec) == 0 && strstr(p + n, "=") == p + n + strspn(p + n, " ")) {
+				memcpy(key, p, n);
+				key[n] = '\0';
+				here |= strcmp(key, kname) == 0;
+			}
+			if (end)
+				*end = '\n';
+			line = end ? end + 1 : line + strlen(line);
+		}
+		if (!here)
+			fail_msg("config/impactd.conf lacks [%s] %s", ksec, kname);
+		found++;
+	}
+	assert_true(nkeys > 30);	/* the table is the one cfg parses with */
+	assert_int_equal(found, nkeys);
+	free(text);
 }
 
 static void test_force_channel_is_default_trigger(void **s)
@@ -185,6 +233,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_defaults),
 		cmocka_unit_test(test_shipped_file_is_the_default),
+		cmocka_unit_test(test_shipped_file_lists_every_key),
 		cmocka_unit_test(test_force_channel_is_default_trigger),
 		cmocka_unit_test(test_errors_name_file_line_key),
 		cmocka_unit_test(test_missing_file),

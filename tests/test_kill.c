@@ -1,17 +1,21 @@
 /*
  * test_kill.c - SIGKILL while a run is being written leaves no partial run.
  *
- * impactd opens the database only once the stream is processed, so a WAL
- * file left behind by a killed process means it died inside the run's
- * transaction. The test kills at delays spread over the whole run until it
- * has seen several such deaths, and after every kill checks that the
- * database passes integrity_check and that every run in it is complete.
+ * impactd opens the database only once the stream is processed, and
+ * writes the run in one transaction: its WAL file grows while the run is
+ * written. The test anchors each kill to that growth, not to a clock (a
+ * loaded machine stretches every delay): it watches the WAL of the running
+ * process and kills it once the WAL has reached a fraction of the size a
+ * whole run gives it, fractions spread over the write. After every kill it
+ * checks that the database passes integrity_check and that every run in it
+ * is complete; a kill before COMMIT must leave no run behind.
  */
 #include "harness.h"
 
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
+#include <stdbool.h>
 #include <spawn.h>
 #include <sqlite3.h>
 #include <stdio.h>
@@ -23,14 +27,6 @@
 #include <unistd.h>
 
 extern char **environ;
-
-static double now(void)
-{
-	struct timespec t;
-
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
 
 static pid_t start(char *const argv[])
 {
@@ -95,6 +91,45 @@ static long check_consistent(const char *path, long bins)
 	return runs;
 }
 
+/* The size of path, 0 when absent. */
+static off_t size_of(const char *path)
+{
+	struct stat sb;
+
+	return stat(path, &sb) == 0 ? sb.st_size : 0;
+}
+
+/*
+ * Run argv and watch wal: kill the process once the WAL reaches `at`
+ * bytes (at <= 0: let it finish). Returns the largest WAL size seen; *ok:
+ * the process exited 0.
+ */
+static off_t watch_wal(char *const argv[], const char *wal, off_t at, bool *ok)
+{
+	struct timespec nap = { 0, 100000 };	/* 0.1 ms */
+	off_t max = 0;
+	pid_t pid = start(argv);
+	int st = 0;
+
+	for (;;) {
+		off_t n = size_of(wal);
+		pid_t w;
+
+		max = n > max ? n : max;
+		if (at > 0 && n >= at) {
+			kill(pid, SIGKILL);
+			while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
+				;
+			break;
+		}
+		if ((w = waitpid(pid, &st, WNOHANG)) == pid)
+			break;
+		nanosleep(&nap, NULL);
+	}
+	*ok = WIFEXITED(st) && WEXITSTATUS(st) == 0;
+	return max;
+}
+
 static void test_sigkill_leaves_no_partial_run(void **s)
 {
 	const char *dir = h_tmpdir();
@@ -102,9 +137,9 @@ static void test_sigkill_leaves_no_partial_run(void **s)
 	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
 	const long bins = 65536 / 2 + 1;	/* block of the fixture's configuration */
 	long runs = 0, completed;
-	int mid_write = 0, attempts = 0, inside;
-	double t0, full;
-	struct stat sb;
+	int mid_write = 0, attempts = 0;
+	off_t full;
+	bool ok;
 
 	(void)s;
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
@@ -113,40 +148,32 @@ static void test_sigkill_leaves_no_partial_run(void **s)
 	snprintf(db, sizeof(db), "%s/kill.db", dir);
 	snprintf(wal, sizeof(wal), "%s-wal", db);
 
-	/* one complete run first, timed */
-	t0 = now();
-	assert_int_equal(h_run(argv, NULL, NULL), 0);
-	full = now() - t0;
-	completed = 1;
-	assert_int_equal(check_consistent(db, bins), 1);
+	/* two complete runs first: how large the WAL of a run into this database grows */
+	watch_wal(argv, wal, 0, &ok);
+	assert_true(ok);
+	full = watch_wal(argv, wal, 0, &ok);
+	assert_true(ok);
+	assert_true(full > 0);
+	completed = 2;
+	assert_int_equal(check_consistent(db, bins), 2);
 
-	while (mid_write < 3 && attempts < 80) {
-		/* delays over the second half of the run, where the writing is */
-		double frac = 0.45 + 0.6 * ((attempts * 7) % 20) / 20.0;
-		struct timespec d = { 0, 0 };
-		pid_t pid;
-		int st;
+	while (mid_write < 5 && attempts < 40) {
+		/* kill points spread over the write: 2 % to 92 % of a whole run's WAL */
+		double frac = 0.02 + 0.9 * ((attempts * 7) % 20) / 20.0;
+		off_t at = (off_t)(frac * (double)full);
 
-		d.tv_sec = (time_t)(frac * full);
-		d.tv_nsec = (long)((frac * full - (double)d.tv_sec) * 1e9);
-		pid = start(argv);
-		nanosleep(&d, NULL);
-		kill(pid, SIGKILL);
-		while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
-			;
+		watch_wal(argv, wal, at > 0 ? at : 1, &ok);
 		attempts++;
-		inside = !(WIFEXITED(st) && WEXITSTATUS(st) == 0) && stat(wal, &sb) == 0 &&
-			 sb.st_size > 0;
 		runs = check_consistent(db, bins);
 		/* a kill after COMMIT leaves a complete run; before it, none */
 		assert_true(runs == completed || runs == completed + 1);
-		if (inside && runs == completed)
+		if (!ok && runs == completed)
 			mid_write++;	/* died inside the run's transaction */
 		completed = runs;
 	}
-	printf("    %d kills, %d inside the run's transaction, %ld runs complete\n", attempts,
-	       mid_write, runs);
-	assert_true(mid_write >= 1);
+	printf("    %d kills, %d inside the run's transaction, %ld runs complete (WAL of a run: %lld bytes)\n",
+	       attempts, mid_write, runs, (long long)full);
+	assert_true(mid_write >= 5);
 	h_rmdir(dir);
 }
 

@@ -1,0 +1,39 @@
+/*
+ * store_int.h - what the two files of the store share, and nothing else
+ * includes (SQLite's own sqliteInt.h pattern): the store object, its
+ * prepared statements, and the one translation of SQLite's codes.
+ *
+ * store.c opens, migrates and writes; store_read.c reads. Both export
+ * only what include/store.h declares.
+ */
+#ifndef IMPACTD_STORE_INT_H
+#define IMPACTD_STORE_INT_H
+
+#include "store.h"
+
+#include <sqlite3.h>
+#include <stdbool.h>
+
+/* Every statement the store prepares, once, in store_open. */
+enum {
+	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
+	Q_PRED_INS, Q_REC_INS, Q_GAP_INS, Q_GAP_CNT,
+	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
+	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
+};
+
+struct store {
+	sqlite3 *db;
+	char path[1024];
+	enum store_mode mode;
+	bool in_run;
+	sqlite3_stmt *q[Q_COUNT];
+};
+
+/*
+ * Log SQLite's message for what failed (naming the file) and return
+ * SQLite's code rc as a negative errno.
+ */
+int store_int_fail(struct store *st, int rc, const char *what);
+
+#endif
