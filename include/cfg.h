@@ -109,6 +109,18 @@ int cfg_defaults(struct cfg *c);
 int cfg_load(struct cfg *c, const char *path);
 
 /*
+ * The file at path (the embedded defaults when path is NULL), then each of
+ * sets [nsets] on top (cfg_set). Returns 0 or a negative errno (logged).
+ */
+int cfg_build(struct cfg *c, const char *path, const char *const *sets, size_t nsets);
+
+/*
+ * A path from the command line (--db, --socket, --replay) into the field
+ * dst [size: len] of a configuration. 0, or -EINVAL (logged) when longer.
+ */
+int cfg_put_path(char *dst, size_t len, const char *path);
+
+/*
  * The same from INI text (a stored snapshot); origin names it in messages.
  * Returns 0, -EINVAL (logged) or -ENOMEM.
  */

@@ -13,6 +13,10 @@
  * is made at open, writes never wait (a client that does not read its
  * replies is dropped), and a line over CTL_MAX_LINE is answered with an
  * error and skipped up to its newline.
+ *
+ * Threads: every call, the handler and the broadcast, on the daemon's loop
+ * thread only; nothing here is safe from another thread or a signal
+ * handler.
  */
 #ifndef IMPACTD_CTLSOCK_H
 #define IMPACTD_CTLSOCK_H

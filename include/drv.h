@@ -19,6 +19,11 @@
  * A live backend also keeps the raw counts of the frames it last returned
  * (drv_get_raw), with their conversion to volts (drv_get_scale), so a
  * session can be recorded exactly as the device delivered it.
+ *
+ * Threads: drv_open, drv_close and drv_get_* from the thread that owns the
+ * run; drv_start and drv_read from the acquisition thread only; drv_stop
+ * from any thread, while read blocks (it cancels a blocked read: iio's
+ * buffer cancel is thread-safe, not signal-safe, so never from a handler).
  */
 #ifndef IMPACTD_DRV_H
 #define IMPACTD_DRV_H

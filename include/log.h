@@ -8,6 +8,9 @@
  *
  * Invariant: a message is written with a single write(2), so lines from the
  * acquisition and processing threads never interleave.
+ *
+ * Threads: any thread may log; a signal handler may not (it only sets a
+ * flag).
  */
 #ifndef IMPACTD_LOG_H
 #define IMPACTD_LOG_H

@@ -17,6 +17,9 @@
  *
  * Invariant: nothing is allocated after rec_open; a recording that is not
  * finished by rec_close(.., true) is removed, never left half written.
+ *
+ * Threads: one thread at a time; a session opens and closes a recording
+ * on its run's thread and writes it from the processing thread.
  */
 #ifndef IMPACTD_REC_H
 #define IMPACTD_REC_H

@@ -10,6 +10,10 @@
  * Invariant: a run is visible to readers only after store_commit_run; an
  * error, store_abort_run or a crash at any point leaves the database as it
  * was before store_begin_run (WAL journal, one transaction per run).
+ *
+ * Threads: a struct store belongs to the thread that opened it (its
+ * prepared statements are not shared); two threads, or two processes,
+ * each open their own, and SQLite's locking keeps them apart.
  */
 #ifndef IMPACTD_STORE_H
 #define IMPACTD_STORE_H
@@ -162,9 +166,9 @@ struct store_filter {
  * all). Returns 0, the callback's non-zero value, or <0.
  */
 int store_foreach_run(struct store *st, const struct store_filter *f, store_run_cb cb, void *ctx);
-/* One run; -ENOENT if there is none with that id. r->config is NULL. */
+/* One run; -ENOENT (logged: "no run N in the database") if there is none. r->config is NULL. */
 int store_get_run(struct store *st, int64_t id, struct store_run *r);
-/* The run's configuration snapshot: copied into buf [size: len]. */
+/* The run's configuration snapshot: copied into buf [size: len]; -ENOENT (logged) without the run. */
 int store_get_config(struct store *st, int64_t id, char *buf, size_t len);
 /* Channels of a run, in order; returns the count (<= max) or <0. */
 int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max);

@@ -495,6 +495,25 @@ int cfg_load(struct cfg *c, const char *path)
 	return rc;
 }
 
+int cfg_build(struct cfg *c, const char *path, const char *const *sets, size_t nsets)
+{
+	int rc = path ? cfg_load(c, path) : cfg_defaults(c);
+
+	for (size_t i = 0; rc == 0 && i < nsets; i++)
+		rc = cfg_set(c, sets[i]);
+	return rc;
+}
+
+int cfg_put_path(char *dst, size_t len, const char *path)
+{
+	if (strlen(path) >= len) {
+		log_err("%s: path too long", path);
+		return -EINVAL;
+	}
+	memcpy(dst, path, strlen(path) + 1);
+	return 0;
+}
+
 int cfg_load_text(struct cfg *c, const char *text, const char *origin)
 {
 	FILE *fp = fmemopen((void *)text, strlen(text), "r");

@@ -386,8 +386,6 @@ static int reprocess(const char *db, int64_t run, char *const *sets, size_t nset
 	if (store_open(&st, db, STORE_RW) < 0)
 		return 1;
 	rc = store_get_config(st, run, text, sizeof(text));
-	if (rc == -ENOENT)
-		log_err("no run %lld in the database", (long long)run);
 	if (rc < 0 || cfg_load_text(&parent_cfg, text, "the run's configuration") < 0) {
 		store_close(st);
 		return 1;

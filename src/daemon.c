@@ -66,28 +66,15 @@ struct daemon {
 	int64_t last_run;	/* the last stored session's run id, 0 = none */
 };
 
-/* A command-line path over a configured one; -EINVAL (logged) when too long. */
-static int override_path(char *dst, size_t len, const char *path)
-{
-	if (strlen(path) >= len) {
-		log_err("%s: path too long", path);
-		return -EINVAL;
-	}
-	memcpy(dst, path, strlen(path) + 1);
-	return 0;
-}
-
 /* Load o->config (or the defaults) and the overrides into c. 0 or -EINVAL (logged). */
 static int load(const struct daemon_opts *o, struct cfg *c)
 {
-	int rc = o->config ? cfg_load(c, o->config) : cfg_defaults(c);
+	int rc = cfg_build(c, o->config, o->sets, o->nsets);
 
-	for (size_t i = 0; rc == 0 && i < o->nsets; i++)
-		rc = cfg_set(c, o->sets[i]);
 	if (rc == 0 && o->db)
-		rc = override_path(c->store.db, sizeof(c->store.db), o->db);
+		rc = cfg_put_path(c->store.db, sizeof(c->store.db), o->db);
 	if (rc == 0 && o->socket)
-		rc = override_path(c->daemon.socket, sizeof(c->daemon.socket), o->socket);
+		rc = cfg_put_path(c->daemon.socket, sizeof(c->daemon.socket), o->socket);
 	return rc < 0 ? -EINVAL : 0;
 }
 

@@ -13,6 +13,7 @@
  *   -1
  */
 #include "export.h"
+#include "vec.h"
 #include "cfg.h"
 #include "json.h"
 #include "log.h"
@@ -57,25 +58,10 @@ struct exp_ctx {
 static int take_line(void *arg, double f, double mag, double ph, double coh)
 {
 	struct series *s = arg;
+	double **const cols[] = { &s->f, &s->mag, &s->ph, &s->coh };
 
-	if (s->n == s->cap) {
-		size_t cap = s->cap ? 2 * s->cap : 8192;
-		double *nf = realloc(s->f, cap * sizeof(double)), *nm, *np, *nc;
-
-		if (nf == NULL)
-			return -ENOMEM;
-		s->f = nf;
-		if ((nm = realloc(s->mag, cap * sizeof(double))) == NULL)
-			return -ENOMEM;
-		s->mag = nm;
-		if ((np = realloc(s->ph, cap * sizeof(double))) == NULL)
-			return -ENOMEM;
-		s->ph = np;
-		if ((nc = realloc(s->coh, cap * sizeof(double))) == NULL)
-			return -ENOMEM;
-		s->coh = nc;
-		s->cap = cap;
-	}
+	if (vec_grow_columns(cols, 4, &s->cap, s->n, 8192) < 0)
+		return -ENOMEM;
 	s->f[s->n] = f;
 	s->mag[s->n] = mag;
 	s->ph[s->n] = ph;
@@ -297,15 +283,8 @@ static int take_header(void *arg, const char *channel, const char *quantity, con
 	struct headers *h = arg;
 	struct header *e;
 
-	if (h->n == h->cap) {
-		size_t cap = h->cap ? 2 * h->cap : 64;
-		void *n = realloc(h->h, cap * sizeof(*h->h));
-
-		if (n == NULL)
-			return -ENOMEM;
-		h->h = n;
-		h->cap = cap;
-	}
+	if (vec_grow(&h->h, &h->cap, h->n, sizeof(*h->h), 64) < 0)
+		return -ENOMEM;
 	e = &h->h[h->n++];
 	snprintf(e->channel, sizeof(e->channel), "%s", channel);
 	snprintf(e->quantity, sizeof(e->quantity), "%s", quantity);
@@ -379,11 +358,8 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 	c.st = st;
 	c.run = run;
 	c.fmt = fmt;
-	if ((rc = store_get_run(st, run, &c.r)) < 0) {
-		if (rc == -ENOENT)
-			log_err("no run %lld in the database", (long long)run);
+	if ((rc = store_get_run(st, run, &c.r)) < 0)
 		return rc;
-	}
 	if ((c.nch = store_get_channels(st, run, c.ch, CFG_MAX_CHANNELS)) < 0)
 		return c.nch;
 	if ((rc = store_foreach_spectrum(st, run, take_header, &h)) < 0)

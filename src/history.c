@@ -2,6 +2,7 @@
  * history.c - runs against runs (see history.h).
  */
 #include "history.h"
+#include "vec.h"
 #include "json.h"
 #include "log.h"
 #include "match.h"
@@ -42,15 +43,6 @@ static int load_peaks(struct store *st, int64_t run, const char *channel, struct
 	s->channel = channel;
 	s->n = 0;
 	return store_foreach_peak(st, run, channel, take_peak, s);
-}
-
-static int need_run(struct store *st, int64_t id, struct store_run *r)
-{
-	int rc = store_get_run(st, id, r);
-
-	if (rc == -ENOENT)
-		log_err("no run %lld in the database", (long long)id);
-	return rc;
 }
 
 /* ---- diff --------------------------------------------------------------- */
@@ -103,7 +95,7 @@ int history_diff(struct store *st, int64_t a, int64_t b, double tol, enum report
 	struct report_rows r;
 	int rc, na, nb;
 
-	if ((rc = need_run(st, a, &ra)) < 0 || (rc = need_run(st, b, &rb)) < 0)
+	if ((rc = store_get_run(st, a, &ra)) < 0 || (rc = store_get_run(st, b, &rb)) < 0)
 		return rc;
 	if ((na = store_get_channels(st, a, ca, CFG_MAX_CHANNELS)) < 0 ||
 	    (nb = store_get_channels(st, b, cb, CFG_MAX_CHANNELS)) < 0)
@@ -142,15 +134,8 @@ static int take_run(void *arg, const struct store_run *r)
 {
 	struct runlist *l = arg;
 
-	if (l->n == l->cap) {
-		size_t cap = l->cap ? 2 * l->cap : 256;
-		void *n = realloc(l->r, cap * sizeof(*l->r));
-
-		if (n == NULL)
-			return -ENOMEM;
-		l->r = n;
-		l->cap = cap;
-	}
+	if (vec_grow(&l->r, &l->cap, l->n, sizeof(*l->r), 256) < 0)
+		return -ENOMEM;
 	l->r[l->n].id = r->id;
 	snprintf(l->r[l->n++].started, sizeof(l->r[0].started), "%s", r->started_at);
 	return 0;

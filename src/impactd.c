@@ -124,29 +124,14 @@ static int parse(int argc, char **argv, struct args *a)
 	return -1;
 }
 
-/* A path from the command line into dst [size: len]; -1 (logged) when too long. */
-static int put_path(char *dst, size_t len, const char *path)
-{
-	if (strlen(path) >= len) {
-		log_err("%s: path too long", path);
-		return -1;
-	}
-	memcpy(dst, path, strlen(path) + 1);
-	return 0;
-}
-
 /* 2. the replay's configuration: the file or the defaults, the --set, the paths. 0 or -1. */
 static int configure(const struct args *a, struct cfg *c)
 {
-	int rc = a->config ? cfg_load(c, a->config) : cfg_defaults(c);
-
-	for (size_t i = 0; rc == 0 && i < a->nsets; i++)
-		rc = cfg_set(c, a->sets[i]);
-	if (rc < 0)
+	if (cfg_build(c, a->config, a->sets, a->nsets) < 0)
 		return -1;
 	snprintf(c->acq.driver, sizeof(c->acq.driver), "replay");
-	if (put_path(c->acq.file, sizeof(c->acq.file), a->replay) < 0 ||
-	    (a->db && put_path(c->store.db, sizeof(c->store.db), a->db) < 0))
+	if (cfg_put_path(c->acq.file, sizeof(c->acq.file), a->replay) < 0 ||
+	    (a->db && cfg_put_path(c->store.db, sizeof(c->store.db), a->db) < 0))
 		return -1;
 	return 0;
 }

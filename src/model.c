@@ -415,11 +415,8 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 	struct store_channel ch[CFG_MAX_CHANNELS];
 	int rc, nch, have_cfg;
 
-	if ((rc = store_get_run(st, run, &r)) < 0) {
-		if (rc == -ENOENT)
-			log_err("no run %lld in the database", (long long)run);
+	if ((rc = store_get_run(st, run, &r)) < 0)
 		return rc;
-	}
 	memset(&c, 0, sizeof(c));
 	if ((rc = store_foreach_prediction(st, run, take_pred, &c)) < 0)
 		return rc;

@@ -2,6 +2,7 @@
  * plot.c - a stored spectrum drawn with PLplot (see plot.h).
  */
 #include "plot.h"
+#include "vec.h"
 #include "cfg.h"
 #include "wheel.h"
 #include "log.h"
@@ -27,25 +28,13 @@ struct lines {
 static int take_line(void *arg, double f, double mag, double ph, double coh)
 {
 	struct lines *l = arg;
+	double **const cols[] = { &l->f, &l->db, &l->coh };	/* PLFLT is double */
 
 	(void)ph;
 	if (f < l->flo || f > l->fhi || !(mag > 0))
 		return 0;
-	if (l->n == l->cap) {
-		size_t cap = l->cap ? 2 * l->cap : 8192;
-		PLFLT *a = realloc(l->f, cap * sizeof(PLFLT)), *b, *c;
-
-		if (a == NULL)
-			return -ENOMEM;
-		l->f = a;
-		if ((b = realloc(l->db, cap * sizeof(PLFLT))) == NULL)
-			return -ENOMEM;
-		l->db = b;
-		if ((c = realloc(l->coh, cap * sizeof(PLFLT))) == NULL)
-			return -ENOMEM;
-		l->coh = c;
-		l->cap = cap;
-	}
+	if (vec_grow_columns(cols, 3, &l->cap, l->n, 8192) < 0)
+		return -ENOMEM;
 	l->f[l->n] = f;
 	l->db[l->n] = 20 * log10(mag);
 	l->coh[l->n++] = coh;
@@ -292,11 +281,8 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 		log_err("%s: the plot's file name must end in .png or .svg", path);
 		return -EINVAL;
 	}
-	if ((rc = store_get_run(st, run, &r)) < 0) {
-		if (rc == -ENOENT)
-			log_err("no run %lld in the database", (long long)run);
+	if ((rc = store_get_run(st, run, &r)) < 0)
 		return rc;
-	}
 	if ((nch = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return nch;
 	if ((found = pick_channel(ch, nch, channel)) < 0) {

@@ -286,15 +286,6 @@ int report_runs(struct store *st, const struct store_filter *f, enum report_fmt 
 	return rc;
 }
 
-static int need_run(struct store *st, int64_t run, struct store_run *r)
-{
-	int rc = store_get_run(st, run, r);
-
-	if (rc == -ENOENT)
-		log_err("no run %lld in the database", (long long)run);
-	return rc;
-}
-
 /* ---- impacts --------------------------------------------------------- */
 
 static const struct report_col hit_cols[] = {
@@ -325,7 +316,7 @@ int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out
 	struct store_run sr;
 	int rc;
 
-	if ((rc = need_run(st, run, &sr)) < 0)
+	if ((rc = store_get_run(st, run, &sr)) < 0)
 		return rc;
 	report_rows_begin(&r, out, fmt, hit_cols, REPORT_N(hit_cols));
 	rc = store_foreach_hit(st, run, hit_row, &r);
@@ -363,7 +354,7 @@ int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 	struct store_run sr;
 	int rc;
 
-	if ((rc = need_run(st, run, &sr)) < 0)
+	if ((rc = store_get_run(st, run, &sr)) < 0)
 		return rc;
 	report_rows_begin(&r, out, fmt, peak_cols, REPORT_N(peak_cols));
 	rc = store_foreach_peak(st, run, NULL, peak_row, &r);
@@ -398,7 +389,7 @@ int report_spectrum(struct store *st, int64_t run, const char *channel, const ch
 	struct store_run sr;
 	int rc, n, found = -1;
 
-	if ((rc = need_run(st, run, &sr)) < 0)
+	if ((rc = store_get_run(st, run, &sr)) < 0)
 		return rc;
 	if ((n = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return n;
@@ -559,7 +550,7 @@ int report_show(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 	struct store_run r;
 	int rc, n;
 
-	if ((rc = need_run(st, run, &r)) < 0)
+	if ((rc = store_get_run(st, run, &r)) < 0)
 		return rc;
 	if ((n = store_get_channels(st, run, ch, CFG_MAX_CHANNELS)) < 0)
 		return n;
@@ -576,7 +567,7 @@ int report_summary(struct store *st, int64_t run, enum report_fmt fmt, FILE *out
 	struct store_run r;
 	int rc;
 
-	if ((rc = need_run(st, run, &r)) < 0)
+	if ((rc = store_get_run(st, run, &r)) < 0)
 		return rc;
 	if (fmt == REPORT_JSON) {
 		struct report_val v[REPORT_N(run_cols)];

@@ -2,6 +2,7 @@
  * reprocess.c - a stored run's records analysed again (see reprocess.h).
  */
 #include "reprocess.h"
+#include "vec.h"
 #include "cfg.h"
 #include "detect.h"
 #include "log.h"
@@ -31,15 +32,8 @@ static int take_parent_hit(void *arg, const struct store_hit *h)
 	struct phits *p = arg;
 	struct phit *q;
 
-	if (p->n == p->cap) {
-		size_t cap = p->cap ? 2 * p->cap : 256;
-		void *n = realloc(p->h, cap * sizeof(*p->h));
-
-		if (n == NULL)
-			return -ENOMEM;
-		p->h = n;
-		p->cap = cap;
-	}
+	if (vec_grow(&p->h, &p->cap, p->n, sizeof(*p->h), 256) < 0)
+		return -ENOMEM;
 	q = &p->h[p->n++];
 	q->index = h->index;
 	q->frame = h->sample_index;
@@ -124,11 +118,8 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 		log_err("reprocess: %s cannot change: the stored records were cut with it", key);
 		return -EINVAL;
 	}
-	if ((rc = store_get_run(st, parent, &pr)) < 0) {
-		if (rc == -ENOENT)
-			log_err("no run %lld in the database", (long long)parent);
+	if ((rc = store_get_run(st, parent, &pr)) < 0)
 		return rc;
-	}
 	verdict_params_init(&vp, c, false);
 	if ((rc = verdict_create(&v, &vp)) < 0 || (rc = run_save_create(&save, c)) < 0)
 		goto out;

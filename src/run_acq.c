@@ -2,6 +2,7 @@
  * run_acq.c - the acquisition side of a run (see run_acq.h).
  */
 #include "run_acq.h"
+#include "vec.h"
 #include "drv.h"
 #include "hash.h"
 #include "log.h"
@@ -219,15 +220,9 @@ static int collect_gaps(struct run_acq *a)
 	unsigned got = atomic_load_explicit(&a->gaps_got, memory_order_relaxed);
 
 	for (; got != pub; got++) {
-		if (a->ngaps == a->cap_gaps) {		/* rare: a gap is an event */
-			size_t cap = a->cap_gaps ? 2 * a->cap_gaps : 64;
-			struct run_acq_gap *g = realloc(a->gaps, cap * sizeof(*g));
-
-			if (g == NULL)
-				return -ENOMEM;
-			a->gaps = g;
-			a->cap_gaps = cap;
-		}
+		/* rare: a gap is an event */
+		if (vec_grow(&a->gaps, &a->cap_gaps, a->ngaps, sizeof(*a->gaps), 64) < 0)
+			return -ENOMEM;
 		a->gaps[a->ngaps++] = a->gapq[got % ACQ_GAPQ];
 		log_warn("stream gap before frame %llu (%s)",
 			 (unsigned long long)a->gaps[a->ngaps - 1].pos, a->gaps[a->ngaps - 1].kind);

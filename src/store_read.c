@@ -80,6 +80,13 @@ int store_foreach_run(struct store *st, const struct store_filter *f, store_run_
 	return read_end(st, q, rc, stop);
 }
 
+/* A run that is not there: said once, here. */
+static int no_run(int64_t id)
+{
+	log_err("no run %lld in the database", (long long)id);
+	return -ENOENT;
+}
+
 int store_get_run(struct store *st, int64_t id, struct store_run *r)
 {
 	sqlite3_stmt *q = st->q[Q_RUN_ONE];
@@ -92,7 +99,7 @@ int store_get_run(struct store *st, int64_t id, struct store_run *r)
 		return read_end(st, q, SQLITE_DONE, 0);
 	}
 	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
+	return rc < 0 ? rc : no_run(id);
 }
 
 int store_get_config(struct store *st, int64_t id, char *buf, size_t len)
@@ -107,7 +114,7 @@ int store_get_config(struct store *st, int64_t id, char *buf, size_t len)
 		return read_end(st, q, SQLITE_DONE, 0);
 	}
 	rc = read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
+	return rc < 0 ? rc : no_run(id);
 }
 
 int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max)

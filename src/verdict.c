@@ -2,6 +2,7 @@
  * verdict.c - each hit's verdict and the averages that follow (see verdict.h).
  */
 #include "verdict.h"
+#include "vec.h"
 #include "detect.h"
 #include "qc.h"
 
@@ -136,14 +137,9 @@ int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kin
 {
 	struct verdict_hit *h;
 
-	if (v->n == v->cap) {		/* rare: doubles a few times per run */
-		struct verdict_hit *n = realloc(v->hits, sizeof(*n) * v->cap * 2);
-
-		if (n == NULL)
-			return -ENOMEM;
-		v->hits = n;
-		v->cap *= 2;
-	}
+	/* rare: doubles a few times per run */
+	if (vec_grow(&v->hits, &v->cap, v->n, sizeof(*v->hits), 1024) < 0)
+		return -ENOMEM;
 	h = &v->hits[v->n++];
 	memset(h, 0, sizeof(*h));
 	h->frame = (int64_t)dh->trigger_frame;
