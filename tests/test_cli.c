@@ -312,6 +312,49 @@ static void test_impactctl_contract(void **state)
 	free(t);
 }
 
+/* impactctl as a table of commands: their own options, their usage, no silent extras. */
+static void test_impactctl_command_table(void **state)
+{
+	struct ctx *c = *state;
+	char out[600], err[600], *t;
+	static const struct {
+		const char *args[6];
+		int status;
+		const char *stream;	/* "out" or "err" */
+		const char *text;
+	} cases[] = {
+		{ { "--db", "@", "runs", "--band", "1:2" }, 2, "err", "--band does not apply to runs" },
+		{ { "--db", "@", "show", "1", "--csv" }, 2, "err", "--csv does not apply to show" },
+		{ { "--db", "@", "plot", "1", "--band=1:2", "-o" }, 2, "err", "does not apply to plot" },
+		{ { "--db", "@", "peaks", "--tolerance", "3" }, 2, "err", "--tolerance does not apply to peaks" },
+		{ { "--db", "@", "spectrum", "1", "--channel" }, 2, "err", "--channel needs a value" },
+		{ { "help", "runs" }, 0, "out", "usage: impactctl runs [--wheel ID]" },
+		{ { "peaks", "--help" }, 0, "out", "usage: impactctl peaks RUN [--json|--csv]" },
+		{ { "help" }, 0, "out", "  reject-last [--json]\n" },
+		{ { "help", "frob" }, 2, "err", "unknown command 'frob'" },
+		{ { "runs" }, 2, "err", "runs: --db FILE is required" },
+		{ { "status" }, 2, "err", "status: --socket PATH is required" },
+	};
+
+	snprintf(out, sizeof(out), "%s/out", c->dir);
+	snprintf(err, sizeof(err), "%s/err", c->dir);
+	for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); i++) {
+		char *argv[8] = { impactctl };
+		int n = 1;
+
+		for (int k = 0; k < 6 && cases[i].args[k]; k++)
+			argv[n++] = strcmp(cases[i].args[k], "@") ? (char *)cases[i].args[k] : c->db;
+		if (h_run(argv, out, err) != cases[i].status)
+			fail_msg("impactctl %s %s: exit status is not %d", argv[1], argv[2] ? argv[2] : "",
+				 cases[i].status);
+		t = h_slurp(strcmp(cases[i].stream, "out") ? err : out);
+		if (strstr(t, cases[i].text) == NULL)
+			fail_msg("impactctl %s %s: '%s' lacks '%s'", argv[1], argv[2] ? argv[2] : "", t,
+				 cases[i].text);
+		free(t);
+	}
+}
+
 static void test_impactctl_errors(void **state)
 {
 	struct ctx *c = *state;
@@ -556,6 +599,7 @@ int main(void)
 		cmocka_unit_test(test_bad_configuration),
 		cmocka_unit_test(test_impactctl_contract),
 		cmocka_unit_test(test_impactctl_errors),
+		cmocka_unit_test(test_impactctl_command_table),
 		cmocka_unit_test(test_averages_target),
 		cmocka_unit_test(test_source_hash),
 		cmocka_unit_test(test_realtime_pacing),
