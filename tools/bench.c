@@ -382,13 +382,14 @@ static pid_t spawn_piped(char *const argv[], const char *err_path, FILE **out)
 static void ctl(const char *b, const char *sock, char *const args[], char *buf, size_t len)
 {
 	char exe[512];
-	char *argv[12] = { exe, "--socket", (char *)sock, "--json" };
+	char *argv[12] = { exe, "--socket", (char *)sock };
 	FILE *f;
 	pid_t pid;
-	int n = 4;
+	int n = 3;
 
-	for (; args[n - 4] && n < 11; n++)
-		argv[n] = args[n - 4];
+	for (; args[n - 3] && n < 10; n++)
+		argv[n] = args[n - 3];
+	argv[n++] = "--json";	/* an option of the command, after it */
 	argv[n] = NULL;
 	snprintf(exe, sizeof(exe), "%s/impactctl", b);
 	pid = spawn_piped(argv, "/dev/null", &f);
