@@ -23,6 +23,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+#include <sys/stat.h>
+#include <fcntl.h>
 #include <time.h>
 
 #define REPLAY_CHUNK 4096	/* frames per libsndfile read */
@@ -105,6 +108,32 @@ static int map_channels(struct replay *r, const struct cfg *c)
 	return 0;
 }
 
+/*
+ * A recording is a regular file: it is decoded and hashed, two reads that
+ * a FIFO or a device cannot give (the second would wait forever). Checked
+ * without blocking: 0, or -ENOENT/-EINVAL (logged).
+ */
+static int regular_file(const char *path)
+{
+	struct stat sb;
+	int fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK), err;
+
+	if (fd < 0) {
+		err = errno;
+		log_err("%s: cannot open: %s", path, strerror(err));
+		return err == ENOENT ? -ENOENT : -EINVAL;
+	}
+	err = fstat(fd, &sb) != 0 ? errno : 0;
+	close(fd);
+	if (err || !S_ISREG(sb.st_mode)) {
+		log_err("%s: %s", path, err ? strerror(err) : S_ISDIR(sb.st_mode) ? "is a directory, "
+			"not a recording" : "not a regular file (a recording is read twice: decoded and "
+			"hashed)");
+		return -EINVAL;
+	}
+	return 0;
+}
+
 static int replay_open(struct drv *d, const struct cfg *c)
 {
 	struct replay *r;
@@ -116,6 +145,8 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		return -EINVAL;
 	}
 	snprintf(d->source, sizeof(d->source), "%s", c->acq.file);
+	if ((rc = regular_file(c->acq.file)) < 0)
+		return rc;
 	r = calloc(1, sizeof(*r));
 	if (r == NULL)
 		return -ENOMEM;

@@ -115,10 +115,11 @@ int cfg_load(struct cfg *c, const char *path);
 int cfg_build(struct cfg *c, const char *path, const char *const *sets, size_t nsets);
 
 /*
- * A path from the command line (--db, --socket, --replay) into the field
- * dst [size: len] of a configuration. 0, or -EINVAL (logged) when longer.
+ * A path from the command line (what: "--db", "--socket", "--replay")
+ * into the field dst [size: len] of a configuration. 0, or -EINVAL
+ * (logged, naming what) when it is empty or longer.
  */
-int cfg_put_path(char *dst, size_t len, const char *path);
+int cfg_put_path(char *dst, size_t len, const char *path, const char *what);
 
 /*
  * The same from INI text (a stored snapshot); origin names it in messages.

@@ -7,6 +7,7 @@
  * ([channel NAME]) are the only repeated sections and are handled apart.
  */
 #include "cfg.h"
+#include "cfgfile.h"
 #include "log.h"
 
 #include <errno.h>
@@ -149,7 +150,7 @@ int cfg_defaults(struct cfg *c)
 struct parse {
 	struct cfg *c;
 	const char *file;	/* for messages */
-	FILE *fp;
+	struct cfgfile_reader *rd;	/* the file's lines; NULL for --set */
 	int line;		/* line the reader returned last */
 	bool own_channels;	/* the file has defined [channel] sections */
 	bool failed;
@@ -339,6 +340,8 @@ static int handler(void *user, const char *sec, const char *key, const char *val
 
 	if (p->failed)
 		return 1;	/* only the first error is reported */
+	if (p->rd)
+		value = cfgfile_value(p->rd, value);	/* whole, however long */
 	if (strncmp(sec, "channel ", 8) == 0)
 		return set_channel(p, sec, sec + 8, key, value);
 	ki = key_index(sec, key);
@@ -351,16 +354,13 @@ static int handler(void *user, const char *sec, const char *key, const char *val
 	return set_scalar(p, ki, value);
 }
 
-/* ini_reader that counts lines, so the handler knows where it is. */
+/* ini_reader over the checked text, so the handler knows the line. */
 static char *reader(char *str, int num, void *stream)
 {
 	struct parse *p = stream;
-	char *r = fgets(str, num, p->fp);
+	char *r = cfgfile_reader_next(str, num, p->rd);
 
-	if (r != NULL && strchr(r, '\n') != NULL)
-		p->line++;
-	else if (r != NULL && feof(p->fp))
-		p->line++;
+	p->line = p->rd->line;
 	return r;
 }
 
@@ -449,6 +449,12 @@ int cfg_finish(struct cfg *c)
 			 c->trig.pretrigger, c->trig.pretrigger * fs, c->an.block);
 		return fail_key(c, "trigger", "pretrigger", msg);
 	}
+	if (c->an.fmax > fs / 2 && c->set_line[key_index("analysis", "fmax")] == 0) {
+		/* fmax is the default: the rate is what was set too low */
+		snprintf(msg, sizeof(msg), "%g Hz: its Nyquist frequency %g Hz is below [analysis] fmax "
+			 "(%g Hz by default)", fs, fs / 2, c->an.fmax);
+		return fail_key(c, "acquisition", "sample_rate", msg);
+	}
 	if (c->an.fmax > fs / 2) {
 		snprintf(msg, sizeof(msg), "%g Hz is above the Nyquist frequency %g Hz", c->an.fmax, fs / 2);
 		return fail_key(c, "analysis", "fmax", msg);
@@ -457,19 +463,30 @@ int cfg_finish(struct cfg *c)
 		snprintf(msg, sizeof(msg), "%g Hz must be below fmax (%g Hz)", c->an.fmin, c->an.fmax);
 		return fail_key(c, "analysis", "fmin", msg);
 	}
+	/* an empty path would be SQLite's private temporary database, or no file at all */
+	if (c->store.db[0] == '\0')
+		return fail_key(c, "store", "db", "must not be empty");
+	if (c->daemon.socket[0] == '\0')
+		return fail_key(c, "daemon", "socket", "must not be empty");
+	if (c->daemon.record_dir[0] == '\0')
+		return fail_key(c, "daemon", "record_dir", "must not be empty");
 	if (strcmp(c->acq.driver, "iio") == 0 && c->acq.uri[0] == '\0')
 		return fail_key(c, "acquisition", "uri", "driver = iio needs a uri (local:, ip:HOST, usb:...)");
 	return 0;
 }
 
-/* Defaults, then the INI text of fp on top (named origin in messages), then validation. */
-static int cfg_load_stream(struct cfg *c, FILE *fp, const char *origin)
+/* Defaults, then the INI text on top (named origin in messages), then validation. */
+static int parse_text(struct cfg *c, const char *text, const char *origin)
 {
-	struct parse p = { .c = c, .file = origin, .fp = fp };
+	static struct cfgfile_reader rd;
+	struct parse p = { .c = c, .file = origin, .rd = &rd };
 	int rc;
 
 	cfg_defaults(c);
 	snprintf(c->origin, sizeof(c->origin), "%s", origin);
+	if ((rc = cfgfile_check(text, origin)) < 0)
+		return rc;
+	cfgfile_reader_init(&rd, text);
 	rc = ini_parse_stream(reader, &p, handler, &p);
 	if (p.failed)
 		return -EINVAL;
@@ -482,16 +499,13 @@ static int cfg_load_stream(struct cfg *c, FILE *fp, const char *origin)
 
 int cfg_load(struct cfg *c, const char *path)
 {
-	FILE *fp = fopen(path, "r");
+	char *text;
 	int rc;
 
-	if (fp == NULL) {
-		rc = -errno;
-		log_err("%s: cannot read configuration: %s", path, strerror(errno));
+	if ((rc = cfgfile_read(path, &text)) < 0)
 		return rc;
-	}
-	rc = cfg_load_stream(c, fp, path);
-	fclose(fp);
+	rc = parse_text(c, text, path);
+	free(text);
 	return rc;
 }
 
@@ -504,10 +518,14 @@ int cfg_build(struct cfg *c, const char *path, const char *const *sets, size_t n
 	return rc;
 }
 
-int cfg_put_path(char *dst, size_t len, const char *path)
+int cfg_put_path(char *dst, size_t len, const char *path, const char *what)
 {
+	if (path[strspn(path, " \t")] == '\0') {
+		log_err("%s: must not be empty", what);
+		return -EINVAL;
+	}
 	if (strlen(path) >= len) {
-		log_err("%s: path too long", path);
+		log_err("%s %s: path too long (at most %zu bytes)", what, path, len - 1);
 		return -EINVAL;
 	}
 	memcpy(dst, path, strlen(path) + 1);
@@ -516,14 +534,7 @@ int cfg_put_path(char *dst, size_t len, const char *path)
 
 int cfg_load_text(struct cfg *c, const char *text, const char *origin)
 {
-	FILE *fp = fmemopen((void *)text, strlen(text), "r");
-	int rc;
-
-	if (fp == NULL)
-		return -ENOMEM;
-	rc = cfg_load_stream(c, fp, origin);
-	fclose(fp);
-	return rc;
+	return parse_text(c, text, origin);
 }
 
 int cfg_set(struct cfg *c, const char *assignment)

@@ -72,9 +72,9 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 	int rc = cfg_build(c, o->config, o->sets, o->nsets);
 
 	if (rc == 0 && o->db)
-		rc = cfg_put_path(c->store.db, sizeof(c->store.db), o->db);
+		rc = cfg_put_path(c->store.db, sizeof(c->store.db), o->db, "--db");
 	if (rc == 0 && o->socket)
-		rc = cfg_put_path(c->daemon.socket, sizeof(c->daemon.socket), o->socket);
+		rc = cfg_put_path(c->daemon.socket, sizeof(c->daemon.socket), o->socket, "--socket");
 	return rc < 0 ? -EINVAL : 0;
 }
 

@@ -130,8 +130,8 @@ static int configure(const struct args *a, struct cfg *c)
 	if (cfg_build(c, a->config, a->sets, a->nsets) < 0)
 		return -1;
 	snprintf(c->acq.driver, sizeof(c->acq.driver), "replay");
-	if (cfg_put_path(c->acq.file, sizeof(c->acq.file), a->replay) < 0 ||
-	    (a->db && cfg_put_path(c->store.db, sizeof(c->store.db), a->db) < 0))
+	if (cfg_put_path(c->acq.file, sizeof(c->acq.file), a->replay, "--replay") < 0 ||
+	    (a->db && cfg_put_path(c->store.db, sizeof(c->store.db), a->db, "--db") < 0))
 		return -1;
 	return 0;
 }

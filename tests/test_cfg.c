@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 static const char *write_conf(const char *text)
@@ -169,6 +170,95 @@ static void test_errors_name_file_line_key(void **s)
 	expect_error("just text\n", ":1:", "syntax");
 }
 
+/*
+ * What libinih would take silently is refused with FILE:LINE: empty paths,
+ * sections and keys given twice, indented lines (multi-line values), lines
+ * over the limit; a default fmax too high for the rate names the rate.
+ */
+static void test_refusals_name_the_line(void **s)
+{
+	static char huge[5000];
+
+	(void)s;
+	expect_error("[store]\ndb =\n", ":2:", "[store] db: must not be empty");
+	expect_error("[store]\ndb =   \n", ":2:", "[store] db: must not be empty");
+	expect_error("[daemon]\nsocket =\n", ":2:", "[daemon] socket: must not be empty");
+	expect_error("[daemon]\nrecord_dir =\n", ":2:", "[daemon] record_dir: must not be empty");
+	expect_error("[analysis]\nblock = 1024\n\n[analysis]\nblock = 2048\n", ":4:",
+		     "[analysis] again (it was opened at line 1)");
+	expect_error("[analysis]\nblock = 1024\nblock = 2048\n", ":3:",
+		     "[analysis] block: set again (first at line 2)");
+	expect_error("[channel a]\nindex = 0\nsensitivity_mv_g = 10\n[channel a]\nindex = 1\n", ":4:",
+		     "[channel a] again");
+	expect_error("[store]\ndb = a.db\n  b.db\n", ":3:", "an indented line");
+	expect_error("[acquisition]\nsample_rate = 1\n", ":2:",
+		     "[acquisition] sample_rate: 1 Hz: its Nyquist frequency");
+	memset(huge, 'x', sizeof(huge) - 1);
+	memcpy(huge, "# ", 2);
+	expect_error(huge, ":1:", "line longer than 4096 bytes");
+}
+
+/*
+ * A line longer than libinih's buffer is never split: a long comment ending
+ * in "block = 64" sets nothing, and a long path is taken whole.
+ */
+static void test_long_lines_are_whole(void **s)
+{
+	static struct cfg c;
+	static char text[4096], path[1001];
+	const char *p;
+
+	(void)s;
+	memset(path, 'p', sizeof(path) - 1);
+	path[0] = '/';
+	snprintf(text, sizeof(text), "[analysis]\n# %0250d block = 64\nfmax = 4000\n"
+		 "[store]\ndb = %s   ; a comment after it\n", 0, path);
+	p = write_conf(text);
+	assert_int_equal(cfg_load(&c, p), 0);
+	unlink(p);
+	assert_int_equal(c.an.block, 32768);	/* the default: the comment set nothing */
+	assert_near(c.an.fmax, 4000, 0);
+	assert_string_equal(c.store.db, path);
+	/* the line after a long one is counted right */
+	snprintf(text, sizeof(text), "[analysis]\n# %0250d\nfmax = abc\n", 0);
+	expect_error(text, ":3:", "fmax");
+}
+
+/* Only a regular file is read: a directory, a device, a FIFO are refused at once. */
+static void test_only_regular_files(void **s)
+{
+	static struct cfg c;
+	const char *dir = h_tmpdir();
+	char fifo[600], link[600];
+	const char *err;
+
+	(void)s;
+	h_stderr_begin();
+	assert_int_equal(cfg_load(&c, dir), -EISDIR);
+	err = h_stderr_end();
+	assert_non_null(strstr(err, "is a directory"));
+
+	h_stderr_begin();
+	assert_int_equal(cfg_load(&c, "/dev/zero"), -EINVAL);
+	err = h_stderr_end();
+	assert_non_null(strstr(err, "/dev/zero: not a regular file"));
+
+	snprintf(link, sizeof(link), "%s/zero.conf", dir);
+	assert_int_equal(symlink("/dev/zero", link), 0);
+	h_stderr_begin();
+	assert_int_equal(cfg_load(&c, link), -EINVAL);
+	err = h_stderr_end();
+	assert_non_null(strstr(err, "not a regular file"));
+
+	snprintf(fifo, sizeof(fifo), "%s/f.fifo", dir);
+	assert_int_equal(mkfifo(fifo, 0600), 0);
+	h_stderr_begin();
+	assert_int_equal(cfg_load(&c, fifo), -EINVAL);	/* at once: no writer is waited for */
+	err = h_stderr_end();
+	assert_non_null(strstr(err, "not a regular file"));
+	h_rmdir(dir);
+}
+
 static void test_missing_file(void **s)
 {
 	static struct cfg c;
@@ -237,6 +327,9 @@ int main(void)
 		cmocka_unit_test(test_force_channel_is_default_trigger),
 		cmocka_unit_test(test_errors_name_file_line_key),
 		cmocka_unit_test(test_missing_file),
+		cmocka_unit_test(test_refusals_name_the_line),
+		cmocka_unit_test(test_long_lines_are_whole),
+		cmocka_unit_test(test_only_regular_files),
 		cmocka_unit_test(test_set_override),
 		cmocka_unit_test(test_format_round_trip),
 	};

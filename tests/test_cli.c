@@ -16,6 +16,7 @@
 #include <fcntl.h>
 #include <sys/wait.h>
 #include <time.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 struct ctx {
@@ -133,6 +134,38 @@ static void expect_bad(struct ctx *c, const char *file, const char *conf, int wa
 	assert_db_unchanged(c);
 }
 
+/* A configuration that is no file, or names an empty path: exit 2, the store untouched. */
+static void test_bad_configuration_files(void **state)
+{
+	struct ctx *c = *state;
+	char file[1024], conf[600], link[600], fifo[600], err[600], *text;
+	char *empty_db[] = { impactd, "--replay", file, "--db", "", NULL };
+
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	expect_bad(c, file, c->dir, 2, c->dir, "is a directory");
+	expect_bad(c, file, "/dev/zero", 2, "/dev/zero: not a regular file", NULL);
+	snprintf(link, sizeof(link), "%s/zero.conf", c->dir);
+	assert_int_equal(symlink("/dev/zero", link), 0);
+	expect_bad(c, file, link, 2, "not a regular file", NULL);
+	snprintf(fifo, sizeof(fifo), "%s/conf.fifo", c->dir);
+	assert_int_equal(mkfifo(fifo, 0600), 0);
+	expect_bad(c, file, fifo, 2, "not a regular file", NULL);
+	snprintf(conf, sizeof(conf), "%s/empty-db.conf", c->dir);
+	write_bytes(conf, "[store]\ndb =\n", 13);
+	expect_bad(c, file, conf, 2, ":2: [store] db: must not be empty", NULL);
+	unlink(link);
+	unlink(fifo);
+	unlink(conf);
+
+	/* --db "": never SQLite's private temporary database */
+	snprintf(err, sizeof(err), "%s/stderr", c->dir);
+	assert_int_equal(h_run(empty_db, NULL, err), 2);
+	text = h_slurp(err);
+	assert_non_null(strstr(text, "--db: must not be empty"));
+	free(text);
+	assert_db_unchanged(c);
+}
+
 static void test_bad_recordings(void **state)
 {
 	struct ctx *c = *state;
@@ -143,6 +176,13 @@ static void test_bad_recordings(void **state)
 	/* a missing file */
 	snprintf(path, sizeof(path), "%s/missing.flac", c->dir);
 	expect_bad(c, path, NULL, 1, path, "cannot open");
+
+	/* a FIFO (it would be read twice: decoded, and hashed) and a directory, refused at once */
+	snprintf(path, sizeof(path), "%s/rec.fifo", c->dir);
+	assert_int_equal(mkfifo(path, 0600), 0);
+	expect_bad(c, path, NULL, 1, path, "not a regular file");
+	unlink(path);
+	expect_bad(c, c->dir, NULL, 1, c->dir, "is a directory");
 
 	/* an empty file */
 	snprintf(path, sizeof(path), "%s/empty.wav", c->dir);
@@ -597,6 +637,7 @@ int main(void)
 		cmocka_unit_test(test_bad_recordings),
 		cmocka_unit_test(test_bad_content),
 		cmocka_unit_test(test_bad_configuration),
+		cmocka_unit_test(test_bad_configuration_files),
 		cmocka_unit_test(test_impactctl_contract),
 		cmocka_unit_test(test_impactctl_errors),
 		cmocka_unit_test(test_impactctl_command_table),
