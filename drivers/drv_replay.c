@@ -19,6 +19,7 @@
 #include <errno.h>
 #include <math.h>
 #include <sndfile.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -134,6 +135,58 @@ static int regular_file(const char *path)
 	return 0;
 }
 
+/* Bytes of one sample of libsndfile subformat sub, or 0 when it is not fixed. */
+static int sample_bytes(int sub)
+{
+	switch (sub) {
+	case SF_FORMAT_PCM_S8: case SF_FORMAT_PCM_U8: return 1;
+	case SF_FORMAT_PCM_16: return 2;
+	case SF_FORMAT_PCM_24: return 3;
+	case SF_FORMAT_PCM_32: case SF_FORMAT_FLOAT: return 4;
+	case SF_FORMAT_DOUBLE: return 8;
+	default: return 0;
+	}
+}
+
+/*
+ * A file shorter than its header says. libsndfile shortens the data to
+ * what is there and says so in its log: a WAV or W64 names its data
+ * chunk's declared size ("data : BYTES"), and any chunk that runs past the
+ * end is "NAME : DECLARED (should be FOUND)". Truncated: the data chunk
+ * declares more frames than the file holds, or, without a data chunk, any
+ * chunk runs past the end. Returns 0, or -EINVAL (logged).
+ */
+static int truncated(struct replay *r, const char *path)
+{
+	static char log[16384];
+	long long declared = -1, n, m;
+	int bpf = sample_bytes(r->info.format & SF_FORMAT_SUBMASK) * r->info.channels;
+	bool w64 = (r->info.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_W64, past_end = false;
+
+	sf_command(r->sf, SFC_GET_LOG_INFO, log, sizeof(log));
+	for (const char *p = log; *p; p = strchr(p, '\n') ? strchr(p, '\n') + 1 : p + strlen(p)) {
+		const char *colon = strchr(p, ':'), *eol = strchr(p, '\n'), *sb = strstr(p, "(should be ");
+
+		if (colon == NULL || (eol && colon > eol) || sscanf(colon + 1, "%lld", &n) != 1)
+			continue;
+		if (strncmp(p, "data :", 6) == 0 && bpf > 0)	/* W64 counts its 24-byte header in */
+			declared = (n - (w64 ? 24 : 0)) / bpf;
+		if (sb && (eol == NULL || sb < eol) && sscanf(sb + 11, "%lld", &m) == 1 && n > m)
+			past_end = true;
+	}
+	if (declared > (long long)r->info.frames) {
+		log_err("%s: truncated: the header declares %lld frames, the file holds %lld", path,
+			declared, (long long)r->info.frames);
+		return -EINVAL;
+	}
+	if (declared < 0 && past_end) {
+		log_err("%s: truncated: the header declares more data than the file holds "
+			"(%lld frames are there)", path, (long long)r->info.frames);
+		return -EINVAL;
+	}
+	return 0;
+}
+
 static int replay_open(struct drv *d, const struct cfg *c)
 {
 	struct replay *r;
@@ -165,7 +218,7 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		return f == NULL ? -ENOENT : -EINVAL;
 	}
 	r->nfile = (size_t)r->info.channels;
-	if ((rc = map_channels(r, c)) < 0)
+	if ((rc = truncated(r, c->acq.file)) < 0 || (rc = map_channels(r, c)) < 0)
 		goto fail;
 	if (fabs((double)r->info.samplerate - c->acq.sample_rate) > 1e-6 * c->acq.sample_rate) {
 		log_err("%s: sample rate is %d Hz, but [acquisition] sample_rate = %g Hz",

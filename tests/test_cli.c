@@ -212,6 +212,37 @@ static void test_bad_recordings(void **state)
 	free(bytes);
 	expect_bad(c, path, NULL, 1, path, "truncated");
 
+	/*
+	 * A WAV and a W64 cut short: libsndfile shortens their data to what is
+	 * there, so they would replay as complete, shorter runs. 2 s of 2
+	 * channels, 24-bit: 102400 frames declared, 6 bytes a frame.
+	 */
+	for (int w64 = 0; w64 < 2; w64++) {
+		SF_INFO info = { .samplerate = 51200, .channels = 2,
+				 .format = (w64 ? SF_FORMAT_W64 : SF_FORMAT_WAV) | SF_FORMAT_PCM_24 };
+		static float b[2 * 102400];
+		char cut[600], msg[128];
+		SF_INFO got = { 0 };
+		SNDFILE *sf;
+
+		snprintf(path, sizeof(path), "%s/whole.%s", c->dir, w64 ? "w64" : "wav");
+		assert_non_null(sf = sf_open(path, SFM_WRITE, &info));
+		for (int k = 0; k < 2 * 102400; k++)
+			b[k] = (float)(0.1 * sin(0.01 * k));
+		assert_int_equal(sf_writef_float(sf, b, 102400), 102400);
+		sf_close(sf);
+		bytes = read_bytes(path, &len);
+		snprintf(cut, sizeof(cut), "%s/cut.%s", c->dir, w64 ? "w64" : "wav");
+		write_bytes(cut, bytes, 100000);
+		free(bytes);
+		assert_non_null(sf = sf_open(cut, SFM_READ, &got));	/* what is there, as read */
+		sf_close(sf);
+		assert_true(got.frames > 16000 && got.frames < 17000);
+		snprintf(msg, sizeof(msg), "truncated: the header declares 102400 frames, the file holds %lld",
+			 (long long)got.frames);
+		expect_bad(c, cut, NULL, 1, cut, msg);
+	}
+
 	/* a sample-rate mismatch: a 25.6 kHz file, the default 51.2 kHz configuration */
 	snprintf(path, sizeof(path), "%s/wheel_noisy_2acc_25k6.flac", GEN_DIR);
 	expect_bad(c, path, NULL, 1, "sample rate is 25600 Hz", "sample_rate = 51200");
