@@ -3,8 +3,9 @@
  *
  * Just the leaves: strings with escaping, numbers with null for NaN and
  * infinity. Callers write the braces and commas. It never parses.
- * Invariant: every string written is valid JSON whatever bytes it is given
- * (control characters are escaped; invalid UTF-8 passes through unchanged).
+ * Invariant: every string written is valid JSON, and valid UTF-8, whatever
+ * bytes it is given (control characters are escaped, a byte that is not
+ * UTF-8 becomes U+FFFD).
  */
 #ifndef IMPACTD_JSON_H
 #define IMPACTD_JSON_H

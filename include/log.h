@@ -7,7 +7,9 @@
  * from the DSP modules, which return error codes instead.
  *
  * Invariant: a message is written with a single write(2), so lines from the
- * acquisition and processing threads never interleave.
+ * acquisition and processing threads never interleave; a control character
+ * in a message (a newline in a wheel id, an escape) is written as '?', so
+ * no text can forge a line of the log.
  *
  * Threads: any thread may log; a signal handler may not (it only sets a
  * flag).

@@ -3,6 +3,7 @@
  */
 #include "cli_session.h"
 #include "ctlclient.h"
+#include "text.h"
 #include "log.h"
 
 #include <errno.h>
@@ -210,6 +211,17 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 	if (wheel == NULL) {
 		log_err("start needs --wheel ID");
 		return 2;
+	}
+	{
+		const char *names[] = { "--wheel", "--operator", "--notes" }, *vals[] = { wheel, oper, notes };
+		size_t max[] = { TEXT_WHEEL_MAX, TEXT_NOTE_MAX, TEXT_NOTE_MAX };
+		char why[96];
+
+		for (int i = 0; i < 3; i++)
+			if (vals[i] && text_check(vals[i], max[i], why, sizeof(why)) < 0) {
+				log_err("%s: %s", names[i], why);
+				return 2;
+			}
 	}
 	f[n++] = (struct ctlclient_field){ "wheel", wheel, 0 };
 	if (oper)

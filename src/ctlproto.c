@@ -204,7 +204,9 @@ static int want_string(struct cur *c, const char *key, const struct value *v, ch
 {
 	if (v->type != V_STRING)
 		return fail(c, "\"%s\" must be a string", key);
-	snprintf(out, len, "%s", v->s);
+	if (strlen(v->s) >= len)
+		return fail(c, "\"%s\" is longer than %zu bytes", key, len - 1);
+	memcpy(out, v->s, strlen(v->s) + 1);
 	return 0;
 }
 

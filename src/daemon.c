@@ -11,6 +11,7 @@
 #include "cfg.h"
 #include "ctlsock.h"
 #include "json.h"
+#include "text.h"
 #include "log.h"
 #include "run.h"
 #include "store.h"
@@ -184,6 +185,23 @@ static int record_path(const struct cfg *c, const char *wheel, char *out, size_t
 	return -EEXIST;
 }
 
+/* The request's wheel, operator and notes are fit to store, or msg [size: len] says why not. */
+static int check_text(const struct ctl_request *req, char *msg, size_t len)
+{
+	const struct { const char *name, *s; size_t max; } t[] = {
+		{ "wheel", req->wheel, TEXT_WHEEL_MAX }, { "operator", req->operator_, TEXT_NOTE_MAX },
+		{ "notes", req->notes, TEXT_NOTE_MAX },
+	};
+	char why[96];
+
+	for (size_t i = 0; i < sizeof(t) / sizeof(t[0]); i++)
+		if (text_check(t[i].s, t[i].max, why, sizeof(why)) < 0) {
+			snprintf(msg, len, "%s: %s", t[i].name, why);
+			return -EINVAL;
+		}
+	return 0;
+}
+
 /* Start a session for req. 0, or -errno with msg [size: len] for the reply. */
 static int session_start(struct daemon *d, const struct ctl_request *req, char *msg, size_t len)
 {
@@ -195,6 +213,8 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 		snprintf(msg, len, "a session for wheel %.64s is running: stop or abort it first", ss->wheel);
 		return -EBUSY;
 	}
+	if ((rc = check_text(req, msg, len)) < 0)
+		return rc;
 	ss->cfg = d->cfg;
 	if (req->averages > 0)
 		ss->cfg.an.averages = req->averages;

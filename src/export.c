@@ -151,17 +151,18 @@ static void uff_dataset(struct exp_ctx *c, int func, const char *what)
 	}
 	uff_date(c->r.started_at, date, sizeof(date));
 	fprintf(o, "%6d\n%6d%74s\n", -1, 58, "");
-	fprintf(o, "%-80.80s\n", what);
+	/* the five ID lines: one line each, whatever bytes the strings hold */
+	report_text(o, "%-80.80s\n", what);
 	{
 		char id2[128];
 
 		snprintf(id2, sizeof(id2), "wheel %.30s channel %.20s run %lld",
 			 c->r.wheel[0] ? c->r.wheel : "-", s->channel, (long long)c->run);
-		fprintf(o, "%-80.80s\n", id2);
+		report_text(o, "%-80.80s\n", id2);
 	}
-	fprintf(o, "%-80.80s\n", date);
-	fprintf(o, "%-80.80s\n", c->r.source);
-	fprintf(o, "%-80.80s\n", c->r.program_version);
+	report_text(o, "%-80.80s\n", date);
+	report_text(o, "%-80.80s\n", c->r.source);
+	report_text(o, "%-80.80s\n", c->r.program_version);
 	fprintf(o, "%5d%10d%5d%10d %-10.10s%10d%4d %-10.10s%10d%4d\n", func, c->count + 1, 1, 0,
 		s->channel, rnode, rdir, ref && func == 4 ? ref->name : "NONE", fnode, fdir);
 	fprintf(o, "%10d%10zu%10d%13.5E%13.5E%13.5E\n", complex_ ? 6 : 4, s->n, 1, s->f[0], s->df, 0.0);

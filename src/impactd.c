@@ -10,6 +10,7 @@
  */
 #include "cfg.h"
 #include "daemon.h"
+#include "text.h"
 #include "log.h"
 #include "version.h"
 #include "report.h"
@@ -98,7 +99,16 @@ static int parse(int argc, char **argv, struct args *a)
 		case 'r': a->replay = optarg; break;
 		case 'c': a->config = optarg; break;
 		case 'd': a->db = optarg; break;
-		case 'w': a->wheel = optarg; break;
+		case 'w': {
+			char why[96];
+
+			if (text_check(optarg, TEXT_WHEEL_MAX, why, sizeof(why)) < 0) {
+				log_err("--wheel: %s", why);
+				return 2;
+			}
+			a->wheel = optarg;
+			break;
+		}
 		case 'R': a->realtime = true; break;
 		case 'j': a->json = true; break;
 		case 'C': a->check = optarg; break;

@@ -157,6 +157,28 @@ static void test_bad_configuration_files(void **state)
 	unlink(fifo);
 	unlink(conf);
 
+	/* a wheel id is checked where it comes in: one limit, no control character, UTF-8 */
+	{
+		static char longid[140];
+		const char *ids[] = { "W\nimpactd: session stored as run 9", longid, "\xff\xfe" };
+		const char *whys[] = { "--wheel: holds a control character", "--wheel: longer than 127 bytes",
+				       "--wheel: is not valid UTF-8" };
+
+		memset(longid, 'w', 128);
+		for (int i = 0; i < 3; i++) {
+			char *argv[] = { impactd, "--replay", file, "--db", c->db, "--wheel", (char *)ids[i],
+					 NULL };
+
+			snprintf(err, sizeof(err), "%s/stderr", c->dir);
+			assert_int_equal(h_run(argv, NULL, err), 2);
+			text = h_slurp(err);
+			if (strstr(text, whys[i]) == NULL)
+				fail_msg("'%s' lacks '%s'", text, whys[i]);
+			free(text);
+			assert_db_unchanged(c);
+		}
+	}
+
 	/* --db "": never SQLite's private temporary database */
 	snprintf(err, sizeof(err), "%s/stderr", c->dir);
 	assert_int_equal(h_run(empty_db, NULL, err), 2);

@@ -135,6 +135,32 @@ static void test_daemon_lifecycle(void **state)
 	assert_int_equal(ctl(&out, &err, "start", NULL, NULL), 2);
 	assert_non_null(strstr(err, "start needs --wheel ID"));
 	free(out), free(err);
+
+	/* text that would forge a log line or break a reply is refused where it comes in */
+	{
+		static const struct { const char *req, *why; } bad[] = {
+			{ "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W\\nsession stored as run 9\"}",
+			  "wheel: holds a control character" },
+			{ "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"\xff\xfe\"}", "wheel: is not valid UTF-8" },
+			{ "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"W\",\"operator\":\"a\\u001bb\"}",
+			  "operator: holds a control character" },
+			{ "{\"v\":1,\"cmd\":\"start\",\"wheel\":\"WWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWW"
+			  "WWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWWW\"}",
+			  "wheel: longer than 127 bytes" },
+		};
+
+		for (size_t i = 0; i < sizeof(bad) / sizeof(bad[0]); i++) {
+			char req[512], line[512];
+			int fd;
+
+			snprintf(req, sizeof(req), "%s\n", bad[i].req);
+			fd = h_ctl_connect(sock, req);
+			h_next_line(fd, line, sizeof(line), 5000);
+			close(fd);
+			if (strstr(line, "\"ok\":false") == NULL || strstr(line, bad[i].why) == NULL)
+				fail_msg("%s: the reply '%s' lacks '%s'", bad[i].req, line, bad[i].why);
+		}
+	}
 	assert_int_equal(ctl(&out, &err, "frob", NULL, NULL), 1);
 	assert_non_null(strstr(err, "unknown command 'frob'"));
 	free(out), free(err);
