@@ -17,6 +17,7 @@
 #include "cfg.h"
 #include "json.h"
 #include "log.h"
+#include "outfile.h"
 #include "quantity.h"
 #include "report.h"
 #include "store.h"
@@ -351,8 +352,8 @@ static int write_spectra(struct exp_ctx *c, const struct headers *h)
 int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *path)
 {
 	static struct exp_ctx c;
+	static struct outfile of;
 	struct headers h = { 0 };
-	char tmp[1100];
 	int rc;
 
 	memset(&c, 0, sizeof(c));
@@ -370,30 +371,20 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 		rc = -ENOENT;
 		goto out;
 	}
-	if (snprintf(tmp, sizeof(tmp), "%s.tmp-%d", path, (int)getpid()) >= (int)sizeof(tmp)) {
-		rc = -ENAMETOOLONG;
+	if ((rc = outfile_open(&of, path, "")) < 0)
 		goto out;
-	}
-	if ((c.out = fopen(tmp, "w")) == NULL) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
-		goto out;
-	}
+	c.out = of.f;
 	rc = write_spectra(&c, &h);
 	free(c.s.f);
 	free(c.s.mag);
 	free(c.s.ph);
 	free(c.s.coh);
-	if ((ferror(c.out) | (fclose(c.out) != 0)) && rc == 0) {
+	if ((fflush(c.out) != 0 || ferror(c.out)) && rc == 0) {
 		rc = -EIO;
 		log_err("%s: cannot write: %s", path, strerror(errno));
 	}
-	if (rc == 0 && rename(tmp, path) != 0) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
-	}
-	if (rc < 0)
-		unlink(tmp);
+	if (outfile_close(&of, rc == 0) < 0 && rc == 0)
+		rc = -EIO;
 out:
 	free(h.h);
 	return rc;

@@ -6,6 +6,7 @@
 #include "cfg.h"
 #include "wheel.h"
 #include "log.h"
+#include "outfile.h"
 #include "report.h"
 #include "store.h"
 
@@ -86,13 +87,12 @@ static int ends_with(const char *s, const char *suffix)
 
 /*
  * Check that path can be written (PLplot ends the process on a file it
- * cannot open) and start PLplot on a temporary name beside it: tmp
- * [size: len]. Returns 0, -EINVAL (not .png/.svg) or a negative errno.
+ * cannot open) and start PLplot on a temporary file beside it (outfile.h).
+ * Returns 0, -EINVAL (not .png/.svg) or a negative errno.
  */
-static int plot_begin(const char *path, char *tmp, size_t len)
+static int plot_begin(const char *path, struct outfile *o)
 {
 	const char *dev;
-	FILE *probe;
 	int rc;
 
 	if (ends_with(path, ".png"))
@@ -103,18 +103,11 @@ static int plot_begin(const char *path, char *tmp, size_t len)
 		log_err("%s: the plot's file name must end in .png or .svg", path);
 		return -EINVAL;
 	}
-	if (snprintf(tmp, len, "%s.tmp-%d%s", path, (int)getpid(),
-		     strcmp(dev, "pngcairo") == 0 ? ".png" : ".svg") >= (int)len)
-		return -ENAMETOOLONG;
-	probe = fopen(tmp, "w");
-	if (probe == NULL) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
+	if ((rc = outfile_open(o, path, strcmp(dev, "pngcairo") == 0 ? ".png" : ".svg")) < 0)
 		return rc;
-	}
-	fclose(probe);
+	outfile_release(o);	/* PLplot opens it by name */
 	plsdev(dev);
-	plsfnam(tmp);
+	plsfnam(o->tmp);
 	plsetopt("geometry", "1200x800");
 	plscolbg(255, 255, 255);
 	plscol0(1, 0, 0, 0);		/* axes and text: black */
@@ -131,17 +124,10 @@ static int plot_begin(const char *path, char *tmp, size_t len)
 }
 
 /* End PLplot and move the image into place. */
-static int plot_finish(const char *tmp, const char *path)
+static int plot_finish(struct outfile *o)
 {
-	int rc = 0;
-
 	plend();
-	if (rename(tmp, path) != 0) {
-		rc = -errno;
-		log_err("%s: cannot write: %s", path, strerror(errno));
-		unlink(tmp);
-	}
-	return rc;
+	return outfile_close(o, true);
 }
 
 static PLFLT xval(double f, int logx)
@@ -274,7 +260,8 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	static struct figure fg;
 	struct store_channel ch[CFG_MAX_CHANNELS];
 	struct store_run r;
-	char tmp[1100], title[256], ylabel[128];
+	struct outfile of;
+	char title[256], ylabel[128];
 	int rc, nch, found;
 
 	if (!ends_with(path, ".png") && !ends_with(path, ".svg")) {
@@ -298,12 +285,12 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	}
 	memset(&fg, 0, sizeof(fg));
 	if ((rc = load(st, run, channel, quantity, logx, &fg)) == 0 &&
-	    (rc = plot_begin(path, tmp, sizeof(tmp))) == 0) {
+	    (rc = plot_begin(path, &of)) == 0) {
 		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
 			 r.wheel[0] ? r.wheel : "-", channel, quantity);
 		snprintf(ylabel, sizeof(ylabel), "%s [dB]", quantity);
 		draw(&fg, logx, title, ylabel);
-		rc = plot_finish(tmp, path);
+		rc = plot_finish(&of);
 	}
 	free(fg.l.f);
 	free(fg.l.db);
@@ -319,7 +306,7 @@ int plot_model_receptance(const struct wheel_params *p, int axial, double theta,
 	enum { N = 2000 };
 	static PLFLT f[N], a[N], t[N];
 	PLFLT ymin = INFINITY, ymax = -INFINITY;
-	char tmp[1100];
+	struct outfile of;
 	int rc;
 
 	if (!(flo > 0) || !(fhi > flo))
@@ -334,7 +321,7 @@ int plot_model_receptance(const struct wheel_params *p, int axial, double theta,
 		ymin = fmin(ymin, fmin(a[k], t[k]));
 		ymax = fmax(ymax, fmax(a[k], t[k]));
 	}
-	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
+	if ((rc = plot_begin(path, &of)) < 0)
 		return rc;
 	plvpor(0.10, 0.97, 0.12, 0.91);
 	plwind(f[0], f[N - 1], floor(ymin / 10) * 10, ceil(ymax / 10) * 10);
@@ -357,7 +344,7 @@ int plot_model_receptance(const struct wheel_params *p, int axial, double theta,
 	plschr(0, 0.8);
 	plmtex("t", 0.5, 1.0, 1.0, axial ? "mass line + ring modes, complex modulus"
 					: "solid: tread with hub (eq. 17), dashed: tread only");
-	return plot_finish(tmp, path);
+	return plot_finish(&of);
 }
 
 int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, double hi,
@@ -368,7 +355,8 @@ int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, d
 	struct wheel_params q = *p;
 	int nv = 0, nmodes = p->modes < 4 ? p->modes : 4, rc;
 	PLFLT fmin_ = INFINITY, fmax_ = -INFINITY;
-	char tmp[1100], title[160], xlabel[80];
+	struct outfile of;
+	char title[160], xlabel[80];
 
 	if (wheel_set(&q, key, lo) < 0) {
 		log_err("--sweep %s: not a [wheel] parameter", key);
@@ -387,7 +375,7 @@ int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, d
 	}
 	if (nv < 2)
 		return -EINVAL;
-	if ((rc = plot_begin(path, tmp, sizeof(tmp))) < 0)
+	if ((rc = plot_begin(path, &of)) < 0)
 		return rc;
 	snprintf(title, sizeof(title), "radial natural frequencies, n = 1..%d, against %s%s", nmodes,
 		 key, strcmp(key, "radius") == 0 ? " (paper Fig. 5)"
@@ -404,5 +392,5 @@ int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, d
 		plline(nv, v, fr[n]);
 	}
 	plwidth(1);
-	return plot_finish(tmp, path);
+	return plot_finish(&of);
 }

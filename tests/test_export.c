@@ -9,6 +9,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <dirent.h>
+#include <unistd.h>
 
 static const char *dir;
 static char db[600], impactctl[512];
@@ -332,12 +335,75 @@ static void test_export_errors(void **s)
 	assert_false(h_exists(path));
 }
 
+/* The names of dir's entries, sorted, newline-joined, into buf [size: len]. */
+static const char *entries(const char *d, char *buf, size_t len)
+{
+	struct dirent **e;
+	int n = scandir(d, &e, NULL, alphasort);
+	size_t k = 0;
+
+	buf[0] = '\0';
+	for (int i = 0; i < n; i++) {
+		if (strcmp(e[i]->d_name, ".") != 0 && strcmp(e[i]->d_name, "..") != 0)
+			k += (size_t)snprintf(buf + k, len > k ? len - k : 0, "%s\n", e[i]->d_name);
+		free(e[i]);
+	}
+	free(e);
+	return buf;
+}
+
+/*
+ * -o names a regular file or nothing: a symlink, a FIFO or a directory is
+ * refused and left as it is; the output is written beside it under a name
+ * nobody can guess, and nothing else is left behind.
+ */
+static void test_export_targets(void **s)
+{
+	const char *d = h_tmpdir();
+	char victim[600], link[600], fifo[600], out[600], before[2048], after[2048], *t;
+	struct stat sb;
+	FILE *f;
+
+	(void)s;
+	snprintf(victim, sizeof(victim), "%s/victim.txt", d);
+	snprintf(link, sizeof(link), "%s/out.csv", d);
+	snprintf(fifo, sizeof(fifo), "%s/out.fifo", d);
+	snprintf(out, sizeof(out), "%s/subdir", d);
+	assert_non_null(f = fopen(victim, "w"));
+	fputs("keep me\n", f);
+	fclose(f);
+	assert_int_equal(symlink(victim, link), 0);
+	assert_int_equal(mkfifo(fifo, 0600), 0);
+	assert_int_equal(mkdir(out, 0700), 0);
+	entries(d, before, sizeof(before));
+	assert_int_equal(export_to("csv", link), 1);
+	assert_int_equal(export_to("uff58", fifo), 1);
+	assert_int_equal(export_to("json", out), 1);
+	assert_string_equal(entries(d, after, sizeof(after)), before);	/* nothing new */
+	assert_int_equal(lstat(link, &sb), 0);
+	assert_true(S_ISLNK(sb.st_mode));	/* still the link */
+	t = h_slurp(victim);
+	assert_string_equal(t, "keep me\n");
+	free(t);
+	/* a regular file is replaced whole, and only it appears */
+	unlink(link);
+	assert_int_equal(export_to("csv", link), 0);
+	assert_int_equal(lstat(link, &sb), 0);
+	assert_true(S_ISREG(sb.st_mode));
+	t = h_slurp(link);
+	assert_memory_equal(t, "channel,quantity,unit,frequency_hz", 34);
+	free(t);
+	assert_string_equal(entries(d, after, sizeof(after)), "out.csv\nout.fifo\nsubdir\nvictim.txt\n");
+	h_rmdir(d);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_uff58_round_trip),
 		cmocka_unit_test(test_csv_and_json),
 		cmocka_unit_test(test_export_errors),
+		cmocka_unit_test(test_export_targets),
 	};
 
 	return cmocka_run_group_tests_name("export", tests, setup, teardown);
