@@ -175,6 +175,23 @@ fail:
 	return rc;
 }
 
+/* Does path + suffix exist? */
+static bool side_exists(const char *path, const char *suffix)
+{
+	char p[1100];
+
+	snprintf(p, sizeof(p), "%s%s", path, suffix);
+	return access(p, F_OK) == 0;
+}
+
+static void side_remove(const char *path, const char *suffix)
+{
+	char p[1100];
+
+	snprintf(p, sizeof(p), "%s%s", path, suffix);
+	unlink(p);
+}
+
 int store_open(struct store **out, const char *path, enum store_mode mode)
 {
 	struct store *st;
@@ -189,6 +206,9 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 		return -ENOMEM;
 	snprintf(st->path, sizeof(st->path), "%s", path);
 	st->mode = mode;
+	st->created = mode == STORE_RW && access(path, F_OK) != 0;
+	st->had_wal = side_exists(path, "-wal");
+	st->had_shm = side_exists(path, "-shm");
 	flags = mode == STORE_RO ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
 	rc = sqlite3_open_v2(path, &st->db, flags, NULL);
 	if (rc != SQLITE_OK) {
@@ -221,9 +241,11 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	*out = st;
 	return 0;
 fail:
+	st->refused = true;
 	store_close(st);
 	return rc;
 }
+
 
 void store_close(struct store *st)
 {
@@ -234,6 +256,21 @@ void store_close(struct store *st)
 	for (int i = 0; i < Q_COUNT; i++)
 		sqlite3_finalize(st->q[i]);
 	sqlite3_close(st->db);
+	/*
+	 * Leave nothing that was not there: a file this open created for a run
+	 * that never landed (a schema and no run), and the -wal and -shm a
+	 * reader made beside a database it refused.
+	 */
+	if (st->created && !st->committed) {
+		unlink(st->path);
+		side_remove(st->path, "-wal");
+		side_remove(st->path, "-shm");
+	} else if (st->refused) {
+		if (!st->had_wal)
+			side_remove(st->path, "-wal");
+		if (!st->had_shm)
+			side_remove(st->path, "-shm");
+	}
 	free(st);
 }
 
@@ -452,6 +489,7 @@ int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t re
 		return rc;
 	}
 	st->in_run = false;
+	st->committed = true;
 	return 0;
 }
 

@@ -27,6 +27,10 @@ struct store {
 	char path[1024];
 	enum store_mode mode;
 	bool in_run;
+	bool created;			/* this open made the file: removed again if no run lands */
+	bool committed;			/* a run was committed through this handle */
+	bool had_wal, had_shm;		/* -wal, -shm existed before this open */
+	bool refused;			/* store_open failed on it */
 	sqlite3_stmt *q[Q_COUNT];
 };
 

@@ -188,6 +188,35 @@ static void test_bad_configuration_files(void **state)
 	assert_db_unchanged(c);
 }
 
+/* A failed command leaves nothing that was not there: no schema-only file, no -wal or -shm. */
+static void test_failures_leave_no_files(void **state)
+{
+	struct ctx *c = *state;
+	char fresh[600], foreign[600], side[700];
+	char *reproc[] = { impactctl, "--db", fresh, "reprocess", "1", NULL };
+	char *reader[] = { impactctl, "--db", foreign, "runs", NULL };
+	sqlite3 *db;
+
+	snprintf(fresh, sizeof(fresh), "%s/fresh.db", c->dir);
+	assert_int_equal(h_run(reproc, NULL, NULL), 1);	/* no run 1: it made the file to look */
+	assert_false(h_exists(fresh));
+	snprintf(side, sizeof(side), "%s-wal", fresh);
+	assert_false(h_exists(side));
+
+	/* another program's database in WAL mode: refused, and left as it was */
+	snprintf(foreign, sizeof(foreign), "%s/other.db", c->dir);
+	assert_int_equal(sqlite3_open(foreign, &db), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(db, "PRAGMA journal_mode = WAL; CREATE TABLE t (x); "
+				      "INSERT INTO t VALUES (1)", NULL, NULL, NULL), SQLITE_OK);
+	sqlite3_close(db);	/* the last connection: -wal and -shm are gone */
+	snprintf(side, sizeof(side), "%s-shm", foreign);
+	assert_false(h_exists(side));
+	assert_int_equal(h_run(reader, NULL, NULL), 1);
+	assert_false(h_exists(side));
+	snprintf(side, sizeof(side), "%s-wal", foreign);
+	assert_false(h_exists(side));
+}
+
 static void test_bad_recordings(void **state)
 {
 	struct ctx *c = *state;
@@ -691,6 +720,7 @@ int main(void)
 		cmocka_unit_test(test_bad_content),
 		cmocka_unit_test(test_bad_configuration),
 		cmocka_unit_test(test_bad_configuration_files),
+		cmocka_unit_test(test_failures_leave_no_files),
 		cmocka_unit_test(test_impactctl_contract),
 		cmocka_unit_test(test_impactctl_errors),
 		cmocka_unit_test(test_impactctl_command_table),
