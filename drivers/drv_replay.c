@@ -360,8 +360,9 @@ static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 		for (size_t k = 0; k < (size_t)got * d->nch; k++)
 			if (!isfinite(frames[k])) {	/* x * gain keeps NaN and infinity */
 				log_err("%s: frame %lld, channel '%s': sample is %s", d->source,
-					(long long)(r->pos + (sf_count_t)(k / d->nch)),
-					r->name[k % d->nch], isnan(frames[k]) ? "NaN" : "infinite");
+					(long long)(r->pos + (sf_count_t)(k / d->nch)), r->name[k % d->nch],
+					isnan(frames[k]) ? "NaN" : "infinite, or beyond a float's range "
+					"(|x| > 3.4e38) in physical units");
 				break;
 			}
 		return -EINVAL;

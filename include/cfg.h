@@ -141,6 +141,13 @@ int cfg_set(struct cfg *c, const char *assignment);
 int cfg_finish(struct cfg *c);
 
 /*
+ * Check c against this system, as a daemon would start with it: the
+ * [daemon] socket_group exists. Returns 0 or -EINVAL (logged with the
+ * file and line).
+ */
+int cfg_check_system(const struct cfg *c);
+
+/*
  * Write c as INI text that cfg_load reads back into an equal configuration.
  * buf: output [size: len]. Returns the length written (excluding NUL), or
  * -ENOSPC if len is too small.

@@ -189,7 +189,7 @@ int main(int argc, char **argv)
 	if ((rc = parse(argc, argv, &a)) >= 0)
 		return rc;
 	if (a.check) {
-		if (cfg_load(&cfg, a.check) < 0)
+		if (cfg_load(&cfg, a.check) < 0 || cfg_check_system(&cfg) < 0)
 			return 2;
 		printf("%s: configuration is valid\n", a.check);
 		return 0;

@@ -259,6 +259,26 @@ static void test_only_regular_files(void **s)
 	h_rmdir(dir);
 }
 
+/* The system's side: a socket group that does not exist is named with its line. */
+static void test_check_system(void **s)
+{
+	static struct cfg c;
+	const char *p, *err;
+
+	(void)s;
+	p = write_conf("[daemon]\nsocket_group = no-such-group-here\n");
+	assert_int_equal(cfg_load(&c, p), 0);	/* valid as text */
+	h_stderr_begin();
+	assert_int_equal(cfg_check_system(&c), -EINVAL);
+	err = h_stderr_end();
+	assert_non_null(strstr(err, ":2: [daemon] socket_group: no group named 'no-such-group-here'"));
+	unlink(p);
+	p = write_conf("[daemon]\nsocket_group = root\n");
+	assert_int_equal(cfg_load(&c, p), 0);
+	assert_int_equal(cfg_check_system(&c), 0);
+	unlink(p);
+}
+
 static void test_missing_file(void **s)
 {
 	static struct cfg c;
@@ -330,6 +350,7 @@ int main(void)
 		cmocka_unit_test(test_refusals_name_the_line),
 		cmocka_unit_test(test_long_lines_are_whole),
 		cmocka_unit_test(test_only_regular_files),
+		cmocka_unit_test(test_check_system),
 		cmocka_unit_test(test_set_override),
 		cmocka_unit_test(test_format_round_trip),
 	};
