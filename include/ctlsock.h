@@ -9,6 +9,12 @@
  * {"v":1,"ok":false,"error":"..."}. It does not know what a command does;
  * that is the handler's, which writes the reply object.
  *
+ * Slow or idle clients cannot lock others out: one that is not watching
+ * and sends no complete line for CTLSOCK_LINE_MS is dropped, and when every
+ * slot is taken a new connection takes the slot of the one that has owed
+ * a line the longest, if that is over CTLSOCK_GRACE_MS (a watcher keeps
+ * its slot).
+ *
  * Invariant: no client can make it block, allocate or crash: every buffer
  * is made at open, writes never wait (a client that does not read its
  * replies is dropped), and a line over CTL_MAX_LINE is answered with an
@@ -28,6 +34,10 @@
 
 #define CTLSOCK_MAX_CLIENTS 16
 #define CTLSOCK_MAX_REPLY 8192	/* bytes of one reply line */
+#define CTLSOCK_LINE_MS 15000	/* a client that is not watching sends a whole line within this,
+				 * after it connects or after its last line, or is dropped */
+#define CTLSOCK_GRACE_MS 1000	/* when every slot is taken, a client that has owed a line this
+				 * long gives its slot to a new connection */
 
 struct ctlsock;
 

@@ -14,15 +14,18 @@
 #include <fcntl.h>
 #include <grp.h>
 #include <poll.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
+#include <time.h>
 #include <unistd.h>
 
 struct client {
 	int fd;				/* -1: free slot */
+	uint64_t owed_ms;		/* since when it owes a complete line (connect, last line) */
 	bool watching;
 	bool discarding;		/* skipping the rest of an oversized line */
 	size_t len;
@@ -40,6 +43,14 @@ struct ctlsock {
 	int nclients;
 	struct client c[CTLSOCK_MAX_CLIENTS];
 };
+
+static uint64_t now_ms(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (uint64_t)t.tv_sec * 1000u + (uint64_t)t.tv_nsec / 1000000u;
+}
 
 static void drop(struct ctlsock *s, struct client *c)
 {
@@ -144,6 +155,7 @@ static int serve(struct ctlsock *s, struct client *c)
 				handle_line(s, c, c->in + start, i - start);
 				handled++;
 			}
+			c->owed_ms = now_ms();	/* a line: its time starts again */
 			start = i + 1;
 		}
 		if (c->fd < 0)
@@ -166,6 +178,38 @@ static int serve(struct ctlsock *s, struct client *c)
 	}
 }
 
+/* The client that is not watching and has owed a line the longest, over the grace; or NULL. */
+static struct client *most_overdue(struct ctlsock *s)
+{
+	struct client *worst = NULL;
+	uint64_t now = now_ms();
+
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
+		struct client *c = &s->c[i];
+
+		if (c->fd >= 0 && !c->watching && now - c->owed_ms > CTLSOCK_GRACE_MS &&
+		    (!worst || c->owed_ms < worst->owed_ms))
+			worst = c;
+	}
+	return worst;
+}
+
+/* Drop every client that is not watching and has owed a complete line for too long. */
+static void drop_idle(struct ctlsock *s)
+{
+	uint64_t now = now_ms();
+
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
+		struct client *c = &s->c[i];
+
+		if (c->fd >= 0 && !c->watching && now - c->owed_ms > CTLSOCK_LINE_MS) {
+			log_warn("control socket: dropping client %d: no complete request within %d ms", i,
+				 CTLSOCK_LINE_MS);
+			drop(s, c);
+		}
+	}
+}
+
 static void accept_clients(struct ctlsock *s)
 {
 	for (;;) {
@@ -180,6 +224,11 @@ static void accept_clients(struct ctlsock *s)
 		for (int i = 0; i < CTLSOCK_MAX_CLIENTS && !c; i++)
 			if (s->c[i].fd < 0)
 				c = &s->c[i];
+		if (!c && (c = most_overdue(s)) != NULL) {	/* a new request gets a slot */
+			log_warn("control socket: dropping client %d for a new one: no request for %llu ms",
+				 (int)(c - s->c), (unsigned long long)(now_ms() - c->owed_ms));
+			drop(s, c);
+		}
 		if (!c) {
 			static const char busy[] = "{\"v\":1,\"ok\":false,\"error\":\"too many clients\"}\n";
 
@@ -190,6 +239,7 @@ static void accept_clients(struct ctlsock *s)
 		}
 		c->fd = fd;
 		c->len = 0;
+		c->owed_ms = now_ms();
 		c->watching = c->discarding = false;
 		s->nclients++;
 	}
@@ -210,6 +260,7 @@ int ctlsock_poll(struct ctlsock *s, int timeout_ms)
 	for (int k = 1; k < n; k++)
 		if (p[k].revents && s->c[map[k]].fd == p[k].fd)
 			handled += serve(s, &s->c[map[k]]);
+	drop_idle(s);
 	if (p[0].revents & POLLIN)
 		accept_clients(s);
 	return handled;

@@ -19,6 +19,7 @@
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 static int handled_total;
@@ -219,6 +220,48 @@ static void test_bad_requests(void **state)
 	close(fd);
 }
 
+/*
+ * Sixteen clients that trickle bytes and never end a line (an attack, or
+ * a stuck tool) do not lock an operator out: once they have owed a line
+ * for the grace, a new connection takes the slot of the most overdue, and
+ * gets its answer; a watcher keeps its slot all along.
+ */
+static void test_slow_clients_do_not_lock_out(void **state)
+{
+	struct fx *f = *state;
+	char line[CTLSOCK_MAX_REPLY];
+	int fds[CTLSOCK_MAX_CLIENTS], op, dropped = 0;
+	struct timespec grace = { CTLSOCK_GRACE_MS / 1000, (CTLSOCK_GRACE_MS % 1000) * 1000000L + 200000000L };
+
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
+		assert_true((fds[i] = cli_connect(f->path)) >= 0);
+		pump(f->s);
+	}
+	cli_puts(fds[0], "{\"v\":1,\"cmd\":\"watch\"}\n");	/* client 0 watches */
+	pump(f->s);
+	cli_line(fds[0], line, sizeof(line));
+	for (int i = 1; i < CTLSOCK_MAX_CLIENTS; i++)
+		cli_puts(fds[i], "{\"v\":1,");		/* the rest trickle */
+	pump(f->s);
+	assert_int_equal(ctlsock_get_clients(f->s), CTLSOCK_MAX_CLIENTS);
+	nanosleep(&grace, NULL);
+	assert_true((op = cli_connect(f->path)) >= 0);
+	cli_puts(op, "{\"v\":1,\"cmd\":\"status\"}\n");
+	pump(f->s);
+	assert_non_null(strstr(cli_line(op, line, sizeof(line)), "\"ok\":true,\"cmd\":\"status\""));
+	assert_int_equal(ctlsock_get_clients(f->s), CTLSOCK_MAX_CLIENTS);
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++)
+		dropped += strcmp(cli_line(fds[i], line, sizeof(line)), "EOF") == 0;
+	assert_int_equal(dropped, 1);	/* one trickler gave its slot */
+	assert_int_equal(ctlsock_broadcast(f->s, "{\"hit\":1}"), 1);	/* the watcher kept its */
+	assert_string_equal(cli_line(fds[0], line, sizeof(line)), "{\"hit\":1}");
+	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++)
+		close(fds[i]);
+	close(op);
+	pump(f->s);
+	assert_int_equal(ctlsock_get_clients(f->s), 0);
+}
+
 static void test_clients_and_watchers(void **state)
 {
 	struct fx *f = *state;
@@ -403,6 +446,7 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_requests, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_bad_requests, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_clients_and_watchers, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_slow_clients_do_not_lock_out, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_socket_file, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_permissions, setup, teardown),
 	};
