@@ -22,6 +22,9 @@
 #define CFG_NAME_MAX 32
 #define CFG_PATH_MAX 1024
 
+#define CFG_MAX_SAMPLES (1u << 23)	/* channels x block of one record, at most */
+#define CFG_BYTES_PER_SAMPLE 48		/* about what the pipeline keeps per sample of a record */
+
 #define CFG_G0 9.80665		/* standard gravity [m/s^2], for mV/g */
 
 enum cfg_chan_kind {

@@ -99,6 +99,13 @@ int cfg_finish(struct cfg *c)
 		snprintf(msg, sizeof(msg), "%zu must be even", c->an.block);
 		return cfg_int_fail_key(c, "analysis", "block", msg);
 	}
+	if (c->an.block * c->nch > CFG_MAX_SAMPLES) {
+		snprintf(msg, sizeof(msg), "%zu frames x %zu channels is %zu samples a record, more than "
+			 "%u (the pipeline would need about %zu MiB): a shorter block, or fewer channels",
+			 c->an.block, c->nch, c->an.block * c->nch, CFG_MAX_SAMPLES,
+			 c->an.block * c->nch * CFG_BYTES_PER_SAMPLE >> 20);
+		return cfg_int_fail_key(c, "analysis", "block", msg);
+	}
 	if (c->trig.pretrigger * fs >= (double)c->an.block / 2) {
 		snprintf(msg, sizeof(msg), "%g s is %.0f frames, more than half the block (%zu frames)",
 			 c->trig.pretrigger, c->trig.pretrigger * fs, c->an.block);

@@ -110,6 +110,9 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	*out = r;
 	return 0;
 fail:
+	if (rc == -ENOMEM)	/* the allocations' own failures say nothing */
+		log_err("out of memory building the pipeline (about %zu MiB for %zu channels x %zu "
+			"frames)", c->nch * c->an.block * CFG_BYTES_PER_SAMPLE >> 20, c->nch, c->an.block);
 	run_destroy(r);
 	return rc;
 }

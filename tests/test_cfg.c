@@ -193,6 +193,15 @@ static void test_refusals_name_the_line(void **s)
 	expect_error("[store]\ndb = a.db\n  b.db\n", ":3:", "an indented line");
 	expect_error("[acquisition]\nsample_rate = 1\n", ":2:",
 		     "[acquisition] sample_rate: 1 Hz: its Nyquist frequency");
+	{	/* 16 channels of 2^20 frames: 16 Mi samples a record, beyond the bound */
+		static char many[4096];
+		size_t n = (size_t)snprintf(many, sizeof(many), "[analysis]\nblock = 1048576\n");
+
+		for (int i = 0; i < 16; i++)
+			n += (size_t)snprintf(many + n, sizeof(many) - n,
+					      "[channel c%d]\nindex = %d\nsensitivity_mv_g = 10\n", i, i);
+		expect_error(many, ":2:", "[analysis] block: 1048576 frames x 16 channels is 16777216 samples");
+	}
 	memset(huge, 'x', sizeof(huge) - 1);
 	memcpy(huge, "# ", 2);
 	expect_error(huge, ":1:", "line longer than 4096 bytes");

@@ -188,6 +188,40 @@ static void test_bad_configuration_files(void **state)
 	assert_db_unchanged(c);
 }
 
+/*
+ * A pipeline that does not fit the memory there is says so, with its size,
+ * and exits 1 (it used to exit with an empty stderr). Without sanitizers:
+ * their shadow memory does not fit a small address space.
+ */
+static void test_out_of_memory_is_said(void **state)
+{
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+	(void)state;
+	skip();
+#else
+	struct ctx *c = *state;
+	char conf[600], err[600], cmd[2400], *text;
+	char *argv[] = { "/bin/sh", "-c", cmd, NULL };
+
+	snprintf(conf, sizeof(conf), "%s/big.conf", c->dir);
+	{
+		const char *ini = "[acquisition]\nsample_rate = 25600\n[analysis]\nblock = 4194302\n";
+
+		write_bytes(conf, ini, strlen(ini));
+	}
+	snprintf(cmd, sizeof(cmd), "ulimit -v 300000; exec '%s' --replay '%s/wheel_hammer_25k6.wav' "
+		 "--config '%s' --db '%s'", impactd, GEN_DIR, conf, c->db);
+	snprintf(err, sizeof(err), "%s/stderr", c->dir);
+	assert_int_equal(h_run(argv, NULL, err), 1);
+	text = h_slurp(err);
+	if (strstr(text, "out of memory building the pipeline (about 383 MiB for 2 channels x 4194302 "
+		    "frames)") == NULL)
+		fail_msg("stderr: %s", text);
+	free(text);
+	assert_db_unchanged(c);
+#endif
+}
+
 /* A failed command leaves nothing that was not there: no schema-only file, no -wal or -shm. */
 static void test_failures_leave_no_files(void **state)
 {
@@ -721,6 +755,7 @@ int main(void)
 		cmocka_unit_test(test_bad_configuration),
 		cmocka_unit_test(test_bad_configuration_files),
 		cmocka_unit_test(test_failures_leave_no_files),
+		cmocka_unit_test(test_out_of_memory_is_said),
 		cmocka_unit_test(test_impactctl_contract),
 		cmocka_unit_test(test_impactctl_errors),
 		cmocka_unit_test(test_impactctl_command_table),
