@@ -104,6 +104,15 @@ int store_open(struct store **out, const char *path, enum store_mode mode);
 void store_close(struct store *st);
 
 /*
+ * Can a run be written into the database at path now? Opens it read-write
+ * (a new file is made, and removed again), checks its schema and takes the
+ * write lock for a moment, waiting at most 500 ms for another writer.
+ * Returns 0, or a negative errno (logged, naming path): -EACCES read-only,
+ * -EPROTO not an impactd database this program can write, -EBUSY locked.
+ */
+int store_probe(const char *path);
+
+/*
  * Begin a run (BEGIN IMMEDIATE + INSERT). r->id is set. Returns 0 or <0.
  * Every store_add_* until store_commit_run belongs to this run.
  */

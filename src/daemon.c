@@ -215,6 +215,14 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	}
 	if ((rc = check_text(req, msg, len)) < 0)
 		return rc;
+	/* a session measured into a store that cannot take it would be lost at its end */
+	if ((rc = store_probe(d->cfg.store.db)) < 0) {
+		snprintf(msg, len, "[store] db %.160s cannot be written (%s): no session started",
+			 d->cfg.store.db, rc == -EACCES ? "read-only" : rc == -EPROTO ?
+			 "not an impactd database this program can write" : rc == -EBUSY ?
+			 "another program holds its write lock" : strerror(-rc));
+		return rc;
+	}
 	ss->cfg = d->cfg;
 	if (req->averages > 0)
 		ss->cfg.an.averages = req->averages;

@@ -247,6 +247,24 @@ fail:
 }
 
 
+int store_probe(const char *path)
+{
+	struct store *st;
+	int rc;
+
+	if ((rc = store_open(&st, path, STORE_RW)) < 0)
+		return rc;
+	sqlite3_busy_timeout(st->db, 500);	/* a session waits for no one */
+	if (sqlite3_db_readonly(st->db, "main") == 1) {
+		log_err("%s: the database is read-only", path);
+		rc = -EACCES;
+	} else if ((rc = exec(st, "BEGIN IMMEDIATE")) == 0) {
+		rc = exec(st, "ROLLBACK");
+	}
+	store_close(st);
+	return rc;
+}
+
 void store_close(struct store *st)
 {
 	if (st == NULL)

@@ -91,6 +91,40 @@ static int teardown(void **state)
 	return 0;
 }
 
+/*
+ * A session is not started into a store that could not take it at its end
+ * (it would be measured, then lost): a database of a newer schema is
+ * refused at start, with the reason, and left as it was.
+ */
+static void test_start_checks_the_store(void **state)
+{
+	char *out, *err, *before, *after;
+	sqlite3 *h;
+
+	(void)state;
+	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(h, "PRAGMA application_id = 1229803588; PRAGMA user_version = 99;"
+				      "CREATE TABLE runs (id INTEGER PRIMARY KEY)", NULL, NULL, NULL), SQLITE_OK);
+	sqlite3_close(h);
+	before = h_slurp(db);
+	start_daemon();
+	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-X", NULL }), 1);
+	if (strstr(err, "cannot be written (not an impactd database this program can write): "
+		    "no session started") == NULL)
+		fail_msg("impactctl start: %s", err);
+	free(out), free(err);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
+	assert_non_null(strstr(out, "\"state\":\"idle\""));
+	free(out), free(err);
+	after = h_slurp(db);
+	assert_memory_equal(before, after, 4096);	/* the header page, untouched */
+	free(before), free(after);
+	h_kill(pid);
+	pid = 0;
+	unlink(sock);	/* killed: its socket file stays, and the next daemon is waited for by it */
+	unlink(db);
+}
+
 static void test_session_completes_like_replay(void **state)
 {
 	char buf[2048], *out, *err;
@@ -448,6 +482,7 @@ static void test_overrides(void **state)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_start_checks_the_store),
 		cmocka_unit_test(test_session_completes_like_replay),
 		cmocka_unit_test(test_overrides),
 	};
