@@ -66,6 +66,19 @@ int ctlsock_open(struct ctlsock **out, const char *path, const char *group, ctls
  */
 int ctlsock_poll(struct ctlsock *s, int timeout_ms);
 
+/*
+ * Defer the reply to client's request: the handler writes nothing now, and
+ * ctlsock_reply_held sends it later. A held client is never dropped for
+ * idleness. Returns the connection's serial (0: no such client).
+ */
+unsigned ctlsock_hold(struct ctlsock *s, int client);
+/*
+ * The deferred reply: line to client, if it is still the connection of
+ * serial (a slot is reused after a client leaves). 0, -ENOTCONN, or as
+ * ctlsock_send.
+ */
+int ctlsock_reply_held(struct ctlsock *s, int client, unsigned serial, const char *line);
+
 /* Subscribe client to (or remove it from) ctlsock_broadcast's lines. */
 void ctlsock_set_watch(struct ctlsock *s, int client, bool on);
 

@@ -26,6 +26,8 @@
 struct client {
 	int fd;				/* -1: free slot */
 	uint64_t owed_ms;		/* since when it owes a complete line (connect, last line) */
+	unsigned serial;		/* this connection's number: a slot is reused */
+	bool held;			/* awaits a reply the handler deferred (ctlsock_hold) */
 	bool watching;
 	bool discarding;		/* skipping the rest of an oversized line */
 	size_t len;
@@ -41,6 +43,7 @@ struct ctlsock {
 	ctlsock_fn fn;
 	void *arg;
 	int nclients;
+	unsigned serial;		/* connections accepted so far */
 	struct client c[CTLSOCK_MAX_CLIENTS];
 };
 
@@ -58,7 +61,7 @@ static void drop(struct ctlsock *s, struct client *c)
 		return;
 	close(c->fd);
 	c->fd = -1;
-	c->watching = c->discarding = false;
+	c->watching = c->discarding = c->held = false;
 	c->len = 0;
 	s->nclients--;
 }
@@ -187,7 +190,7 @@ static struct client *most_overdue(struct ctlsock *s)
 	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
 		struct client *c = &s->c[i];
 
-		if (c->fd >= 0 && !c->watching && now - c->owed_ms > CTLSOCK_GRACE_MS &&
+		if (c->fd >= 0 && !c->watching && !c->held && now - c->owed_ms > CTLSOCK_GRACE_MS &&
 		    (!worst || c->owed_ms < worst->owed_ms))
 			worst = c;
 	}
@@ -202,7 +205,7 @@ static void drop_idle(struct ctlsock *s)
 	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {
 		struct client *c = &s->c[i];
 
-		if (c->fd >= 0 && !c->watching && now - c->owed_ms > CTLSOCK_LINE_MS) {
+		if (c->fd >= 0 && !c->watching && !c->held && now - c->owed_ms > CTLSOCK_LINE_MS) {
 			log_warn("control socket: dropping client %d: no complete request within %d ms", i,
 				 CTLSOCK_LINE_MS);
 			drop(s, c);
@@ -240,6 +243,7 @@ static void accept_clients(struct ctlsock *s)
 		c->fd = fd;
 		c->len = 0;
 		c->owed_ms = now_ms();
+		c->serial = ++s->serial;
 		c->watching = c->discarding = false;
 		s->nclients++;
 	}
@@ -272,11 +276,33 @@ void ctlsock_set_watch(struct ctlsock *s, int client, bool on)
 		s->c[client].watching = on;
 }
 
+unsigned ctlsock_hold(struct ctlsock *s, int client)
+{
+	if (client < 0 || client >= CTLSOCK_MAX_CLIENTS || s->c[client].fd < 0)
+		return 0;
+	s->c[client].held = true;
+	return s->c[client].serial;
+}
+
 static int send_line(struct ctlsock *s, struct client *c, const char *line, size_t n)
 {
 	memcpy(c->out, line, n);
 	c->out[n] = '\n';
 	return send_all(s, c, c->out, n + 1);
+}
+
+int ctlsock_reply_held(struct ctlsock *s, int client, unsigned serial, const char *line)
+{
+	struct client *c;
+
+	if (client < 0 || client >= CTLSOCK_MAX_CLIENTS || serial == 0)
+		return -ENOTCONN;
+	c = &s->c[client];
+	if (c->fd < 0 || c->serial != serial || !c->held)
+		return -ENOTCONN;	/* it left; the slot may be another's now */
+	c->held = false;
+	c->owed_ms = now_ms();
+	return ctlsock_send(s, client, line);
 }
 
 int ctlsock_send(struct ctlsock *s, int client, const char *line)

@@ -13,6 +13,7 @@
 #include "json.h"
 #include "text.h"
 #include "log.h"
+#include "persist.h"
 #include "run.h"
 #include "store.h"
 #include "thread.h"
@@ -35,17 +36,25 @@
 
 /*
  * A measurement session: a run over the configured driver on its own
- * thread. The thread writes counts and events under mu; the loop reads
- * them, broadcasts the events and ends the session.
+ * thread, which also keeps the run when the stream ends (persist.h), so
+ * the loop never waits on the store. The thread writes counts and events
+ * under mu; the loop reads them, broadcasts the events and ends the
+ * session once the thread is done.
  */
 struct session {
 	bool active;
 	struct cfg cfg;			/* the configuration it started with */
 	struct run *run;
 	pthread_t thread;
-	atomic_int done;		/* run_execute returned */
-	int rc;				/* what it returned */
+	atomic_int streamed;		/* run_execute returned: the run is being kept */
+	atomic_int done;		/* the thread is done: rc and kept are final */
+	int rc;				/* run_execute's, then persist_run's (1: spilled) */
+	bool discarded;			/* aborted before it was kept: nothing stored */
+	struct persist_result kept;	/* how the run was kept */
 	atomic_int finish, abort_;	/* set by the loop, read by the session thread */
+	atomic_int hurry;		/* the daemon is stopping: spill at the first failure */
+	int stop_client;		/* a stop's reply waits for the run to be kept; -1: none */
+	unsigned stop_serial;
 	pthread_mutex_t mu;
 	char wheel[CTL_MAX_TEXT], operator_[CTL_MAX_TEXT], notes[CTL_MAX_TEXT];
 	int target, accepted, rejected;
@@ -87,7 +96,8 @@ static void reply_status(struct daemon *d, FILE *f)
 	if (ss->active)
 		run_get_live(ss->run, &live);
 	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
-		!ss->active ? "idle" : live.device_lost ? "device_lost" : "armed");
+		!ss->active ? "idle" : atomic_load(&ss->streamed) ? "storing" :
+		live.device_lost ? "device_lost" : "armed");
 	pthread_mutex_lock(&ss->mu);
 	if (ss->active) {
 		fputs("{\"wheel\":", f);
@@ -148,41 +158,13 @@ static void *session_main(void *arg)
 	struct session *ss = arg;
 
 	ss->rc = run_execute(ss->run);
+	atomic_store(&ss->streamed, 1);
+	if (ss->rc == 0 && !atomic_load(&ss->abort_))	/* kept here: the loop waits on nothing */
+		ss->rc = persist_run(ss->run, &ss->cfg, ss->wheel, &ss->hurry, &ss->kept);
+	else if (ss->rc == 0 || ss->rc == -EINTR)
+		ss->discarded = true;
 	atomic_store(&ss->done, 1);
 	return NULL;
-}
-
-/*
- * The recording's path for a session on wheel: record_dir/UTC-WHEEL.flac,
- * the wheel id kept to [A-Za-z0-9._-], a counter added if the name is
- * taken. 0, or -ENAMETOOLONG.
- */
-static int record_path(const struct cfg *c, const char *wheel, char *out, size_t len)
-{
-	char stamp[32], safe[64];
-	time_t now = time(NULL);
-	struct tm tm;
-	size_t n = 0;
-
-	gmtime_r(&now, &tm);
-	strftime(stamp, sizeof(stamp), "%Y%m%dT%H%M%SZ", &tm);
-	for (const char *p = wheel; *p && n + 1 < sizeof(safe); p++)
-		safe[n++] = (isalnum((unsigned char)*p) || strchr("._-", *p)) ? *p : '_';
-	safe[n] = '\0';
-	for (int i = 1; i < 1000; i++) {
-		char suffix[8] = "";
-		int w;
-
-		if (i > 1)
-			snprintf(suffix, sizeof(suffix), "-%d", i);
-		w = snprintf(out, len, "%s/%s%s%s%s.flac", c->daemon.record_dir, stamp, n ? "-" : "",
-			     safe, suffix);
-		if (w < 0 || (size_t)w >= len)
-			return -ENAMETOOLONG;
-		if (access(out, F_OK) != 0)
-			return 0;
-	}
-	return -EEXIST;
 }
 
 /* The request's wheel, operator and notes are fit to store, or msg [size: len] says why not. */
@@ -235,6 +217,11 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	ss->device_lost = false;
 	atomic_store(&ss->finish, 0);
 	atomic_store(&ss->abort_, 0);
+	atomic_store(&ss->streamed, 0);
+	atomic_store(&ss->hurry, 0);
+	ss->stop_client = -1;
+	ss->discarded = false;
+	memset(&ss->kept, 0, sizeof(ss->kept));
 	ss->record[0] = '\0';
 	if (ss->cfg.daemon.record) {
 		if (mkdir(ss->cfg.daemon.record_dir, 0750) != 0 && errno != EEXIST) {
@@ -244,7 +231,7 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 				 strerror(err));
 			return -err;
 		}
-		if (record_path(&ss->cfg, ss->wheel, ss->record, sizeof(ss->record)) < 0) {
+		if (persist_path(&ss->cfg, ss->wheel, ".flac", ss->record, sizeof(ss->record)) < 0) {
 			snprintf(msg, len, "[daemon] record_dir: no room for a recording's name");
 			return -ENAMETOOLONG;
 		}
@@ -323,61 +310,99 @@ static void session_events(struct daemon *d)
 	pthread_mutex_unlock(&ss->mu);
 }
 
-/*
- * End the session: wait for its thread, then store the run (keep) or drop
- * it. Returns the stored run's id, 0 when discarded, or a negative errno.
- */
-static int64_t session_end(struct daemon *d, bool keep)
+/* The stored event (or spilled, failed, discarded) into line [size: len], as JSON. */
+static void end_event(const struct session *ss, const char *recorded, char *line, size_t len)
+{
+	FILE *f = fmemopen(line, len, "w");
+
+	if (f == NULL)
+		return;
+	if (ss->discarded) {
+		fprintf(f, "{\"v\":%d,\"event\":\"discarded\"", CTL_VERSION);
+	} else if (ss->rc == 0) {
+		fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld", CTL_VERSION,
+			(long long)ss->kept.run_id);
+		if (recorded[0])
+			fputs(",\"recording\":", f), json_str(f, recorded);
+	} else if (ss->rc == 1) {
+		fprintf(f, "{\"v\":%d,\"event\":\"spilled\",\"path\":", CTL_VERSION);
+		json_str(f, ss->kept.spilled);
+		fprintf(f, ",\"run_id\":%lld,\"error\":", (long long)ss->kept.run_id);
+		json_str(f, strerror(-ss->kept.store_rc));
+	} else {
+		fprintf(f, "{\"v\":%d,\"event\":\"failed\",\"error\":", CTL_VERSION);
+		json_str(f, strerror(-ss->rc));
+	}
+	fputs("}", f);
+	fputc('\0', f);
+	fclose(f);
+	line[len - 1] = '\0';
+}
+
+/* The reply a stop waited for: the run's id, or why it is not in the store. */
+static void stop_reply(struct daemon *d, char *line, size_t len)
+{
+	struct session *ss = &d->ss;
+	FILE *f = fmemopen(line, len, "w");
+
+	if (f == NULL)
+		return;
+	if (ss->rc == 0 && !ss->discarded) {
+		fprintf(f, "{\"v\":%d,\"ok\":true,\"run_id\":%lld}", CTL_VERSION,
+			(long long)ss->kept.run_id);
+	} else {
+		char msg[CFG_PATH_MAX + 160];
+
+		if (ss->discarded)
+			snprintf(msg, sizeof(msg), "the session was aborted: nothing stored");
+		else if (ss->rc == 1)
+			snprintf(msg, sizeof(msg), "the store did not take the session (%s): it is kept in "
+				 "%s", strerror(-ss->kept.store_rc), ss->kept.spilled);
+		else
+			snprintf(msg, sizeof(msg), "the session failed (%s): nothing stored",
+				 strerror(-ss->rc));
+		fprintf(f, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);
+		json_str(f, msg);
+		fputc('}', f);
+	}
+	fputc('\0', f);
+	fclose(f);
+	line[len - 1] = '\0';
+}
+
+/* End the session, its thread done (or made to be): say how, and free it. */
+static void session_end(struct daemon *d)
 {
 	struct session *ss = &d->ss;
 	struct run_result res = { 0 };
-	struct store *st = NULL;
-	char line[CFG_PATH_MAX + 128], recorded[CFG_PATH_MAX];
-	int64_t id = 0;
-	int rc;
+	char line[2 * CFG_PATH_MAX + 160], recorded[CFG_PATH_MAX];
 
 	pthread_join(ss->thread, NULL);
 	session_events(d);
-	rc = ss->rc;
-	if (rc == 0 && keep && (rc = store_open(&st, ss->cfg.store.db, STORE_RW)) == 0)
-		rc = run_store(ss->run, st);
-	store_close(st);
 	run_get_result(ss->run, &res);
 	snprintf(recorded, sizeof(recorded), "%s", res.recording);	/* borrowed from the run */
+	if (ss->discarded) {
+		log_info("session discarded: wheel %s", ss->wheel);
+	} else if (ss->rc == 0) {
+		d->last_run = ss->kept.run_id;
+		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
+			 (long long)ss->kept.run_id, ss->wheel, res.accepted, res.rejected);
+		log_info("%d hits judged; from a complete record to its verdict and the updated "
+			 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
+	} else if (ss->rc < 0) {
+		log_err("session for wheel %s failed: %s; nothing stored", ss->wheel, strerror(-ss->rc));
+	}
+	end_event(ss, recorded, line, sizeof(line));
+	ctlsock_broadcast(d->s, line);
+	if (ss->stop_client >= 0) {
+		stop_reply(d, line, sizeof(line));
+		ctlsock_reply_held(d->s, ss->stop_client, ss->stop_serial, line);
+		ss->stop_client = -1;
+	}
 	run_destroy(ss->run);
 	ss->run = NULL;
 	ss->active = false;
-	if (rc == 0 && keep) {
-		id = res.run_id;
-		d->last_run = id;
-		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
-			 (long long)id, ss->wheel, res.accepted, res.rejected);
-		log_info("%d hits judged; from a complete record to its verdict and the updated "
-			 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
-		{	/* the recording's path is JSON-escaped; line has room for it */
-			FILE *f = fmemopen(line, sizeof(line), "w");
-
-			fprintf(f, "{\"v\":%d,\"event\":\"stored\",\"run_id\":%lld", CTL_VERSION,
-				(long long)id);
-			if (recorded[0])
-				fputs(",\"recording\":", f), json_str(f, recorded);
-			fputs("}", f);
-			fputc('\0', f);
-			fclose(f);
-			line[sizeof(line) - 1] = '\0';
-		}
-	} else if (rc == 0 || rc == -EINTR) {
-		log_info("session discarded: wheel %s", ss->wheel);
-		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"discarded\"}", CTL_VERSION);
-	} else {
-		id = rc;
-		log_err("session for wheel %s failed: %s; nothing stored", ss->wheel, strerror(-rc));
-		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"failed\",\"error\":\"%s\"}",
-			 CTL_VERSION, strerror(-rc));
-	}
-	ctlsock_broadcast(d->s, line);
 	sd_notify(0, "STATUS=idle: waiting for a session");
-	return id;
 }
 
 static void on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
@@ -403,25 +428,37 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 		fprintf(reply, ",\"target\":%d}", d->ss.target);
 		return;
 	case CTL_STOP:
-	case CTL_ABORT:
 		if (!d->ss.active) {
 			snprintf(msg, sizeof(msg), "no session is running");
 			break;
 		}
-		if (req->cmd == CTL_STOP)
-			atomic_store(&d->ss.finish, 1);
-		else
-			atomic_store(&d->ss.abort_, 1);
-		id = session_end(d, req->cmd == CTL_STOP);
-		if (id < 0) {
-			snprintf(msg, sizeof(msg), "the session failed (%s): nothing stored", strerror((int)-id));
+		if (d->ss.stop_client >= 0) {
+			snprintf(msg, sizeof(msg), "the session is stopping already");
 			break;
 		}
-		if (req->cmd == CTL_STOP)
-			fprintf(reply, "{\"v\":%d,\"ok\":true,\"run_id\":%lld}", CTL_VERSION, (long long)id);
-		else
-			fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
+		/* the reply waits, off the loop, until the run is kept (session_end) */
+		atomic_store(&d->ss.finish, 1);
+		d->ss.stop_client = client;
+		d->ss.stop_serial = ctlsock_hold(s, client);
 		return;
+	case CTL_ABORT: {
+		bool discarded;
+
+		if (!d->ss.active) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		atomic_store(&d->ss.abort_, 1);
+		atomic_store(&d->ss.hurry, 1);	/* a store under way spills at its first failure */
+		session_end(d);		/* the thread stops at once: nothing is kept */
+		discarded = d->ss.discarded;
+		if (!discarded) {
+			snprintf(msg, sizeof(msg), "the session was being stored already: see its run");
+			break;
+		}
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
+		return;
+	}
 	case CTL_ACCEPT_LAST:
 	case CTL_REJECT_LAST:
 		if (!d->ss.active || atomic_load(&d->ss.done)) {
@@ -500,8 +537,8 @@ int daemon_main(const struct daemon_opts *opts)
 		}
 		if (d.ss.active) {
 			session_events(&d);
-			if (atomic_load(&d.ss.done))	/* target reached, or the device failed */
-				session_end(&d, true);
+			if (atomic_load(&d.ss.done))	/* kept, or failed, or discarded */
+				session_end(&d);
 		}
 		if (opts->hup && atomic_exchange(opts->hup, 0))
 			reload(&d);
@@ -517,7 +554,8 @@ int daemon_main(const struct daemon_opts *opts)
 			atomic_store(&d.ss.finish, 1);
 		else
 			atomic_store(&d.ss.abort_, 1);
-		session_end(&d, d.cfg.daemon.store_on_term);
+		atomic_store(&d.ss.hurry, 1);	/* a store that fails now spills at once */
+		session_end(&d);
 	}
 	ctlsock_close(s);
 	return 0;

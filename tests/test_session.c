@@ -76,7 +76,7 @@ static int setup(void **state)
 		if (strncmp(line, "[acquisition]", 13) == 0)
 			fprintf(out, "file = %s/wheel_2acc_51k2.flac\n", GEN_DIR);
 	}
-	fprintf(out, "\n[store]\ndb = %s\n", db);
+	fprintf(out, "\n[store]\ndb = %s\n\n[daemon]\nrecord_dir = %s/rec\n", db, dir);
 	fclose(in);
 	fclose(out);
 	return 0;
@@ -122,6 +122,82 @@ static void test_start_checks_the_store(void **state)
 	h_kill(pid);
 	pid = 0;
 	unlink(sock);	/* killed: its socket file stays, and the next daemon is waited for by it */
+	unlink(db);
+}
+
+static double now_s(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Start a session for wheel, let it take a few hits, and ask it to stop on a connection of its own. */
+static int start_then_stop(const char *wheel)
+{
+	char *out, *err;
+	int fd;
+
+	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", (char *)wheel, NULL }), 0);
+	free(out), free(err);
+	sleep(3);
+	fd = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"stop\"}\n");
+	return fd;
+}
+
+/*
+ * The store's trouble at a session's end costs the session nothing: a
+ * write lock held for 7 s (past SQLite's 5 s busy timeout) is waited out by
+ * retries off the loop, status answers meanwhile, and the stop's reply
+ * comes when the run is in; a store that stays unusable gets the run
+ * spilled into a database of its own, which impactctl reads.
+ */
+static void test_store_trouble_at_the_end(void **state)
+{
+	char line[2048], *out, *err, spill[700];
+	sqlite3 *h;
+	double t0;
+	int fd;
+
+	(void)state;
+	start_daemon();
+	fd = start_then_stop("W-LOCK");
+	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);	/* locked before the run's first store */
+	assert_int_equal(sqlite3_exec(h, "BEGIN IMMEDIATE", NULL, NULL, NULL), SQLITE_OK);
+	sleep(1);
+	t0 = now_s();
+	assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
+	assert_true(now_s() - t0 < 2.0);	/* the loop does not wait on the store */
+	assert_non_null(strstr(out, "\"state\":\"storing\""));
+	free(out), free(err);
+	assert_string_equal(h_next_line(fd, line, sizeof(line), 100), "");	/* not yet */
+	sleep(6);
+	sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
+	sqlite3_close(h);
+	assert_string_equal(h_next_line(fd, line, sizeof(line), 30000), "{\"v\":1,\"ok\":true,\"run_id\":1}");
+	close(fd);
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-LOCK'"), 1);
+
+	/* a store that cannot take it at all: a newer schema, put there mid-session */
+	fd = start_then_stop("W-SPILL");
+	unlink(db);
+	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(h, "PRAGMA application_id = 1229803588; PRAGMA user_version = 99;"
+				      "CREATE TABLE runs (id INTEGER PRIMARY KEY)", NULL, NULL, NULL), SQLITE_OK);
+	sqlite3_close(h);
+	h_next_line(fd, line, sizeof(line), 30000);
+	close(fd);
+	if (strstr(line, "\"ok\":false") == NULL || strstr(line, "it is kept in ") == NULL)
+		fail_msg("stop: %s", line);
+	snprintf(spill, sizeof(spill), "%s", strstr(line, "it is kept in ") + 14);
+	*strchr(spill, '"') = '\0';
+	assert_non_null(strstr(spill, "/rec/"));
+	assert_non_null(strstr(spill, "-W-SPILL.spill.db"));
+	assert_int_equal(h_sql_int(spill, "SELECT count(*) FROM runs WHERE wheel = 'W-SPILL' AND accepted > 0"), 1);
+	h_kill(pid);
+	pid = 0;
+	unlink(sock);
 	unlink(db);
 }
 
@@ -483,6 +559,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_start_checks_the_store),
+		cmocka_unit_test(test_store_trouble_at_the_end),
 		cmocka_unit_test(test_session_completes_like_replay),
 		cmocka_unit_test(test_overrides),
 	};
