@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #define STORE_APP_ID 0x494d5044	/* 'IMPD' */
@@ -144,6 +145,11 @@ static int migrate(struct store *st)
 	}
 	if (version == STORE_SCHEMA_VERSION)
 		return 0;
+	if (version == 0 && st->via_link) {	/* a planted link must not make a file a database */
+		log_err("%s: a symbolic link to a file that is no impactd database: it is not made one "
+			"(name the real path to create a database there)", st->path);
+		return -EPROTO;
+	}
 	if (st->mode == STORE_RO) {
 		if (version == 0)
 			log_err("%s: not an impactd database (no schema)", st->path);
@@ -207,6 +213,19 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	snprintf(st->path, sizeof(st->path), "%s", path);
 	st->mode = mode;
 	st->created = mode == STORE_RW && access(path, F_OK) != 0;
+	{
+		struct stat sb;
+
+		st->via_link = lstat(path, &sb) == 0 && S_ISLNK(sb.st_mode);
+		if (st->via_link && mode == STORE_RW && (stat(path, &sb) != 0 || sb.st_size == 0)) {
+			/* a planted link must not make a file (or a new one) a database */
+			log_err("%s: a symbolic link to %s: no database is made through it (name the "
+				"real path to create one there)", path, sb.st_size == 0 ? "an empty file"
+				: "nothing");
+			free(st);
+			return -EPROTO;
+		}
+	}
 	st->had_wal = side_exists(path, "-wal");
 	st->had_shm = side_exists(path, "-shm");
 	flags = mode == STORE_RO ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;

@@ -31,6 +31,7 @@ struct store {
 	bool committed;			/* a run was committed through this handle */
 	bool had_wal, had_shm;		/* -wal, -shm existed before this open */
 	bool refused;			/* store_open failed on it */
+	bool via_link;			/* path is a symbolic link */
 	sqlite3_stmt *q[Q_COUNT];
 };
 

@@ -237,6 +237,29 @@ static void test_failures_leave_no_files(void **state)
 	snprintf(side, sizeof(side), "%s-wal", fresh);
 	assert_false(h_exists(side));
 
+	/* a database path that is a planted link, to an empty file or to nothing: no database is made */
+	{
+		char victim[600], link[600], ghost[600], file[1024];
+		char *through[] = { impactd, "--replay", file, "--db", link, NULL };
+		long len;
+
+		snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+		snprintf(victim, sizeof(victim), "%s/victim", c->dir);
+		snprintf(link, sizeof(link), "%s/link.db", c->dir);
+		snprintf(ghost, sizeof(ghost), "%s/ghost", c->dir);
+		write_bytes(victim, "", 0);
+		assert_int_equal(symlink(victim, link), 0);
+		assert_int_equal(h_run(through, NULL, NULL), 1);
+		free(read_bytes(victim, &len));
+		assert_int_equal(len, 0);	/* still not a database */
+		unlink(link);
+		assert_int_equal(symlink(ghost, link), 0);
+		assert_int_equal(h_run(through, NULL, NULL), 1);
+		assert_false(h_exists(ghost));
+		unlink(link);
+		unlink(victim);
+	}
+
 	/* another program's database in WAL mode: refused, and left as it was */
 	snprintf(foreign, sizeof(foreign), "%s/other.db", c->dir);
 	assert_int_equal(sqlite3_open(foreign, &db), SQLITE_OK);
