@@ -7,7 +7,8 @@
 #                   then the threaded ones under TSan (each in its own tree)
 #   make bench      replay speed and memory against a bare libsndfile decode
 #   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
-#   make fuzz       libFuzzer on the control protocol parser, FUZZ_SECONDS (60)
+#   make fuzz       libFuzzer on the control protocol parser and on the replay path
+#                   (fuzz-ctl, fuzz-replay), FUZZ_SECONDS (60) each
 #
 # User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
 # never drops the warnings or the pkg-config flags.
@@ -162,19 +163,32 @@ test: check
 bench: all $(TOOLS)
 	$(B)/tools/bench $(B)
 
-# The control protocol parser under libFuzzer (clang; installed when root).
-# Seeds in tests/ctl-seeds; what the fuzzer finds accumulates in $(B)/fuzz/corpus.
+# libFuzzer (clang, from make deps): the control protocol's parser, and the
+# whole replay path over mutated recordings. Seeds in tests/ctl-seeds and
+# small WAVs made here; what the fuzzers find accumulates in $(B)/fuzz.
 FUZZ_SECONDS ?= 60
 FUZZ_CC      ?= clang
+FUZZ_FLAGS    = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -std=c11 -g -O1 \
+                -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
 $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.deps-ok
 	@mkdir -p $(@D)
-	$(FUZZ_CC) -Iinclude -D_GNU_SOURCE -std=c11 -g -O1 -Wall -Wextra -Werror \
-	    -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-	    -o $@ tools/fuzz_ctl.c src/ctlproto.c
-fuzz: $(B)/fuzz/fuzz_ctl
+	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror -o $@ tools/fuzz_ctl.c src/ctlproto.c
+$(B)/fuzz/fuzz_replay: tools/fuzz_replay.c $(COMMON_SRC) $(DAEMON_SRC) $(B)/gen/version.c | $(B)/.deps-ok
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(shell $(PKG_CONFIG) --cflags $(PKGS)) -o $@ $^ $(ALL_LDLIBS)
+$(B)/fuzz/replay-seeds/.stamp: tests/replay-seeds.py
+	@mkdir -p $(@D)
+	python3 tests/replay-seeds.py $(@D)
+	@touch $@
+fuzz-ctl: $(B)/fuzz/fuzz_ctl
 	@mkdir -p $(B)/fuzz/corpus
 	$(B)/fuzz/fuzz_ctl -max_total_time=$(FUZZ_SECONDS) -max_len=4200 -print_final_stats=1 \
 	    $(B)/fuzz/corpus tests/ctl-seeds
+fuzz-replay: $(B)/fuzz/fuzz_replay $(B)/fuzz/replay-seeds/.stamp
+	@mkdir -p $(B)/fuzz/replay-corpus
+	$(B)/fuzz/fuzz_replay -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -timeout=10 \
+	    -print_final_stats=1 $(B)/fuzz/replay-corpus $(B)/fuzz/replay-seeds
+fuzz: fuzz-ctl fuzz-replay
 
 # --- install --------------------------------------------------------------
 # DESTDIR stages the tree for a package; nothing outside it is touched.
@@ -208,5 +222,5 @@ clean:
 	rm -rf $(BASE) $(BASE)-*
 
 .SECONDARY:
-.PHONY: all deps demo check test bench fuzz install uninstall fixtures clean FORCE
+.PHONY: all deps demo check test bench fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

@@ -99,6 +99,8 @@ int persist_path(const struct cfg *c, const char *wheel, const char *suffix, cha
 	struct tm tm;
 	size_t n = 0;
 
+	if (out == NULL || len == 0)
+		return -EINVAL;
 	gmtime_r(&now, &tm);
 	strftime(stamp, sizeof(stamp), "%Y%m%dT%H%M%SZ", &tm);
 	for (const char *p = wheel; *p && n + 1 < sizeof(safe); p++)
