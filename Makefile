@@ -160,7 +160,7 @@ test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check
 	@$(MAKE) --no-print-directory SANITIZE=thread CHECK="$(TSAN_TESTS)" check
 
-bench: all $(TOOLS)
+bench: all $(TOOLS) $(B)/fixtures/.stamp
 	$(B)/tools/bench $(B)
 
 # libFuzzer (clang, from make deps): the control protocol's parser, and the

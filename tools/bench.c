@@ -30,6 +30,10 @@
  * copies accept-last and reject-last need) is held to the 10 ms too.
  */
 #include <errno.h>
+#include <sys/un.h>
+#include <sys/socket.h>
+#include <poll.h>
+#include <dirent.h>
 #include <signal.h>
 #include <spawn.h>
 #include <stdio.h>
@@ -530,6 +534,233 @@ static int bench_session(const char *b, const char *dir)
 	return ok;
 }
 
+
+/* ---- the soak: back-to-back sessions, a watcher and 16 abusive clients ---- */
+
+static long proc_rss_kib(pid_t pid)
+{
+	char path[64], line[256];
+	long kib = -1;
+	FILE *f;
+
+	snprintf(path, sizeof(path), "/proc/%d/status", (int)pid);
+	if ((f = fopen(path, "r")) == NULL)
+		return -1;
+	while (fgets(line, sizeof(line), f))
+		if (sscanf(line, "VmRSS: %ld kB", &kib) == 1)
+			break;
+	fclose(f);
+	return kib;
+}
+
+/* The daemon's open files but its sockets (the clients' come and go with them). */
+static int proc_fds(pid_t pid)
+{
+	char path[64], link[600], target[256];
+	struct dirent *e;
+	int n = 0;
+	DIR *d;
+
+	snprintf(path, sizeof(path), "/proc/%d/fd", (int)pid);
+	if ((d = opendir(path)) == NULL)
+		return -1;
+	while ((e = readdir(d)) != NULL) {
+		ssize_t k;
+
+		if (e->d_name[0] == '.')
+			continue;
+		snprintf(link, sizeof(link), "%s/%s", path, e->d_name);
+		k = readlink(link, target, sizeof(target) - 1);
+		n += k > 0 && strncmp(target, "socket:", 7) != 0;
+	}
+	closedir(d);
+	return n;
+}
+
+static int sock_connect(const char *path)
+{
+	struct sockaddr_un sa = { .sun_family = AF_UNIX };
+	int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+
+	if (strlen(path) >= sizeof(sa.sun_path)) {
+		close(fd);
+		return -1;
+	}
+	memcpy(sa.sun_path, path, strlen(path) + 1);
+	if (fd >= 0 && connect(fd, (struct sockaddr *)&sa, sizeof(sa)) != 0) {
+		close(fd);
+		return -1;
+	}
+	return fd;
+}
+
+/* One byte to each abuser, never a newline; a dropped one connects again. */
+static void trickle(const char *sock, int *ab, int n, long *reconnects)
+{
+	for (int i = 0; i < n; i++) {
+		char junk[64];
+
+		if (ab[i] >= 0 && recv(ab[i], junk, sizeof(junk), MSG_DONTWAIT) == 0) {
+			close(ab[i]);	/* the daemon dropped it */
+			ab[i] = -1;
+		}
+		if (ab[i] >= 0 && send(ab[i], "{", 1, MSG_NOSIGNAL | MSG_DONTWAIT) != 1) {
+			close(ab[i]);
+			ab[i] = -1;
+		}
+		if (ab[i] < 0 && (ab[i] = sock_connect(sock)) >= 0)
+			(*reconnects)++;
+	}
+}
+
+/* Wait up to timeout_s for a watcher line holding needle, trickling meanwhile. 1 if it came. */
+static int soak_wait(int wfd, const char *needle, double timeout_s, const char *sock, int *ab,
+		     long *reconnects)
+{
+	static char buf[65536];
+	static size_t have;
+	double t0 = now(), last = 0;
+
+	while (now() - t0 < timeout_s) {
+		struct pollfd p = { .fd = wfd, .events = POLLIN };
+		char *nl;
+
+		if (now() - last >= 1.0) {
+			trickle(sock, ab, 16, reconnects);
+			last = now();
+		}
+		if (poll(&p, 1, 100) > 0) {
+			ssize_t r = recv(wfd, buf + have, sizeof(buf) - 1 - have, 0);
+
+			if (r <= 0)
+				return 0;
+			have += (size_t)r;
+		}
+		buf[have] = '\0';
+		while ((nl = strchr(buf, '\n')) != NULL) {
+			int hit;
+
+			*nl = '\0';
+			hit = strstr(buf, needle) != NULL;
+			memmove(buf, nl + 1, have - (size_t)(nl + 1 - buf) + 1);
+			have -= (size_t)(nl + 1 - buf);
+			if (hit)
+				return 1;
+		}
+	}
+	return 0;
+}
+
+/*
+ * BENCH_SOAK_SECONDS (600) of sessions back to back, each stopping itself
+ * at 3 accepted hits of the replay fixture paced in real time, with a
+ * watcher and 16 clients that trickle a byte a second and never end a
+ * line. Met when every session started is stored, and the daemon's RSS and
+ * open files stay flat (after the first 3 sessions, which warm its caches).
+ */
+static int bench_soak(const char *b, const char *dir)
+{
+	double seconds = getenv("BENCH_SOAK_SECONDS") ? atof(getenv("BENCH_SOAK_SECONDS")) : 600;
+	char conf[600], db[600], sock[600], err[600], exe[512], line[512], buf[4096];
+	int ab[16], wfd, ok = 1, started = 0, stored = 0, refused = 0, fds0 = -1, fds1 = -1;
+	long rss0 = -1, rss1 = -1, reconnects = 0;
+	pid_t daemon;
+	FILE *in, *out;
+	double t0;
+
+	snprintf(conf, sizeof(conf), "%s/soak.conf", dir);
+	snprintf(db, sizeof(db), "%s/soak.db", dir);
+	snprintf(sock, sizeof(sock), "%s/soak.sock", dir);
+	snprintf(err, sizeof(err), "%s/soak.err", dir);
+	snprintf(exe, sizeof(exe), "%s/impactd", b);
+	unlink(db);
+	in = fopen("fixtures/wheel_2acc_51k2.conf", "r");
+	out = fopen(conf, "w");
+	while (in && out && fgets(line, sizeof(line), in)) {
+		fputs(line, out);
+		if (strncmp(line, "[acquisition]", 13) == 0)
+			fprintf(out, "file = %s/fixtures/wheel_2acc_51k2.flac\n", b);
+	}
+	if (in == NULL || out == NULL)
+		exit(1);
+	fprintf(out, "\n[store]\ndb = %s\n\n[daemon]\nrecord_dir = %s/soak-rec\n", db, dir);
+	fclose(in);
+	fclose(out);
+	{
+		char *d[] = { exe, "--config", conf, "--socket", sock, NULL };
+		posix_spawn_file_actions_t fa;
+		struct stat sb;
+
+		unlink(sock);
+		posix_spawn_file_actions_init(&fa);
+		posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+		if (posix_spawn(&daemon, exe, &fa, NULL, d, environ) != 0)
+			exit(1);
+		posix_spawn_file_actions_destroy(&fa);
+		for (int i = 0; i < 200 && stat(sock, &sb) != 0; i++)
+			usleep(25000);
+	}
+	if ((wfd = sock_connect(sock)) < 0 || send(wfd, "{\"v\":1,\"cmd\":\"watch\"}\n", 24, 0) != 24) {
+		fprintf(stderr, "bench: the soak's watcher cannot connect (see %s)\n", err);
+		exit(1);
+	}
+	for (int i = 0; i < 16; i++)
+		ab[i] = -1;
+	printf("bench: soak, %.0f s of back-to-back sessions, a watcher and 16 abusive clients...\n",
+	       seconds);
+	fflush(stdout);
+	t0 = now();
+	while (now() - t0 < seconds) {
+		char wheel[32];
+
+		snprintf(wheel, sizeof(wheel), "SOAK-%d", started + 1);
+		trickle(sock, ab, 16, &reconnects);
+		ctl(b, sock, (char *[]){ "start", "--wheel", wheel, "--averages", "3", NULL }, buf,
+		    sizeof(buf));
+		if (strstr(buf, "\"ok\":true") == NULL) {
+			refused++;	/* a slot was not to be had this time: the next try */
+			if (refused > 1000) {
+				ok = 0;
+				break;
+			}
+			usleep(200000);
+			continue;
+		}
+		started++;
+		if (!soak_wait(wfd, "\"event\":\"stored\"", 60, sock, ab, &reconnects)) {
+			fprintf(stderr, "bench: soak session %d was not stored (see %s)\n", started, err);
+			ok = 0;
+			break;
+		}
+		stored++;
+		if (stored == 3) {
+			rss0 = proc_rss_kib(daemon);
+			fds0 = proc_fds(daemon);
+		}
+		rss1 = proc_rss_kib(daemon);
+		fds1 = proc_fds(daemon);
+	}
+	for (int i = 0; i < 16; i++)
+		if (ab[i] >= 0)
+			close(ab[i]);
+	close(wfd);
+	kill(daemon, SIGTERM);
+	waitpid(daemon, NULL, 0);
+	{
+		long long in_db = sql_int(db, "SELECT count(*) FROM runs WHERE wheel LIKE 'SOAK-%'");
+
+		printf("bench: soak: %d sessions started, %d stored (%lld in the store), %d starts that "
+		       "found no slot at once, %ld abusive reconnections; daemon RSS %.1f -> %.1f MiB, "
+		       "open files (not sockets) %d -> %d\n", started, stored, in_db, refused, reconnects,
+		       rss0 / 1024.0, rss1 / 1024.0, fds0, fds1);
+		if (started < 10 || stored != started || in_db != started || rss0 < 0 ||
+		    rss1 - rss0 > 2 * 1024 || fds1 != fds0)
+			ok = 0;
+	}
+	printf("bench: soak: every session stored, memory and files flat: %s\n", ok ? "yes" : "NO");
+	return ok;
+}
+
 int main(int argc, char **argv)
 {
 	const char *b = argc > 1 ? argv[1] : "build";
@@ -548,6 +779,8 @@ int main(int argc, char **argv)
 	snprintf(gen, sizeof(gen), "%s/tools/genfix", b);
 	snprintf(conf, sizeof(conf), "fixtures/wheel_2acc_51k2.conf");
 
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "soak") == 0)
+		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
 	snprintf(db, sizeof(db), "%s/bench.db", dir);
 	unlink(db);
 	for (int i = 0; i < 2; i++) {
@@ -619,6 +852,8 @@ int main(int argc, char **argv)
 	if (!bench_live(b, dir))
 		ok = 0;
 	if (!bench_session(b, dir))
+		ok = 0;
+	if (!bench_soak(b, dir))
 		ok = 0;
 	printf("bench: %s\n", ok ? "all targets met" : "TARGET MISSED");
 	return ok ? 0 : 1;
