@@ -33,6 +33,7 @@ int drv_open(struct drv **out, const struct cfg *c, bool realtime)
 	if (d == NULL)
 		return -ENOMEM;
 	d->ops = ops;
+	d->fd = -1;
 	d->nch = c->nch;
 	d->realtime = realtime;
 	rc = ops->open(d, c);
@@ -80,6 +81,11 @@ size_t drv_get_channels(const struct drv *d)
 const char *drv_get_source(const struct drv *d)
 {
 	return d->source;
+}
+
+int drv_get_fd(const struct drv *d)
+{
+	return d->fd;
 }
 
 const int32_t *drv_get_raw(const struct drv *d)

@@ -111,8 +111,8 @@ static int map_channels(struct replay *r, const struct cfg *c)
 
 /*
  * A recording is a regular file: it is decoded and hashed, two reads that
- * a FIFO or a device cannot give (the second would wait forever). Checked
- * without blocking: 0, or -ENOENT/-EINVAL (logged).
+ * a FIFO or a device cannot give (the second would wait forever). Opened
+ * and checked without blocking: the open fd, or -ENOENT/-EINVAL (logged).
  */
 static int regular_file(const char *path)
 {
@@ -125,14 +125,15 @@ static int regular_file(const char *path)
 		return err == ENOENT ? -ENOENT : -EINVAL;
 	}
 	err = fstat(fd, &sb) != 0 ? errno : 0;
-	close(fd);
 	if (err || !S_ISREG(sb.st_mode)) {
+		close(fd);
 		log_err("%s: %s", path, err ? strerror(err) : S_ISDIR(sb.st_mode) ? "is a directory, "
 			"not a recording" : "not a regular file (a recording is read twice: decoded and "
 			"hashed)");
 		return -EINVAL;
 	}
-	return 0;
+	fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+	return fd;
 }
 
 /* Bytes of one sample of libsndfile subformat sub, or 0 when it is not fixed. */
@@ -190,7 +191,7 @@ static int truncated(struct replay *r, const char *path)
 static int replay_open(struct drv *d, const struct cfg *c)
 {
 	struct replay *r;
-	int sub, rc;
+	int sub, rc, fd;
 	double volts_per_unit;
 
 	if (c->acq.file[0] == '\0') {
@@ -198,25 +199,22 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		return -EINVAL;
 	}
 	snprintf(d->source, sizeof(d->source), "%s", c->acq.file);
-	if ((rc = regular_file(c->acq.file)) < 0)
-		return rc;
+	if ((fd = regular_file(c->acq.file)) < 0)
+		return fd;
 	r = calloc(1, sizeof(*r));
-	if (r == NULL)
+	if (r == NULL) {
+		close(fd);
 		return -ENOMEM;
-	r->sf = sf_open(c->acq.file, SFM_READ, &r->info);
-	if (r->sf == NULL) {
-		int err = errno;
-		FILE *f = fopen(c->acq.file, "rb");
-
-		if (f == NULL) {
-			log_err("%s: cannot open: %s", c->acq.file, strerror(err ? err : ENOENT));
-		} else {
-			fclose(f);
-			log_err("%s: not a recording libsndfile can read: %s", c->acq.file, sf_strerror(NULL));
-		}
-		free(r);
-		return f == NULL ? -ENOENT : -EINVAL;
 	}
+	/* one open file: what is decoded is what is hashed (drv_get_fd) */
+	r->sf = sf_open_fd(fd, SFM_READ, &r->info, SF_FALSE);
+	if (r->sf == NULL) {
+		log_err("%s: not a recording libsndfile can read: %s", c->acq.file, sf_strerror(NULL));
+		close(fd);
+		free(r);
+		return -EINVAL;
+	}
+	d->fd = fd;
 	r->nfile = (size_t)r->info.channels;
 	if ((rc = truncated(r, c->acq.file)) < 0 || (rc = map_channels(r, c)) < 0)
 		goto fail;
@@ -248,6 +246,8 @@ static int replay_open(struct drv *d, const struct cfg *c)
 	return 0;
 fail:
 	sf_close(r->sf);
+	close(d->fd);
+	d->fd = -1;
 	free(r->buf);
 	free(r);
 	return -EINVAL;
@@ -384,6 +384,9 @@ static void replay_close(struct drv *d)
 	if (r == NULL)
 		return;
 	sf_close(r->sf);
+	if (d->fd >= 0)
+		close(d->fd);
+	d->fd = -1;
 	free(r->buf);
 	free(r);
 	d->priv = NULL;

@@ -55,6 +55,7 @@ struct drv {
 	size_t nch;			/* channels per frame = cfg->nch */
 	bool realtime;			/* pace delivery at rate (replay) */
 	char source[1024];		/* file path or device URI, for messages and the store */
+	int fd;				/* the open file a backend reads (replay), or -1 */
 	bool has_raw;			/* the backend delivers counts (raw, vpc, offset) */
 	const int32_t *raw;		/* counts of the last read [n * nch] */
 	double vpc[DRV_MAX_CHANNELS];			/* volts per count, per channel (with raw) */
@@ -87,6 +88,12 @@ void drv_close(struct drv *d);
 double drv_get_rate(const struct drv *d);		/* [Hz] */
 size_t drv_get_channels(const struct drv *d);		/* frames' channel count */
 const char *drv_get_source(const struct drv *d);	/* borrowed, lives as long as d */
+/*
+ * The open file the backend decodes (replay), or -1: borrowed, valid until
+ * drv_close. Read it with pread only (the decoder owns its offset), so what
+ * is hashed is the file that is analysed, even if its path is replaced.
+ */
+int drv_get_fd(const struct drv *d);
 /*
  * The raw counts of the frames the last successful drv_read returned
  * [size: n * nch, interleaved like the frames], or NULL when the backend has

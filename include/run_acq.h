@@ -49,7 +49,8 @@ struct run_acq_params {
 	size_t ring_frames;		/* ring capacity [frames] */
 	bool live;			/* never wait for the consumer: drop and count */
 	struct rec *rec;		/* the session's recording, borrowed; NULL = none */
-	const char *hash_path;		/* hash this file's bytes; NULL = none */
+	int hash_fd;			/* hash this open file (borrowed, read with pread); -1 = none */
+	const char *hash_path;		/* its name, for messages */
 };
 
 /* Build the rings. Returns 0 or -ENOMEM; *out untouched on error. */
@@ -85,7 +86,10 @@ int run_acq_finish(struct run_acq *a);
 bool run_acq_spans_gap(const struct run_acq *a, int64_t start, size_t block);
 /* The gaps collected, in stream order; *n: their count. Borrowed. */
 const struct run_acq_gap *run_acq_get_gaps(const struct run_acq *a, size_t *n);
-/* The SHA-256 (hex) of the hashed file after run_acq_stop, or "" (the reason logged). */
+/*
+ * The SHA-256 (hex) of the hashed file after run_acq_finish, or "" (the
+ * reason logged: it could not be read, or it changed while the run read it).
+ */
 const char *run_acq_get_sha256(const struct run_acq *a);
 /* Has the recording failed (the run goes on without it)? */
 bool run_acq_record_failed(const struct run_acq *a);

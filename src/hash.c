@@ -1,5 +1,5 @@
 /*
- * hash.c - SHA-256 of a file (see hash.h).
+ * hash.c - SHA-256 of an open file (see hash.h).
  */
 #include "hash.h"
 
@@ -10,26 +10,21 @@
 #include <stdlib.h>
 #include <unistd.h>
 
-int hash_file_sha256(const char *path, char hex[65])
+int hash_fd_sha256(int fd, char hex[65])
 {
 	struct sha256_ctx ctx;
 	uint8_t digest[SHA256_DIGEST_SIZE];
 	size_t bufsz = 1 << 20;
+	off_t off = 0;
 	uint8_t *buf;
 	ssize_t n;
-	int fd, rc = 0;
+	int rc = 0;
 
-	fd = open(path, O_RDONLY | O_CLOEXEC);
-	if (fd < 0)
-		return -errno;
-	buf = malloc(bufsz);
-	if (buf == NULL) {
-		close(fd);
+	if ((buf = malloc(bufsz)) == NULL)
 		return -ENOMEM;
-	}
 	posix_fadvise(fd, 0, 0, POSIX_FADV_SEQUENTIAL);
 	sha256_init(&ctx);
-	while ((n = read(fd, buf, bufsz)) != 0) {
+	while ((n = pread(fd, buf, bufsz, off)) != 0) {	/* the file's offset is the decoder's */
 		if (n < 0) {
 			if (errno == EINTR)
 				continue;
@@ -37,9 +32,9 @@ int hash_file_sha256(const char *path, char hex[65])
 			break;
 		}
 		sha256_update(&ctx, (size_t)n, buf);
+		off += n;
 	}
 	free(buf);
-	close(fd);
 	if (rc < 0)
 		return rc;
 	sha256_digest(&ctx, sizeof(digest), digest);

@@ -103,7 +103,7 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		.drv = r->drv, .nch = r->nch, .rec = r->rec,
 		.ring_frames = o->ring_frames ? o->ring_frames : RUN_RING_BYTES / (sizeof(float) * r->nch),
 		.live = o->realtime || strcmp(c->acq.driver, "replay") != 0,
-		.hash_path = strcmp(c->acq.driver, "replay") == 0 ? c->acq.file : NULL,
+		.hash_fd = drv_get_fd(r->drv), .hash_path = c->acq.file,
 	};
 	if ((rc = run_acq_create(&r->acq, &ap)) < 0)
 		goto fail;

@@ -16,6 +16,7 @@
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #define ACQ_CHUNK 4096			/* frames per driver read */
@@ -50,6 +51,7 @@ struct run_acq {
 	atomic_int quit;		/* ask the acquisition thread to stop */
 	int hash_rc;
 	char sha256[65];
+	struct stat hashed;		/* the file as the run began to read it */
 };
 
 int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
@@ -179,7 +181,7 @@ static void *hash_main(void *arg)
 
 	/* provenance only: run when a core is idle, never ahead of acquisition */
 	pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
-	a->hash_rc = hash_file_sha256(a->p.hash_path, a->sha256);
+	a->hash_rc = hash_fd_sha256(a->p.hash_fd, a->sha256);
 	return NULL;
 }
 
@@ -192,7 +194,8 @@ int run_acq_start(struct run_acq *a)
 	if ((rc = thread_start(&a->acq_thread, acq_main, a)) < 0)
 		return rc;
 	a->acq_started = true;
-	if (a->p.hash_path && thread_start(&a->hash_thread, hash_main, a) == 0)
+	if (a->p.hash_fd >= 0 && fstat(a->p.hash_fd, &a->hashed) == 0 &&
+	    thread_start(&a->hash_thread, hash_main, a) == 0)
 		a->hash_started = true;
 	return 0;
 }
@@ -279,7 +282,18 @@ int run_acq_finish(struct run_acq *a)
 {
 	if (a->gap_pending && publish_gap(a))	/* the stream ended in a gap: a lost device */
 		collect_gaps(a);
-	if (a->hash_rc < 0 && a->hash_rc != -ENOTSUP)
+	if (a->hash_rc == 0) {	/* written to while it was read: neither hash is of what was analysed */
+		struct stat now;
+
+		if (fstat(a->p.hash_fd, &now) != 0 || now.st_size != a->hashed.st_size ||
+		    now.st_mtim.tv_sec != a->hashed.st_mtim.tv_sec ||
+		    now.st_mtim.tv_nsec != a->hashed.st_mtim.tv_nsec) {
+			log_warn("%s: the file changed while it was read: no hash is stored",
+				 a->p.hash_path);
+			a->hash_rc = -ESTALE;
+		}
+	}
+	if (a->hash_rc < 0 && a->hash_rc != -ENOTSUP && a->hash_rc != -ESTALE)
 		log_warn("%s: cannot hash the source file: %s", a->p.hash_path, strerror(-a->hash_rc));
 	return atomic_load(&a->status);
 }

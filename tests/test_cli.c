@@ -671,6 +671,36 @@ static void test_source_hash(void **state)
 	free(t);
 }
 
+/*
+ * The stored hash is of the bytes analysed: a file written to while a
+ * --realtime replay reads it gets no hash (a warning says why), not the
+ * hash of what it held before; a file left alone gets its own.
+ */
+static void test_hash_is_of_what_was_read(void **state)
+{
+	struct ctx *c = *state;
+	char file[600], db[600], err[600], *t;
+	char *argv[] = { impactd, "--replay", file, "--db", db, "--realtime", NULL };
+	struct timespec nap = { 0, 700 * 1000000L };
+	int pid, st, fd;
+
+	snprintf(file, sizeof(file), "%s/rewritten.wav", c->dir);
+	snprintf(db, sizeof(db), "%s/hash.db", c->dir);
+	snprintf(err, sizeof(err), "%s/hash.err", c->dir);
+	write_wav(file, 2, 2 * 51200, 51200, -1);
+	pid = h_spawn(argv, NULL, err, NULL);
+	nanosleep(&nap, NULL);
+	assert_true((fd = open(file, O_WRONLY)) >= 0);	/* in place, mid-run */
+	assert_int_equal(pwrite(fd, "\x11\x22\x33\x44", 4, 300000), 4);
+	close(fd);
+	assert_int_equal(waitpid(pid, &st, 0), pid);
+	assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+	assert_int_equal(h_sql_int(db, "SELECT source_sha256 IS NULL FROM runs WHERE id = 1"), 1);
+	t = h_slurp(err);
+	assert_non_null(strstr(t, "the file changed while it was read: no hash is stored"));
+	free(t);
+}
+
 /* --realtime paces delivery at the file's rate: a 2 s file takes about 2 s. */
 static void test_realtime_pacing(void **state)
 {
@@ -784,6 +814,7 @@ int main(void)
 		cmocka_unit_test(test_impactctl_command_table),
 		cmocka_unit_test(test_averages_target),
 		cmocka_unit_test(test_source_hash),
+		cmocka_unit_test(test_hash_is_of_what_was_read),
 		cmocka_unit_test(test_realtime_pacing),
 		cmocka_unit_test(test_corrupt_database),
 		cmocka_unit_test(test_wheel_id_is_data),
