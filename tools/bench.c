@@ -404,6 +404,25 @@ static void ctl(const char *b, const char *sock, char *const args[], char *buf, 
 	waitpid(pid, NULL, 0);
 }
 
+/* impactd --config conf --socket sock, stderr to err; waits for its socket. Its pid. */
+static pid_t start_daemon(const char *exe, const char *conf, const char *sock, const char *err)
+{
+	char *d[] = { (char *)exe, "--config", (char *)conf, "--socket", (char *)sock, NULL };
+	posix_spawn_file_actions_t fa;
+	struct stat sb;
+	pid_t pid;
+
+	unlink(sock);
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+	if (posix_spawn(&pid, exe, &fa, NULL, d, environ) != 0)
+		exit(1);
+	posix_spawn_file_actions_destroy(&fa);
+	for (int i = 0; i < 200 && stat(sock, &sb) != 0; i++)
+		usleep(25000);
+	return pid;
+}
+
 /* The 10-minute live session; returns 1 when no sample was lost. */
 static int bench_session(const char *b, const char *dir)
 {
@@ -468,20 +487,7 @@ static int bench_session(const char *b, const char *dir)
 	fprintf(out, "[store]\ndb = %s\n", db);
 	fclose(in);
 	fclose(out);
-	{
-		char *d[] = { exe, "--config", iconf, "--socket", sock, NULL };
-		posix_spawn_file_actions_t fa;
-		struct stat sb;
-
-		unlink(sock);
-		posix_spawn_file_actions_init(&fa);
-		posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-		if (posix_spawn(&daemon, exe, &fa, NULL, d, environ) != 0)
-			exit(1);
-		posix_spawn_file_actions_destroy(&fa);
-		for (int i = 0; i < 200 && stat(sock, &sb) != 0; i++)
-			usleep(25000);
-	}
+	daemon = start_daemon(exe, iconf, sock, err);
 	printf("bench: live session over iio, 4 ch 51.2 kHz paced in real time, %.0f s...\n", seconds);
 	fflush(stdout);
 	ctl(b, sock, (char *[]){ "start", "--wheel", "BENCH", "--averages", "0", NULL }, buf, sizeof(buf));
@@ -686,20 +692,7 @@ static int bench_soak(const char *b, const char *dir)
 	fprintf(out, "\n[store]\ndb = %s\n\n[daemon]\nrecord_dir = %s/soak-rec\n", db, dir);
 	fclose(in);
 	fclose(out);
-	{
-		char *d[] = { exe, "--config", conf, "--socket", sock, NULL };
-		posix_spawn_file_actions_t fa;
-		struct stat sb;
-
-		unlink(sock);
-		posix_spawn_file_actions_init(&fa);
-		posix_spawn_file_actions_addopen(&fa, 2, err, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-		if (posix_spawn(&daemon, exe, &fa, NULL, d, environ) != 0)
-			exit(1);
-		posix_spawn_file_actions_destroy(&fa);
-		for (int i = 0; i < 200 && stat(sock, &sb) != 0; i++)
-			usleep(25000);
-	}
+	daemon = start_daemon(exe, conf, sock, err);
 	if ((wfd = sock_connect(sock)) < 0 || send(wfd, "{\"v\":1,\"cmd\":\"watch\"}\n", 24, 0) != 24) {
 		fprintf(stderr, "bench: the soak's watcher cannot connect (see %s)\n", err);
 		exit(1);
