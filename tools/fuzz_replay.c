@@ -5,8 +5,8 @@
  * to the store, which it does not open. Any input must end in a run or in
  * a refusal: ASan/UBSan catch a bad read or write, libFuzzer's -timeout a
  * hang. And no truncated WAV is accepted: when the input is a WAV whose data
- * chunk declares more bytes than follow it (read here from the bytes, the
- * way the format defines the chunk), the replay must refuse it.
+ * chunk declares more whole frames than follow it (read here from the
+ * bytes, the way the format defines its chunks), the replay must refuse it.
  */
 #include "cfg.h"
 #include "log.h"
@@ -28,16 +28,29 @@ static uint32_t le32(const uint8_t *p)
 	return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
 }
 
-/* A RIFF WAV whose "data" chunk says it holds more bytes than the input has after it? */
+static uint16_t le16(const uint8_t *p)
+{
+	return (uint16_t)(p[0] | p[1] << 8);
+}
+
+/*
+ * A RIFF WAV whose "data" chunk declares more whole frames (channels x
+ * bits / 8 bytes each, from its "fmt " chunk) than the input holds after
+ * it? A chunk cut inside its last, partial frame loses no frame.
+ */
 static int wav_cut_short(const uint8_t *d, size_t n)
 {
+	unsigned frame = 0;
+
 	if (n < 12 || memcmp(d, "RIFF", 4) != 0 || memcmp(d + 8, "WAVE", 4) != 0)
 		return 0;
 	for (size_t off = 12; off + 8 <= n;) {
 		uint32_t len = le32(d + off + 4);
 
+		if (memcmp(d + off, "fmt ", 4) == 0 && len >= 16 && off + 24 <= n)
+			frame = (unsigned)le16(d + off + 10) * (le16(d + off + 22) / 8);
 		if (memcmp(d + off, "data", 4) == 0)
-			return (uint64_t)off + 8 + len > n;
+			return frame > 0 && (n - off - 8) / frame < len / frame;
 		off += 8 + (size_t)len + (len & 1);
 	}
 	return 0;
