@@ -133,17 +133,20 @@ static double now_s(void)
 	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* Start a session for wheel, let it take a few hits, and ask it to stop on a connection of its own. */
-static int start_then_stop(const char *wheel)
+/* Start a session for wheel and let it take a few hits. */
+static void start_a_while(const char *wheel)
 {
 	char *out, *err;
-	int fd;
 
 	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", (char *)wheel, NULL }), 0);
 	free(out), free(err);
 	sleep(3);
-	fd = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"stop\"}\n");
-	return fd;
+}
+
+/* Ask the session to stop, on a connection of its own: its reply comes when the run is kept. */
+static int ask_stop(void)
+{
+	return h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"stop\"}\n");
 }
 
 /*
@@ -162,9 +165,10 @@ static void test_store_trouble_at_the_end(void **state)
 
 	(void)state;
 	start_daemon();
-	fd = start_then_stop("W-LOCK");
-	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);	/* locked before the run's first store */
+	start_a_while("W-LOCK");
+	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);	/* locked before the session ends */
 	assert_int_equal(sqlite3_exec(h, "BEGIN IMMEDIATE", NULL, NULL, NULL), SQLITE_OK);
+	fd = ask_stop();
 	sleep(1);
 	t0 = now_s();
 	assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
@@ -180,12 +184,13 @@ static void test_store_trouble_at_the_end(void **state)
 	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-LOCK'"), 1);
 
 	/* a store that cannot take it at all: a newer schema, put there mid-session */
-	fd = start_then_stop("W-SPILL");
+	start_a_while("W-SPILL");
 	unlink(db);
 	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);
 	assert_int_equal(sqlite3_exec(h, "PRAGMA application_id = 1229803588; PRAGMA user_version = 99;"
 				      "CREATE TABLE runs (id INTEGER PRIMARY KEY)", NULL, NULL, NULL), SQLITE_OK);
 	sqlite3_close(h);
+	fd = ask_stop();
 	h_next_line(fd, line, sizeof(line), 30000);
 	close(fd);
 	if (strstr(line, "\"ok\":false") == NULL || strstr(line, "it is kept in ") == NULL)
