@@ -24,6 +24,12 @@
  */
 int text_check(const char *s, size_t max, char *why, size_t len);
 
+/* Is byte c a control character (C0 or DEL), which no line of output may carry? */
+int text_is_control(unsigned char c);
+
+/* Write every control character of s [size: n bytes] as '?', in place. */
+void text_scrub(char *s, size_t n);
+
 /* The length of the valid UTF-8 sequence that starts at s (1 to 4), or 0 if none does. */
 size_t text_utf8_len(const unsigned char *s);
 

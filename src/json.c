@@ -14,7 +14,7 @@ void json_str(FILE *out, const char *s)
 
 		if (*p == '"' || *p == '\\')
 			fprintf(out, "\\%c", *p);
-		else if (*p < 0x20 || *p == 0x7f)
+		else if (text_is_control(*p))
 			fprintf(out, "\\u%04x", *p);
 		else if (n == 0)
 			fputs("\\ufffd", out);	/* not UTF-8: the replacement character */

@@ -2,6 +2,7 @@
  * log.c - leveled logging to stderr (see log.h).
  */
 #include "log.h"
+#include "text.h"
 
 #include <stdarg.h>
 #include <stdio.h>
@@ -38,9 +39,7 @@ static void log_emit(enum log_level lvl, const char *fmt, va_list ap)
 		n += vsnprintf(line + n, sizeof(line) - (size_t)n, fmt, ap);
 	if (n > (int)sizeof(line) - 2)
 		n = (int)sizeof(line) - 2;
-	for (int i = 0; i < n; i++)	/* one message, one line: nothing can forge another */
-		if ((unsigned char)line[i] < 0x20 || line[i] == 0x7f)
-			line[i] = '?';
+	text_scrub(line, (size_t)n);	/* one message, one line: nothing can forge another */
 	line[n++] = '\n';
 	if (write(STDERR_FILENO, line, (size_t)n) < 0)
 		return;	/* nowhere left to report it */

@@ -7,6 +7,7 @@
 #include "cfg.h"
 #include "quantity.h"
 #include "store.h"
+#include "text.h"
 
 #include <errno.h>
 #include <math.h>
@@ -35,11 +36,9 @@ static int width(const char *fmt)
 void report_text(FILE *out, const char *fmt, const char *s)
 {
 	char buf[2048];
-	size_t n = 0;
 
-	for (; *s && n + 1 < sizeof(buf); s++)
-		buf[n++] = (unsigned char)*s < 0x20 || *s == 0x7f ? '?' : *s;
-	buf[n] = '\0';
+	snprintf(buf, sizeof(buf), "%s", s);
+	text_scrub(buf, strlen(buf));
 	fprintf(out, fmt, buf);
 }
 
@@ -104,9 +103,7 @@ static void table_cell(FILE *o, const struct report_col *c, const struct report_
 	cell_text(c, v, buf, sizeof(buf));
 	if (c->flags & REPORT_NOTE)
 		w = 0;
-	for (char *p = buf; *p; p++)
-		if ((unsigned char)*p < 0x20 || *p == 0x7f)
-			*p = '?';
+	text_scrub(buf, strlen(buf));
 	fprintf(o, w < 0 ? "%-*s" : "%*s", abs(w), buf);
 }
 

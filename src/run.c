@@ -36,7 +36,7 @@
 struct override {
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
-	atomic_int req;			/* 0 none, 1 accept, -1 reject: the processing side's cue */
+	atomic_int req;			/* 1: a request waits (accept says which): the processing side's cue */
 	/* under mu */
 	bool open;			/* run_execute is processing */
 	unsigned asked, answered;	/* sequence numbers */

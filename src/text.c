@@ -7,6 +7,18 @@
 #include <stdio.h>
 #include <string.h>
 
+int text_is_control(unsigned char c)
+{
+	return c < 0x20 || c == 0x7f;
+}
+
+void text_scrub(char *s, size_t n)
+{
+	for (size_t i = 0; i < n; i++)
+		if (text_is_control((unsigned char)s[i]))
+			s[i] = '?';
+}
+
 size_t text_utf8_len(const unsigned char *s)
 {
 	size_t n;
@@ -45,7 +57,7 @@ int text_check(const char *s, size_t max, char *why, size_t len)
 	for (size_t i = 0; i < n;) {
 		size_t k = text_utf8_len(p + i);
 
-		if (p[i] < 0x20 || p[i] == 0x7f) {
+		if (text_is_control(p[i])) {
 			snprintf(why, len, "holds a control character (byte 0x%02x at %zu)", p[i], i);
 			return -EINVAL;
 		}
