@@ -101,3 +101,13 @@ int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset)
 	*offset = d->offset[ch];
 	return 0;
 }
+
+unsigned drv_get_conversion_changes(const struct drv *d)
+{
+	return d->conversion_changes;
+}
+
+bool drv_is_incompatible(const struct drv *d)
+{
+	return atomic_load(&d->incompatible) != 0;
+}

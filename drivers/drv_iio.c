@@ -29,9 +29,11 @@
 #include "drv.h"
 #include "cfg.h"
 #include "log.h"
+#include "thread.h"
 
 #include <errno.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -72,9 +74,13 @@ struct iiodrv {
 	long backoff_ms;
 	struct timespec retry_at;
 	unsigned reconnects;
+	struct ctx_job *job;			/* a context being created, or NULL */
+	char why[384];				/* why the device does not fit, as last found */
+	char why_logged[384];			/* the last such reason logged */
 };
 
-static int iio_err(const char *what, const char *name, int err)
+/* A libiio error, logged (at debug on a reconnection, whose failures are expected). */
+static int iio_err(bool quiet, const char *what, const char *name, int err)
 {
 	char msg[128];
 
@@ -83,8 +89,117 @@ static int iio_err(const char *what, const char *name, int err)
 	if (err == 0)
 		err = EIO;
 	iio_strerror(err, msg, sizeof(msg));
-	log_err("iio: %s %s: %s", what, name, msg);
+	if (quiet)
+		log_debug("iio: %s %s: %s", what, name, msg);
+	else
+		log_err("iio: %s %s: %s", what, name, msg);
 	return -err;
+}
+
+/*
+ * The device does not fit the configuration: logged at open; on a
+ * reconnection kept in p->why, which reconnect logs once. Returns -err.
+ */
+static int misfit(struct iiodrv *p, bool quiet, int err, const char *fmt, ...)
+{
+	va_list ap;
+
+	va_start(ap, fmt);
+	vsnprintf(p->why, sizeof(p->why), fmt, ap);
+	va_end(ap);
+	if (!quiet)
+		log_err("iio: %s", p->why);
+	return -err;
+}
+
+/* ---- a context created on a thread that can be abandoned ---------------- */
+
+enum { JOB_RUNNING, JOB_DONE, JOB_ABANDONED };
+
+/*
+ * iio_create_context_from_uri cannot be cancelled, and a host that accepts
+ * and never answers holds it for libiio's 5 s default: a reconnection runs
+ * it on a thread of its own, which a stop leaves behind. Whoever sees the
+ * other side finished frees the job: the reader takes a done job, the
+ * thread frees an abandoned one (and the context it got).
+ */
+struct ctx_job {
+	atomic_int state;
+	char uri[256];			/* a copy: 0.24 writes into it */
+	struct iio_context *ctx;	/* the result, or NULL */
+	int err;			/* errno of a failure */
+};
+
+static void *job_main(void *arg)
+{
+	struct ctx_job *j = arg;
+	int expect = JOB_RUNNING;
+
+	j->ctx = iio_create_context_from_uri(j->uri);
+	j->err = j->ctx ? 0 : (errno ? errno : EIO);
+	if (!atomic_compare_exchange_strong(&j->state, &expect, JOB_DONE)) {
+		if (j->ctx)
+			iio_context_destroy(j->ctx);	/* abandoned: nobody takes it */
+		free(j);
+	}
+	return NULL;
+}
+
+static int job_start(struct iiodrv *p)
+{
+	struct ctx_job *j = calloc(1, sizeof(*j));
+	pthread_t t;
+	int rc;
+
+	if (j == NULL)
+		return -ENOMEM;
+	snprintf(j->uri, sizeof(j->uri), "%s", p->uri);
+	atomic_init(&j->state, JOB_RUNNING);
+	if ((rc = thread_start(&t, job_main, j)) < 0) {
+		free(j);
+		return rc;
+	}
+	pthread_detach(t);
+	p->job = j;
+	return 0;
+}
+
+/* Leave a running job to its thread, or free a finished one. */
+static void job_abandon(struct iiodrv *p)
+{
+	struct ctx_job *j = p->job;
+	int expect = JOB_RUNNING;
+
+	if (j == NULL)
+		return;
+	p->job = NULL;
+	if (!atomic_compare_exchange_strong(&j->state, &expect, JOB_ABANDONED)) {
+		if (j->ctx)
+			iio_context_destroy(j->ctx);
+		free(j);
+	}
+}
+
+/*
+ * Wait at most ms for the job, less when stopping. 1: still running; 0:
+ * done, its context now p->ctx; or the -errno of its failure.
+ */
+static int job_wait(struct iiodrv *p, long ms)
+{
+	struct timespec step = { 0, 10 * 1000000L };
+	struct ctx_job *j = p->job;
+	int rc;
+
+	for (long t = 0; atomic_load(&j->state) == JOB_RUNNING; t += 10) {
+		if (t >= ms || atomic_load(&p->stopping))
+			return 1;
+		nanosleep(&step, NULL);
+	}
+	p->ctx = j->ctx;
+	rc = -j->err;
+	p->job = NULL;
+	free(j);
+	return rc;
 }
 
 /* Close the buffer and the context; the settings stay. */
@@ -97,6 +212,7 @@ static void disconnect(struct iiodrv *p)
 		p->buf = NULL;
 	}
 	pthread_mutex_unlock(&p->mu);
+	job_abandon(p);
 	if (p->ctx)
 		iio_context_destroy(p->ctx);
 	p->ctx = NULL;
@@ -104,16 +220,92 @@ static void disconnect(struct iiodrv *p)
 	p->pending = p->done = 0;
 }
 
+/* The rate: write it, read back what the device chose. 0 or -errno. */
+static int apply_rate(struct iiodrv *p, bool quiet)
+{
+	char avail[512] = "";
+	long long rate = 0;
+	int rc;
+
+	if ((rc = iio_device_attr_write_longlong(p->dev, "sampling_frequency", (long long)p->rate)) < 0)
+		return iio_err(quiet, "cannot set sampling_frequency of", p->device, rc);
+	if ((rc = iio_device_attr_read_longlong(p->dev, "sampling_frequency", &rate)) < 0)
+		return iio_err(quiet, "cannot read sampling_frequency of", p->device, rc);
+	if ((double)rate == p->rate)
+		return 0;
+	if (iio_device_attr_read(p->dev, "sampling_frequency_available", avail, sizeof(avail)) < 0)
+		snprintf(avail, sizeof(avail), "(not listed)");
+	return misfit(p, quiet, EINVAL, "%s: cannot sample at %g Hz ([acquisition] sample_rate): "
+		      "it took %lld Hz; it can do %s", p->device, p->rate, rate, avail);
+}
+
 /*
- * Open the context and apply every setting: rate (read back), channels,
- * scale and offset into d->vpc and d->offset. quiet: a reconnection attempt,
- * whose failures are expected and not logged one by one. 0 or -errno.
+ * Apply every setting to the open context p->ctx: timeout, device, rate,
+ * channels, and their scale and offset into d->vpc and d->offset (counted
+ * in d->conversion_changes when a reconnection finds others). Disconnects
+ * on failure. 0, -ENODEV or -EINVAL (does not fit), or another -errno.
  */
-static int connect_device(struct drv *d, bool quiet)
+static int apply_settings(struct drv *d, bool quiet)
 {
 	struct iiodrv *p = d->priv;
-	char *uri, avail[512] = "";
-	long long rate = 0;
+	double vpc[CFG_MAX_CHANNELS], off[CFG_MAX_CHANNELS];
+	bool changed = false;
+	int rc;
+
+	if ((rc = iio_context_set_timeout(p->ctx, IIO_TIMEOUT_MS)) < 0) {
+		rc = iio_err(quiet, "cannot set the timeout of", p->uri, rc);
+		goto fail;
+	}
+	p->dev = iio_context_find_device(p->ctx, p->device);
+	if (p->dev == NULL) {
+		rc = misfit(p, quiet, ENODEV, "%s: no device '%s'", p->uri, p->device);
+		goto fail;
+	}
+	if ((rc = apply_rate(p, quiet)) < 0)
+		goto fail;
+	for (size_t i = 0; i < p->nch; i++) {
+		char id[32];
+		double scale = 0;
+
+		snprintf(id, sizeof(id), "voltage%d", p->index[i]);
+		p->ch[i] = iio_device_find_channel(p->dev, id, false);
+		if (p->ch[i] == NULL || !iio_channel_is_scan_element(p->ch[i])) {
+			rc = misfit(p, quiet, ENODEV, "%s: [channel %s] index = %d: no input scan channel %s",
+				    p->device, p->name[i], p->index[i], id);
+			goto fail;
+		}
+		if ((rc = iio_channel_attr_read_double(p->ch[i], "scale", &scale)) < 0) {
+			rc = iio_err(quiet, "cannot read the scale of", id, rc);
+			goto fail;
+		}
+		if (iio_channel_attr_read_double(p->ch[i], "offset", &off[i]) < 0)
+			off[i] = 0;	/* optional in the ABI */
+		vpc[i] = scale / 1000.0;	/* the ABI's millivolts per count */
+		if (p->reconnects && (d->vpc[i] != vpc[i] || d->offset[i] != off[i])) {
+			log_warn("iio: %s: %s: the conversion changed across the reconnection: "
+				 "%.17g V + %.17g counts per count before, %.17g V + %.17g now",
+				 p->device, id, d->vpc[i], d->offset[i], vpc[i], off[i]);
+			changed = true;
+		}
+	}
+	for (size_t i = 0; i < p->nch; i++) {	/* all or nothing */
+		d->vpc[i] = vpc[i];
+		d->offset[i] = off[i];
+		iio_channel_enable(p->ch[i]);
+	}
+	if (changed)
+		d->conversion_changes++;
+	return 0;
+fail:
+	disconnect(p);
+	return rc;
+}
+
+/* Open the context and apply every setting (at open: blocking). 0 or -errno. */
+static int connect_device(struct drv *d)
+{
+	struct iiodrv *p = d->priv;
+	char *uri;
 	int rc;
 
 	uri = strdup(p->uri);	/* 0.24 overwrites the ':' of ip:host:port */
@@ -123,62 +315,8 @@ static int connect_device(struct drv *d, bool quiet)
 	rc = errno;
 	free(uri);
 	if (p->ctx == NULL)
-		return quiet ? -(rc ? rc : EIO) : iio_err("cannot open context", p->uri, rc);
-	if ((rc = iio_context_set_timeout(p->ctx, IIO_TIMEOUT_MS)) < 0) {
-		rc = iio_err("cannot set the timeout of", p->uri, rc);
-		goto fail;
-	}
-	p->dev = iio_context_find_device(p->ctx, p->device);
-	if (p->dev == NULL) {
-		log_err("iio: %s: no device '%s'", p->uri, p->device);
-		rc = -ENODEV;
-		goto fail;
-	}
-	/* the rate: write it, read back what the device chose */
-	if ((rc = iio_device_attr_write_longlong(p->dev, "sampling_frequency", (long long)p->rate)) < 0) {
-		rc = iio_err("cannot set sampling_frequency of", p->device, rc);
-		goto fail;
-	}
-	if ((rc = iio_device_attr_read_longlong(p->dev, "sampling_frequency", &rate)) < 0) {
-		rc = iio_err("cannot read sampling_frequency of", p->device, rc);
-		goto fail;
-	}
-	if ((double)rate != p->rate) {
-		if (iio_device_attr_read(p->dev, "sampling_frequency_available", avail, sizeof(avail)) < 0)
-			snprintf(avail, sizeof(avail), "(not listed)");
-		log_err("iio: %s: cannot sample at %g Hz ([acquisition] sample_rate): it took %lld Hz; "
-			"it can do %s", p->device, p->rate, rate, avail);
-		rc = -EINVAL;
-		goto fail;
-	}
-	for (size_t i = 0; i < p->nch; i++) {
-		char id[32];
-		double scale = 0, offset = 0;
-
-		snprintf(id, sizeof(id), "voltage%d", p->index[i]);
-		p->ch[i] = iio_device_find_channel(p->dev, id, false);
-		if (p->ch[i] == NULL || !iio_channel_is_scan_element(p->ch[i])) {
-			log_err("iio: %s: [channel %s] index = %d: no input scan channel %s",
-				p->device, p->name[i], p->index[i], id);
-			rc = -ENODEV;
-			goto fail;
-		}
-		if ((rc = iio_channel_attr_read_double(p->ch[i], "scale", &scale)) < 0) {
-			rc = iio_err("cannot read the scale of", id, rc);
-			goto fail;
-		}
-		if (iio_channel_attr_read_double(p->ch[i], "offset", &offset) < 0)
-			offset = 0;	/* optional in the ABI */
-		if (p->reconnects && (d->vpc[i] != scale / 1000.0 || d->offset[i] != offset))
-			log_warn("iio: %s: %s: scale or offset changed across the reconnection", p->device, id);
-		d->vpc[i] = scale / 1000.0;	/* the ABI's millivolts per count */
-		d->offset[i] = offset;
-		iio_channel_enable(p->ch[i]);
-	}
-	return 0;
-fail:
-	disconnect(p);
-	return rc;
+		return iio_err(false, "cannot open context", p->uri, rc);
+	return apply_settings(d, false);
 }
 
 /* Create the buffer (unless stopped). 0 or -errno. */
@@ -191,7 +329,7 @@ static int create_buffer(struct drv *d, bool quiet)
 	if (atomic_load(&p->stopping))
 		rc = -ECANCELED;
 	else if ((p->buf = iio_device_create_buffer(p->dev, IIO_SAMPLES, false)) == NULL)
-		rc = quiet ? -(errno ? errno : EIO) : iio_err("cannot create a buffer on", d->source, errno);
+		rc = iio_err(quiet, "cannot create a buffer on", d->source, errno);
 	pthread_mutex_unlock(&p->mu);
 	return rc;
 }
@@ -234,7 +372,7 @@ static int iiod_open(struct drv *d, const struct cfg *c)
 		p->gain[i] = (float)(c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]));
 	}
 	p->backoff_ms = IIO_BACKOFF_MS;
-	if ((rc = connect_device(d, false)) < 0) {
+	if ((rc = connect_device(d)) < 0) {
 		iiod_close(d);
 		return rc;
 	}
@@ -274,36 +412,71 @@ static void lose(struct drv *d, int err)
 	add_ms(&p->retry_at, p->backoff_ms);
 }
 
-/* One reconnection attempt when its time has come; else a nap. 0 when connected. */
+/* Nap until the next attempt is due, at most IIO_NAP_MS. Whether it is due. */
+static bool due(struct iiodrv *p)
+{
+	struct timespec now, nap = { 0, IIO_NAP_MS * 1000000L };
+	long left;
+
+	clock_gettime(CLOCK_MONOTONIC, &now);
+	left = (p->retry_at.tv_sec - now.tv_sec) * 1000L + (p->retry_at.tv_nsec - now.tv_nsec) / 1000000L;
+	if (left <= 0)
+		return true;
+	if (left < IIO_NAP_MS)
+		nap.tv_nsec = left * 1000000L;
+	nanosleep(&nap, NULL);
+	return false;
+}
+
+/* A failed attempt: back off; a device that answers but does not fit is said once. */
+static void attempt_failed(struct drv *d, int rc)
+{
+	struct iiodrv *p = d->priv;
+	bool misfits = rc == -ENODEV || rc == -EINVAL;
+
+	if (misfits && strcmp(p->why, p->why_logged) != 0) {
+		log_err("iio: %s: the device answers but does not fit the configuration (%s): "
+			"device_incompatible; still trying every %d s", d->source, p->why,
+			IIO_BACKOFF_MAX_MS / 1000);
+		snprintf(p->why_logged, sizeof(p->why_logged), "%s", p->why);
+	}
+	atomic_store(&d->incompatible, misfits);
+	p->backoff_ms = p->backoff_ms * 2 > IIO_BACKOFF_MAX_MS ? IIO_BACKOFF_MAX_MS : p->backoff_ms * 2;
+	add_ms(&p->retry_at, p->backoff_ms);
+	log_debug("iio: %s: reconnection failed (%s); next try in %ld ms", d->source,
+		  strerror(-rc), p->backoff_ms);
+}
+
+/*
+ * One step of a reconnection: start an attempt when its time has come (the
+ * context is created on a job thread), or wait a little for the one going
+ * on; at most about IIO_NAP_MS. 0 when connected, else -ENOTCONN.
+ */
 static int reconnect(struct drv *d)
 {
 	struct iiodrv *p = d->priv;
-	struct timespec now, nap = { 0, IIO_NAP_MS * 1000000L };
 	int rc;
 
-	clock_gettime(CLOCK_MONOTONIC, &now);
-	if (now.tv_sec < p->retry_at.tv_sec ||
-	    (now.tv_sec == p->retry_at.tv_sec && now.tv_nsec < p->retry_at.tv_nsec)) {
-		long left = (p->retry_at.tv_sec - now.tv_sec) * 1000L +
-			    (p->retry_at.tv_nsec - now.tv_nsec) / 1000000L;
-
-		if (left < IIO_NAP_MS)
-			nap.tv_nsec = (left > 0 ? left : 0) * 1000000L;
-		nanosleep(&nap, NULL);
-		return -ENOTCONN;
+	if (p->job == NULL) {
+		if (!due(p))
+			return -ENOTCONN;
+		p->reconnects++;
+		if ((rc = job_start(p)) < 0) {
+			attempt_failed(d, rc);
+			return -ENOTCONN;
+		}
 	}
-	p->reconnects++;
-	if ((rc = connect_device(d, true)) == 0 && (rc = create_buffer(d, true)) < 0)
+	if ((rc = job_wait(p, IIO_NAP_MS)) == 1)
+		return -ENOTCONN;
+	if (rc == 0 && (rc = apply_settings(d, true)) == 0 && (rc = create_buffer(d, true)) < 0)
 		disconnect(p);
 	if (rc < 0) {
-		p->backoff_ms = p->backoff_ms * 2 > IIO_BACKOFF_MAX_MS ? IIO_BACKOFF_MAX_MS
-								       : p->backoff_ms * 2;
-		add_ms(&p->retry_at, p->backoff_ms);
-		log_debug("iio: %s: reconnection failed (%s); next try in %ld ms", d->source,
-			  strerror(-rc), p->backoff_ms);
+		attempt_failed(d, rc);
 		return -ENOTCONN;
 	}
 	p->lost = false;
+	atomic_store(&d->incompatible, 0);
+	p->why_logged[0] = '\0';
 	log_info("iio: %s: reconnected; settings applied again", d->source);
 	return 0;
 }

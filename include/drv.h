@@ -18,7 +18,12 @@
  *
  * A live backend also keeps the raw counts of the frames it last returned
  * (drv_get_raw), with their conversion to volts (drv_get_scale), so a
- * session can be recorded exactly as the device delivered it.
+ * session can be recorded exactly as the device delivered it. A
+ * reconnection that finds another conversion (scale or offset) counts it
+ * (drv_get_conversion_changes): the counts before and after it are not on
+ * one scale. A device that answers but no longer fits the configuration (a
+ * channel, the device or the rate missing) is flagged incompatible
+ * (drv_is_incompatible) while the backend keeps trying.
  *
  * Threads: drv_open, drv_close and drv_get_* from the thread that owns the
  * run; drv_start and drv_read from the acquisition thread only; drv_stop
@@ -28,6 +33,7 @@
 #ifndef IMPACTD_DRV_H
 #define IMPACTD_DRV_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -60,6 +66,8 @@ struct drv {
 	const int32_t *raw;		/* counts of the last read [n * nch] */
 	double vpc[DRV_MAX_CHANNELS];			/* volts per count, per channel (with raw) */
 	double offset[DRV_MAX_CHANNELS];		/* counts added before scaling, per channel (with raw) */
+	unsigned conversion_changes;	/* reconnections that changed vpc or offset (acquisition thread) */
+	atomic_int incompatible;	/* the device answers but does not fit the configuration */
 };
 
 /* Backends (drivers/drv_*.c). */
@@ -105,5 +113,16 @@ const int32_t *drv_get_raw(const struct drv *d);
  * Returns 0, or -ENOTSUP when the backend has no counts.
  */
 int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset);
+/*
+ * How many reconnections so far found another conversion than the one
+ * before them (0 for replay). Acquisition thread only (drv_read updates it).
+ */
+unsigned drv_get_conversion_changes(const struct drv *d);
+/*
+ * Whether the device last reached answers but does not fit the
+ * configuration (a missing channel or device, another rate): the backend
+ * logs why once and keeps retrying. Any thread.
+ */
+bool drv_is_incompatible(const struct drv *d);
 
 #endif

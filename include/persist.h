@@ -7,7 +7,8 @@
  * backoff of 1, 2 and 4 s; after the last try, or at once after a failure
  * once the daemon is stopping, it spills the run into a database of its
  * own in [daemon] record_dir (UTC-WHEEL.spill.db), which every impactctl
- * command reads as it reads the store. A measured session is dropped only
+ * command reads as it reads the store, and `impactctl import` copies into
+ * the store later (store_import). A measured session is dropped only
  * when neither can be written, and that is said loudly. It also names a
  * session's files (persist_path). It runs on the session's thread, never
  * on the daemon's loop, so no client waits on the store.

@@ -13,7 +13,9 @@
  * back exactly). Replaying the file with the same configuration gives the
  * frames of the session bit for bit, and so the same run. It does not
  * record the discontinuities of the stream: a gap is in the database
- * (table gaps), the file holds the delivered frames back to back.
+ * (table gaps), the file holds the delivered frames back to back. A
+ * session's recording ends where the device came back with another
+ * conversion (run_acq.h): one file has one conversion per channel.
  *
  * Invariant: nothing is allocated after rec_open; a recording that is not
  * finished by rec_close(.., true) is removed, never left half written.

@@ -11,7 +11,8 @@
  * before the first frame after them. With a recording (rec.h), a second
  * ring carries the raw counts in step with the frames, and the counts of
  * exactly the frames the pipeline took are written to it (the recording
- * tap). A replayed file is hashed (SHA-256) on a third thread. It does not
+ * tap); it ends at a reconnection that changed the device's conversion.
+ * A replayed file is hashed (SHA-256) on a third thread. It does not
  * detect, judge or store anything (run.h).
  *
  * Threads: run_acq_create/start/stop/destroy and every consumer call are
@@ -33,11 +34,13 @@ struct run_acq;
 struct run_acq_gap {
 	uint64_t pos;
 	const char *kind;		/* "device_lost" or "overrun" (static) */
+	bool conversion_changed;	/* the device came back with another conversion */
 };
 
 /* The stream as it goes, for status. */
 struct run_acq_live {
 	bool device_lost;		/* the device is lost now, the driver reconnecting */
+	bool device_incompatible;	/* and what answers does not fit the configuration */
 	unsigned gaps;			/* discontinuities so far (a lost device, an overrun) */
 	unsigned overruns;		/* times the ring was full and frames were dropped */
 	uint64_t overrun_frames;	/* frames dropped */
@@ -84,6 +87,12 @@ void run_acq_idle(struct run_acq *a);
 int run_acq_finish(struct run_acq *a);
 /* Does a record of block frames from frame start hold a gap? */
 bool run_acq_spans_gap(const struct run_acq *a, int64_t start, size_t block);
+/*
+ * Does frame start come after the device came back with another conversion
+ * (drv.h)? From that frame on, the counts are not on the recording's scale:
+ * the recording ends there and the run rejects the later hits.
+ */
+bool run_acq_conversion_changed(const struct run_acq *a, int64_t start);
 /* The gaps collected, in stream order; *n: their count. Borrowed. */
 const struct run_acq_gap *run_acq_get_gaps(const struct run_acq *a, size_t *n);
 /*

@@ -112,6 +112,23 @@ void store_close(struct store *st);
  */
 int store_probe(const char *path);
 
+/* What store_import did. */
+struct store_import_result {
+	int imported, skipped;		/* runs copied; runs the store already had */
+	int64_t first_id, last_id;	/* the new ids of the first and last copied (0: none) */
+};
+
+/*
+ * Copy every run of the impactd database at path (a daemon's spill file,
+ * persist.h) into st (RW), each with a new id and all its rows, in one
+ * transaction: all of them or none. A run st already holds (the same
+ * wheel, start, source, frames and configuration) is skipped, so a second
+ * import copies nothing. path is only read. Returns the number of runs
+ * copied, or a negative errno (logged with the file): -EPROTO for a file
+ * that is not an impactd database of st's schema version.
+ */
+int store_import(struct store *st, const char *path, struct store_import_result *res);
+
 /*
  * Begin a run (BEGIN IMMEDIATE + INSERT). r->id is set. Returns 0 or <0.
  * Every store_add_* until store_commit_run belongs to this run.

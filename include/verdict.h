@@ -38,6 +38,7 @@ enum verdict_kind {
 	VERDICT_NOT_USED,		/* accepted after the run had reached its target */
 	VERDICT_DATA_GAP,		/* the record spans a gap in the stream */
 	VERDICT_OPERATOR,		/* rejected by the operator */
+	VERDICT_CONVERSION_CHANGED,	/* after the device came back with another conversion */
 	VERDICT_COUNT
 };
 

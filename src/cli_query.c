@@ -425,6 +425,46 @@ static int cmd_reprocess(const struct cli_ctx *ctx, int argc, char **argv)
 	return rc;
 }
 
+/* ---- import --------------------------------------------------------------- */
+
+/* Copy the runs of each FILE (a daemon's spill file) into the store. */
+static int cmd_import(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	static const struct option opts[] = { { 0 } };
+	struct store_import_result res;
+	struct store *st;
+	struct cli_args a;
+	int rc = 0;
+
+	cli_args_init(&a, &cli_query_cmds[10], argc, argv);
+	if (cli_getopt(&a, "", opts) != 0 || cli_need_db(ctx, a.cmd) < 0)
+		return 2;
+	if (a.next >= a.argc) {
+		log_err("import: needs at least one FILE (a spill file: impactd keeps one in "
+			"[daemon] record_dir when the store will not take a session)");
+		return 2;
+	}
+	if (store_open(&st, ctx->db, STORE_RW) < 0)
+		return 1;
+	for (int i = a.next; i < a.argc; i++) {
+		if (store_import(st, a.argv[i], &res) < 0) {
+			rc = 1;
+			continue;
+		}
+		printf("%s: %d run%s imported", a.argv[i], res.imported, res.imported == 1 ? "" : "s");
+		if (res.imported)
+			printf(" as run%s %lld%s", res.imported > 1 ? "s" : "", (long long)res.first_id,
+			       res.imported > 1 ? "..." : "");
+		if (res.imported > 1)
+			printf("%lld", (long long)res.last_id);
+		if (res.skipped)
+			printf(", %d already in the store", res.skipped);
+		putchar('\n');
+	}
+	store_close(st);
+	return rc;
+}
+
 const struct cli_cmd cli_query_cmds[] = {
 	{ "runs", "[--wheel ID] [--since DATE] [--until DATE] [--source TEXT] [--json|--csv]",
 	  "the stored runs, oldest first; DATE: YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ (UTC)", cmd_runs },
@@ -445,5 +485,7 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "a run's spectrum with its peaks and the model's frequencies", cmd_plot },
 	{ "reprocess", "RUN [--set SECTION.KEY=VALUE]... [--json]",
 	  "analyse a run's stored records again, as a new run", cmd_reprocess },
+	{ "import", "FILE...", "copy the runs of a daemon's spill file into the store (again: "
+	  "nothing twice)", cmd_import },
 	{ NULL, NULL, NULL, NULL }
 };

@@ -20,7 +20,7 @@ enum { OPT_WHEEL = 256, OPT_OPERATOR, OPT_NOTES, OPT_AVERAGES };
 /* status for people: one line for the state and the session, one for the last hit */
 static void print_status(const char *line)
 {
-	char state[32], wheel[256], acc[16], rej[16], target[16], t[32], st[16], reason[32], run[24];
+	char state[32], wheel[256], acc[16], rej[16], target[16], t[32], st[32], reason[32], run[24];
 
 	ctlclient_field(line, "state", state, sizeof(state));
 	ctlclient_field(line, "wheel", wheel, sizeof(wheel));
@@ -79,7 +79,7 @@ static void print_progress(const char *line)
 /* a watch line for people: a hit with the progress to the target, or how the session ended */
 static void print_event(const char *line)
 {
-	char ev[16], idx[16], t[32], st[16], reason[32], run[24], p[48];
+	char ev[16], idx[16], t[32], st[32], reason[32], run[24], p[48];
 
 	ctlclient_field(line, "event", ev, sizeof(ev));
 	ctlclient_field(line, "index", idx, sizeof(idx));
@@ -108,7 +108,9 @@ static void print_event(const char *line)
 	} else if (strcmp(ev, "device") == 0) {
 		ctlclient_field(line, "state", st, sizeof(st));
 		puts(strcmp(st, "device_lost") == 0 ? "device lost: reconnecting (hits across the gap "
-		     "are rejected)" : "device back: armed");
+		     "are rejected)" : strcmp(st, "device_incompatible") == 0 ? "device incompatible: "
+		     "it answers but does not fit the configuration (see the daemon's log); retrying"
+		     : "device back: armed");
 	} else if (ev[0]) {
 		printf("session %s: %s\n", ev, ctlclient_field(line, "error", reason, sizeof(reason)));
 	}

@@ -62,7 +62,7 @@ struct session {
 	struct run_hit_event last;
 	struct run_hit_event q[SESSION_QUEUE];
 	int qn, lost;
-	bool device_lost;		/* as the loop last saw it */
+	const char *device_state;	/* as the loop last saw it: armed, device_lost, ... */
 	char record[CFG_PATH_MAX];	/* the session's recording, "" = none */
 };
 
@@ -88,6 +88,13 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 	return rc < 0 ? -EINVAL : 0;
 }
 
+/* A session's device, as status and the device event name it. */
+static const char *device_state(const struct run_acq_live *live)
+{
+	return !live->device_lost ? "armed" : live->device_incompatible ? "device_incompatible"
+									: "device_lost";
+}
+
 static void reply_status(struct daemon *d, FILE *f)
 {
 	struct session *ss = &d->ss;
@@ -97,7 +104,7 @@ static void reply_status(struct daemon *d, FILE *f)
 		run_get_live(ss->run, &live);
 	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
 		!ss->active ? "idle" : atomic_load(&ss->streamed) ? "storing" :
-		live.device_lost ? "device_lost" : "armed");
+		device_state(&live));
 	pthread_mutex_lock(&ss->mu);
 	if (ss->active) {
 		fputs("{\"wheel\":", f);
@@ -214,7 +221,7 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 	ss->target = ss->cfg.an.averages;
 	ss->accepted = ss->rejected = ss->qn = ss->lost = 0;
 	ss->has_last = false;
-	ss->device_lost = false;
+	ss->device_state = "armed";
 	atomic_store(&ss->finish, 0);
 	atomic_store(&ss->abort_, 0);
 	atomic_store(&ss->streamed, 0);
@@ -269,14 +276,14 @@ static void session_events(struct daemon *d)
 	char line[512];
 
 	run_get_live(ss->run, &live);
-	if (live.device_lost != ss->device_lost) {
-		ss->device_lost = live.device_lost;
+	if (strcmp(device_state(&live), ss->device_state) != 0) {
+		ss->device_state = device_state(&live);
 		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"device\",\"state\":\"%s\","
-			 "\"gaps\":%u}", CTL_VERSION, live.device_lost ? "device_lost" : "armed",
-			 live.gaps);
+			 "\"gaps\":%u}", CTL_VERSION, ss->device_state, live.gaps);
 		ctlsock_broadcast(d->s, line);
-		sd_notifyf(0, "STATUS=%s: wheel %s, %d/%d accepted", live.device_lost ?
-			   "device lost, reconnecting" : "armed", ss->wheel, ss->accepted, ss->target);
+		sd_notifyf(0, "STATUS=%s: wheel %s, %d/%d accepted", !live.device_lost ? "armed" :
+			   live.device_incompatible ? "device incompatible, retrying" :
+			   "device lost, reconnecting", ss->wheel, ss->accepted, ss->target);
 	}
 
 	pthread_mutex_lock(&ss->mu);

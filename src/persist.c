@@ -87,8 +87,8 @@ int persist_run(struct run *r, const struct cfg *c, const char *wheel, atomic_in
 	run_get_result(r, &rr);
 	res->run_id = rr.run_id;
 	log_warn("session for wheel %s kept in %s (run %lld there): the store did not take it (%s); "
-		 "impactctl --db %s reads it", wheel, res->spilled, (long long)res->run_id,
-		 strerror(-res->store_rc), res->spilled);
+		 "impactctl --db %s reads it, impactctl import %s copies it into the store", wheel,
+		 res->spilled, (long long)res->run_id, strerror(-res->store_rc), res->spilled, res->spilled);
 	return 1;
 }
 

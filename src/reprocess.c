@@ -40,8 +40,9 @@ static int take_parent_hit(void *arg, const struct store_hit *h)
 	q->time_s = h->time_s;
 	q->overrode = verdict_parse(h->overrode);
 	q->truncated = verdict_parse(h->reason) == VERDICT_TRUNCATED;
-	if (verdict_parse(h->reason) == VERDICT_DATA_GAP)
-		q->fixed = VERDICT_DATA_GAP;
+	if (verdict_parse(h->reason) == VERDICT_DATA_GAP ||
+	    verdict_parse(h->reason) == VERDICT_CONVERSION_CHANGED)
+		q->fixed = verdict_parse(h->reason);	/* not one hit's data on one scale */
 	else if (q->overrode == VERDICT_NONE)
 		q->fixed = VERDICT_NONE;	/* judged again */
 	else

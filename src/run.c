@@ -300,7 +300,9 @@ static int feed(struct run *r, const float *frames, size_t n, size_t *fed)
 		if (got == 1) {
 			detect_get_hit(r->det, &dh);
 			rc = on_hit(r, &dh, run_acq_spans_gap(r->acq, dh.start_frame, r->block)
-						    ? VERDICT_DATA_GAP : VERDICT_NONE);
+						    ? VERDICT_DATA_GAP
+					    : run_acq_conversion_changed(r->acq, dh.start_frame)
+						    ? VERDICT_CONVERSION_CHANGED : VERDICT_NONE);
 			if (rc == 0 && (at_target(r) || flag(r->opts.finish)))
 				rc = 1;
 		}

@@ -37,12 +37,16 @@ struct run_acq {
 	atomic_uint gaps_pub, gaps_got;	/* published, collected */
 	atomic_uint gaps_begun;		/* gaps so far, the one going on included */
 	const char *gap_pending;	/* acquisition side: kind of a gap not published yet */
+	bool conv_pending;		/* acquisition side: it changed the conversion */
+	unsigned conv_seen;		/* acquisition side: the driver's conversion changes seen */
 	uint64_t acq_frames;		/* acquisition side: frames committed */
 	atomic_bool lost;		/* the device is lost now */
 	atomic_uint overruns;
 	atomic_uint_fast64_t overrun_frames;
 	struct run_acq_gap *gaps;	/* processing side: collected, in stream order */
 	size_t ngaps, cap_gaps;
+	int64_t conv_at;		/* processing side: the first frame on another conversion, or -1 */
+	uint64_t taken;			/* processing side: frames consumed */
 
 	pthread_t acq_thread, hash_thread;
 	bool acq_started, hash_started;
@@ -62,6 +66,7 @@ int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
 		return -ENOMEM;
 	a->p = *p;
 	a->hash_rc = -ENOTSUP;
+	a->conv_at = -1;
 	atomic_init(&a->done, 0);
 	atomic_init(&a->status, 0);
 	atomic_init(&a->quit, 0);
@@ -103,9 +108,11 @@ static bool publish_gap(struct run_acq *a)
 
 	if (pub - atomic_load_explicit(&a->gaps_got, memory_order_acquire) >= ACQ_GAPQ)
 		return false;
-	a->gapq[pub % ACQ_GAPQ] = (struct run_acq_gap){ .pos = a->acq_frames, .kind = a->gap_pending };
+	a->gapq[pub % ACQ_GAPQ] = (struct run_acq_gap){ .pos = a->acq_frames, .kind = a->gap_pending,
+						       .conversion_changed = a->conv_pending };
 	atomic_store_explicit(&a->gaps_pub, pub + 1, memory_order_release);
 	a->gap_pending = NULL;
+	a->conv_pending = false;
 	return true;
 }
 
@@ -157,6 +164,12 @@ static void *acq_main(void *arg)
 		if (got == 0)
 			continue;
 		atomic_store(&a->lost, false);
+		if (drv_get_conversion_changes(a->p.drv) != a->conv_seen) {	/* after a reconnection */
+			a->conv_seen = drv_get_conversion_changes(a->p.drv);
+			a->conv_pending = true;
+			if (!a->gap_pending)
+				begin_gap(a, gap_device_lost);
+		}
 		if (full || (a->gap_pending && !publish_gap(a))) {
 			begin_gap(a, gap_overrun);
 			atomic_fetch_add(&a->overrun_frames, (uint_fast64_t)got);
@@ -229,6 +242,12 @@ static int collect_gaps(struct run_acq *a)
 		a->gaps[a->ngaps++] = a->gapq[got % ACQ_GAPQ];
 		log_warn("stream gap before frame %llu (%s)",
 			 (unsigned long long)a->gaps[a->ngaps - 1].pos, a->gaps[a->ngaps - 1].kind);
+		if (a->gaps[a->ngaps - 1].conversion_changed && a->conv_at < 0) {
+			a->conv_at = (int64_t)a->gaps[a->ngaps - 1].pos;
+			log_warn("the device's conversion changed at frame %lld: %sthe hits after it "
+				 "are rejected (conversion_changed)", (long long)a->conv_at,
+				 a->p.rec ? "the recording ends there, and " : "");
+		}
 		atomic_store_explicit(&a->gaps_got, got + 1, memory_order_release);
 	}
 	return 0;
@@ -257,14 +276,20 @@ static void record(struct run_acq *a, const float *counts, size_t n)
 
 void run_acq_consume(struct run_acq *a, size_t n, size_t fed)
 {
-	if (a->cring) {		/* exactly the frames the pipeline took */
+	if (a->cring) {		/* exactly the frames the pipeline took, on one conversion */
 		const float *c;
+		size_t keep = fed;
 
+		if (a->conv_at >= 0)
+			keep = a->taken >= (uint64_t)a->conv_at ? 0
+				: (uint64_t)a->conv_at - a->taken < fed ? (size_t)((uint64_t)a->conv_at - a->taken)
+				: fed;
 		ring_peek(a->cring, &c, n);
-		record(a, c, fed);
+		record(a, c, keep);
 		ring_consume(a->cring, n);
 	}
 	ring_consume(a->ring, n);
+	a->taken += n;
 }
 
 bool run_acq_drained(const struct run_acq *a)
@@ -311,6 +336,11 @@ bool run_acq_spans_gap(const struct run_acq *a, int64_t start, size_t block)
 	return false;
 }
 
+bool run_acq_conversion_changed(const struct run_acq *a, int64_t start)
+{
+	return a->conv_at >= 0 && start >= a->conv_at;
+}
+
 const struct run_acq_gap *run_acq_get_gaps(const struct run_acq *a, size_t *n)
 {
 	*n = a->ngaps;
@@ -330,6 +360,7 @@ bool run_acq_record_failed(const struct run_acq *a)
 void run_acq_get_live(struct run_acq *a, struct run_acq_live *live)
 {
 	live->device_lost = atomic_load(&a->lost);
+	live->device_incompatible = live->device_lost && drv_is_incompatible(a->p.drv);
 	live->gaps = atomic_load(&a->gaps_begun);
 	live->overruns = atomic_load(&a->overruns);
 	live->overrun_frames = atomic_load(&a->overrun_frames);

@@ -16,7 +16,7 @@ static const char *const names[VERDICT_COUNT] = {
 	[VERDICT_ACCEPTED] = "accepted",	[VERDICT_DOUBLE_HIT] = "double_hit",
 	[VERDICT_OVERLOAD] = "overload",	[VERDICT_TRUNCATED] = "truncated",
 	[VERDICT_NOT_USED] = "not_used",	[VERDICT_DATA_GAP] = "data_gap",
-	[VERDICT_OPERATOR] = "operator",
+	[VERDICT_OPERATOR] = "operator",	[VERDICT_CONVERSION_CHANGED] = "conversion_changed",
 };
 
 struct verdict {
@@ -195,6 +195,11 @@ int verdict_override(struct verdict *v, bool accept, char *msg, size_t len)
 		if (h->kind == VERDICT_TRUNCATED || h->kind == VERDICT_DATA_GAP) {
 			snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx,
 				 names[h->kind]);
+			return -EINVAL;
+		}
+		if (h->kind == VERDICT_CONVERSION_CHANGED) {
+			snprintf(msg, len, "hit %d came after the device's conversion changed: "
+				 "the session's recording cannot reproduce it", idx);
 			return -EINVAL;
 		}
 		if (h->kind == VERDICT_NOT_USED) {

@@ -3,7 +3,8 @@
 
     fake_iiod.py --channels N --data FILE [--format le|be] [--rates LIST]
                  [--scale MV] [--realtime] [--loop] [--drop-at FRAME [--down SECS]]
-                 [--stall-at FRAME --stall-for SECS]
+                 [--stall-at FRAME --stall-for SECS] [--silent-down]
+                 [--scale-after MV] [--channels-after N]
 
 Serves one device, "cf_axi_adc" (an NI-9234-like 24-bit ADC), with input
 channels voltage0..N-1, on 127.0.0.1 at an ephemeral port, which it prints
@@ -22,6 +23,10 @@ again after its last frame, for as long as it is read. Faults, each once:
 frame (whose frames are lost), then refuses connections for --down seconds,
 as a restarting iiod does; --stall-at stops answering, in the buffer that
 holds that frame, for --stall-for seconds (the buffer is lost).
+--silent-down: while down, connections are accepted and never answered
+(a host that hangs) instead of refused. After the restart, --scale-after
+gives the channels another scale, and --channels-after lists only that
+many channels (a device that no longer fits).
 """
 import argparse
 import socket
@@ -61,6 +66,10 @@ class Device:
         self.drop_at, self.down = a.drop_at, a.down
         self.stall_at, self.stall_for = a.stall_at, a.stall_for
         self.next_due = None          # realtime: when the next buffer is due
+        self.silent = a.silent_down
+        self.mute_until = 0.0         # connections before this time get no answer
+        self.scale_after, self.channels_after = a.scale_after, a.channels_after
+        self.listed = nch             # channels the device describes
         self.restart = threading.Event()
         self.nch = nch
         self.data = data
@@ -78,7 +87,7 @@ class Device:
             '<attribute name="scale" filename="in_voltage%d_scale" />'
             '<attribute name="offset" filename="in_voltage%d_offset" />'
             '<attribute name="raw" filename="in_voltage%d_raw" />'
-            '</channel>' % (i, i, fmt, self.scale, i, i, i) for i in range(self.nch))
+            '</channel>' % (i, i, fmt, self.scale, i, i, i) for i in range(self.listed))
         return ('<?xml version="1.0" encoding="utf-8"?>' + DTD +
                 '<context name="network" version-major="0" version-minor="24" '
                 'version-git="fake000" description="impactd test device">'
@@ -128,6 +137,8 @@ class Device:
 
 def serve(conn, dev):
     f = conn.makefile("rb")
+    while time.monotonic() < dev.mute_until:   # a hung host: accepted, never answered
+        time.sleep(0.05)
 
     def reply(text):
         conn.sendall(text.encode() if isinstance(text, str) else text)
@@ -216,20 +227,24 @@ def main():
     ap.add_argument("--down", type=float, default=0.0)
     ap.add_argument("--stall-at", type=int)
     ap.add_argument("--stall-for", type=float, default=3.0)
+    ap.add_argument("--silent-down", action="store_true")
+    ap.add_argument("--scale-after")
+    ap.add_argument("--channels-after", type=int)
     a = ap.parse_args()
     with open(a.data, "rb") as fh:
         data = fh.read()
     dev = Device(a.channels, data, a.format, [int(r) for r in a.rates.split()], a)
-    port = 0
+    port, srv = 0, None
     while True:
-        srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        srv.bind(("127.0.0.1", port))
-        srv.listen(4)
-        srv.settimeout(0.05)
-        if port == 0:
-            port = srv.getsockname()[1]
-            print(port, flush=True)
+        if srv is None:
+            srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            srv.bind(("127.0.0.1", port))
+            srv.listen(4)
+            srv.settimeout(0.05)
+            if port == 0:
+                port = srv.getsockname()[1]
+                print(port, flush=True)
         while not dev.restart.is_set():
             try:
                 conn, _ = srv.accept()
@@ -237,10 +252,17 @@ def main():
                 continue
             conn.settimeout(None)
             threading.Thread(target=serve, args=(conn, dev), daemon=True).start()
-        srv.close()                         # a restart: nobody listens for a while
-        time.sleep(dev.down)
+        if dev.silent:                      # a restart that hangs whoever connects
+            dev.mute_until = time.monotonic() + dev.down
+        else:                               # a restart: nobody listens for a while
+            srv.close()
+            srv = None
+            time.sleep(dev.down)
+        if dev.scale_after:
+            dev.scale = dev.scale_after
+        if dev.channels_after is not None:
+            dev.listed = dev.channels_after
         dev.restart.clear()
-
 
 if __name__ == "__main__":
     sys.exit(main())

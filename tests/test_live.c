@@ -17,12 +17,17 @@
  *    one of the replay's records, bit for bit: nothing spliced was averaged.
  * 3. SIGTERM while the device is lost: a prompt, clean stop, the session
  *    stored with its gap.
+ * 4. Reconnection checks: a device back with another scale (the hits after
+ *    it rejected, the recording ended there), one back without a channel
+ *    (device_incompatible, said once), and SIGTERM while a reconnection
+ *    hangs inside libiio.
  */
 #include "harness.h"
 
 #include <errno.h>
 #include <signal.h>
 #include <sndfile.h>
+#include <sqlite3.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -436,12 +441,191 @@ static void test_sigterm_while_device_lost(void **state)
 			      " WHERE r.wheel = 'W-T'") >= 2 * 51200 + 32768);
 }
 
+/* How many times needle occurs in s. */
+static int occurrences(const char *s, const char *needle)
+{
+	int n = 0;
+
+	for (const char *p = s; (p = strstr(p, needle)) != NULL; p += strlen(needle))
+		n++;
+	return n;
+}
+
+/* The watcher's lines until one holding needle; how many held count_me. */
+static int count_until(int w, const char *count_me, const char *needle, int timeout_ms)
+{
+	char buf[4096];
+	int n = 0;
+
+	for (;;) {
+		const char *l = h_next_line(w, buf, sizeof(buf), timeout_ms);
+
+		if (l[0] == '\0')
+			fail_msg("no line with %s", needle);
+		if (strstr(l, count_me))
+			n++;
+		if (strstr(l, needle))
+			return n;
+	}
+}
+
+/*
+ * The device comes back from a restart (at 2.93 s, after the second hit)
+ * with twice the scale: the counts after it are not on the recording's
+ * conversion. The session goes on: the hits after the change are rejected
+ * as conversion_changed, the recording ends at the gap with the old
+ * conversion, and replayed it gives the session's accepted hits, bit for
+ * bit.
+ */
+static void test_reconnect_changed_scale(void **state)
+{
+	char conf[600], errlog[600], buf[4096], rec[1200], *log, *out;
+	char *faults[] = { "--realtime", "--drop-at", "150000", "--down", "0.5", "--scale-after",
+			   "0.0011920928955078125", NULL };
+	long long gap, session;
+	int w;
+
+	(void)state;
+	w = begin_session(faults, "scale", true,
+			  (char *[]){ "start", "--wheel", "W-C", "--averages", "0", NULL }, conf, errlog);
+	assert_int_equal(count_until(w, "\"status\":\"accepted\"", "\"state\":\"device_lost\"", 10000), 2);
+	h_wait_line(w, "\"event\":\"device\",\"state\":\"armed\"", 10000);
+	h_wait_line(w, "\"reason\":\"conversion_changed\"", 10000);	/* two hits after it */
+	h_wait_line(w, "\"reason\":\"conversion_changed\"", 10000);
+	assert_int_equal(impactctl(&out, (char *[]){ "stop", NULL }), 0);
+	free(out);
+	close(w);
+	stop_daemon();
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+	log = h_slurp(errlog);
+	if (!strstr(log, "the conversion changed across the reconnection") ||
+	    !strstr(log, "the recording ends there, and the hits after it are rejected"))
+		fail_msg("the daemon's log:\n%s", log);
+	free(log);
+
+	session = h_sql_int(db, "SELECT id FROM runs WHERE wheel = 'W-C'");
+	gap = h_sql_int(db, "SELECT sample_index FROM gaps WHERE run_id = (SELECT id FROM runs"
+			" WHERE wheel = 'W-C') AND kind = 'device_lost'");
+	assert_true(gap > 2 * 51200);
+	snprintf(buf, sizeof(buf), "SELECT count(*) FROM hits WHERE run_id = %lld AND sample_index > %lld"
+		 " AND (status <> 'rejected' OR reason <> 'conversion_changed')", session, gap);
+	assert_int_equal(h_sql_int(db, buf), 0);	/* every hit after the change, and only those */
+	snprintf(buf, sizeof(buf), "SELECT count(*) FROM hits WHERE run_id = %lld AND sample_index > %lld",
+		 session, gap);
+	assert_true(h_sql_int(db, buf) >= 2);
+	snprintf(buf, sizeof(buf), "SELECT count(*) FROM hits WHERE run_id = %lld AND sample_index < %lld"
+		 " AND status = 'accepted'", session, gap);
+	assert_int_equal(h_sql_int(db, buf), 2);
+	snprintf(buf, sizeof(buf), "SELECT accepted FROM runs WHERE id = %lld", session);
+	assert_int_equal(h_sql_int(db, buf), 2);
+
+	/* the recording: the frames before the change, on the first conversion */
+	{
+		sqlite3 *h;
+		sqlite3_stmt *st;
+		SF_INFO info = { 0 };
+		SNDFILE *sf;
+
+		assert_int_equal(sqlite3_open_v2(db, &h, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+		assert_int_equal(sqlite3_prepare_v2(h, "SELECT recording FROM runs WHERE wheel = 'W-C'",
+						    -1, &st, NULL), SQLITE_OK);
+		assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+		snprintf(rec, sizeof(rec), "%s", (const char *)sqlite3_column_text(st, 0));
+		sqlite3_finalize(st);
+		sqlite3_close(h);
+		sf = sf_open(rec, SFM_READ, &info);
+		assert_non_null(sf);
+		assert_int_equal(info.frames, gap);
+		assert_non_null(strstr(sf_get_string(sf, SF_STR_COMMENT), "vpc=5.9604644775390625e-07 "));
+		sf_close(sf);
+	}
+	/* replayed, it holds the session's accepted hits, bit for bit */
+	replay(rec, conf, "0");
+	assert_int_equal(h_same_rows(db, "SELECT idx, sample_index, time_s, status, reason"
+				     " FROM hits WHERE run_id = ? AND status = 'accepted' ORDER BY idx",
+				     session, session + 1), 2);
+	assert_int_equal(h_same_rows(db, "SELECT k.hit_idx, k.position, k.samples FROM hit_records k"
+				     " JOIN hits h ON h.run_id = k.run_id AND h.idx = k.hit_idx"
+				     " WHERE k.run_id = ? AND h.status = 'accepted'"
+				     " ORDER BY k.hit_idx, k.position", session, session + 1), 4);
+	assert_int_equal(h_same_rows(db, "SELECT accepted FROM runs WHERE id = ?", session, session + 1), 1);
+}
+
+/*
+ * The device comes back without the axial channel: the status says
+ * device_incompatible, the log says why once (not at every retry), and
+ * SIGTERM stores the session with the hits before the loss.
+ */
+static void test_reconnect_incompatible(void **state)
+{
+	char conf[600], errlog[600], buf[4096], *log, *out;
+	char *faults[] = { "--realtime", "--drop-at", "150000", "--down", "0.3", "--channels-after",
+			   "1", NULL };
+	int w;
+
+	(void)state;
+	w = begin_session(faults, "misfit", false,
+			  (char *[]){ "start", "--wheel", "W-I", "--averages", "0", NULL }, conf, errlog);
+	h_wait_line(w, "\"event\":\"device\",\"state\":\"device_incompatible\"", 10000);
+	request("{\"v\":1,\"cmd\":\"status\"}\n", buf, sizeof(buf));
+	assert_non_null(strstr(buf, "\"state\":\"device_incompatible\",\"session\":{\"wheel\":\"W-I\","
+				    "\"accepted\":2,"));
+	assert_int_equal(impactctl(&out, (char *[]){ "status", NULL }), 0);
+	assert_int_equal(strncmp(out, "device_incompatible: wheel W-I, 2/all accepted", 46), 0);
+	free(out);
+	sleep(5);	/* two more tries at least, 2 s apart */
+	close(w);
+	stop_daemon();
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+	log = h_slurp(errlog);
+	if (occurrences(log, "does not fit the configuration") != 1 ||
+	    !strstr(log, "[channel axial] index = 1: no input scan channel voltage1") ||
+	    occurrences(log, "no input scan channel") != 1)
+		fail_msg("the daemon's log:\n%s", log);
+	free(log);
+	assert_int_equal(h_sql_int(db, "SELECT accepted FROM runs WHERE wheel = 'W-I'"), 2);
+}
+
+/*
+ * SIGTERM while a reconnection hangs inside libiio: the restarted host
+ * accepts connections and never answers, which holds the context's
+ * creation for libiio's 5 s. The daemon ends promptly all the same.
+ */
+static void test_sigterm_while_reconnect_hangs(void **state)
+{
+	char conf[600], errlog[600];
+	char *faults[] = { "--realtime", "--drop-at", "150000", "--down", "600", "--silent-down", NULL };
+	int w, status;
+	double t0;
+
+	(void)state;
+	w = begin_session(faults, "hang", false,
+			  (char *[]){ "start", "--wheel", "W-H", "--averages", "0", NULL }, conf, errlog);
+	h_wait_line(w, "\"event\":\"device\",\"state\":\"device_lost\"", 10000);
+	usleep(800000);		/* the first reconnection began after 200 ms and hangs */
+	t0 = mono_s();
+	assert_int_equal(kill(daemon_pid, SIGTERM), 0);
+	assert_int_equal(waitpid(daemon_pid, &status, 0), daemon_pid);
+	daemon_pid = 0;
+	assert_true(mono_s() - t0 < 3.0);	/* not the 4.4 s left of libiio's 5 s */
+	assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+	close(w);
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+	assert_int_equal(h_sql_int(db, "SELECT accepted FROM runs WHERE wheel = 'W-H'"), 2);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_session_equals_replay_and_recording),
 		cmocka_unit_test(test_faults),
 		cmocka_unit_test(test_sigterm_while_device_lost),
+		cmocka_unit_test(test_reconnect_changed_scale),
+		cmocka_unit_test(test_reconnect_incompatible),
+		cmocka_unit_test(test_sigterm_while_reconnect_hangs),
 	};
 
 	return cmocka_run_group_tests_name("live", tests, setup, teardown);

@@ -150,6 +150,107 @@ static int ask_stop(void)
 }
 
 /*
+ * Rows of sql (a format with %s the schema, %lld the run) that run a of db
+ * and run b of the file other do not share, both ways; -1 on error.
+ */
+static long long differ(const char *other, const char *sql, long long a, long long b)
+{
+	char qa[600], qb[600], q[2600];
+	sqlite3 *h;
+	sqlite3_stmt *st;
+	long long n = -1;
+
+	snprintf(qa, sizeof(qa), sql, "main.", a);
+	snprintf(qb, sizeof(qb), sql, "other.", b);
+	snprintf(q, sizeof(q), "SELECT (SELECT count(*) FROM (%s EXCEPT %s))"
+		 " + (SELECT count(*) FROM (%s EXCEPT %s))", qa, qb, qb, qa);
+	assert_int_equal(sqlite3_open(db, &h), SQLITE_OK);
+	snprintf(qa, sizeof(qa), "ATTACH DATABASE '%s' AS other", other);
+	assert_int_equal(sqlite3_exec(h, qa, NULL, NULL, NULL), SQLITE_OK);
+	if (sqlite3_prepare_v2(h, q, -1, &st, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", q, sqlite3_errmsg(h));
+	if (sqlite3_step(st) == SQLITE_ROW)
+		n = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	sqlite3_close(h);
+	return n;
+}
+
+/*
+ * impactctl import: the spill's run into a store that cannot take it (an
+ * error naming it, nothing written), then into a usable one (every row the
+ * same, under a new id after the runs already there), then again (nothing
+ * twice).
+ */
+static void import_spill(const char *spill)
+{
+	char exe[512], o[600], e[600], *out, *err, sql[800];
+	char *argv[] = { exe, "--db", db, "import", (char *)spill, NULL };
+	static const char *const tables[] = {
+		"SELECT wheel, started_at, source, source_sha256, frames, accepted, rejected, config,"
+		" operator, notes, recording FROM %sruns WHERE id = %lld",
+		"SELECT position, name, kind, sensitivity, noise_floor FROM %schannels WHERE run_id = %lld",
+		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio FROM %shits"
+		" WHERE run_id = %lld",
+		"SELECT hit_idx, position, peak FROM %shit_channels WHERE run_id = %lld",
+		"SELECT hit_idx, position, start_frame, samples FROM %shit_records WHERE run_id = %lld",
+		"SELECT channel, quantity, frequency_hz, magnitude, phase_deg, coherence"
+		" FROM %sspectrum_lines WHERE run_id = %lld",
+		"SELECT channel, kind, frequency_hz, level_db, damping_ratio, prominence_db FROM %speaks"
+		" WHERE run_id = %lld",
+		"SELECT direction, n, model, branch, frequency_hz FROM %spredictions WHERE run_id = %lld",
+		"SELECT idx, sample_index, kind FROM %sgaps WHERE run_id = %lld",
+	};
+	long long spill_run = h_sql_int(spill, "SELECT id FROM runs"), lines;
+
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	snprintf(o, sizeof(o), "%s/import.out", dir);
+	snprintf(e, sizeof(e), "%s/import.err", dir);
+	lines = h_sql_int(spill, "SELECT count(*) FROM spectrum_bins");
+	assert_int_equal(h_run(argv, o, e), 1);		/* db is the newer-schema file */
+	err = h_slurp(e);
+	if (!strstr(err, db) || !strstr(err, "newer"))
+		fail_msg("import into a newer store: %s", err);
+	free(err);
+	unlink(db);
+	/* a usable store with a run in it already: the imported one comes after */
+	{
+		char rexe[512], fix[600], *rargv[] = { rexe, "--replay", fix, "--config", conf, "--db", db,
+						       "--wheel", "W-BEFORE", NULL };
+
+		snprintf(rexe, sizeof(rexe), "%s/impactd", BUILD_DIR);
+		snprintf(fix, sizeof(fix), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+		assert_int_equal(h_run(rargv, NULL, NULL), 0);
+	}
+	assert_int_equal(h_run(argv, o, e), 0);
+	out = h_slurp(o);
+	snprintf(sql, sizeof(sql), "%s: 1 run imported as run 2\n", spill);
+	assert_string_equal(out, sql);
+	free(out);
+	for (size_t i = 0; i < sizeof(tables) / sizeof(tables[0]); i++)
+		assert_int_equal(differ(spill, tables[i], 2, spill_run), 0);
+	assert_true(differ(spill, tables[2], 1, spill_run) > 0);	/* differ can tell */
+	assert_true(count("SELECT count(*) FROM hits WHERE run_id = 2") > 0);
+	assert_int_equal(count("SELECT count(*) FROM spectrum_lines WHERE run_id = 2"), lines);
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-SPILL'"), 1);
+	/* again: nothing twice */
+	assert_int_equal(h_run(argv, o, e), 0);
+	out = h_slurp(o);
+	snprintf(sql, sizeof(sql), "%s: 0 runs imported, 1 already in the store\n", spill);
+	assert_string_equal(out, sql);
+	free(out);
+	assert_int_equal(count("SELECT count(*) FROM runs"), 2);
+	/* a file that is not a database: an error naming it, the store unchanged */
+	argv[4] = conf;
+	assert_int_equal(h_run(argv, o, e), 1);
+	err = h_slurp(e);
+	if (!strstr(err, conf))
+		fail_msg("import of a configuration file: %s", err);
+	free(err);
+	assert_int_equal(count("SELECT count(*) FROM runs"), 2);
+}
+
+/*
  * The store's trouble at a session's end costs the session nothing: a
  * write lock held for 7 s (past SQLite's 5 s busy timeout) is waited out by
  * retries off the loop, status answers meanwhile, and the stop's reply
@@ -200,6 +301,7 @@ static void test_store_trouble_at_the_end(void **state)
 	assert_non_null(strstr(spill, "/rec/"));
 	assert_non_null(strstr(spill, "-W-SPILL.spill.db"));
 	assert_int_equal(h_sql_int(spill, "SELECT count(*) FROM runs WHERE wheel = 'W-SPILL' AND accepted > 0"), 1);
+	import_spill(spill);
 	h_kill(pid);
 	pid = 0;
 	unlink(sock);
