@@ -6,6 +6,7 @@
 #   make test       unit + end-to-end tests, then the same tests under ASan/UBSan,
 #                   then the threaded ones under TSan (each in its own tree)
 #   make bench      replay speed and memory against a bare libsndfile decode
+#   make qcmap      the detection map of second impacts, into docs/qc-map.md
 #   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
 #   make fuzz       libFuzzer on the control protocol parser and on the replay path
 #                   (fuzz-ctl, fuzz-replay), FUZZ_SECONDS (60) each
@@ -71,7 +72,7 @@ objs       = $(patsubst %.c,$(B)/%.o,$(1))
 COMMON     = $(call objs,$(COMMON_SRC)) $(B)/gen/version.o
 ALL_OBJ    = $(COMMON) $(call objs,$(DAEMON_SRC) $(CTL_SRC))
 TESTS      = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
-TOOLS      = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench
+TOOLS      = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench $(B)/tools/qcmap
 
 all: $(B)/impactd $(B)/impactctl
 
@@ -84,6 +85,8 @@ $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+$(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc: $(B)/tools/synth.o
+$(B)/tools/%.o $(B)/tests/test_qc.o: ALL_CPPFLAGS += -Itools
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
 	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \
@@ -148,7 +151,7 @@ demo: all $(B)/fixtures/.stamp
 	$(B)/impactctl --db $(B)/demo.db plot 1 --channel radial -o $(B)/demo.png
 	@echo "demo: the radial spectrum is plotted in $(B)/demo.png"
 
-check: all $(TESTS) $(B)/fixtures/.stamp
+check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	@LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
@@ -159,6 +162,12 @@ TSAN_TESTS = test_ring test_runstop test_iio test_daemon test_session test_live 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check
 	@$(MAKE) --no-print-directory SANITIZE=thread CHECK="$(TSAN_TESTS)" check
+
+# The detection map of second impacts without a force channel: a synthetic
+# grid of rebounds and clean hits, measured and written to docs/qc-map.md.
+qcmap: $(B)/tools/qcmap
+	$(B)/tools/qcmap -o docs/qc-map.md > /dev/null
+	@grep -A8 '^## Summary' docs/qc-map.md
 
 bench: all $(TOOLS) $(B)/fixtures/.stamp
 	$(B)/tools/bench $(B)
@@ -222,5 +231,5 @@ clean:
 	rm -rf $(BASE) $(BASE)-*
 
 .SECONDARY:
-.PHONY: all deps demo check test bench fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
+.PHONY: all deps demo check test bench qcmap fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

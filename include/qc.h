@@ -1,12 +1,33 @@
 /*
  * qc.h - quality checks that decide whether one impact record is usable.
  *
- * Pure functions over one channel of one record: overload (clipping), a
- * second pulse on the hammer channel, and a second impact found from a
- * response alone through the prediction error of a linear predictor (LPC):
- * the predictor whitens the ringing of the structure, so each impact stands
- * out of its residual as a spike. They do not decide the verdict (run.c
- * combines them) and never allocate.
+ * Pure functions over one record: overload (clipping), a second pulse on
+ * the hammer channel, and a second impact found from the responses alone.
+ * They do not decide the verdict (verdict.c combines them) and never
+ * allocate.
+ *
+ * A second impact without a force channel. A rebound's force f(t) + a f(t - tau)
+ * makes every response x(t) + a x(t - tau). Each response channel is
+ * whitened by a linear predictor fitted (Burg's method, no window) to the
+ * free decay 2 to 22 ms after the trigger, refitted without any burst of
+ * its error (a rebound inside the fit window is not free decay). The
+ * predictor annihilates the modes, so each contact stands out of the error
+ * as a short spike, the same shape each time. The first 1 ms of error from
+ * the first spike (its samples within 3 noise deviations zeroed) is the
+ * template. It is correlated with the error at every later lag, all
+ * channels at once, each weighted by its template's energy over its noise,
+ * because a second impact is common to the channels and noise is not. A lag
+ * is a double hit when:
+ *   - the amplitude ratio (the correlation over the template's energy) is
+ *     above QC_RATIO;
+ *   - the shape (its cosine with the window) is above QC_SHAPE;
+ *   - z (the correlation over the deviation the error 2 ms around it gives,
+ *     the quieter side, never below the noise floor) is above QC_MIN_Z.
+ * The stored score is the least of the three over its limit: a double hit
+ * above 1. Lags start 1 ms after the first spike. A soft tip's contact
+ * ends inside that first millisecond, and its end shows in the error as a
+ * second edge, which the template holds. What this resolves, tip by tip
+ * and noise by noise, is measured in docs/qc-map.md (make qcmap).
  *
  * Invariant: the checks read the raw, unwindowed record, so a force window
  * can never hide a second hit.
@@ -17,12 +38,25 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#define QC_LPC_ORDER 24		/* predictor order of qc_double_lpc */
+#define QC_LPC_ORDER 64		/* predictor order at most (buffers) */
+#define QC_LPC_MAX_ORDER 32	/* the order used at most */
+#define QC_LPC_SPAN 0.0009	/* [s] the predictor's span: its order is this times fs */
 #define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
 #define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
-#define QC_LPC_RATIO 0.25	/* second residual spike / first, above which: double hit */
-#define QC_LPC_MIN_Z 8.0	/* ... and jumps this many RMS out of the error before it */
+#define QC_FORCE_EDGE 0.05	/* a force pulse ends where |f| falls below this of its peak */
+#define QC_MAX_RESPONSES 16	/* response channels qc_second_impact takes */
+#define QC_MIN_DELAY 0.001	/* [s] a second impact is searched from this delay ... */
+#define QC_ONSET_SLACK 3	/* frames the first spike's onset may be found early by */
+#define QC_SPIKE_EDGE 0.1	/* the first spike ends where the joint e^2 falls below this */
+#define QC_TEMPLATE_MAX 4096	/* frames of the first impact's template at most */
+#define QC_TEMPLATE_NOISE 3.0	/* template samples within this many noise deviations: zeroed */
+#define QC_RATIO 0.2		/* second impact / first, above which ... */
+#define QC_SHAPE 0.5		/* ... with the first spike's shape (cosine) above this ... */
+#define QC_MIN_Z 6.0		/* ... and this far out of the error around it: a double hit */
+#define QC_LOCAL_S 0.002	/* [s] the error around a window, each side */
+#define QC_FIT_S 0.02		/* [s] of free decay the predictor is fitted on */
+#define QC_BURST 4.0		/* error this many deviations out: not free decay, refitted without */
 
 /*
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits
@@ -32,44 +66,42 @@
  */
 bool qc_overload(const float *x, size_t n, double full_scale, float *peak);
 
-/*
- * Second pulse on a hammer record f [size: n] with the trigger at frame
- * trig, sample rate fs [Hz]. The first pulse is the largest |f| within 10 ms
- * of the trigger; it ends where |f| first falls below 5 % of its peak. The
- * ratio of the largest |f| after the end (plus 0.5 ms) to the first peak is
- * returned; above QC_FORCE_RATIO it is a double hit. Returns 0 when there is
- * nothing after the first pulse.
- */
-double qc_double_force(const float *f, size_t n, size_t trig, double fs);
-
-/* Size of the work array of qc_double_lpc, in doubles, for records of n. */
-size_t qc_lpc_work_size(size_t n);
-
-/*
- * Second impact on a response record x [size: n], trigger at frame trig,
- * sample rate fs [Hz]. Fits an order-QC_LPC_ORDER predictor to up to 200 ms
- * of free decay from 2 ms after the trigger (autocorrelation method, so the
- * first impact does not bias it). The first impact is the most energetic
- * 0.5 ms of prediction error within 1 ms of the trigger; the error from
- * 2 ms after it on is correlated with that spike (a matched filter: a
- * second impact has the same shape), giving about the amplitude ratio of a
- * second impact to the first. A candidate must exceed QC_LPC_RATIO; its
- * *z is the correlation over its RMS in the 10 ms before (a jump, not the
- * slow decay of a long pulse or an error the predictor left unwhitened).
- * Returns the ratio of the most significant candidate, or, with none, the
- * largest ratio seen (where no window's energy could reach QC_LPC_RATIO,
- * its Cauchy-Schwarz bound: the correlation is then not computed) and
- * *z = 0. A double hit is ratio > QC_LPC_RATIO
- * and *z > QC_LPC_MIN_Z. Second impacts less than about 3.5 ms after the
- * first are not resolved. work: scratch [size: qc_lpc_work_size(n)].
- */
-double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work, double *z);
+/* What qc_second_impact or qc_second_force found. */
+struct qc_second {
+	double ratio;		/* the second impact's amplitude / the first's (best lag); when no
+				 * window could reach QC_RATIO, the largest bound (Cauchy-Schwarz) */
+	double delay_s;		/* its delay after the first [s]; NaN when no lag was a candidate */
+	double shape;		/* cosine of the template and the window at that lag, [-1, 1] */
+	double z;		/* the joint correlation over its noise-only deviation */
+	double contact_s;	/* the first contact's duration as measured [s] */
+	double score;		/* the decision's statistic: a double hit when above 1 */
+	bool found;		/* a double hit */
+};
 
 /*
- * Levinson-Durbin: predictor a [size: order+1] (a[0] = 1) from the
- * autocorrelation r [size: order+1], so that e[k] = sum_j a[j] x[k-j] is
- * the prediction error. Returns 0, or -EDOM when r[0] <= 0 (silence).
+ * A second pulse on a hammer record f [size: n], trigger at frame trig,
+ * sample rate fs [Hz]. The first pulse is the largest |f| within 10 ms of
+ * the trigger; its contact is where |f| stays above QC_FORCE_EDGE of that
+ * peak. The largest |f| from one contact duration after its end on, over
+ * the first peak, is the ratio (delay_s: peak to peak); a double hit above
+ * QC_FORCE_RATIO (score = ratio / QC_FORCE_RATIO). A long soft pulse with a
+ * shoulder stays above the edge: one contact. Returns 0, or -EINVAL.
  */
-int qc_levinson(const double *r, double *a, size_t order);
+int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_second *out);
+
+/* Size of qc_second_impact's work array, in doubles, for nch records of n. */
+size_t qc_second_work_size(size_t n, size_t nch);
+
+/*
+ * A second impact from nch response records x[c] [size: n each], trigger at
+ * frame trig, sample rate fs [Hz], without a force channel. work: scratch
+ * [size: qc_second_work_size(n, nch)]. Returns 0 (out filled) or -EINVAL
+ * (nch 0 or above QC_MAX_RESPONSES, a record too short).
+ */
+int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,
+		     double *work, struct qc_second *out);
+
+/* The predictor's order at sample rate fs [Hz]: QC_LPC_SPAN fs, within 8..QC_LPC_ORDER. */
+size_t qc_order(double fs);
 
 #endif

@@ -69,6 +69,8 @@ struct store_hit {
 	const char *reason;		/* NULL when accepted; double_hit, overload, truncated,
 					 * not_used, data_gap, operator */
 	double double_hit_ratio;	/* the QC ratio, NaN when not computed */
+	double second_hit_ms;		/* the second impact's delay [ms], NaN when none */
+	double double_hit_score;	/* the double-hit test's statistic (> 1: double), NaN */
 	const char *overrode;		/* the automatic verdict an operator overrode ("accepted",
 					 * a reason), NULL when not overridden */
 	size_t nch;

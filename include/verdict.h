@@ -49,8 +49,9 @@ struct verdict_hit {
 	enum verdict_kind kind;		/* its verdict */
 	enum verdict_kind overrode;	/* the automatic verdict an operator replaced, or NONE */
 	double ratio;			/* double-hit ratio, NaN when not computed */
-	double z;			/* without a force channel: the ratio's spike in RMS of
-					 * the prediction error before it; NaN otherwise */
+	double second_ms;		/* the second impact's delay [ms] (the best candidate,
+					 * found or not), NaN when none was searched */
+	double score;			/* the decision's statistic: a double hit above 1 (qc.h) */
 	bool has_peak;			/* peak[] measured (the record was judged) */
 	double peak[CFG_MAX_CHANNELS];	/* max |x| per channel, physical units */
 	long record;			/* the caller's index of its kept record, or -1 */

@@ -5,6 +5,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stdlib.h>
 
 bool qc_overload(const float *x, size_t n, double full_scale, float *peak)
 {
@@ -35,12 +36,15 @@ bool qc_overload(const float *x, size_t n, double full_scale, float *peak)
 	return (flat_hi && best_hi >= QC_FLAT_RUN) || (flat_lo && best_lo >= QC_FLAT_RUN);
 }
 
-double qc_double_force(const float *f, size_t n, size_t trig, double fs)
+int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_second *out)
 {
-	size_t win = (size_t)(0.010 * fs), guard = (size_t)(0.0005 * fs) + 1;
-	size_t p = trig, end;
+	size_t win = (size_t)(0.010 * fs), p = trig, start, end, guard, p2 = 0;
 	double peak = 0, second = 0;
 
+	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = NAN, .z = NAN,
+				   .contact_s = 0, .score = 0, .found = false };
+	if (trig >= n)
+		return -EINVAL;
 	for (size_t k = trig; k < n && k <= trig + win; k++)
 		if (fabs(f[k]) > peak) {
 			peak = fabs(f[k]);
@@ -48,65 +52,26 @@ double qc_double_force(const float *f, size_t n, size_t trig, double fs)
 		}
 	if (peak <= 0)
 		return 0;
-	for (end = p; end < n && fabs(f[end]) >= 0.05 * peak; end++)
+	for (start = p; start > 0 && fabs(f[start - 1]) >= QC_FORCE_EDGE * peak; start--)
 		;
+	for (end = p; end < n && fabs(f[end]) >= QC_FORCE_EDGE * peak; end++)
+		;
+	/* the contact: where |f| stays above the edge; a second one from one contact later */
+	guard = end - start;
+	out->contact_s = (double)guard / fs;
 	for (size_t k = end + guard; k < n; k++)
-		if (fabs(f[k]) > second)
+		if (fabs(f[k]) > second) {
 			second = fabs(f[k]);
-	return second / peak;
-}
-
-size_t qc_lpc_work_size(size_t n)
-{
-	/* r, a; e and c as floats (n doubles' room); the error's prefix energy
-	 * (n + 1); the correlation's (n + 1) */
-	return 2 * (QC_LPC_ORDER + 1) + n + 2 * (n + 1);
-}
-
-int qc_levinson(const double *r, double *a, size_t order)
-{
-	double err = r[0], tmp[QC_LPC_ORDER + 1];
-
-	if (!(r[0] > 0) || order > QC_LPC_ORDER)
-		return -EDOM;
-	a[0] = 1.0;
-	for (size_t i = 1; i <= order; i++)
-		a[i] = 0.0;
-	for (size_t i = 1; i <= order; i++) {
-		double acc = r[i], k;
-
-		for (size_t j = 1; j < i; j++)
-			acc += a[j] * r[i - j];
-		k = -acc / err;
-		for (size_t j = 0; j <= i; j++)
-			tmp[j] = a[j];
-		for (size_t j = 1; j < i; j++)
-			a[j] = tmp[j] + k * tmp[i - j];
-		a[i] = k;
-		err *= 1.0 - k * k;
-		if (!(err > 0))
-			break;	/* perfectly predictable: keep what we have */
-	}
+			p2 = k;
+		}
+	out->ratio = second / peak;
+	if (p2 > 0)
+		out->delay_s = (double)(p2 - p) / fs;
+	out->score = out->ratio / QC_FORCE_RATIO;
+	out->found = out->ratio > QC_FORCE_RATIO;
 	return 0;
 }
 
-/* The predictor of order p fitted to x[from, from + fit): autocorrelation r, coefficients a. */
-static int fit_predictor(const float *x, size_t from, size_t fit, size_t p, double *r, double *a)
-{
-	for (size_t lag = 0; lag <= p; lag++) {
-		double acc[4] = { 0, 0, 0, 0 };	/* four chains: no wait on each add */
-		size_t k = from + lag;
-
-		for (; k + 4 <= from + fit; k += 4)
-			for (size_t u = 0; u < 4; u++)
-				acc[u] += (double)x[k + u] * (double)x[k + u - lag];
-		for (; k < from + fit; k++)
-			acc[0] += (double)x[k] * (double)x[k - lag];
-		r[lag] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-	}
-	r[0] *= 1.0 + 1e-9;	/* white-noise floor: keeps the recursion stable */
-	return qc_levinson(r, a, p);
-}
 
 /* The prediction error e [n] of x under a, and its prefix energy cum [n + 1]. */
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
@@ -118,14 +83,219 @@ static void prediction_error(const float *restrict x, size_t n, const double *a,
 	for (size_t j = 0; j <= p; j++)
 		af[j] = (float)a[j];
 	for (size_t k = 0; k < n; k++)
-		e[k] = k < p ? 0 : x[k];
-	for (size_t j = 1; j <= p; j++)
-		for (size_t k = p; k < n; k++)
+		e[k] = x[k];
+	for (size_t j = 1; j <= p; j++)		/* before the record: at rest */
+		for (size_t k = j; k < n; k++)
 			e[k] += af[j] * x[k - j];
 	/* prefix energy of the error: any window's energy in O(1) */
 	cum[0] = 0;
 	for (size_t k = 0; k < n; k++)
 		cum[k + 1] = cum[k] + (double)e[k] * e[k];
+}
+
+
+/* ---- a second impact, from the responses alone ---------------------------- */
+
+/* One response channel's whitened record. */
+struct wchan {
+	float *e;			/* prediction error [n] */
+	double *cum;			/* its prefix energy [n + 1] */
+	double peak;			/* max e^2 near the trigger */
+	double e1;			/* the template's energy */
+	double noise;			/* e's noise variance per sample (robust) */
+	double a[QC_LPC_ORDER + 1];	/* its predictor */
+	size_t p;			/* of order p */
+	float *tv, *ti;			/* the template's samples and their offsets [nt] */
+	size_t nt;
+};
+
+/* Doubles of work per channel: e as floats, cum, the template as floats. */
+static size_t chan_doubles(size_t n)
+{
+	return n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX;
+}
+
+size_t qc_second_work_size(size_t n, size_t nch)
+{
+	return nch * chan_doubles(n);
+}
+
+#define QC_NOISE_SAMPLES 1023
+/* The median of v [m] (reordered), 0 for none: quickselect. */
+static double select_median(double *v, size_t m)
+{
+	size_t lo = 0, hi, want = m / 2;
+
+	if (m == 0)
+		return 0;
+	for (hi = m - 1; lo < hi;) {
+		double pivot = v[(lo + hi) / 2], t;
+		size_t a = lo, b = hi;
+
+		while (a <= b) {
+			while (v[a] < pivot)
+				a++;
+			while (v[b] > pivot)
+				b--;
+			if (a <= b) {
+				t = v[a], v[a] = v[b], v[b] = t;
+				a++;
+				if (b == 0)
+					break;
+				b--;
+			}
+		}
+		if (want <= b)
+			hi = b;
+		else if (want >= a)
+			lo = a;
+		else
+			break;
+	}
+	return v[want];
+}
+
+size_t qc_order(double fs)
+{
+	size_t p = (size_t)lround(QC_LPC_SPAN * fs);
+
+	return p < 8 ? 8 : p > QC_LPC_MAX_ORDER ? QC_LPC_MAX_ORDER : p;
+}
+
+/*
+ * Burg's method: the order-p predictor a [p + 1] (a[0] = 1) of x [N] that
+ * minimises the forward and backward errors together, with no window (so
+ * a lightly damped decay cut at its start is not smeared, as the
+ * autocorrelation method smears it), minimum phase by construction.
+ * f, b: scratch [N] each. 0, or -EDOM for silence.
+ */
+static int burg(const float *x, size_t N, size_t p, const unsigned char *skip, double *a, double *f,
+		double *b)
+{
+	double tmp[QC_LPC_ORDER + 1];
+
+	if (p > QC_LPC_ORDER || N <= 2 * p)
+		return -EDOM;
+	for (size_t k = 0; k < N; k++)
+		f[k] = b[k] = x[k];
+	a[0] = 1.0;
+	for (size_t i = 1; i <= p; i++)
+		a[i] = 0.0;
+	for (size_t m = 1; m <= p; m++) {
+		double num = 0, den = 0, km;
+
+		for (size_t k = m; k < N; k++) {
+			if (skip && skip[k])
+				continue;
+			num += f[k] * b[k - 1];
+			den += f[k] * f[k] + b[k - 1] * b[k - 1];
+		}
+		if (!(den > 0))
+			return m == 1 ? -EDOM : 0;	/* predicted exactly: keep what we have */
+		km = -2.0 * num / den;
+		for (size_t i = 0; i <= m; i++)
+			tmp[i] = a[i];
+		for (size_t i = 1; i <= m; i++)
+			a[i] = tmp[i] + km * tmp[m - i];
+		for (size_t k = N - 1; k >= m; k--) {
+			double fk = f[k];
+
+			f[k] = fk + km * b[k - 1];
+			b[k] = b[k - 1] + km * fk;
+		}
+	}
+	return 0;
+}
+
+/*
+ * Whiten channel x [n]: fit the predictor on the free decay from `from`
+ * (Burg, up to 200 ms of it), and keep its error in w. 0, or -EDOM for a
+ * channel that cannot be fitted.
+ */
+static int whiten(const float *x, size_t n, size_t from, double fs, struct wchan *w)
+{
+	double *a = w->a;
+	size_t fit = (size_t)(QC_FIT_S * fs), order = qc_order(fs);
+
+	if (fit > n - from)
+		fit = n - from;
+	if (fit > (n + 1) / 2)
+		fit = (n + 1) / 2;	/* the scratch is cum's room */
+	if (burg(x + from, fit, order, NULL, a, w->cum, w->cum + fit) < 0)
+		return -EDOM;
+	/*
+	 * A second impact inside the fit window is not free decay: where the
+	 * first fit's error bursts out of its noise (QC_BURST deviations), and
+	 * for an order after, the samples are left out of a second fit.
+	 */
+	{
+		unsigned char *skip = (unsigned char *)w->e;	/* e is written last */
+		double *e1 = w->cum, v[QC_NOISE_SAMPLES], thr;
+		size_t m = 0, step = fit / QC_NOISE_SAMPLES + 1, skipped = 0, until = 0;
+
+		for (size_t k = 0; k < fit; k++) {
+			double acc = x[from + k];
+
+			for (size_t j = 1; j <= order; j++)
+				acc += a[j] * x[from + k - j];
+			e1[k] = acc;
+		}
+		for (size_t k = 0; k < fit && m < QC_NOISE_SAMPLES; k += step)
+			v[m++] = e1[k] * e1[k];
+		thr = QC_BURST * QC_BURST * select_median(v, m) / 0.4549;
+		for (size_t k = 0; k < fit; k++) {
+			if (e1[k] * e1[k] > thr)
+				until = k + order + 1;
+			skip[k] = k < until;
+			skipped += skip[k];
+		}
+		if (skipped > 0 && skipped < fit / 2 &&
+		    burg(x + from, fit, order, skip, a, w->cum, w->cum + fit) < 0)
+			return -EDOM;
+	}
+	prediction_error(x, n, a, order, w->e, w->cum);
+	w->p = order;
+	return 0;
+}
+
+/* The sum over the channels of e[k]^2 / (the channel's peak near the trigger). */
+static double joint(const struct wchan *w, size_t nch, size_t k)
+{
+	double s = 0;
+
+	for (size_t c = 0; c < nch; c++)
+		s += w[c].peak > 0 ? (double)w[c].e[k] * w[c].e[k] / w[c].peak : 0;
+	return s;
+}
+
+/*
+ * The first spike, jointly: the frame of the largest sum over the channels
+ * of e^2 / (its peak near the trigger) within 1 ms of trig, and its extent
+ * [*start, *end): where that sum stays above QC_SPIKE_EDGE of its maximum.
+ */
+static void first_spike(struct wchan *w, size_t nch, size_t n, size_t trig, double fs,
+			size_t *start, size_t *end)
+{
+	size_t near = (size_t)(0.001 * fs), lo = trig > near ? trig - near : 0;
+	size_t hi = trig + near < n ? trig + near : n - 1, k1 = trig;
+	double best = -1, thr;
+
+	for (size_t c = 0; c < nch; c++) {
+		w[c].peak = 0;
+		for (size_t k = lo; k <= hi; k++)
+			if ((double)w[c].e[k] * w[c].e[k] > w[c].peak)
+				w[c].peak = (double)w[c].e[k] * w[c].e[k];
+	}
+	for (size_t k = lo; k <= hi; k++)
+		if (joint(w, nch, k) > best) {
+			best = joint(w, nch, k);
+			k1 = k;
+		}
+	thr = QC_SPIKE_EDGE * best;
+	for (*start = k1; *start > lo && joint(w, nch, *start - 1) >= thr; (*start)--)
+		;
+	for (*end = k1 + 1; *end < n && joint(w, nch, *end) >= thr; (*end)++)
+		;
 }
 
 /* The error's energy in the window of L frames from k. */
@@ -134,137 +304,150 @@ static double energy(const double *cum, size_t k, size_t L)
 	return cum[k + L] - cum[k];
 }
 
+/* The noise floor of e: the median of e^2 over up to QC_NOISE_SAMPLES of [from, n), as a variance. */
+static double noise_floor(const float *e, size_t from, size_t n)
+{
+	double v[QC_NOISE_SAMPLES];
+	size_t m = 0, step = (n - from) / QC_NOISE_SAMPLES + 1;
+
+	for (size_t k = from; k < n && m < QC_NOISE_SAMPLES; k += step)
+		v[m++] = (double)e[k] * e[k];
+	return select_median(v, m) / 0.4549;	/* median of a chi-square(1): 0.4549 sigma^2 */
+}
+
 /*
- * The matched filter's statistic over positions from .. from + m - 1 (see
- * qc_double_lpc): the ratio of the best second spike, *z its jump in RMS.
+ * The error around a window of L frames from k, per channel: its mean e^2
+ * over bg frames just before the window or just after it, the quieter
+ * side (the side towards the first impact holds its tail).
  */
-struct spike {
-	const float *e;			/* the prediction error */
-	float *c;			/* [m] scratch: the correlation */
-	const double *cum;		/* the error's prefix energy */
-	double *cc;			/* [m + 1] scratch: the correlation's */
-	size_t L, k1, from, m;		/* window, first spike, search start and length */
-	double e1;			/* the first spike's energy */
-	double fs;
+static double local_level(const struct wchan *w, size_t k, size_t L, size_t bg, size_t n)
+{
+	double before = k >= bg ? energy(w->cum, k - bg, bg) / (double)bg : INFINITY;
+	double after = k + L + bg <= n ? energy(w->cum, k + L, bg) / (double)bg : INFINITY;
+	double m = before < after ? before : after;
+
+	/* never below the noise floor: a quiet stretch by chance must not inflate z */
+	return isfinite(m) && m > w->noise ? m : w->noise;
+}
+
+/* A lag's statistics: amplitude ratio, shape (cosine), z over the local error. */
+struct cand {
+	double q, shape, z;
+	long lag;
 };
 
-/* The first position from which a window could reach QC_LPC_RATIO, less 10 ms; m if none. */
-static size_t search_start(const struct spike *s, double *bq)
+/*
+ * The first impact's template in channel w: its error over L frames from
+ * start, the samples within QC_TEMPLATE_NOISE noise deviations zeroed.
+ * Returns its energy.
+ */
+static double make_template(struct wchan *w, size_t start, size_t L)
 {
-	size_t W = (size_t)(0.010 * s->fs), k0 = s->m;
-	double thr = QC_LPC_RATIO * QC_LPC_RATIO * s->e1;
+	double thr2 = QC_TEMPLATE_NOISE * QC_TEMPLATE_NOISE * w->noise;
 
-	*bq = 0;
-	for (size_t k = 0; k < s->m; k++) {
-		double e = energy(s->cum, s->from + k, s->L), bound = sqrt(e / s->e1);
+	w->nt = 0;
+	w->e1 = 0;
+	for (size_t j = 0; j < L; j++) {
+		double v = w->e[start + j];
 
-		if (bound > *bq)
-			*bq = bound;
-		if (e > thr && k0 == s->m)
-			k0 = k > W ? k - W : 0;
+		if (v * v > thr2) {
+			w->tv[w->nt] = (float)v;
+			w->ti[w->nt++] = (float)j;
+			w->e1 += v * v;
+		}
 	}
-	return k0;
+	return w->e1;
 }
 
-static double second_spike(struct spike *s, double *z)
+/*
+ * The joint statistics at lag: each channel weighted by its template's
+ * energy over its noise (a matched filter over all channels at once).
+ */
+static struct cand at_lag(const struct wchan *w, size_t nch, size_t start, size_t lag, size_t L,
+			  size_t bg, size_t n)
 {
-	size_t W = (size_t)(0.010 * s->fs), G = (size_t)(0.0005 * s->fs) + 1, best = 0;
-	size_t W_min = (size_t)(0.001 * s->fs) + 1, m = s->m, k0;
-	float *c = s->c;
-	double *cc = s->cc, bz = -1, bq, acc = 0;
+	double C = 0, E = 0, Wn = 0, V = 0;
 
-	*z = 0;
-	if ((k0 = search_start(s, &bq)) == m)	/* nothing can reach the ratio: bq bounds it */
-		return bq;
-	for (size_t k = k0; k < m; k++)
-		c[k] = 0;
-	for (size_t j = 0; j < s->L; j++) {
-		float t = s->e[s->k1 + j];
+	for (size_t c = 0; c < nch; c++) {
+		const float *y = w[c].e + start + lag;
+		double acc = 0, wt = 1.0 / w[c].noise;
 
-		for (size_t k = k0; k < m; k++)
-			c[k] += t * s->e[s->from + k + j];
+		for (size_t j = 0; j < w[c].nt; j++)
+			acc += w[c].tv[j] * y[(size_t)w[c].ti[j]];
+		C += wt * acc;
+		E += wt * w[c].e1;
+		Wn += wt * energy(w[c].cum, start + lag, L);
+		V += wt * wt * local_level(&w[c], start + lag, L, bg, n) * w[c].e1;
 	}
-	bq = 0;
-	for (size_t k = k0; k < m; k++) {	/* cc[k] = sum of c^2 over [k0, k) */
-		cc[k] = acc;
-		acc += (double)c[k] * c[k];
-		c[k] = fabsf(c[k]);
-		if (c[k] / s->e1 > bq)
-			bq = c[k] / s->e1;
-	}
-	cc[m] = acc;
-	for (size_t k = k0; k < m; k++) {
-		double q = c[k] / s->e1, zk;
-		size_t w0 = k > k0 + W ? k - W : k0, w1 = k > k0 + G ? k - G : k0;
+	return (struct cand){ .q = C / E, .shape = C / sqrt(E * Wn + 1e-300), .z = C / sqrt(V + 1e-300),
+			      .lag = (long)lag };
+}
 
-		if (q <= QC_LPC_RATIO || w1 <= w0 || w1 - w0 < W_min)
+int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,
+		     double *work, struct qc_second *out)
+{
+	struct wchan w[QC_MAX_RESPONSES];
+	size_t guard = (size_t)(0.002 * fs), start, end, L, t1, per = chan_doubles(n);
+	size_t bg = (size_t)(QC_LOCAL_S * fs);
+	struct cand any = { 0, 0, 0, -1 }, pass = { 0, 0, 0, -1 }, *b;
+	double E = 0, most = 0;
+
+	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = 0, .z = 0, .score = 0,
+				   .found = false };
+	if (nch == 0 || nch > QC_MAX_RESPONSES || n < trig + 2 * guard + 4 * QC_LPC_ORDER)
+		return -EINVAL;
+	for (size_t c = 0; c < nch; c++) {
+		w[c].e = (float *)(work + c * per);
+		w[c].cum = work + c * per + n / 2 + 1;
+		w[c].tv = (float *)(w[c].cum + n + 1);
+		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
+		if (whiten(x[c], n, trig + guard, fs, &w[c]) < 0)
+			return 0;	/* silence: nothing to find */
+	}
+	first_spike(w, nch, n, trig, fs, &start, &end);
+	out->contact_s = (double)(end - start) / fs;
+	/*
+	 * The template covers the first impact's error over L frames, 1 ms
+	 * from its onset (less the onset's slack): a soft tip's end, a second
+	 * edge in the error, lies inside. Lags from L on: no overlap.
+	 */
+	L = (size_t)ceil(QC_MIN_DELAY * fs) - QC_ONSET_SLACK;
+	if (L > QC_TEMPLATE_MAX || start + 2 * L >= n)
+		return 0;
+	for (size_t c = 0; c < nch; c++)
+		if (!((w[c].noise = noise_floor(w[c].e, start + L, n)) > 0))
+			return 0;
+	t1 = n - L - start;
+	for (size_t c = 0; c < nch; c++) {
+		if (!(make_template(&w[c], start, L) > 0))
+			return 0;
+		E += w[c].e1 / w[c].noise;
+	}
+	for (size_t lag = L; lag < t1; lag++) {
+		double bound = 0;
+		struct cand cd;
+
+		/* Cauchy-Schwarz: |q| <= sqrt(window / template), weighted; skip what cannot pass */
+		for (size_t c = 0; c < nch; c++)
+			bound += energy(w[c].cum, start + lag, L) / w[c].noise;
+		if (sqrt(bound / E) > most)
+			most = sqrt(bound / E);
+		if (sqrt(bound / E) <= QC_RATIO)
 			continue;
-		zk = c[k] / sqrt((cc[w1] - cc[w0]) / (double)(w1 - w0) + 1e-300);
-		if (zk > bz) {
-			bz = zk;
-			best = k;
-		}
+		cd = at_lag(w, nch, start, lag, L, bg, n);
+		if (cd.q > any.q)
+			any = cd;
+		if (cd.q > QC_RATIO && cd.shape > QC_SHAPE && cd.z > QC_MIN_Z && cd.q > pass.q)
+			pass = cd;
 	}
-	if (bz < 0)
-		return bq;
-	*z = bz;
-	return c[best] / s->e1;
-}
-
-double qc_double_lpc(const float *x, size_t n, size_t trig, double fs, double *work,
-		     double *z)
-{
-	const size_t p = QC_LPC_ORDER;
-	double *r = work, *a = work + (p + 1);
-	/* the error and the correlation in float: twice the SIMD width, ample precision */
-	float *e = (float *)(work + 2 * (p + 1)), *c = e + n;
-	double *cum = work + 2 * (p + 1) + n;	/* after e and c (floats) */
-	size_t L = (size_t)(0.0005 * fs), guard = (size_t)(0.002 * fs), near = (size_t)(0.001 * fs);
-	size_t fit = (size_t)(0.2 * fs), k1 = 0, lo, hi, from;
-	double e1 = 0;
-	struct spike sp;
-
-	*z = 0;
-	if (L < 4)
-		L = 4;
-	if (n < 4 * p || n < trig + 2 * guard + 4 * p)
-		return 0;
-	/*
-	 * Fit the free decay after the impact (up to 200 ms of it: the ringing
-	 * the predictor must whiten), so the spike does not bias the fit.
-	 */
-	from = trig + guard;
-	if (fit > n - from)
-		fit = n - from;
-	if (fit_predictor(x, from, fit, p, r, a) < 0)
-		return 0;
-	prediction_error(x, n, a, p, e, cum);
-	/* the first impact: the most energetic window near the trigger */
-	lo = trig > near ? trig - near : 0;
-	hi = trig + near;
-	for (size_t k = lo; k <= hi && k + L <= n; k++)
-		if (energy(cum, k, L) > e1) {
-			e1 = energy(cum, k, L);
-			k1 = k;
-		}
-	if (!(e1 > 0) || k1 + guard + L > n)
-		return 0;
-	/*
-	 * Matched filter: correlate the rest of the error with the first
-	 * spike. By Cauchy-Schwarz |c| <= sqrt(E e1) for a window of energy E,
-	 * so while no window could reach QC_LPC_RATIO the correlation is not
-	 * computed at all; from 10 ms before the first window that could, it is
-	 * computed everywhere.
-	 *
-	 * A second impact is a large spike (ratio) that also jumps out of the
-	 * error just before it (local z): the correlation against its RMS over
-	 * the 10 ms that end 0.5 ms before (1 ms of it at least). A slowly
-	 * decaying error after a long first pulse, or a predictor that leaves
-	 * much unwhitened, is large but does not jump.
-	 */
-	sp = (struct spike){
-		.e = e, .c = c, .cum = cum, .cc = cum + n + 1, .L = L, .k1 = k1, .from = k1 + guard,
-		.m = n - L + 1 - (k1 + guard), .e1 = e1, .fs = fs,
-	};
-	return second_spike(&sp, z);
+	b = pass.lag >= 0 ? &pass : &any;
+	if (b->lag >= 0)
+		*out = (struct qc_second){ .ratio = b->q, .delay_s = (double)b->lag / fs, .shape = b->shape,
+					   .z = b->z, .contact_s = out->contact_s, .found = b == &pass,
+					   .score = fmin(fmin(b->q / QC_RATIO, b->shape / QC_SHAPE),
+							 b->z / QC_MIN_Z) };
+	else	/* no window could reach QC_RATIO: the bound is what was decided on */
+		*out = (struct qc_second){ .ratio = most, .delay_s = NAN, .shape = NAN, .z = NAN,
+					   .contact_s = out->contact_s, .score = most / QC_RATIO };
+	return 0;
 }

@@ -292,6 +292,8 @@ static const struct report_col hit_cols[] = {
 	{ "status", REPORT_STR, "%-8s", NULL, NULL, 0 },
 	{ "reason", REPORT_STR, "%-10s", NULL, NULL, 0 },
 	{ "double_hit_ratio", REPORT_NUM, "%-.3f", "%.4f", "2nd-hit ratio", 0 },
+	{ "second_hit_ms", REPORT_NUM, "%7.2f", "%.3f", "2nd at [ms]", 0 },
+	{ "double_hit_score", REPORT_NUM, "%6.2f", "%.3f", "score", 0 },
 	{ "overrode", REPORT_STR, "  (the operator's; automatic: %s)", NULL, NULL, REPORT_NOTE },
 };
 
@@ -300,7 +302,8 @@ static int hit_row(void *arg, const struct store_hit *h)
 	struct report_val v[] = {
 		REPORT_INTV(h->index), REPORT_INTV(h->sample_index), REPORT_NUMV(h->time_s),
 		REPORT_STRV(h->accepted ? "accepted" : "rejected"), REPORT_STRV(h->reason),
-		REPORT_NUMV(h->double_hit_ratio), REPORT_STRV(h->overrode),
+		REPORT_NUMV(h->double_hit_ratio), REPORT_NUMV(h->second_hit_ms),
+		REPORT_NUMV(h->double_hit_score), REPORT_STRV(h->overrode),
 	};
 
 	report_row(arg, v);

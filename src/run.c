@@ -178,8 +178,9 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 	{
 		const struct verdict_hit *h = verdict_get_hit(r->v, (size_t)idx - 1);
 
-		log_debug("hit %d at %.4f s: %s (ratio %.3f, %.1f RMS; %.2f ms)", idx, h->time_s,
-			  verdict_name(h->kind), h->ratio, h->z, ms);
+		log_debug("hit %d at %.4f s: %s (second impact: ratio %.3f at %.2f ms, score %.2f; "
+			  "judged in %.2f ms)", idx, h->time_s, verdict_name(h->kind), h->ratio,
+			  h->second_ms, h->score, ms);
 	}
 	tell(r, idx, false);
 	return 0;

@@ -265,7 +265,8 @@ static int write_hits(struct run_save *s, struct store *st, int64_t id, const st
 			.index = (int)i + 1, .sample_index = h->frame, .time_s = h->time_s,
 			.accepted = h->kind == VERDICT_ACCEPTED,
 			.reason = h->kind == VERDICT_ACCEPTED ? NULL : verdict_name(h->kind),
-			.double_hit_ratio = h->ratio, .nch = s->nch,
+			.double_hit_ratio = h->ratio, .second_hit_ms = h->second_ms,
+			.double_hit_score = h->score, .nch = s->nch,
 			.peak = h->has_peak ? h->peak : NULL, .overrode = verdict_name(h->overrode),
 		};
 

@@ -136,9 +136,19 @@ static const char schema_v6[] =
 	"ALTER TABLE runs ADD COLUMN recording TEXT;"
 	"ALTER TABLE hits ADD COLUMN overrode TEXT;";
 
+/*
+ * Version 7: what the double-hit test found for each hit: the second
+ * impact's delay (the best candidate, flagged or not) and the statistic it
+ * decided on (a double hit above 1).
+ */
+static const char schema_v7[] =
+	"ALTER TABLE hits ADD COLUMN second_hit_ms REAL;"
+	"ALTER TABLE hits ADD COLUMN double_hit_score REAL;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
-							       schema_v4, schema_v5, schema_v6 };
+							       schema_v4, schema_v5, schema_v6,
+							       schema_v7 };
 
 const char *schema_migration(int from)
 {

@@ -29,7 +29,7 @@ static const char *const sql[Q_COUNT] = {
 		      " recording) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?)",
 	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
-	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?,?)",
+	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?,?,?,?)",
 	[Q_HITCH_INS] = "INSERT INTO hit_channels VALUES (?,?,?,?)",
 	[Q_SPEC_INS] = "INSERT INTO spectra (run_id, channel, quantity, df_hz, unit) VALUES (?,?,?,?,?)",
 	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
@@ -51,7 +51,8 @@ static const char *const sql[Q_COUNT] = {
 	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
 		       " noise_floor FROM channels WHERE run_id = ? ORDER BY position",
 	[Q_HIT_SEL] = "SELECT idx, sample_index, time_s, status = 'accepted', reason,"
-		      " double_hit_ratio, overrode FROM hits WHERE run_id = ? ORDER BY idx",
+		      " double_hit_ratio, overrode, second_hit_ms, double_hit_score FROM hits"
+		      " WHERE run_id = ? ORDER BY idx",
 	[Q_PEAK_SEL] = "SELECT p.channel, p.kind = 'antiresonance', p.frequency_hz, p.level_db,"
 		       " p.damping_ratio, p.coherence, p.prominence_db FROM peaks p JOIN channels c"
 		       " ON c.run_id = p.run_id AND c.name = p.channel"
@@ -407,6 +408,8 @@ int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
 	bind_real_or_null(q, 7, h->double_hit_ratio);
 	if (h->overrode)
 		sqlite3_bind_text(q, 8, h->overrode, -1, SQLITE_STATIC);
+	bind_real_or_null(q, 9, h->second_hit_ms);
+	bind_real_or_null(q, 10, h->double_hit_score);
 	if ((rc = step_done(st, q, "cannot store a hit")) < 0 || h->peak == NULL)
 		return rc;
 	q = st->q[Q_HITCH_INS];

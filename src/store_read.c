@@ -173,6 +173,8 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 		h.double_hit_ratio = real_col(q, 5);
 		text_col(q, 6, overrode, sizeof(overrode));
 		h.overrode = sqlite3_column_type(q, 6) == SQLITE_NULL ? NULL : overrode;
+		h.second_hit_ms = real_col(q, 7);
+		h.double_hit_score = real_col(q, 8);
 		stop = cb(ctx, &h);
 	}
 	return read_end(st, q, rc, stop);

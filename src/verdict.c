@@ -23,7 +23,7 @@ struct verdict {
 	struct verdict_params p;
 	size_t nch, block;
 	struct spec *spec;
-	double *qc_work;		/* [qc_lpc_work_size(block)] */
+	double *qc_work;		/* [qc_second_work_size(block, nch)] */
 	struct verdict_hit *hits;
 	size_t n, cap;
 	int accepted, rejected;
@@ -79,11 +79,11 @@ int verdict_create(struct verdict **out, const struct verdict_params *p)
 	rc = -ENOMEM;
 	v->cap = 1024;
 	if ((v->hits = malloc(sizeof(*v->hits) * v->cap)) == NULL ||
-	    (v->qc_work = malloc(sizeof(double) * qc_lpc_work_size(v->block))) == NULL ||
+	    (v->qc_work = malloc(sizeof(double) * qc_second_work_size(v->block, v->nch))) == NULL ||
 	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL))
 		goto fail;
 	/* fault the per-hit buffers in now, not at the first hit */
-	memset(v->qc_work, 0, sizeof(double) * qc_lpc_work_size(v->block));
+	memset(v->qc_work, 0, sizeof(double) * qc_second_work_size(v->block, v->nch));
 	if (v->last)
 		memset(v->last, 0, sizeof(float) * rec);
 	*out = v;
@@ -108,7 +108,10 @@ void verdict_destroy(struct verdict *v)
 static enum verdict_kind judge(struct verdict *v, const float *rec, struct verdict_hit *h)
 {
 	const struct spec_params *sp = &v->p.spec;
+	const float *x[CFG_MAX_CHANNELS];
+	struct qc_second q;
 	bool overload = false;
+	int rc;
 
 	for (size_t ch = 0; ch < v->nch; ch++) {
 		float m;
@@ -121,15 +124,19 @@ static enum verdict_kind judge(struct verdict *v, const float *rec, struct verdi
 	if (overload)
 		return VERDICT_OVERLOAD;
 	if (sp->force_ch >= 0) {
-		h->ratio = qc_double_force(rec + (size_t)sp->force_ch * v->block, v->block, sp->pre,
-					   sp->rate);
-		return h->ratio > QC_FORCE_RATIO ? VERDICT_DOUBLE_HIT : VERDICT_ACCEPTED;
+		rc = qc_second_force(rec + (size_t)sp->force_ch * v->block, v->block, sp->pre, sp->rate,
+				     &q);
+	} else {	/* no force: every response channel, jointly */
+		for (size_t ch = 0; ch < v->nch; ch++)
+			x[ch] = rec + ch * v->block;
+		rc = qc_second_impact(x, v->nch, v->block, sp->pre, sp->rate, v->qc_work, &q);
 	}
-	/* no force: the trigger channel, which the impact excites most directly */
-	h->ratio = qc_double_lpc(rec + (size_t)v->p.trig_ch * v->block, v->block, sp->pre, sp->rate,
-				 v->qc_work, &h->z);
-	return h->ratio > QC_LPC_RATIO && h->z > QC_LPC_MIN_Z ? VERDICT_DOUBLE_HIT
-							       : VERDICT_ACCEPTED;
+	if (rc < 0)
+		return VERDICT_ACCEPTED;	/* a record too short to search: nothing found */
+	h->ratio = q.ratio;
+	h->second_ms = q.delay_s * 1e3;
+	h->score = q.score;
+	return q.found ? VERDICT_DOUBLE_HIT : VERDICT_ACCEPTED;
 }
 
 int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kind fixed,
@@ -146,7 +153,8 @@ int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kin
 	h->time_s = dh->time_s;
 	h->start = dh->start_frame;
 	h->ratio = NAN;
-	h->z = NAN;
+	h->second_ms = NAN;
+	h->score = NAN;
 	h->overrode = overrode;
 	h->record = record;
 	if (dh->truncated)

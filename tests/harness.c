@@ -418,6 +418,10 @@ static int fix_handler(void *user, const char *sec, const char *key, const char 
 			h->force = atof(val);
 		else if (!strcmp(key, "width"))
 			h->width = atof(val);
+		else if (!strcmp(key, "second_delay"))
+			h->second_delay = atof(val);
+		else if (!strcmp(key, "second_force"))
+			h->second_force = atof(val);
 		else if (!strcmp(key, "expect"))
 			snprintf(h->expect, sizeof(h->expect), "%s", val);
 	}

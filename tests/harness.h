@@ -105,6 +105,7 @@ struct h_mode {
 
 struct h_hit {
 	double t, force, width;
+	double second_delay, second_force;	/* a second contact [s], [N]; 0 = none */
 	char expect[32];	/* accepted, double_hit, overload, truncated, below */
 };
 

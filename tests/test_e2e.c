@@ -345,6 +345,54 @@ static void test_fixture_noisy(void **s) { check_fixture(*s, "wheel_noisy_2acc_2
 static void test_fixture_model_offsets(void **s) { check_fixture(*s, "wheel_model_offsets"); }
 static void test_fixture_wear(void **s) { check_fixture(*s, "wheel_wear_2"); }
 
+/*
+ * Rebounds 1 to 4 ms after the first contact, with and without a force
+ * channel: every verdict exact (check_fixture), and each double hit's
+ * stored delay is its rebound's (peak to peak with a hammer; from the
+ * responses, start to start), within a contact and two frames.
+ */
+static void check_rebounds(struct ctx *c, const char *name)
+{
+	struct h_fix fx;
+	sqlite3 *db;
+	sqlite3_stmt *q;
+	int64_t run;
+	int doubles = 0;
+
+	check_fixture(c, name);
+	h_fix_load(&fx, name);
+	assert_int_equal(sqlite3_open_v2(c->db, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	run = h_sql_int(c->db, "SELECT max(id) FROM runs");
+	assert_int_equal(sqlite3_prepare_v2(db, "SELECT time_s, second_hit_ms, double_hit_score FROM hits"
+					    " WHERE run_id = ? AND reason = 'double_hit' ORDER BY idx", -1,
+					    &q, NULL), SQLITE_OK);
+	sqlite3_bind_int64(q, 1, run);
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		double t = sqlite3_column_double(q, 0), ms = sqlite3_column_double(q, 1);
+		const struct h_hit *h = NULL;
+
+		for (int i = 0; i < fx.nh; i++)
+			if (fabs(fx.h[i].t - t) < 0.01)
+				h = &fx.h[i];
+		assert_non_null(h);
+		assert_true(h->second_delay > 0);
+		if (fabs(ms - h->second_delay * 1e3) > h->width * 1e3 + 2e3 / fx.rate)
+			fail_msg("%s: the double hit at %.3f s is stored at %.3f ms, its rebound came %.3f ms"
+				 " after", name, t, ms, h->second_delay * 1e3);
+		assert_true(sqlite3_column_double(q, 2) > 1.0);	/* the decision's statistic */
+		doubles++;
+	}
+	sqlite3_finalize(q);
+	/* every clean hit's statistic is stored too, below 1 */
+	assert_int_equal(h_sql_int(c->db, "SELECT count(*) FROM hits WHERE run_id = (SELECT max(id) FROM runs)"
+				   " AND status = 'accepted' AND NOT double_hit_score < 1"), 0);
+	sqlite3_close(db);
+	assert_int_equal(doubles, 5);
+}
+
+static void test_fixture_rebounds(void **s) { check_rebounds(*s, "wheel_rebound_2acc_51k2"); }
+static void test_fixture_rebounds_hammer(void **s) { check_rebounds(*s, "wheel_rebound_hammer_51k2"); }
+
 /* ---- determinism ------------------------------------------------------- */
 
 /* Every stored number of run a equals run b's, bit for bit. */
@@ -426,6 +474,8 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_fixture_noisy, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_model_offsets, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_wear, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_fixture_rebounds, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_fixture_rebounds_hammer, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_replay_is_bit_identical, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_flac, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_realdata_float_wav, setup, teardown),

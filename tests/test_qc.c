@@ -1,21 +1,25 @@
 /*
- * test_qc.c - hit quality checks: overload, flat tops, second force pulses,
- * Levinson against a closed form, and LPC double-hit detection from a
- * response alone over a grid of delays, amplitudes and noise levels.
+ * test_qc.c - hit quality checks: overload, flat tops, second force pulses
+ * (a 0.5 ms rebound, a soft pulse with a shoulder), and a second impact
+ * found from the responses alone: rebounds 1 to 4 ms after the first on
+ * synthetic wheel hits, clean hits of every tip, and measured hits with
+ * themselves superposed.
  */
 #include "harness.h"
 
 #include "qc.h"
+#include "synth.h"
 
 #include <sndfile.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define FS 25600.0
 #define N 16384
 
 static float x[N];
-static double *work;	/* [qc_lpc_work_size(N)] */
+static double *work;	/* [qc_second_work_size(N, nch)] */
 static uint64_t rs = 0x2545F4914F6CDD1DULL;
 
 static double grand(void)
@@ -59,109 +63,189 @@ static void pulse(float *f, int k0, double width_s, double amp)
 		f[k] += (float)(amp * sin(M_PI * (k - k0) / FS / width_s));
 }
 
+/* Add a half-sine of width_s at frame k0 to f [N] sampled at fs. */
+static void pulse_at(float *f, double fs, int k0, double width_s, double amp)
+{
+	for (int k = k0; k < N && (k - k0) / fs <= width_s; k++)
+		f[k] += (float)(amp * sin(M_PI * (k - k0) / fs / width_s));
+}
+
+/* A record's force channel: a clean pulse, a second one, a late small one. */
 static void test_double_force(void **s)
 {
 	const int trig = 128;
+	struct qc_second q;
 
 	(void)s;
 	for (int k = 0; k < N; k++)
 		x[k] = (float)(0.5 * grand());
 	pulse(x, trig, 0.0004, 1000);
-	assert_true(qc_double_force(x, N, trig, FS) < 0.01);		/* one clean pulse */
+	assert_int_equal(qc_second_force(x, N, trig, FS, &q), 0);
+	assert_false(q.found);						/* one clean pulse */
+	assert_true(q.ratio < 0.01);
+	assert_near(q.contact_s, 0.0004, 2 / FS);
 	pulse(x, trig + (int)(0.006 * FS), 0.0004, 500);
-	assert_near(qc_double_force(x, N, trig, FS), 0.5, 0.02);	/* second at half */
+	assert_int_equal(qc_second_force(x, N, trig, FS, &q), 0);
+	assert_true(q.found);
+	assert_near(q.ratio, 0.5, 0.02);				/* second at half */
+	assert_near(q.delay_s, 0.006, 1.5 / FS);			/* peak to peak */
+	assert_near(q.score, 0.5 / QC_FORCE_RATIO, 0.2);
 	for (int k = 0; k < N; k++)
 		x[k] = 0;
 	pulse(x, trig, 0.0004, 1000);
 	pulse(x, trig + (int)(0.2 * FS), 0.0004, 150);			/* late, small */
-	assert_near(qc_double_force(x, N, trig, FS), 0.15, 0.01);
-}
-
-/* AR(1) with coefficient rho: r[k] = rho^k, predictor a = [1, -rho, 0, ...]. */
-static void test_levinson_ar1(void **s)
-{
-	double r[QC_LPC_ORDER + 1], a[QC_LPC_ORDER + 1];
-
-	(void)s;
-	for (int k = 0; k <= QC_LPC_ORDER; k++)
-		r[k] = pow(0.8, k);
-	assert_int_equal(qc_levinson(r, a, 4), 0);
-	assert_near(a[0], 1, 1e-12);
-	assert_near(a[1], -0.8, 1e-12);
-	assert_near(a[2], 0, 1e-12);
-	assert_near(a[4], 0, 1e-12);
-	r[0] = 0;
-	assert_true(qc_levinson(r, a, 4) < 0);	/* silence */
+	assert_int_equal(qc_second_force(x, N, trig, FS, &q), 0);
+	assert_true(q.found);
+	assert_near(q.ratio, 0.15, 0.01);
+	assert_near(q.delay_s, 0.2, 1.5 / FS);
 }
 
 /*
- * A wheel-like response: 8 modes between 400 and 4700 Hz, driven by one or
- * two impulses, with white noise relative to the first spike's peak.
+ * A hard tip's rebound 0.5 ms after the first contact (0.1 ms long, so 0.4
+ * ms after its end) at 51.2 kHz is caught; a soft 0.5 ms pulse whose falling
+ * edge has a shoulder (a second, overlapping push that never lets the
+ * force fall below 5 %) is one contact, not a double.
  */
-static void response(int trig, double delay_s, double amp2, double noise)
+static void test_double_force_short_gap_and_shoulder(void **s)
 {
-	static const double f[8] = { 392, 1150, 1262, 1805, 2180, 2317, 2922, 4662 };
-	static const double z[8] = { 0.006, 0.004, 0.004, 0.003, 0.003, 0.003, 0.0025, 0.002 };
-	static const double r[8] = { 1, -0.7, 1, 0.9, 0.6, 0.8, 0.7, 0.6 };
-	int k2 = trig + (int)(delay_s * FS);
+	static float f[N];
+	const double fs = 51200;
+	const int trig = 256;
+	struct qc_second q;
 
-	for (int k = 0; k < N; k++) {
-		double v = noise * grand();
+	(void)s;
+	for (double amp = 0.3; amp <= 0.81; amp += 0.25) {
+		memset(f, 0, sizeof(f));
+		pulse_at(f, fs, trig, 0.0001, 1000);
+		pulse_at(f, fs, trig + (int)(0.0005 * fs), 0.0001, 1000 * amp);
+		assert_int_equal(qc_second_force(f, N, trig, fs, &q), 0);
+		if (!q.found)
+			fail_msg("a 0.5 ms rebound at x%.2f missed: ratio %.3f", amp, q.ratio);
+		assert_near(q.ratio, amp, 0.05);
+		assert_near(q.delay_s, 0.0005, 2 / fs);
+	}
+	memset(f, 0, sizeof(f));
+	pulse_at(f, fs, trig, 0.0005, 1000);
+	pulse_at(f, fs, trig + (int)(0.00035 * fs), 0.0003, 400);	/* the shoulder */
+	assert_int_equal(qc_second_force(f, N, trig, fs, &q), 0);
+	if (q.found)
+		fail_msg("a soft pulse with a shoulder taken for a double: ratio %.3f", q.ratio);
+	assert_true(q.contact_s > 0.0005);	/* one contact, the shoulder included */
+}
 
-		for (int m = 0; m < 8; m++) {
-			double w = 2 * M_PI * f[m], sg = z[m] * w;
+/*
+ * A wheel-like structure (eleven modes from 390 Hz to 4.7 kHz, two close
+ * pairs) struck by half-sine contacts, a second contact `gap` later at
+ * `amp` times the force, made at four times the rate and brought down
+ * through an ADC's anti-alias filter; nch response channels (the drive
+ * point, a cross point) with Gaussian noise at `noise` of each channel's
+ * peak, into rec.
+ */
+static void wheel_hit(struct synth_rng *rng, double fs, int nch, double contact, double gap,
+		      double amp, double noise, size_t pre, float rec[][N])
+{
+	static const double f[] = { 392, 1150, 1158, 1262, 1805, 2180, 2317, 2922, 3691, 3710, 4662 };
+	static const double r[] = { 0.006, 0.005, 0.004, 0.02, 0.018, 0.004, 0.016, 0.015, 0.014,
+				    0.01, 0.012 };
+	static double force[4 * N], acc[4 * N], adc[N];
+	double t0 = (double)pre / fs - 0.00005 + synth_uniform(rng) / fs;
 
-			if (k >= trig)
-				v += r[m] * exp(-sg * (k - trig) / FS) * sin(w * (k - trig) / FS);
-			if (amp2 > 0 && k >= k2)
-				v += amp2 * r[m] * exp(-sg * (k - k2) / FS) * sin(w * (k - k2) / FS);
-		}
-		x[k] = (float)v;
+	memset(force, 0, sizeof(force));	/* at four times the rate, then the ADC's filter */
+	synth_pulse(force, 4 * N, 4 * fs, t0, contact, 1000);
+	if (amp > 0)
+		synth_pulse(force, 4 * N, 4 * fs, t0 + gap, contact, 1000 * amp);
+	for (int c = 0; c < nch; c++) {
+		double peak = 0;
+
+		memset(acc, 0, sizeof(acc));
+		for (size_t m = 0; m < sizeof(f) / sizeof(f[0]); m++)
+			synth_mode(acc, force, 4 * N, 4 * fs, f[m] * (0.98 + 0.04 * synth_uniform(rng)),
+				   0.002 + 0.004 * synth_uniform(rng),
+				   r[m] * (c == 0 ? 1 : (m % 2 ? -0.7 : 0.9)));
+		synth_decimate(acc, N, 4, adc);
+		for (int k = 0; k < N; k++)
+			peak = fabs(adc[k]) > peak ? fabs(adc[k]) : peak;
+		for (int k = 0; k < N; k++)
+			rec[c][k] = (float)(adc[k] + noise * peak * synth_gauss(rng));
 	}
 }
 
-static void test_double_lpc_grid(void **s)
+/*
+ * From the responses alone: rebounds 1 to 4 ms after hard and medium tips
+ * at 0.3 to 0.8 of the force, at 51.2 and 25.6 kHz, on one and two
+ * channels, are all caught, with their delay within a contact and their
+ * ratio between half and 1.3 times the truth; clean hits of hard, medium
+ * and soft tips are never flagged.
+ */
+static void test_second_impact_synthetic(void **s)
 {
-	static const double delays[] = { 0.005, 0.012, 0.04, 0.1, 0.3 };
-	static const double amps[] = { 0.4, 0.7, 1.0 };
-	static const double noises[] = { 1e-4, 3e-3, 2e-2 };
-	const int trig = 128;
-	double z, q;
+	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.001, 0.0015, 0.002, 0.003, 0.004 };
+	static const double amps[] = { 0.3, 0.5, 0.8 }, tips[] = { 0.0001, 0.00025 };
+	static const double clean_tips[] = { 0.0001, 0.00025, 0.0005 };
+	static float rec[2][N];
+	const float *xs[2] = { rec[0], rec[1] };
+	struct synth_rng rng;
+	struct qc_second q;
+
+	int wrong = 0;
 
 	(void)s;
-	work = malloc(sizeof(double) * qc_lpc_work_size(N));
+	synth_seed(&rng, 7);
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
 	assert_non_null(work);
-	for (size_t ni = 0; ni < 3; ni++) {
-		response(trig, 0, 0, noises[ni]);
-		q = qc_double_lpc(x, N, trig, FS, work, &z);
-		if (q > QC_LPC_RATIO && z > QC_LPC_MIN_Z)
-			fail_msg("clean hit, noise %g: flagged (ratio %.3f, z %.1f)", noises[ni], q, z);
-		for (size_t di = 0; di < 5; di++)
-			for (size_t ai = 0; ai < 3; ai++) {
-				response(trig, delays[di], amps[ai], noises[ni]);
-				q = qc_double_lpc(x, N, trig, FS, work, &z);
-				if (!(q > QC_LPC_RATIO && z > QC_LPC_MIN_Z))
-					fail_msg("double hit (+%g s, x%.1f, noise %g) missed: ratio %.3f, z %.1f",
-						 delays[di], amps[ai], noises[ni], q, z);
-			}
-	}
+	for (size_t ri = 0; ri < 2; ri++)
+		for (int nch = 1; nch <= 2; nch++) {
+			size_t pre = (size_t)(0.005 * rates[ri]);
+
+			for (size_t ti = 0; ti < 3; ti++)
+				for (int t = 0; t < 4; t++) {
+					wheel_hit(&rng, rates[ri], nch, clean_tips[ti], 0, 0, 0.001, pre, rec);
+					assert_int_equal(qc_second_impact(xs, (size_t)nch, N, pre, rates[ri],
+									  work, &q), 0);
+					if (q.found) {
+						printf("    clean hit (%.1f kHz, %d ch, tip %g ms) flagged: ratio "
+						       "%.3f at %.2f ms, score %.2f\n", rates[ri] / 1e3, nch,
+						       clean_tips[ti] * 1e3, q.ratio, q.delay_s * 1e3, q.score);
+						wrong++;
+					}
+				}
+			for (size_t ti = 0; ti < 2; ti++)
+				for (size_t gi = 0; gi < 5; gi++)
+					for (size_t ai = 0; ai < 3; ai++) {
+						wheel_hit(&rng, rates[ri], nch, tips[ti], gaps[gi], amps[ai], 0.001,
+							  pre, rec);
+						assert_int_equal(qc_second_impact(xs, (size_t)nch, N, pre,
+										  rates[ri], work, &q), 0);
+						if (!q.found || fabs(q.delay_s - gaps[gi]) > tips[ti] + 1.5 / rates[ri] ||
+						    q.ratio < 0.5 * amps[ai] || q.ratio > 1.3 * amps[ai]) {
+							printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f): "
+							       "%s, ratio %.3f at %.3f ms, score %.2f\n",
+							       rates[ri] / 1e3, nch, tips[ti] * 1e3, gaps[gi] * 1e3,
+							       amps[ai], q.found ? "found" : "missed", q.ratio,
+							       q.delay_s * 1e3, q.score);
+							wrong++;
+						}
+					}
+		}
 	free(work);
+	assert_int_equal(wrong, 0);
 }
 
 /*
- * Measured data (../shared/realdata/pyfrf-5hits, response channel): the
- * clean hits pass; the same records with a second impact superposed (the
- * record itself, delayed and scaled: what a linear structure does) do not.
+ * Measured data (../shared/realdata/pyfrf-5hits, the response channel, no
+ * force): the five hits pass; each record with itself superposed 1, 2 and
+ * 5 ms later at half its size (what a linear structure does with a second
+ * impact) is flagged, at that delay.
  */
-static void test_double_lpc_measured(void **s)
+static void test_second_impact_measured(void **s)
 {
-	static const double delays[] = { 0.005, 0.02, 0.1 };
-	static const double amps[] = { 0.5, 1.0 };
+	static const double delays[] = { 0.001, 0.002, 0.005 };
 	const char *path = SHARED_DIR "/realdata/pyfrf-5hits/pyfrf_5hits_force_response_25600Hz_f32.wav";
 	SF_INFO info = { 0 };
 	SNDFILE *sf;
 	float *all, rec[N];
-	double z, q;
+	const float *xs[1] = { rec };
+	struct qc_second q;
 
 	(void)s;
 	sf = sf_open(path, SFM_READ, &info);
@@ -172,27 +256,27 @@ static void test_double_lpc_measured(void **s)
 	all = malloc(sizeof(float) * (size_t)info.frames * 2);
 	assert_int_equal(sf_readf_float(sf, all, info.frames), info.frames);
 	sf_close(sf);
-	work = malloc(sizeof(double) * qc_lpc_work_size(N));
-	for (int hit = 1; hit < 5; hit++) {		/* hits 2..5: 22 samples of lead-in */
+	work = malloc(sizeof(double) * qc_second_work_size(N, 1));
+	for (int hit = 0; hit < 5; hit++) {
 		const int start = hit * 25600, trig = 14;
 
 		for (int k = 0; k < N; k++)
 			rec[k] = all[2 * (start + k) + 1];
-		q = qc_double_lpc(rec, N, trig, 25600, work, &z);
-		if (q > QC_LPC_RATIO && z > QC_LPC_MIN_Z)
-			fail_msg("measured hit %d: clean, but flagged (ratio %.3f, z %.1f)", hit + 1, q, z);
-		for (size_t di = 0; di < 3; di++)
-			for (size_t ai = 0; ai < 2; ai++) {
-				int d = (int)(delays[di] * 25600);
+		assert_int_equal(qc_second_impact(xs, 1, N, trig, 25600, work, &q), 0);
+		if (q.found)
+			fail_msg("measured hit %d: clean, but flagged (ratio %.3f at %.2f ms, score %.2f)",
+				 hit + 1, q.ratio, q.delay_s * 1e3, q.score);
+		for (size_t di = 0; di < 3; di++) {
+			int d = (int)lround(delays[di] * 25600);
 
-				for (int k = 0; k < N; k++)
-					rec[k] = all[2 * (start + k) + 1] +
-						 (k >= d ? (float)amps[ai] * all[2 * (start + k - d) + 1] : 0);
-				q = qc_double_lpc(rec, N, trig, 25600, work, &z);
-				if (!(q > QC_LPC_RATIO && z > QC_LPC_MIN_Z))
-					fail_msg("measured hit %d + itself at +%g s x%.1f: missed (ratio %.3f, z %.1f)",
-						 hit + 1, delays[di], amps[ai], q, z);
-			}
+			for (int k = 0; k < N; k++)
+				rec[k] = all[2 * (start + k) + 1] + (k >= d ? 0.5f * all[2 * (start + k - d) + 1] : 0);
+			assert_int_equal(qc_second_impact(xs, 1, N, trig, 25600, work, &q), 0);
+			if (!q.found || fabs(q.delay_s - d / 25600.0) > 2 / 25600.0)
+				fail_msg("measured hit %d + itself at +%g ms x0.5: %s (ratio %.3f at %.2f ms, "
+					 "score %.2f)", hit + 1, delays[di] * 1e3, q.found ? "found" : "missed",
+					 q.ratio, q.delay_s * 1e3, q.score);
+		}
 	}
 	free(work);
 	free(all);
@@ -203,9 +287,9 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_overload),
 		cmocka_unit_test(test_double_force),
-		cmocka_unit_test(test_levinson_ar1),
-		cmocka_unit_test(test_double_lpc_grid),
-		cmocka_unit_test(test_double_lpc_measured),
+		cmocka_unit_test(test_double_force_short_gap_and_shoulder),
+		cmocka_unit_test(test_second_impact_synthetic),
+		cmocka_unit_test(test_second_impact_measured),
 	};
 
 	return cmocka_run_group_tests_name("qc", tests, NULL, NULL);

@@ -844,6 +844,10 @@ int main(int argc, char **argv)
 	}
 	if (!bench_live(b, dir))
 		ok = 0;
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "replay") == 0) {
+		printf("bench: BENCH_ONLY=replay: the live session and the soak not run\n");
+		return ok ? 0 : 1;
+	}
 	if (!bench_session(b, dir))
 		ok = 0;
 	if (!bench_soak(b, dir))

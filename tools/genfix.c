@@ -14,6 +14,7 @@
  * spec always gives the same file, bit for bit.
  */
 #include "cfg.h"
+#include "synth.h"
 
 #include <errno.h>
 #include <ini.h>
@@ -165,63 +166,6 @@ static int handler(void *user, const char *sec, const char *key, const char *val
 	return 0;
 }
 
-/* xorshift64* and Box-Muller: deterministic Gaussian noise */
-static uint64_t rng_state;
-
-static double urand(void)
-{
-	rng_state ^= rng_state >> 12;
-	rng_state ^= rng_state << 25;
-	rng_state ^= rng_state >> 27;
-	return ((rng_state * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
-}
-
-static double grand(void)
-{
-	double u1 = urand(), u2 = urand();
-
-	if (u1 < 1e-300)
-		u1 = 1e-300;
-	return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
-}
-
-static void add_pulse(double *f, size_t n, double rate, double t0, double width, double amp)
-{
-	size_t k0 = (size_t)ceil(t0 * rate);
-
-	for (size_t k = k0; k < n; k++) {
-		double t = (double)k / rate - t0;
-
-		if (t > width)
-			break;
-		f[k] += amp * sin(M_PI * t / width);
-	}
-}
-
-/* Acceleration of one mode driven by u = R f (zero-order hold, exact). */
-static void add_mode(double *acc, const double *f, size_t n, double rate, double fn, double zeta,
-		     double R)
-{
-	double w0 = 2 * M_PI * fn, sg = zeta * w0, wd = w0 * sqrt(1 - zeta * zeta), dt = 1.0 / rate;
-	double e = exp(-sg * dt), c = cos(wd * dt), s = sin(wd * dt);
-	double p00 = e * (c + sg / wd * s), p01 = e * s / wd;
-	double p10 = -e * w0 * w0 / wd * s, p11 = e * (c - sg / wd * s);
-	double g0 = (1 - p11 - 2 * sg * p01) / (w0 * w0), g1 = p01;
-	double x = 0, v = 0;
-
-	if (R == 0)
-		return;
-	for (size_t k = 0; k < n; k++) {
-		double u = R * f[k], xn, vn;
-
-		acc[k] += u - 2 * sg * v - w0 * w0 * x;
-		xn = p00 * x + p01 * v + g0 * u;
-		vn = p10 * x + p11 * v + g1 * u;
-		x = xn;
-		v = vn;
-	}
-}
-
 static int generate(const char *spec_path, const char *outdir)
 {
 	static struct spec s;
@@ -231,6 +175,7 @@ static int generate(const char *spec_path, const char *outdir)
 	size_t n, nfile = 0;
 	double *force, *acc;
 	float *buf;
+	struct synth_rng rng;
 	int rc, pcm;
 
 	memset(&s, 0, sizeof(s));
@@ -255,9 +200,9 @@ static int generate(const char *spec_path, const char *outdir)
 	if (!force || !acc || !buf)
 		return 1;
 	for (int i = 0; i < s.nh; i++) {
-		add_pulse(force, n, s.rate, s.h[i].t, s.h[i].width, s.h[i].force);
+		synth_pulse(force, n, s.rate, s.h[i].t, s.h[i].width, s.h[i].force);
 		if (s.h[i].second_delay > 0)
-			add_pulse(force, n, s.rate, s.h[i].t + s.h[i].second_delay, s.h[i].width,
+			synth_pulse(force, n, s.rate, s.h[i].t + s.h[i].second_delay, s.h[i].width,
 				  s.h[i].second_force);
 	}
 	if (!strcmp(s.format, "flac24"))
@@ -273,7 +218,7 @@ static int generate(const char *spec_path, const char *outdir)
 		return 1;
 	}
 	pcm = strcmp(s.format, "wavfloat") != 0;
-	rng_state = s.seed * 0x9E3779B97F4A7C15ULL + 1;
+	synth_seed(&rng, s.seed);
 	for (int c = 0; c < s.nch; c++) {
 		struct cfg_channel cc = { .kind = s.ch[c].force ? CFG_CHAN_FORCE : CFG_CHAN_ACCEL,
 					  .sensitivity = s.ch[c].sens };
@@ -284,10 +229,10 @@ static int generate(const char *spec_path, const char *outdir)
 		} else {
 			memset(acc, 0, n * sizeof(double));
 			for (int m = 0; m < s.nm; m++)
-				add_mode(acc, force, n, s.rate, s.m[m].f, s.m[m].zeta, s.m[m].res[c]);
+				synth_mode(acc, force, n, s.rate, s.m[m].f, s.m[m].zeta, s.m[m].res[c]);
 		}
 		for (size_t k = 0; k < n; k++) {
-			double volts = acc[k] / upv + s.noise_v * grand();
+			double volts = acc[k] / upv + s.noise_v * synth_gauss(&rng);
 			double x = pcm ? volts / s.range_v : volts;
 
 			if (pcm && x > 1.0)
