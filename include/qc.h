@@ -8,13 +8,15 @@
  *
  * A second impact without a force channel. A rebound's force f(t) + a f(t - tau)
  * makes every response x(t) + a x(t - tau). Each response channel is
- * whitened by a linear predictor fitted (Burg's method, no window) to the
- * free decay 2 to 22 ms after the trigger, refitted without any burst of
- * its error (a rebound inside the fit window is not free decay). The
- * predictor annihilates the modes, so each contact stands out of the error
- * as a short spike, the same shape each time. The first 1 ms of error from
- * the first spike (its samples within 3 noise deviations zeroed) is the
- * template. It is correlated with the error at every later lag, all
+ * whitened by a linear predictor spanning 0.625 ms (16 taps at 25.6 kHz, 32
+ * at 51.2), fitted by Burg's method (no window) to the free decay 2 to 22 ms
+ * after the trigger, then refitted without any burst of its error (a
+ * rebound inside the fit window is not free decay). The predictor
+ * annihilates the modes, so each contact stands out of the error as a
+ * short spike, the same shape each time. The template is the first 1 ms of
+ * error from the first spike (the first, within 1 ms of the trigger, to
+ * reach half the largest), with its samples within 3 noise deviations
+ * zeroed. It is correlated with the error at every later lag, all
  * channels at once, each weighted by its template's energy over its noise,
  * because a second impact is common to the channels and noise is not. A lag
  * is a double hit when:
@@ -40,7 +42,7 @@
 
 #define QC_LPC_ORDER 64		/* predictor order at most (buffers) */
 #define QC_LPC_MAX_ORDER 32	/* the order used at most */
-#define QC_LPC_SPAN 0.0009	/* [s] the predictor's span: its order is this times fs */
+#define QC_LPC_SPAN 0.000625	/* [s] the predictor's span: its order is this times fs */
 #define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
 #define QC_FORCE_RATIO 0.10	/* second force pulse / first, above which: double hit */
@@ -48,6 +50,7 @@
 #define QC_MAX_RESPONSES 16	/* response channels qc_second_impact takes */
 #define QC_MIN_DELAY 0.001	/* [s] a second impact is searched from this delay ... */
 #define QC_ONSET_SLACK 3	/* frames the first spike's onset may be found early by */
+#define QC_FIRST 0.5		/* the first impact: the first spike this high of the largest */
 #define QC_SPIKE_EDGE 0.1	/* the first spike ends where the joint e^2 falls below this */
 #define QC_TEMPLATE_MAX 4096	/* frames of the first impact's template at most */
 #define QC_TEMPLATE_NOISE 3.0	/* template samples within this many noise deviations: zeroed */
@@ -101,7 +104,7 @@ size_t qc_second_work_size(size_t n, size_t nch);
 int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,
 		     double *work, struct qc_second *out);
 
-/* The predictor's order at sample rate fs [Hz]: QC_LPC_SPAN fs, within 8..QC_LPC_ORDER. */
+/* The predictor's order at sample rate fs [Hz]: QC_LPC_SPAN fs, within 8..QC_LPC_MAX_ORDER. */
 size_t qc_order(double fs);
 
 #endif

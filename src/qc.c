@@ -269,9 +269,10 @@ static double joint(const struct wchan *w, size_t nch, size_t k)
 }
 
 /*
- * The first spike, jointly: the frame of the largest sum over the channels
- * of e^2 / (its peak near the trigger) within 1 ms of trig, and its extent
- * [*start, *end): where that sum stays above QC_SPIKE_EDGE of its maximum.
+ * The first spike, jointly: within 1 ms of trig, the first frame where the
+ * sum over the channels of e^2 / (its peak near the trigger) reaches
+ * QC_FIRST of its largest, taken to its top; and its extent [*start, *end):
+ * where that sum stays above QC_SPIKE_EDGE of the largest.
  */
 static void first_spike(struct wchan *w, size_t nch, size_t n, size_t trig, double fs,
 			size_t *start, size_t *end)
@@ -287,10 +288,13 @@ static void first_spike(struct wchan *w, size_t nch, size_t n, size_t trig, doub
 				w[c].peak = (double)w[c].e[k] * w[c].e[k];
 	}
 	for (size_t k = lo; k <= hi; k++)
-		if (joint(w, nch, k) > best) {
+		if (joint(w, nch, k) > best)
 			best = joint(w, nch, k);
-			k1 = k;
-		}
+	/* the first impact is the first spike near the largest, not the largest: a rebound can match it */
+	for (k1 = lo; k1 < hi && joint(w, nch, k1) < QC_FIRST * best; k1++)
+		;
+	while (k1 < hi && joint(w, nch, k1 + 1) > joint(w, nch, k1))	/* to its top */
+		k1++;
 	thr = QC_SPIKE_EDGE * best;
 	for (*start = k1; *start > lo && joint(w, nch, *start - 1) >= thr; (*start)--)
 		;

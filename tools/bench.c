@@ -197,6 +197,36 @@ static int bench_live(const char *b, const char *dir)
 	       "(<= 10)\n", mean, worst);
 	if (worst > 10)
 		ok = 0;
+	{	/* the same hits without the hammer: the double-hit test reads all three responses */
+		char conf3[600];
+		FILE *c;
+		double m3 = 0, w3 = 0;
+
+		snprintf(conf3, sizeof(conf3), "%s/bench_3acc.conf", dir);
+		if ((c = fopen(conf3, "w")) == NULL) {
+			perror(conf3);
+			exit(1);
+		}
+		fprintf(c, "[acquisition]\nsample_rate = 51200\nrange_v = 5\n"
+			   "[channel radial]\nindex = 1\nsensitivity_mv_g = 10\n"
+			   "[channel axial]\nindex = 2\nsensitivity_mv_g = 10\n"
+			   "[channel lateral]\nindex = 3\nsensitivity_mv_g = 10\n"
+			   "[trigger]\nchannel = radial\nlevel = 20\n[analysis]\nblock = 32768\n");
+		fclose(c);
+		for (int rep = 0; rep < 3; rep++) {
+			char *r[] = { exe, "--replay", file, "--config", conf3, "--db", db, NULL };
+			double m, x;
+
+			run_cpu(r, err, &cpu);
+			read_latency(err, &m, &x);
+			w3 = x > w3 ? x : w3;
+			m3 += m / 3;
+		}
+		printf("bench: 3 responses, no hammer, 51.2 kHz (the double-hit test on all three): "
+		       "mean %.2f ms, max %.2f ms (<= 10)\n", m3, w3);
+		if (w3 > 10)
+			ok = 0;
+	}
 	/* armed and waiting: 20 s paced in real time, no hit */
 	snprintf(file, sizeof(file), "%s/bench_4ch_quiet.flac", dir);
 	{

@@ -2,7 +2,7 @@
  * qcmap.c - the detection map of a second impact found from the responses
  * alone (qc_second_impact), over synthetic hits.
  *
- *   qcmap [--small] [--trials N] [--check] [-o FILE.md]
+ *   qcmap [--small] [--trials N] [--noise FRACTION] [--rate HZ] [--check] [-o FILE.md]
  *
  * Each hit is a wheel-like structure (ten modes from 390 Hz to 4.7 kHz with
  * three close pairs, their frequencies, damping and residues drawn anew per
@@ -18,7 +18,8 @@
  * It prints a Markdown report (and writes it to FILE.md): the detection
  * rate per cell of the grid, the false positives on clean hits per tip and
  * noise, and the resolution limit measured. --small runs a reduced grid
- * (the test suite's); --check exits 1 when a cell with gap >= 1 ms and
+ * (the test suite's); --noise and --rate keep one level of those axes;
+ * --check exits 1 when a cell with gap >= 1 ms and
  * amplitude >= 0.3 detects less than 95 %, or a clean hit is flagged. The
  * same arguments give the same report, bit for bit.
  */
@@ -313,6 +314,7 @@ int main(int argc, char **argv)
 		.noise = AX(full_noise), .rate = AX(full_rate), .chans = full_chans, .nchans = 2,
 		.trials = 20, .clean = 60, .clean_contact = AX(clean_contacts),
 	};
+	static double one_noise, one_rate;
 	const char *out = NULL;
 	bool check = false;
 	FILE *md;
@@ -330,12 +332,19 @@ int main(int argc, char **argv)
 			g.clean = 10;
 		} else if (!strcmp(argv[i], "--trials") && i + 1 < argc) {
 			g.trials = atoi(argv[++i]);
+		} else if (!strcmp(argv[i], "--noise") && i + 1 < argc) {	/* one level, a fraction */
+			one_noise = atof(argv[++i]);
+			g.noise = (struct axis){ &one_noise, 1 };
+		} else if (!strcmp(argv[i], "--rate") && i + 1 < argc) {	/* one rate [Hz] */
+			one_rate = atof(argv[++i]);
+			g.rate = (struct axis){ &one_rate, 1 };
 		} else if (!strcmp(argv[i], "--check")) {
 			check = true;
 		} else if (!strcmp(argv[i], "-o") && i + 1 < argc) {
 			out = argv[++i];
 		} else {
-			fprintf(stderr, "usage: qcmap [--small] [--trials N] [--check] [-o FILE.md]\n");
+			fprintf(stderr, "usage: qcmap [--small] [--trials N] [--noise FRACTION] [--rate HZ] "
+				"[--check] [-o FILE.md]\n");
 			return 2;
 		}
 	}
