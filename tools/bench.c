@@ -154,6 +154,25 @@ static void make_spec4(const char *path, const char *conf, const char *out, doub
 	fclose(f);
 }
 
+/* Three replays of file with conf into db: the per-hit latency's mean and worst [ms]. */
+static void replay_latency(const char *exe, const char *file, const char *conf, const char *db,
+			   const char *err, double *mean, double *worst)
+{
+	double cpu;
+
+	*mean = *worst = 0;
+	for (int rep = 0; rep < 3; rep++) {
+		char *r[] = { (char *)exe, "--replay", (char *)file, "--config", (char *)conf, "--db",
+			      (char *)db, NULL };
+		double m, x;
+
+		run_cpu(r, err, &cpu);
+		read_latency(err, &m, &x);
+		*worst = x > *worst ? x : *worst;
+		*mean += m / 3;
+	}
+}
+
 /*
  * The live path's two targets; returns 1 when both are met. b: build dir,
  * dir: bench dir.
@@ -184,15 +203,7 @@ static int bench_live(const char *b, const char *dir)
 	}
 	/* latency: three replays of 60 s with 29 hits each, the records kept (the default) */
 	snprintf(file, sizeof(file), "%s/bench_4ch.flac", dir);
-	for (int rep = 0; rep < 3; rep++) {
-		char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
-		double m, x;
-
-		run_cpu(r, err, &cpu);
-		read_latency(err, &m, &x);
-		worst = x > worst ? x : worst;
-		mean += m / 3;
-	}
+	replay_latency(exe, file, conf, db, err, &mean, &worst);
 	printf("bench: 4 ch 51.2 kHz, record -> verdict + averages: mean %.2f ms, max %.2f ms "
 	       "(<= 10)\n", mean, worst);
 	if (worst > 10)
@@ -200,7 +211,6 @@ static int bench_live(const char *b, const char *dir)
 	{	/* the same hits without the hammer: the double-hit test reads all three responses */
 		char conf3[600];
 		FILE *c;
-		double m3 = 0, w3 = 0;
 
 		snprintf(conf3, sizeof(conf3), "%s/bench_3acc.conf", dir);
 		if ((c = fopen(conf3, "w")) == NULL) {
@@ -213,18 +223,10 @@ static int bench_live(const char *b, const char *dir)
 			   "[channel lateral]\nindex = 3\nsensitivity_mv_g = 10\n"
 			   "[trigger]\nchannel = radial\nlevel = 20\n[analysis]\nblock = 32768\n");
 		fclose(c);
-		for (int rep = 0; rep < 3; rep++) {
-			char *r[] = { exe, "--replay", file, "--config", conf3, "--db", db, NULL };
-			double m, x;
-
-			run_cpu(r, err, &cpu);
-			read_latency(err, &m, &x);
-			w3 = x > w3 ? x : w3;
-			m3 += m / 3;
-		}
+		replay_latency(exe, file, conf3, db, err, &mean, &worst);
 		printf("bench: 3 responses, no hammer, 51.2 kHz (the double-hit test on all three): "
-		       "mean %.2f ms, max %.2f ms (<= 10)\n", m3, w3);
-		if (w3 > 10)
+		       "mean %.2f ms, max %.2f ms (<= 10)\n", mean, worst);
+		if (worst > 10)
 			ok = 0;
 	}
 	/* armed and waiting: 20 s paced in real time, no hit */
