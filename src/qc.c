@@ -73,6 +73,8 @@ int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_
 }
 
 
+#define QC_CHUNK 2048	/* frames of the prediction error computed tap by tap at once */
+
 /* The prediction error e [n] of x under a, and its prefix energy cum [n + 1]. */
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
 			     float *restrict e, double *restrict cum)
@@ -82,11 +84,16 @@ static void prediction_error(const float *restrict x, size_t n, const double *a,
 	/* loops ordered to vectorise */
 	for (size_t j = 0; j <= p; j++)
 		af[j] = (float)a[j];
-	for (size_t k = 0; k < n; k++)
-		e[k] = x[k];
-	for (size_t j = 1; j <= p; j++)		/* before the record: at rest */
-		for (size_t k = j; k < n; k++)
-			e[k] += af[j] * x[k - j];
+	/* in chunks that stay in the first-level cache across the taps */
+	for (size_t k0 = 0; k0 < n; k0 += QC_CHUNK) {
+		size_t k1 = k0 + QC_CHUNK < n ? k0 + QC_CHUNK : n;
+
+		for (size_t k = k0; k < k1; k++)
+			e[k] = x[k];
+		for (size_t j = 1; j <= p; j++)		/* before the record: at rest */
+			for (size_t k = k0 > j ? k0 : j; k < k1; k++)
+				e[k] += af[j] * x[k - j];
+	}
 	/* prefix energy of the error: any window's energy in O(1) */
 	cum[0] = 0;
 	for (size_t k = 0; k < n; k++)
@@ -394,7 +401,7 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 	size_t guard = (size_t)(0.002 * fs), start, end, L, t1, per = chan_doubles(n);
 	size_t bg = (size_t)(QC_LOCAL_S * fs);
 	struct cand any = { 0, 0, 0, -1 }, pass = { 0, 0, 0, -1 }, *b;
-	double E = 0, most = 0;
+	double E = 0, most = 0, inv[QC_MAX_RESPONSES];
 
 	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = 0, .z = 0, .score = 0,
 				   .found = false };
@@ -427,16 +434,18 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 			return 0;
 		E += w[c].e1 / w[c].noise;
 	}
+	for (size_t c = 0; c < nch; c++)
+		inv[c] = 1.0 / w[c].noise;
 	for (size_t lag = L; lag < t1; lag++) {
 		double bound = 0;
 		struct cand cd;
 
 		/* Cauchy-Schwarz: |q| <= sqrt(window / template), weighted; skip what cannot pass */
 		for (size_t c = 0; c < nch; c++)
-			bound += energy(w[c].cum, start + lag, L) / w[c].noise;
-		if (sqrt(bound / E) > most)
-			most = sqrt(bound / E);
-		if (sqrt(bound / E) <= QC_RATIO)
+			bound += energy(w[c].cum, start + lag, L) * inv[c];
+		if (bound > most)
+			most = bound;
+		if (bound <= QC_RATIO * QC_RATIO * E)
 			continue;
 		cd = at_lag(w, nch, start, lag, L, bg, n);
 		if (cd.q > any.q)
@@ -451,7 +460,7 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 					   .score = fmin(fmin(b->q / QC_RATIO, b->shape / QC_SHAPE),
 							 b->z / QC_MIN_Z) };
 	else	/* no window could reach QC_RATIO: the bound is what was decided on */
-		*out = (struct qc_second){ .ratio = most, .delay_s = NAN, .shape = NAN, .z = NAN,
-					   .contact_s = out->contact_s, .score = most / QC_RATIO };
+		*out = (struct qc_second){ .ratio = sqrt(most / E), .delay_s = NAN, .shape = NAN, .z = NAN,
+					   .contact_s = out->contact_s, .score = sqrt(most / E) / QC_RATIO };
 	return 0;
 }
