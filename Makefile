@@ -44,10 +44,10 @@ endif
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
-           clang \
+           clang liblapacke-dev \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
-PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd $(if $(filter 1,$(WITH_IIO)),libiio)
+PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke $(if $(filter 1,$(WITH_IIO)),libiio)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.

@@ -1,0 +1,73 @@
+/*
+ * modal.h - modal parameters by curve fitting: the poles (natural
+ * frequency, damping) that every channel shares, from complex spectra.
+ *
+ * The estimator is the least-squares complex frequency-domain method
+ * (LSCF, the common-denominator form PolyMAX and pyEMA start from). Each
+ * channel's spectrum H_o is modelled as N_o(w) / D(w), polynomials of
+ * order n in w = exp(-j omega dt), dt the records' sampling interval. That
+ * model is exact for the spectrum of a sampled sum of damped exponentials,
+ * which is what a record's free decay is. The linearised least-squares
+ * problem min sum_o sum_f |N_o - H_o D|^2 has each numerator eliminated
+ * (the reduced normal equations of Verboven and Guillaume), leaving one
+ * real (n+1) x (n+1) system for D's coefficients, with the highest one
+ * fixed to 1. The poles are the roots of D: w_r, lambda_r = -ln(w_r) / dt.
+ * The fit is run over a range of orders. A pole is stable when the order
+ * below has one within MODAL_DF in frequency and MODAL_DZETA in damping,
+ * and a mode is a pole stable over MODAL_STABLE orders running. The linear
+ * algebra is LAPACK's (Cholesky, LU, the eigenvalues of D's companion
+ * matrix).
+ *
+ * This is the estimator alone: it does not window, read the store or
+ * estimate mode shapes. Pure functions; one thread per call. They allocate
+ * (a fit is made once per run, never per hit).
+ */
+#ifndef IMPACTD_MODAL_H
+#define IMPACTD_MODAL_H
+
+#include <complex.h>
+#include <stddef.h>
+
+#define MODAL_MAX_ORDER 80	/* the highest model order fitted */
+#define MODAL_DF 0.01		/* a stable pole: frequency within this fraction ... */
+#define MODAL_DZETA 0.05	/* ... and damping within this fraction of the order below's */
+#define MODAL_STABLE 5		/* a mode: stable over this many orders running */
+#define MODAL_MAX_ZETA 0.2	/* above this damping a pole is computational, not a mode */
+#define MODAL_SAME 0.001	/* poles of two orders this close in frequency: one mode */
+
+/* A pole of the fitted model. */
+struct modal_pole {
+	double freq_hz;		/* undamped natural frequency |lambda| / 2 pi [Hz] */
+	double zeta;		/* damping ratio -Re(lambda) / |lambda| */
+	double complex lambda;	/* the continuous-time pole [rad/s], Im > 0 */
+	int stable;		/* orders running it has been stable over (1: this one only) */
+};
+
+/* The data a fit reads: nch complex spectra on the same nf lines. */
+struct modal_data {
+	const double complex *const *h;	/* [nch], each [nf]: FRFs or spectra (borrowed) */
+	size_t nch, nf;
+	const double *f_hz;		/* [nf] the lines' frequencies [Hz], increasing */
+	double dt;			/* [s] the records' sampling interval */
+};
+
+/*
+ * The poles of the model of order n (even, 2 <= n <= MODAL_MAX_ORDER):
+ * those with Im(lambda) > 0, decaying, whose frequency lies within the
+ * data's band, in increasing frequency, into poles [max]. Returns their
+ * count, or -EINVAL (bad arguments, fewer lines than the order needs),
+ * -EDOM (a singular system: no data) or -ENOMEM.
+ */
+int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size_t max);
+
+/*
+ * The modes: the fit at every even order up to max_order (at most
+ * MODAL_MAX_ORDER), and of its poles those stable over MODAL_STABLE orders
+ * running, damping at most MODAL_MAX_ZETA. Each is taken at the highest
+ * order it is stable at, once (poles within MODAL_SAME: one), into modes [max] in
+ * increasing frequency. Returns their count or a negative errno as
+ * modal_lscf.
+ */
+int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max);
+
+#endif
