@@ -10,29 +10,40 @@
 #include <string.h>
 
 /*
- * The denominator's coefficients alpha [n + 1], alpha[n] = 1. For each
- * channel o the real least-squares matrix [X Y_o] (rows: each line's real
- * part, then its imaginary part; X[f][j] = w_f^j, Y_o[f][j] = -g H_o(f)
- * w_f^j, g = 1 / the channel's RMS) is QR-factored; the block R22 of its R
- * is what remains of the problem once the numerator is eliminated (min
- * over beta of |X beta + Y alpha| = |R22 alpha|). The blocks of every
- * channel, stacked, are solved for alpha in the least-squares sense with
- * alpha[n] = 1 (QR again, not the normal equations: an exact model leaves
- * a residual that forming them would cancel away). 0 or a negative errno.
+ * The least-squares data, factored once for every order up to N. For each
+ * channel o the real matrix [X Y_o] (rows: each line's real part, then its
+ * imaginary part; X[f][j] = w_f^j, Y_o[f][j] = -g H_o(f) w_f^j, g = 1 / the
+ * channel's RMS) with its columns interleaved, x_0 y_0 x_1 y_1 ..., is
+ * QR-factored: the leading 2 (n + 1) columns are order n's problem, so
+ * the leading block of R is order n's R.
  */
-static int denominator(const struct modal_data *d, int n, double *alpha)
+struct factored {
+	size_t k2;			/* 2 (N + 1): R's size */
+	size_t nch;			/* channels factored (the silent ones left out) */
+	double *R;			/* [nch][k2 * k2], column-major, upper triangular */
+};
+
+static void unfactor(struct factored *F)
 {
-	size_t k = (size_t)n + 1, rows = 2 * d->nf, nch = 0;
-	double *A = malloc(sizeof(double) * rows * 2 * k), *tau = malloc(sizeof(double) * 2 * k);
-	double *G = calloc(d->nch * k * k, sizeof(double)), *rhs = calloc(d->nch * k, sizeof(double));
+	free(F->R);
+	F->R = NULL;
+}
+
+static int factor(const struct modal_data *d, int N, struct factored *F)
+{
+	size_t k2 = 2 * ((size_t)N + 1), rows = 2 * d->nf;
+	double *A = malloc(sizeof(double) * rows * k2), *tau = malloc(sizeof(double) * k2);
 	int rc = 0;
 
-	if (!A || !tau || !G || !rhs) {
+	F->k2 = k2;
+	F->nch = 0;
+	F->R = calloc(d->nch * k2 * k2, sizeof(double));
+	if (!A || !tau || !F->R) {
 		rc = -ENOMEM;
 		goto out;
 	}
 	for (size_t o = 0; o < d->nch; o++) {
-		double rms = 0;
+		double rms = 0, *R = F->R + F->nch * k2 * k2;
 
 		for (size_t f = 0; f < d->nf; f++)
 			rms += creal(d->h[o][f] * conj(d->h[o][f]));
@@ -43,44 +54,82 @@ static int denominator(const struct modal_data *d, int n, double *alpha)
 			double complex step = cexp(-I * 2 * M_PI * d->f_hz[f] * d->dt), wj = 1;
 			double complex hg = -d->h[o][f] / rms;
 
-			for (size_t j = 0; j < k; j++, wj *= step) {
-				A[j * rows + f] = creal(wj);
-				A[j * rows + d->nf + f] = cimag(wj);
-				A[(k + j) * rows + f] = creal(hg * wj);
-				A[(k + j) * rows + d->nf + f] = cimag(hg * wj);
+			for (size_t j = 0; 2 * j < k2; j++, wj *= step) {
+				A[2 * j * rows + f] = creal(wj);
+				A[2 * j * rows + d->nf + f] = cimag(wj);
+				A[(2 * j + 1) * rows + f] = creal(hg * wj);
+				A[(2 * j + 1) * rows + d->nf + f] = cimag(hg * wj);
 			}
 		}
-		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)rows, (lapack_int)(2 * k), A,
-				   (lapack_int)rows, tau) != 0) {
+		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)rows, (lapack_int)k2, A, (lapack_int)rows,
+				   tau) != 0) {
 			rc = -EDOM;
 			goto out;
 		}
-		/* R22 (upper triangular, k x k) into G's rows nch*k.., column-major over all rows */
-		for (size_t j = 0; j < k; j++)
-			for (size_t i = 0; i <= j; i++)
-				G[j * (d->nch * k) + nch * k + i] = A[(k + j) * rows + k + i];
-		nch++;
+		for (size_t c = 0; c < k2; c++)
+			for (size_t r = 0; r <= c; r++)
+				R[c * k2 + r] = A[c * rows + r];
+		F->nch++;
 	}
-	if (nch == 0) {
+	if (F->nch == 0)
+		rc = -EDOM;
+out:
+	free(A);
+	free(tau);
+	if (rc < 0)
+		unfactor(F);
+	return rc;
+}
+
+/*
+ * Order n's denominator alpha [n + 1], alpha[n] = 1, from F. Per channel,
+ * the leading block of R with its columns put back as [x_0..x_n | y_0..y_n]
+ * is triangularised again; its lower right block R22 is what remains once
+ * the numerator is eliminated (min over beta of |X beta + Y alpha| =
+ * |R22 alpha|). The blocks of every channel, stacked, are solved for alpha
+ * by least squares with alpha[n] = 1 (QR again, not the normal equations:
+ * an exact model leaves a residual that forming them would cancel away).
+ * 0 or a negative errno.
+ */
+static int denominator(const struct factored *F, int n, double *alpha)
+{
+	size_t k = (size_t)n + 1, m = 2 * k, ld = F->nch * k;
+	double *B = malloc(sizeof(double) * m * m), *tau = malloc(sizeof(double) * m);
+	double *G = calloc(ld * k, sizeof(double)), *rhs = calloc(ld > k ? ld : k, sizeof(double));
+	int rc = 0;
+
+	if (!B || !tau || !G || !rhs) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	for (size_t o = 0; o < F->nch; o++) {
+		const double *R = F->R + o * F->k2 * F->k2;
+
+		for (size_t j = 0; j < k; j++)	/* x_j to column j, y_j to column k + j */
+			for (size_t r = 0; r < m; r++) {
+				B[j * m + r] = R[(2 * j) * F->k2 + r];
+				B[(k + j) * m + r] = R[(2 * j + 1) * F->k2 + r];
+			}
+		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)m, (lapack_int)m, B, (lapack_int)m, tau) != 0) {
+			rc = -EDOM;
+			goto out;
+		}
+		for (size_t j = 0; j < k; j++)	/* R22 into G's rows o k .. o k + k - 1 */
+			for (size_t i = 0; i <= j; i++)
+				G[j * ld + o * k + i] = B[(k + j) * m + k + i];
+	}
+	for (size_t i = 0; i < ld; i++)		/* min |G[:, 0:n] alpha[0:n] + G[:, n]| */
+		rhs[i] = -G[(size_t)n * ld + i];
+	if (LAPACKE_dgels(LAPACK_COL_MAJOR, 'N', (lapack_int)ld, n, 1, G, (lapack_int)ld, rhs,
+			  (lapack_int)(ld > k ? ld : k)) != 0) {
 		rc = -EDOM;
 		goto out;
 	}
-	/* min |G[:, 0:n] alpha[0:n] + G[:, n]| */
-	{
-		lapack_int m = (lapack_int)(nch * k), ld = (lapack_int)(d->nch * k);
-
-		for (lapack_int i = 0; i < m; i++)
-			rhs[i] = -G[(size_t)n * (size_t)ld + (size_t)i];
-		if (LAPACKE_dgels(LAPACK_COL_MAJOR, 'N', m, n, 1, G, ld, rhs, ld > m ? ld : m) != 0) {
-			rc = -EDOM;
-			goto out;
-		}
-		for (int i = 0; i < n; i++)
-			alpha[i] = rhs[i];
-		alpha[n] = 1.0;
-	}
+	for (int i = 0; i < n; i++)
+		alpha[i] = rhs[i];
+	alpha[n] = 1.0;
 out:
-	free(A);
+	free(B);
 	free(tau);
 	free(G);
 	free(rhs);
@@ -94,17 +143,16 @@ static int by_frequency(const void *a, const void *b)
 	return (fa > fb) - (fa < fb);
 }
 
-int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size_t max)
+/* Order n's poles from F (see modal_lscf). */
+static int poles_of(const struct modal_data *d, const struct factored *F, int n,
+		    struct modal_pole *poles, size_t max)
 {
 	double alpha[MODAL_MAX_ORDER + 1], *C, wr[MODAL_MAX_ORDER], wi[MODAL_MAX_ORDER];
 	double f_lo, f_hi;
 	size_t count = 0;
 	int rc;
 
-	if (d == NULL || d->nch == 0 || n < 2 || n > MODAL_MAX_ORDER || n % 2 || d->nf < (size_t)n ||
-	    !(d->dt > 0))
-		return -EINVAL;
-	if ((rc = denominator(d, n, alpha)) < 0)
+	if ((rc = denominator(F, n, alpha)) < 0)
 		return rc;
 	/* the roots: the eigenvalues of the monic polynomial's companion matrix */
 	if ((C = calloc((size_t)n * (size_t)n, sizeof(double))) == NULL)
@@ -135,6 +183,27 @@ int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size
 	return (int)count;
 }
 
+/* The arguments every fit checks: 0 or -EINVAL. */
+static int check(const struct modal_data *d, int n)
+{
+	if (d == NULL || d->nch == 0 || n < 2 || n > MODAL_MAX_ORDER || n % 2 ||
+	    d->nf < (size_t)n + 1 || !(d->dt > 0))
+		return -EINVAL;
+	return 0;
+}
+
+int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size_t max)
+{
+	struct factored F;
+	int rc;
+
+	if ((rc = check(d, n)) < 0 || (rc = factor(d, n, &F)) < 0)
+		return rc;
+	rc = poles_of(d, &F, n, poles, max);
+	unfactor(&F);
+	return rc;
+}
+
 /* Is p within the stabilisation's tolerances of q? */
 static int close_to(const struct modal_pole *p, const struct modal_pole *q)
 {
@@ -146,10 +215,13 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 {
 	struct modal_pole *ord[MODAL_MAX_ORDER / 2 + 1] = { NULL };
 	int cnt[MODAL_MAX_ORDER / 2 + 1] = { 0 }, levels = 0, rc = 0;
+	struct factored F = { 0 };
 	size_t nm = 0;
 
 	if (max_order > MODAL_MAX_ORDER)
 		max_order = MODAL_MAX_ORDER;
+	if ((rc = check(d, max_order)) < 0 || (rc = factor(d, max_order, &F)) < 0)
+		return rc;
 	for (int n = 2; n <= max_order; n += 2, levels++) {
 		struct modal_pole *prev = levels ? ord[levels - 1] : NULL;
 
@@ -157,7 +229,7 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 			rc = -ENOMEM;
 			goto out;
 		}
-		if ((cnt[levels] = modal_lscf(d, n, ord[levels], (size_t)n)) < 0) {
+		if ((cnt[levels] = poles_of(d, &F, n, ord[levels], (size_t)n)) < 0) {
 			rc = cnt[levels];
 			goto out;
 		}
@@ -186,5 +258,6 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 out:
 	for (int l = 0; l < levels + 1 && l <= MODAL_MAX_ORDER / 2; l++)
 		free(ord[l]);
+	unfactor(&F);
 	return rc;
 }
