@@ -70,4 +70,16 @@ int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size
  */
 int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max);
 
+/*
+ * The modes' shapes: for each channel o, the complex residues A_or of the
+ * model H_o(omega) = sum_r A_or / (j omega - lambda_r) + conj(A_or) /
+ * (j omega - conj(lambda_r)) + L_o + U_o / (j omega)^2 (the residual terms
+ * of the modes below and above the band), fitted by least squares with
+ * the poles held (LSFD). shapes [nm * nch]: mode r's residue on channel o
+ * at r * nch + o. fit [nch] (may be NULL): per channel, 1 - |H - model|^2
+ * / |H|^2 over the band. Returns 0, -EINVAL, -EDOM or -ENOMEM.
+ */
+int modal_shapes(const struct modal_data *d, const struct modal_pole *modes, size_t nm,
+		 double complex *shapes, double *fit);
+
 #endif

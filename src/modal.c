@@ -261,3 +261,80 @@ out:
 	unfactor(&F);
 	return rc;
 }
+
+int modal_shapes(const struct modal_data *d, const struct modal_pole *modes, size_t nm,
+		 double complex *shapes, double *fit)
+{
+	size_t cols = 2 * nm + 4, rows = 2 * d->nf;
+	double *A, *b;
+	int rc = 0;
+
+	if (d == NULL || modes == NULL || shapes == NULL || nm == 0 || rows < cols)
+		return -EINVAL;
+	A = malloc(sizeof(double) * rows * cols);
+	b = malloc(sizeof(double) * rows);
+	if (!A || !b) {
+		free(A);
+		free(b);
+		return -ENOMEM;
+	}
+	for (size_t o = 0; o < d->nch && rc == 0; o++) {
+		double num = 0, den = 0;
+
+		/*
+		 * Columns (complex, then split into real rows): for mode r, Re A_r
+		 * multiplies 1/(jw - l) + 1/(jw - l*) and Im A_r multiplies
+		 * j/(jw - l) - j/(jw - l*); then L (real, imaginary), U (real, imaginary).
+		 */
+		for (int pass = 0; pass < 2 && rc == 0; pass++) {
+			for (size_t f = 0; f < d->nf; f++) {
+				double complex jw = I * 2 * M_PI * d->f_hz[f], c[2 * 64 + 4];
+				double complex *col = nm <= 64 ? c : NULL;
+
+				if (col == NULL) {
+					rc = -EINVAL;
+					break;
+				}
+				for (size_t r = 0; r < nm; r++) {
+					double complex p = 1 / (jw - modes[r].lambda), q = 1 / (jw - conj(modes[r].lambda));
+
+					col[2 * r] = p + q;
+					col[2 * r + 1] = I * p - I * q;
+				}
+				col[2 * nm] = 1;
+				col[2 * nm + 1] = I;
+				col[2 * nm + 2] = 1 / (jw * jw);
+				col[2 * nm + 3] = I / (jw * jw);
+				if (pass == 0) {	/* the system, column-major */
+					for (size_t j = 0; j < cols; j++) {
+						A[j * rows + f] = creal(col[j]);
+						A[j * rows + d->nf + f] = cimag(col[j]);
+					}
+					b[f] = creal(d->h[o][f]);
+					b[d->nf + f] = cimag(d->h[o][f]);
+				} else {	/* the model against the data */
+					double complex m = 0;
+
+					for (size_t j = 0; j < cols; j++)
+						m += col[j] * b[j];
+					num += creal((d->h[o][f] - m) * conj(d->h[o][f] - m));
+					den += creal(d->h[o][f] * conj(d->h[o][f]));
+				}
+			}
+			if (pass == 0 && rc == 0) {
+				if (LAPACKE_dgels(LAPACK_COL_MAJOR, 'N', (lapack_int)rows, (lapack_int)cols, 1, A,
+						  (lapack_int)rows, b, (lapack_int)rows) != 0) {
+					rc = -EDOM;
+					break;
+				}
+				for (size_t r = 0; r < nm; r++)
+					shapes[r * d->nch + o] = b[2 * r] + I * b[2 * r + 1];
+			}
+		}
+		if (fit && rc == 0)
+			fit[o] = den > 0 ? 1 - num / den : 0;
+	}
+	free(A);
+	free(b);
+	return rc;
+}

@@ -120,6 +120,66 @@ static void test_stabilised_modes_with_noise(void **state)
 	free(h[0]), free(h[1]), free(f);
 }
 
+/* An FRF-like pair of channels in the s domain: sum_r A / (j omega - lambda) + conj, on 100..5000 Hz. */
+static size_t build_frf(double complex *h[2], double *f)
+{
+	size_t nf = 0;
+
+	for (double fk = 100; fk <= 5000; fk += 1.0, nf++) {
+		double complex jw = I * 2 * M_PI * fk;
+
+		f[nf] = fk;
+		for (int o = 0; o < 2; o++) {
+			h[o][nf] = 0;
+			for (int r = 0; r < NM; r++)
+				h[o][nf] += res[o][r] / (jw - lambda_of(r)) + conj(res[o][r]) / (jw - conj(lambda_of(r)));
+		}
+	}
+	return nf;
+}
+
+/*
+ * Shapes: held at the true poles, the least-squares residues of a closed-form
+ * FRF come back to 1e-9 and the fit is perfect; from the poles the
+ * stabilisation finds (dt = 1 / (2 f_max)), every residue within 2 % and
+ * the fit better than 99.9 % on both channels.
+ */
+static void test_shapes(void **state)
+{
+	double complex *h[2] = { malloc(sizeof(double complex) * 8000), malloc(sizeof(double complex) * 8000) };
+	double *f = malloc(sizeof(double) * 8000), fit[2];
+	struct modal_pole truth[NM], m[32];
+	double complex shapes[32 * 2];
+	struct modal_data d = { .h = (const double complex *const *)h, .nch = 2, .dt = 1 / (2 * 5000.0),
+				.f_hz = f };
+	int n;
+
+	(void)state;
+	d.nf = build_frf(h, f);
+	for (int r = 0; r < NM; r++)
+		truth[r] = (struct modal_pole){ .lambda = lambda_of(r), .freq_hz = freq[r], .zeta = zeta[r] };
+	assert_int_equal(modal_shapes(&d, truth, NM, shapes, fit), 0);
+	for (int r = 0; r < NM; r++)
+		for (int o = 0; o < 2; o++)
+			assert_true(cabs(shapes[r * 2 + o] - res[o][r]) < 1e-9 * cabs(res[o][r]));
+	assert_true(fit[0] > 1 - 1e-12 && fit[1] > 1 - 1e-12);
+
+	n = modal_modes(&d, 40, m, 32);
+	assert_int_equal(n, NM);
+	assert_int_equal(modal_shapes(&d, m, (size_t)n, shapes, fit), 0);
+	for (int r = 0; r < NM; r++) {
+		assert_true(fabs(m[r].freq_hz - freq[r]) < 0.001 * freq[r]);
+		for (int o = 0; o < 2; o++)
+			if (!(cabs(shapes[r * 2 + o] - res[o][r]) < 0.02 * cabs(res[o][r])))
+				fail_msg("mode %d channel %d: residue %.4f%+.4fj, truth %.4f%+.4fj", r, o,
+					 creal(shapes[r * 2 + o]), cimag(shapes[r * 2 + o]), creal(res[o][r]),
+					 cimag(res[o][r]));
+	}
+	printf("    fit %.6f, %.6f\n", fit[0], fit[1]);
+	assert_true(fit[0] > 0.999 && fit[1] > 0.999);
+	free(h[0]), free(h[1]), free(f);
+}
+
 /*
  * Measured data: the H1 of ../shared/realdata/pyfrf-5hits that scipy
  * computed (reference_H1_rect_1Hz.csv, 1 Hz lines), fitted from 100 Hz to
@@ -177,6 +237,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_closed_form_exact_order),
 		cmocka_unit_test(test_stabilised_modes_with_noise),
+		cmocka_unit_test(test_shapes),
 		cmocka_unit_test(test_measured_h1),
 	};
 
