@@ -225,9 +225,10 @@ static int run(const struct grid *g, FILE *md, bool check)
 		"half-sine contact and a second one of the same duration, `gap` ms later at `amp`\n"
 		"times its force, on a wheel-like structure drawn anew for every hit (ten modes,\n"
 		"three close pairs; one hit in four with one strong mode and thirty weak ones),\n"
-		"with Gaussian noise at a fraction of each channel's peak, in records of the\n"
-		"default configuration (32768 frames). Channel 1 is the drive point, channel 2\n"
-		"a cross point.\n\n", g->trials >= 20 ? "the full grid" : "a reduced grid", g->trials);
+		"made at four times the rate and brought down through an ADC's anti-alias\n"
+		"filter (0.45 fs), with Gaussian noise at a fraction of each channel's peak, in\n"
+		"records of the default configuration (32768 frames). Channel 1 is the drive\n"
+		"point, channel 2 a cross point.\n\n", g->trials >= 20 ? "the full grid" : "a reduced grid", g->trials);
 	cell = 0;
 	for (size_t ri = 0; ri < g->rate.n; ri++)
 		for (size_t ci = 0; ci < g->nchans; ci++) {
