@@ -40,8 +40,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-#define QC_LPC_ORDER 64		/* predictor order at most (buffers) */
-#define QC_LPC_MAX_ORDER 32	/* the order used at most */
+#define QC_LPC_ORDER 32		/* the predictor's order at most */
 #define QC_LPC_SPAN 0.000625	/* [s] the predictor's span: its order is this times fs */
 #define QC_OVERLOAD_FRACTION 0.99	/* of full scale */
 #define QC_FLAT_RUN 3		/* equal samples at the extreme that mean clipping */
@@ -104,7 +103,7 @@ size_t qc_second_work_size(size_t n, size_t nch);
 int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,
 		     double *work, struct qc_second *out);
 
-/* The predictor's order at sample rate fs [Hz]: QC_LPC_SPAN fs, within 8..QC_LPC_MAX_ORDER. */
+/* The predictor's order at sample rate fs [Hz]: QC_LPC_SPAN fs, within 8..QC_LPC_ORDER. */
 size_t qc_order(double fs);
 
 #endif

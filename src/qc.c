@@ -166,7 +166,7 @@ size_t qc_order(double fs)
 {
 	size_t p = (size_t)lround(QC_LPC_SPAN * fs);
 
-	return p < 8 ? 8 : p > QC_LPC_MAX_ORDER ? QC_LPC_MAX_ORDER : p;
+	return p < 8 ? 8 : p > QC_LPC_ORDER ? QC_LPC_ORDER : p;
 }
 
 /*

@@ -280,10 +280,11 @@ void run_acq_consume(struct run_acq *a, size_t n, size_t fed)
 		const float *c;
 		size_t keep = fed;
 
-		if (a->conv_at >= 0)
-			keep = a->taken >= (uint64_t)a->conv_at ? 0
-				: (uint64_t)a->conv_at - a->taken < fed ? (size_t)((uint64_t)a->conv_at - a->taken)
-				: fed;
+		if (a->conv_at >= 0) {	/* up to the frame the conversion changed at */
+			int64_t left = a->conv_at - (int64_t)a->taken;
+
+			keep = left <= 0 ? 0 : (uint64_t)left < fed ? (size_t)left : fed;
+		}
 		ring_peek(a->cring, &c, n);
 		record(a, c, keep);
 		ring_consume(a->cring, n);

@@ -61,10 +61,10 @@ static int columns(struct store *st, const char *table, const char *key, const c
 		if (skip && strcmp(name, skip) == 0)
 			continue;
 		nc += (size_t)snprintf(cols + nc, len - nc, "%s\"%s\"", sep, name);
-		ns += (size_t)snprintf(sel + ns, len - ns, "%s%s%s%s", sep,
-				       strcmp(name, key) == 0 ? "?1" : "\"",
-				       strcmp(name, key) == 0 ? "" : name,
-				       strcmp(name, key) == 0 ? "" : "\"");
+		if (key && strcmp(name, key) == 0)
+			ns += (size_t)snprintf(sel + ns, len - ns, "%s?1", sep);
+		else
+			ns += (size_t)snprintf(sel + ns, len - ns, "%s\"%s\"", sep, name);
 		if (nc >= len || ns >= len) {
 			sqlite3_finalize(q);
 			return -ENAMETOOLONG;
@@ -134,7 +134,7 @@ static int copy_run(struct store *st, int64_t from, int64_t *to)
 	sqlite3_stmt *q;
 	int rc;
 
-	if ((rc = copy_rows(st, "runs", "\x01", "id", "id", 0, from)) < 0)
+	if ((rc = copy_rows(st, "runs", NULL, "id", "id", 0, from)) < 0)
 		return rc;
 	*to = sqlite3_last_insert_rowid(st->db);
 	if ((rc = prep(st, "UPDATE main.runs SET parent_run_id = NULL WHERE id = ?1", &q)) < 0)

@@ -23,7 +23,7 @@ struct verdict {
 	struct verdict_params p;
 	size_t nch, block;
 	struct spec *spec;
-	double *qc_work;		/* [qc_second_work_size(block, nch)] */
+	double *qc_work;		/* [qc_second_work_size(block, nch)]; NULL with a force channel */
 	struct verdict_hit *hits;
 	size_t n, cap;
 	int accepted, rejected;
@@ -62,7 +62,7 @@ void verdict_params_init(struct verdict_params *p, const struct cfg *c, bool ove
 int verdict_create(struct verdict **out, const struct verdict_params *p)
 {
 	struct verdict *v;
-	size_t rec;
+	size_t rec, work;
 	int rc;
 
 	if (p->spec.nch == 0 || p->spec.nch > CFG_MAX_CHANNELS || p->trig_ch < 0 ||
@@ -78,12 +78,15 @@ int verdict_create(struct verdict **out, const struct verdict_params *p)
 		goto fail;
 	rc = -ENOMEM;
 	v->cap = 1024;
+	/* the responses-only test's scratch: not needed when a force channel decides */
+	work = p->spec.force_ch >= 0 ? 0 : qc_second_work_size(v->block, v->nch);
 	if ((v->hits = malloc(sizeof(*v->hits) * v->cap)) == NULL ||
-	    (v->qc_work = malloc(sizeof(double) * qc_second_work_size(v->block, v->nch))) == NULL ||
+	    (work && (v->qc_work = malloc(sizeof(double) * work)) == NULL) ||
 	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL))
 		goto fail;
 	/* fault the per-hit buffers in now, not at the first hit */
-	memset(v->qc_work, 0, sizeof(double) * qc_second_work_size(v->block, v->nch));
+	if (work)
+		memset(v->qc_work, 0, sizeof(double) * work);
 	if (v->last)
 		memset(v->last, 0, sizeof(float) * rec);
 	*out = v;

@@ -57,17 +57,16 @@ static void test_overload(void **s)
 	assert_false(qc_overload(x, N, 100, &pk));
 }
 
-static void pulse(float *f, int k0, double width_s, double amp)
-{
-	for (int k = k0; k < N && (k - k0) / FS <= width_s; k++)
-		f[k] += (float)(amp * sin(M_PI * (k - k0) / FS / width_s));
-}
-
 /* Add a half-sine of width_s at frame k0 to f [N] sampled at fs. */
 static void pulse_at(float *f, double fs, int k0, double width_s, double amp)
 {
 	for (int k = k0; k < N && (k - k0) / fs <= width_s; k++)
 		f[k] += (float)(amp * sin(M_PI * (k - k0) / fs / width_s));
+}
+
+static void pulse(float *f, int k0, double width_s, double amp)
+{
+	pulse_at(f, FS, k0, width_s, amp);
 }
 
 /* A record's force channel: a clean pulse, a second one, a late small one. */
