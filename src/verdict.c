@@ -84,11 +84,16 @@ int verdict_create(struct verdict **out, const struct verdict_params *p)
 	    (work && (v->qc_work = malloc(sizeof(double) * work)) == NULL) ||
 	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL))
 		goto fail;
-	/* fault the per-hit buffers in now, not at the first hit */
+	/*
+	 * Fault the per-hit buffers in now, not at the first hit (it took 4 ms
+	 * more). Both are written before they are read. The fill is not zero:
+	 * the compiler turns malloc and a zero memset into calloc, whose pages
+	 * stay unmapped until the first hit writes them.
+	 */
 	if (work)
-		memset(v->qc_work, 0, sizeof(double) * work);
+		memset(v->qc_work, 0xa5, sizeof(double) * work);
 	if (v->last)
-		memset(v->last, 0, sizeof(float) * rec);
+		memset(v->last, 0xa5, sizeof(float) * rec);
 	*out = v;
 	return 0;
 fail:
