@@ -34,6 +34,16 @@
 #define MODAL_STABLE 5		/* a mode: stable over this many orders running */
 #define MODAL_MAX_ZETA 0.2	/* above this damping a pole is computational, not a mode */
 #define MODAL_SAME 0.001	/* poles of two orders this close in frequency: one mode */
+#define MODAL_MAC 0.98		/* ... and shape: MAC with the order below's at least this */
+#define MODAL_MAX_CH 16		/* channels a fit takes at most */
+
+/* A pole against the order below's: what of it is stable. */
+enum modal_status {
+	MODAL_NEW,		/* no pole within MODAL_DF in frequency */
+	MODAL_FREQ,		/* stable in frequency only */
+	MODAL_DAMP,		/* in frequency and damping */
+	MODAL_ALL,		/* in frequency, damping and shape (MAC) */
+};
 
 /* A pole of the fitted model. */
 struct modal_pole {
@@ -41,6 +51,14 @@ struct modal_pole {
 	double zeta;		/* damping ratio -Re(lambda) / |lambda| */
 	double complex lambda;	/* the continuous-time pole [rad/s], Im > 0 */
 	int stable;		/* orders running it has been stable over (1: this one only) */
+	int order;		/* the model order it came from */
+	int status;		/* enum modal_status, against the order below */
+};
+
+/* The stabilisation chart: every order's poles, filled up to cap. */
+struct modal_chart {
+	struct modal_pole *p;	/* [cap], the caller's */
+	size_t n, cap;
 };
 
 /* The data a fit reads: nch complex spectra on the same nf lines. */
@@ -63,12 +81,18 @@ int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size
 /*
  * The modes: the fit at every even order up to max_order (at most
  * MODAL_MAX_ORDER), and of its poles those stable over MODAL_STABLE orders
- * running, damping at most MODAL_MAX_ZETA. Each is taken at the highest
- * order it is stable at, once (poles within MODAL_SAME: one), into modes [max] in
- * increasing frequency. Returns their count or a negative errno as
- * modal_lscf.
+ * running (frequency, damping and shape, each against the nearest pole of
+ * the order below), damping at most MODAL_MAX_ZETA. A pole's shape at an
+ * order is each channel's fitted numerator at the pole, the residue but
+ * for a factor the channels share. Each mode is taken where its run is
+ * longest, once (poles of other orders within MODAL_SAME, or a tenth of
+ * the mode's half-power bandwidth: the same mode), into modes [max] in
+ * increasing frequency. chart (may be NULL): every order's poles, with
+ * their status. Returns the modes' count or a negative errno as modal_lscf
+ * (-EINVAL also for more than MODAL_MAX_CH channels).
  */
-int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max);
+int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max,
+		struct modal_chart *chart);
 
 /*
  * The modes' shapes: for each channel o, the complex residues A_or of the

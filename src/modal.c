@@ -6,6 +6,7 @@
 #include <errno.h>
 #include <lapacke.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -21,6 +22,7 @@ struct factored {
 	size_t k2;			/* 2 (N + 1): R's size */
 	size_t nch;			/* channels factored (the silent ones left out) */
 	double *R;			/* [nch][k2 * k2], column-major, upper triangular */
+	double rms[MODAL_MAX_CH];	/* each factored channel's RMS (its data were divided by it) */
 };
 
 static void unfactor(struct factored *F)
@@ -38,6 +40,10 @@ static int factor(const struct modal_data *d, int N, struct factored *F)
 	F->k2 = k2;
 	F->nch = 0;
 	F->R = calloc(d->nch * k2 * k2, sizeof(double));
+	if (d->nch > MODAL_MAX_CH) {
+		rc = -EINVAL;
+		goto out;
+	}
 	if (!A || !tau || !F->R) {
 		rc = -ENOMEM;
 		goto out;
@@ -50,6 +56,7 @@ static int factor(const struct modal_data *d, int N, struct factored *F)
 		rms = sqrt(rms / (double)d->nf);
 		if (!(rms > 0))
 			continue;	/* a silent channel adds nothing */
+		F->rms[F->nch] = rms;
 		for (size_t f = 0; f < d->nf; f++) {	/* column-major: A[col * rows + row] */
 			double complex step = cexp(-I * 2 * M_PI * d->f_hz[f] * d->dt), wj = 1;
 			double complex hg = -d->h[o][f] / rms;
@@ -82,19 +89,20 @@ out:
 }
 
 /*
- * Order n's denominator alpha [n + 1], alpha[n] = 1, from F. Per channel,
- * the leading block of R with its columns put back as [x_0..x_n | y_0..y_n]
- * is triangularised again; its lower right block R22 is what remains once
- * the numerator is eliminated (min over beta of |X beta + Y alpha| =
- * |R22 alpha|). The blocks of every channel, stacked, are solved for alpha
- * by least squares with alpha[n] = 1 (QR again, not the normal equations:
- * an exact model leaves a residual that forming them would cancel away).
- * 0 or a negative errno.
+ * Order n's denominator alpha [n + 1], alpha[n] = 1, and each channel's
+ * numerator beta [nch][n + 1], from F. Per channel, the leading block of R
+ * with its columns put back as [x_0..x_n | y_0..y_n] is triangularised
+ * again, [T11 T12; 0 T22]: T22 is what remains once the numerator is
+ * eliminated (min over beta of |X beta + Y alpha| = |T22 alpha|, at beta =
+ * -T11^-1 T12 alpha). The T22 of every channel, stacked, are solved for
+ * alpha by least squares with alpha[n] = 1 (QR again, not the normal
+ * equations: an exact model leaves a residual that forming them would
+ * cancel away). 0 or a negative errno.
  */
-static int denominator(const struct factored *F, int n, double *alpha)
+static int denominator(const struct factored *F, int n, double *alpha, double *beta)
 {
 	size_t k = (size_t)n + 1, m = 2 * k, ld = F->nch * k;
-	double *B = malloc(sizeof(double) * m * m), *tau = malloc(sizeof(double) * m);
+	double *B = malloc(sizeof(double) * m * m * F->nch), *tau = malloc(sizeof(double) * m);
 	double *G = calloc(ld * k, sizeof(double)), *rhs = calloc(ld > k ? ld : k, sizeof(double));
 	int rc = 0;
 
@@ -104,19 +112,21 @@ static int denominator(const struct factored *F, int n, double *alpha)
 	}
 	for (size_t o = 0; o < F->nch; o++) {
 		const double *R = F->R + o * F->k2 * F->k2;
+		double *Bo = B + o * m * m;
 
 		for (size_t j = 0; j < k; j++)	/* x_j to column j, y_j to column k + j */
 			for (size_t r = 0; r < m; r++) {
-				B[j * m + r] = R[(2 * j) * F->k2 + r];
-				B[(k + j) * m + r] = R[(2 * j + 1) * F->k2 + r];
+				Bo[j * m + r] = R[(2 * j) * F->k2 + r];
+				Bo[(k + j) * m + r] = R[(2 * j + 1) * F->k2 + r];
 			}
-		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)m, (lapack_int)m, B, (lapack_int)m, tau) != 0) {
+		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)m, (lapack_int)m, Bo, (lapack_int)m,
+				   tau) != 0) {
 			rc = -EDOM;
 			goto out;
 		}
-		for (size_t j = 0; j < k; j++)	/* R22 into G's rows o k .. o k + k - 1 */
+		for (size_t j = 0; j < k; j++)	/* T22 into G's rows o k .. o k + k - 1 */
 			for (size_t i = 0; i <= j; i++)
-				G[j * ld + o * k + i] = B[(k + j) * m + k + i];
+				G[j * ld + o * k + i] = Bo[(k + j) * m + k + i];
 	}
 	for (size_t i = 0; i < ld; i++)		/* min |G[:, 0:n] alpha[0:n] + G[:, n]| */
 		rhs[i] = -G[(size_t)n * ld + i];
@@ -128,6 +138,21 @@ static int denominator(const struct factored *F, int n, double *alpha)
 	for (int i = 0; i < n; i++)
 		alpha[i] = rhs[i];
 	alpha[n] = 1.0;
+	for (size_t o = 0; o < F->nch; o++) {	/* T11 beta = -T12 alpha */
+		const double *Bo = B + o * m * m;
+		double *b = beta + o * k;
+
+		for (size_t i = 0; i < k; i++) {
+			b[i] = 0;
+			for (size_t j = 0; j < k; j++)
+				b[i] -= Bo[(k + j) * m + i] * alpha[j];
+		}
+		if (LAPACKE_dtrtrs(LAPACK_COL_MAJOR, 'U', 'N', 'N', (lapack_int)k, 1, Bo, (lapack_int)m, b,
+				   (lapack_int)k) != 0) {
+			rc = -EDOM;
+			goto out;
+		}
+	}
 out:
 	free(B);
 	free(tau);
@@ -136,51 +161,78 @@ out:
 	return rc;
 }
 
-static int by_frequency(const void *a, const void *b)
+/* A pole with its shape at one order: each channel's numerator at the pole. */
+struct opole {
+	struct modal_pole p;
+	double complex phi[MODAL_MAX_CH];
+};
+
+static int by_frequency_pole(const void *a, const void *b)
 {
 	double fa = ((const struct modal_pole *)a)->freq_hz, fb = ((const struct modal_pole *)b)->freq_hz;
 
 	return (fa > fb) - (fa < fb);
 }
 
-/* Order n's poles from F (see modal_lscf). */
-static int poles_of(const struct modal_data *d, const struct factored *F, int n,
-		    struct modal_pole *poles, size_t max)
+static int by_frequency(const void *a, const void *b)
 {
-	double alpha[MODAL_MAX_ORDER + 1], *C, wr[MODAL_MAX_ORDER], wi[MODAL_MAX_ORDER];
+	return by_frequency_pole(&((const struct opole *)a)->p, &((const struct opole *)b)->p);
+}
+
+/* Order n's poles from F (see modal_lscf), with their shapes. */
+static int poles_of(const struct modal_data *d, const struct factored *F, int n, struct opole *poles,
+		    size_t max)
+{
+	double alpha[MODAL_MAX_ORDER + 1], *C, wr[MODAL_MAX_ORDER], wi[MODAL_MAX_ORDER], *beta;
 	double f_lo, f_hi;
-	size_t count = 0;
+	size_t count = 0, k = (size_t)n + 1;
 	int rc;
 
-	if ((rc = denominator(F, n, alpha)) < 0)
-		return rc;
-	/* the roots: the eigenvalues of the monic polynomial's companion matrix */
-	if ((C = calloc((size_t)n * (size_t)n, sizeof(double))) == NULL)
+	if ((beta = malloc(sizeof(double) * F->nch * k)) == NULL)
 		return -ENOMEM;
+	if ((rc = denominator(F, n, alpha, beta)) < 0)
+		goto out;
+	/* the roots: the eigenvalues of the monic polynomial's companion matrix */
+	rc = -ENOMEM;
+	if ((C = calloc((size_t)n * (size_t)n, sizeof(double))) == NULL)
+		goto out;
 	for (int i = 1; i < n; i++)
 		C[(size_t)i * (size_t)n + (size_t)(i - 1)] = 1.0;
 	for (int i = 0; i < n; i++)
 		C[(size_t)i * (size_t)n + (size_t)(n - 1)] = -alpha[i];
 	rc = LAPACKE_dgeev(LAPACK_ROW_MAJOR, 'N', 'N', n, C, n, wr, wi, NULL, 1, NULL, 1);
 	free(C);
-	if (rc != 0)
-		return -EDOM;
+	if (rc != 0) {
+		rc = -EDOM;
+		goto out;
+	}
 	f_lo = d->f_hz[0];
 	f_hi = d->f_hz[d->nf - 1];
 	for (int i = 0; i < n && count < max; i++) {
 		double complex w = wr[i] + I * wi[i], lambda = -clog(w) / d->dt;
-		struct modal_pole p = { .lambda = lambda, .stable = 1 };
+		struct opole *op = &poles[count];
 
 		if (!(cimag(lambda) > 0) || !(creal(lambda) < 0))
 			continue;	/* the conjugate half, or a growing pole */
-		p.freq_hz = cabs(lambda) / (2 * M_PI);
-		p.zeta = -creal(lambda) / cabs(lambda);
-		if (p.freq_hz < f_lo || p.freq_hz > f_hi)
+		op->p = (struct modal_pole){ .lambda = lambda, .stable = 1, .order = n,
+					     .status = MODAL_NEW, .freq_hz = cabs(lambda) / (2 * M_PI),
+					     .zeta = -creal(lambda) / cabs(lambda) };
+		if (op->p.freq_hz < f_lo || op->p.freq_hz > f_hi)
 			continue;
-		poles[count++] = p;
+		for (size_t o = 0; o < F->nch; o++) {	/* the residue, but for a factor all share */
+			double complex num = 0, wj = 1;
+
+			for (size_t j = 0; j < k; j++, wj *= w)
+				num += beta[o * k + j] * wj;
+			op->phi[o] = num * F->rms[o];
+		}
+		count++;
 	}
 	qsort(poles, count, sizeof(*poles), by_frequency);
-	return (int)count;
+	rc = (int)count;
+out:
+	free(beta);
+	return rc;
 }
 
 /* The arguments every fit checks: 0 or -EINVAL. */
@@ -197,35 +249,93 @@ int modal_lscf(const struct modal_data *d, int n, struct modal_pole *poles, size
 	struct factored F;
 	int rc;
 
-	if ((rc = check(d, n)) < 0 || (rc = factor(d, n, &F)) < 0)
+	struct opole *op;
+
+	if ((rc = check(d, n)) < 0)
 		return rc;
-	rc = poles_of(d, &F, n, poles, max);
+	if ((op = malloc(sizeof(*op) * (size_t)n)) == NULL)
+		return -ENOMEM;
+	if ((rc = factor(d, n, &F)) == 0)
+		rc = poles_of(d, &F, n, op, (size_t)n);
+	for (int i = 0; i < rc && (size_t)i < max; i++)
+		poles[i] = op[i].p;
+	if (rc > (int)max)
+		rc = (int)max;
+	free(op);
 	unfactor(&F);
 	return rc;
 }
 
-/* Is p within the stabilisation's tolerances of q? */
-static int close_to(const struct modal_pole *p, const struct modal_pole *q)
+/* The modal assurance criterion of two shapes over nch channels, [0, 1]. */
+static double mac(const double complex *a, const double complex *b, size_t nch)
 {
-	return fabs(p->freq_hz - q->freq_hz) <= MODAL_DF * q->freq_hz &&
-	       fabs(p->zeta - q->zeta) <= MODAL_DZETA * q->zeta;
+	double complex ab = 0;
+	double aa = 0, bb = 0;
+
+	for (size_t o = 0; o < nch; o++) {
+		ab += a[o] * conj(b[o]);
+		aa += creal(a[o] * conj(a[o]));
+		bb += creal(b[o] * conj(b[o]));
+	}
+	return aa > 0 && bb > 0 ? creal(ab * conj(ab)) / (aa * bb) : 0;
 }
 
-int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max)
+/*
+ * Pole p of one order against the order below's [nq]: its status, and its
+ * run (one more than its match's when it is stable in all three).
+ */
+static void stabilise(struct opole *p, const struct opole *q, int nq, size_t nch)
 {
-	struct modal_pole *ord[MODAL_MAX_ORDER / 2 + 1] = { NULL };
+	const struct opole *best = NULL;
+
+	for (int j = 0; j < nq; j++)	/* the nearest in frequency, within MODAL_DF */
+		if (fabs(p->p.freq_hz - q[j].p.freq_hz) <= MODAL_DF * q[j].p.freq_hz &&
+		    (!best || fabs(p->p.freq_hz - q[j].p.freq_hz) < fabs(p->p.freq_hz - best->p.freq_hz)))
+			best = &q[j];
+	if (best == NULL)
+		return;
+	p->p.status = MODAL_FREQ;
+	if (fabs(p->p.zeta - best->p.zeta) > MODAL_DZETA * best->p.zeta)
+		return;
+	p->p.status = MODAL_DAMP;
+	if (mac(p->phi, best->phi, nch) < MODAL_MAC)
+		return;
+	p->p.status = MODAL_ALL;
+	p->p.stable = best->p.stable + 1;
+}
+
+/*
+ * Is p a mode of modes [nm] already, found at another order? Within
+ * MODAL_SAME in frequency, or a tenth of its half-power bandwidth (2 zeta
+ * f): a heavily damped pole wanders more across orders, and two modes
+ * that close could not be told apart.
+ */
+static bool taken(const struct modal_pole *modes, size_t nm, const struct modal_pole *p)
+{
+	double tol = fmax(MODAL_SAME, 0.2 * p->zeta) * p->freq_hz;
+
+	for (size_t m = 0; m < nm; m++)
+		if (fabs(modes[m].freq_hz - p->freq_hz) <= tol)
+			return true;
+	return false;
+}
+
+int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *modes, size_t max,
+		struct modal_chart *chart)
+{
+	struct opole *ord[MODAL_MAX_ORDER / 2 + 1] = { NULL };
 	int cnt[MODAL_MAX_ORDER / 2 + 1] = { 0 }, levels = 0, rc = 0;
 	struct factored F = { 0 };
 	size_t nm = 0;
 
 	if (max_order > MODAL_MAX_ORDER)
 		max_order = MODAL_MAX_ORDER;
+	if (chart)
+		chart->n = 0;
 	if ((rc = check(d, max_order)) < 0 || (rc = factor(d, max_order, &F)) < 0)
 		return rc;
 	for (int n = 2; n <= max_order; n += 2, levels++) {
-		struct modal_pole *prev = levels ? ord[levels - 1] : NULL;
-
-		if ((ord[levels] = calloc((size_t)n, sizeof(struct modal_pole))) == NULL) {
+		if ((ord[levels] = malloc(sizeof(struct opole) * (size_t)n)) == NULL) {
 			rc = -ENOMEM;
 			goto out;
 		}
@@ -233,27 +343,28 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 			rc = cnt[levels];
 			goto out;
 		}
-		/* each pole's run: one more than its match's at the order below */
-		for (int i = 0; i < cnt[levels]; i++)
-			for (int j = 0; prev && j < cnt[levels - 1]; j++)
-				if (close_to(&ord[levels][i], &prev[j]) &&
-				    prev[j].stable + 1 > ord[levels][i].stable)
-					ord[levels][i].stable = prev[j].stable + 1;
+		for (int i = 0; levels > 0 && i < cnt[levels]; i++)
+			stabilise(&ord[levels][i], ord[levels - 1], cnt[levels - 1], F.nch);
+		for (int i = 0; chart && i < cnt[levels] && chart->n < chart->cap; i++)
+			chart->p[chart->n++] = ord[levels][i].p;
 	}
-	/* from the highest order down: each mode once, where it is stable last */
-	for (int l = levels - 1; l >= 0; l--)
-		for (int i = 0; i < cnt[l] && nm < max; i++) {
-			const struct modal_pole *p = &ord[l][i];
-			int seen = 0;
+	/* each mode once: where its run is longest, the same pole at other orders left out */
+	for (;;) {
+		const struct modal_pole *best = NULL;
 
-			if (p->stable < MODAL_STABLE || p->zeta > MODAL_MAX_ZETA)
-				continue;
-			for (size_t m = 0; m < nm && !seen; m++)	/* the same pole, at another order */
-				seen = fabs(modes[m].freq_hz - p->freq_hz) <= MODAL_SAME * p->freq_hz;
-			if (!seen)
-				modes[nm++] = *p;
-		}
-	qsort(modes, nm, sizeof(*modes), by_frequency);
+		for (int l = 0; l < levels; l++)
+			for (int i = 0; i < cnt[l]; i++) {
+				const struct modal_pole *p = &ord[l][i].p;
+
+				if (p->stable >= MODAL_STABLE && p->zeta <= MODAL_MAX_ZETA &&
+				    !taken(modes, nm, p) && (!best || p->stable > best->stable))
+					best = p;
+			}
+		if (best == NULL || nm == max)
+			break;
+		modes[nm++] = *best;
+	}
+	qsort(modes, nm, sizeof(*modes), by_frequency_pole);
 	rc = (int)nm;
 out:
 	for (int l = 0; l < levels + 1 && l <= MODAL_MAX_ORDER / 2; l++)

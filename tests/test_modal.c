@@ -107,7 +107,7 @@ static void test_stabilised_modes_with_noise(void **state)
 
 	(void)state;
 	d.nf = build(h, f, 1e-3);
-	n = modal_modes(&d, 40, m, 32);
+	n = modal_modes(&d, 40, m, 32, NULL);
 	for (int i = 0; i < n; i++)
 		printf("    mode %d: %.3f Hz, zeta %.5f, stable over %d orders\n", i + 1, m[i].freq_hz, m[i].zeta,
 		       m[i].stable);
@@ -164,7 +164,7 @@ static void test_shapes(void **state)
 			assert_true(cabs(shapes[r * 2 + o] - res[o][r]) < 1e-9 * cabs(res[o][r]));
 	assert_true(fit[0] > 1 - 1e-12 && fit[1] > 1 - 1e-12);
 
-	n = modal_modes(&d, 40, m, 32);
+	n = modal_modes(&d, 40, m, 32, NULL);
 	assert_int_equal(n, NM);
 	assert_int_equal(modal_shapes(&d, m, (size_t)n, shapes, fit), 0);
 	for (int r = 0; r < NM; r++) {
@@ -217,7 +217,7 @@ static void test_measured_h1(void **state)
 	}
 	fclose(in);
 	assert_int_equal(d.nf, 4901);
-	n = modal_modes(&d, 60, m, 64);
+	n = modal_modes(&d, 60, m, 64, NULL);
 	for (int i = 0; i < n; i++)
 		printf("    mode %d: %.2f Hz, zeta %.5f, stable over %d orders\n", i + 1, m[i].freq_hz, m[i].zeta,
 		       m[i].stable);
