@@ -85,8 +85,8 @@ $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
-$(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc: $(B)/tools/synth.o
-$(B)/tools/%.o $(B)/tests/test_qc.o: ALL_CPPFLAGS += -Itools
+$(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
+$(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o: ALL_CPPFLAGS += -Itools
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
 	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \

@@ -106,4 +106,17 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 int modal_shapes(const struct modal_data *d, const struct modal_pole *modes, size_t nm,
 		 double complex *shapes, double *fit);
 
+/*
+ * Refine the poles of modes [nm] by nonlinear least squares: min over the
+ * poles of sum_o sum_f |H_o - model_o|^2, the model modal_shapes' with its
+ * residues and residual terms solved for at every step (variable
+ * projection, Kaufman's Jacobian, Levenberg-Marquardt). LSCF's linearised
+ * problem weighs the data by the denominator, and noise biases it (a weak,
+ * heavily damped mode most); the output error does not. Start from
+ * modal_modes' poles. modes' lambda, freq_hz and zeta are updated. Returns
+ * 0, -EINVAL, -EDOM or -ENOMEM (modes left as they were but for -EDOM's
+ * partial steps, each of which lowered the misfit).
+ */
+int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm);
+
 #endif

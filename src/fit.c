@@ -1,0 +1,204 @@
+/*
+ * fit.c - a run's modes from its H1 or its records (see fit.h).
+ */
+#include "fit.h"
+#include "spec.h"
+
+#include <errno.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <fftw3.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+struct fit {
+	struct fit_params p;
+	size_t nresp;			/* response channels */
+	int resp[MODAL_MAX_CH];		/* their positions */
+	size_t nb;			/* lines of one spectrum: H1's, or the decay's DFT's */
+	size_t skip, len;		/* a record's free decay: from pre + skip, len frames */
+	double complex *h[MODAL_MAX_CH];	/* [nb] each: H1, or the records' sum */
+	double *f_hz;			/* [nb] */
+	double complex *band[MODAL_MAX_CH];	/* [nb] each: the band's lines handed to modal */
+	size_t nrec;			/* records added */
+	double *in;			/* [len] */
+	fftw_complex *out;		/* [nb] */
+	fftw_plan plan;
+};
+
+int fit_create(struct fit **out, const struct fit_params *p)
+{
+	struct fit *f;
+
+	if (p->nch == 0 || !(p->rate > 0) || p->pre >= p->block)
+		return -EINVAL;
+	if ((f = calloc(1, sizeof(*f))) == NULL)
+		return -ENOMEM;
+	f->p = *p;
+	for (size_t c = 0; c < p->nch; c++)
+		if ((int)c != p->force_ch) {
+			if (f->nresp == MODAL_MAX_CH) {
+				fit_destroy(f);
+				return -EINVAL;
+			}
+			f->resp[f->nresp++] = (int)c;
+		}
+	f->skip = (size_t)llround((getenv("FIT_SKIP") ? atof(getenv("FIT_SKIP")) : FIT_SKIP_S) * p->rate);
+	if (f->nresp == 0 || (p->force_ch < 0 && p->pre + f->skip + 64 > p->block)) {
+		fit_destroy(f);
+		return -EINVAL;
+	}
+	f->len = p->force_ch >= 0 ? p->block : p->block - p->pre - f->skip;
+	f->nb = f->len / 2 + 1;
+	if ((f->f_hz = malloc(sizeof(double) * f->nb)) == NULL)
+		goto nomem;
+	for (size_t o = 0; o < f->nresp; o++)
+		if ((f->h[o] = calloc(f->nb, sizeof(double complex))) == NULL ||
+		    (f->band[o] = malloc(sizeof(double complex) * f->nb)) == NULL)
+			goto nomem;
+	if (p->force_ch < 0) {
+		f->in = fftw_alloc_real(f->len);
+		f->out = fftw_alloc_complex(f->nb);
+		if (!f->in || !f->out)
+			goto nomem;
+		f->plan = fftw_plan_dft_r2c_1d((int)f->len, f->in, f->out, FFTW_ESTIMATE);
+		if (f->plan == NULL)
+			goto nomem;
+	}
+	*out = f;
+	return 0;
+nomem:
+	fit_destroy(f);
+	return -ENOMEM;
+}
+
+void fit_destroy(struct fit *f)
+{
+	if (f == NULL)
+		return;
+	if (f->plan)
+		fftw_destroy_plan(f->plan);
+	fftw_free(f->in);
+	fftw_free(f->out);
+	for (size_t o = 0; o < MODAL_MAX_CH; o++) {
+		free(f->h[o]);
+		free(f->band[o]);
+	}
+	free(f->f_hz);
+	free(f);
+}
+
+void fit_add_record(struct fit *f, const float *rec)
+{
+	if (f->p.force_ch >= 0)
+		return;
+	for (size_t o = 0; o < f->nresp; o++) {
+		const float *x = rec + (size_t)f->resp[o] * f->p.block + f->p.pre + f->skip;
+
+		for (size_t k = 0; k < f->len; k++)
+			f->in[k] = x[k];
+		fftw_execute(f->plan);
+		for (size_t k = 0; k < f->nb; k++)
+			f->h[o][k] += f->out[k];	/* complex.h first: fftw_complex is double complex */
+	}
+	f->nrec++;
+}
+
+/* The modal phase collinearity of shape [n]: 1 for a real (normal) mode. */
+static double mpc(const double complex *shape, size_t n)
+{
+	double sxx = 0, syy = 0, sxy = 0;
+
+	for (size_t o = 0; o < n; o++) {
+		sxx += creal(shape[o]) * creal(shape[o]);
+		syy += cimag(shape[o]) * cimag(shape[o]);
+		sxy += creal(shape[o]) * cimag(shape[o]);
+	}
+	return sxx + syy > 0 ? ((sxx - syy) * (sxx - syy) + 4 * sxy * sxy) / ((sxx + syy) * (sxx + syy)) : NAN;
+}
+
+/* A pole with the window's decay [1/s] taken out. */
+static void unwindow(struct modal_pole *p, double decay)
+{
+	p->lambda += decay;
+	p->freq_hz = cabs(p->lambda) / (2 * M_PI);
+	p->zeta = -creal(p->lambda) / cabs(p->lambda);
+}
+
+/* The modes' shapes, normalised, with their MPC, and each channel's fit figure. */
+static int shapes(const struct modal_data *d, const struct modal_pole *poles, struct fit_result *res)
+{
+	size_t nm = res->nmodes, nch = d->nch;
+	double complex *A = malloc(sizeof(double complex) * nm * nch);
+	int rc;
+
+	if (A == NULL)
+		return -ENOMEM;
+	if ((rc = modal_shapes(d, poles, nm, A, res->fit)) == 0)
+		for (size_t r = 0; r < nm; r++) {
+			struct fit_mode *m = &res->modes[r];
+			double complex top = 0;
+
+			for (size_t o = 0; o < nch; o++)
+				if (cabs(A[r * nch + o]) > cabs(top))
+					top = A[r * nch + o];
+			for (size_t o = 0; o < nch; o++)
+				m->shape[o] = top != 0 ? A[r * nch + o] / top : 0;
+			m->mpc = mpc(m->shape, nch);
+		}
+	free(A);
+	return rc;
+}
+
+int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
+{
+	bool frf = f->p.force_ch >= 0;
+	double df = frf ? (sp ? spec_get_df(sp) : 0) : f->p.rate / (double)f->len, decay = 0;
+	struct modal_pole poles[FIT_MAX_MODES];
+	struct modal_chart chart = { .p = res->chart, .cap = FIT_CHART_MAX };
+	struct modal_data d = { .h = (const double complex *const *)f->band, .nch = f->nresp,
+				.f_hz = f->f_hz };
+	int n, rc;
+
+	memset(res, 0, offsetof(struct fit_result, chart));
+	res->nch = f->nresp;
+	memcpy(res->ch, f->resp, sizeof(res->ch));
+	if (frf ? sp == NULL || spec_get_count(sp) == 0 : f->nrec == 0)
+		return 0;
+	if (frf) {
+		decay = spec_get_decay_rate(sp);
+		for (size_t o = 0; o < f->nresp; o++)
+			spec_get_h1(sp, (size_t)f->resp[o], f->h[o]);
+	}
+	for (size_t k = 0; k < f->nb; k++) {
+		double fk = (double)k * df;
+
+		if (fk < f->p.fmin || fk > f->p.fmax)
+			continue;
+		for (size_t o = 0; o < f->nresp; o++)
+			f->band[o][d.nf] = f->h[o][k];
+		f->f_hz[d.nf++] = fk;
+	}
+	if (d.nf < 2 * FIT_MAX_ORDER)
+		return 0;	/* a band too narrow to fit */
+	d.dt = 1.0 / (2 * f->f_hz[d.nf - 1]);	/* the band over the whole circle, as pyEMA does */
+	if ((n = modal_modes(&d, FIT_MAX_ORDER, poles, FIT_MAX_MODES, &chart)) < 0)
+		return n;
+	if (n > 0 && (rc = modal_refine(&d, poles, (size_t)n)) < 0)
+		return rc;
+	res->source = frf ? FIT_H1 : FIT_SPECTRA;
+	res->nmodes = (size_t)n;
+	res->nchart = chart.n;
+	if (n > 0 && (rc = shapes(&d, poles, res)) < 0)
+		return rc;
+	for (size_t r = 0; r < res->nmodes; r++) {
+		unwindow(&poles[r], decay);
+		res->modes[r].freq_hz = poles[r].freq_hz;
+		res->modes[r].zeta = poles[r].zeta;
+		res->modes[r].stable = poles[r].stable;
+	}
+	for (size_t i = 0; i < res->nchart; i++)
+		unwindow(&res->chart[i], decay);
+	return (int)res->nmodes;
+}
