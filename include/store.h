@@ -87,6 +87,30 @@ struct store_peak {
 	double prominence_db;
 };
 
+#define STORE_MODE_CHANNELS 16	/* a mode's shape: channels at most */
+
+/* A mode fitted to a run (fit.h): its shape on each channel fitted, in the run's order. */
+struct store_fit_mode {
+	int n;				/* 1-based, by frequency */
+	double frequency_hz;		/* undamped natural frequency */
+	double damping_ratio;
+	int stable_orders;		/* model orders running it was stable over */
+	double mpc;			/* modal phase collinearity, NaN = null */
+	char source[8];			/* "h1" (a hammer's FRFs) or "spectra" (the records) */
+	size_t nshape;
+	struct {
+		char channel[32];
+		double magnitude, phase_deg;	/* normalised: the largest 1 at 0 deg */
+	} shape[STORE_MODE_CHANNELS];
+};
+
+/* A pole of the stabilisation chart; status: new, frequency, damping or stable. */
+struct store_pole {
+	int order;
+	double frequency_hz, damping_ratio;
+	char status[12];
+};
+
 /* A natural frequency the wheel model predicts for the run's wheel. */
 struct store_prediction {
 	bool axial;			/* axial, else radial */
@@ -150,6 +174,12 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 		       const double *phase_deg, const double *coherence);
 int store_add_peak(struct store *st, int64_t run, const struct store_peak *p);
 int store_add_prediction(struct store *st, int64_t run, const struct store_prediction *p);
+/* A fitted mode with its shapes (channels named as the run's). */
+int store_add_mode(struct store *st, int64_t run, const struct store_fit_mode *m);
+/* How well the modes fit channel's data: 1 - |data - model|^2 / |data|^2. */
+int store_add_mode_fit(struct store *st, int64_t run, const char *channel, double fit);
+/* One pole of the stabilisation chart. */
+int store_add_pole(struct store *st, int64_t run, const struct store_pole *p);
 /*
  * The raw record of one channel of a hit: n float32 samples in physical
  * units (borrowed during the call), the record's first frame.
@@ -179,6 +209,9 @@ typedef int (*store_hit_cb)(void *ctx, const struct store_hit *h);
 typedef int (*store_peak_cb)(void *ctx, const struct store_peak *p);
 typedef int (*store_line_cb)(void *ctx, double f, double mag, double phase_deg, double coherence);
 typedef int (*store_prediction_cb)(void *ctx, const struct store_prediction *p);
+typedef int (*store_mode_cb)(void *ctx, const struct store_fit_mode *m);
+typedef int (*store_mode_fit_cb)(void *ctx, const char *channel, double fit);
+typedef int (*store_pole_cb)(void *ctx, const struct store_pole *p);
 typedef int (*store_spectrum_cb)(void *ctx, const char *channel, const char *quantity,
 				 const char *unit, double df_hz);
 
@@ -210,6 +243,12 @@ int store_foreach_line(struct store *st, int64_t run, const char *channel, const
 		       double flo, double fhi, store_line_cb cb, void *ctx);
 /* Predictions of a run: radial first, by frequency. */
 int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx);
+/* The modes of a run, by frequency, each with its shapes. */
+int store_foreach_mode(struct store *st, int64_t run, store_mode_cb cb, void *ctx);
+/* The modes' fit figure per channel, in the run's channel order. */
+int store_foreach_mode_fit(struct store *st, int64_t run, store_mode_fit_cb cb, void *ctx);
+/* The stabilisation chart of a run, by order then frequency. */
+int store_foreach_pole(struct store *st, int64_t run, store_pole_cb cb, void *ctx);
 /* The spectra of a run (channel, quantity, unit, bin spacing), by channel. */
 int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx);
 /* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */

@@ -3,13 +3,15 @@
  *
  * Order of work in run_save_write:
  *   1. compute: every spectrum of every channel, the noise floors, the
- *      peaks, the predictions, the configuration snapshot;
+ *      peaks, the modes (fit.h: from H1, or from the accepted records read
+ *      back), the predictions, the configuration snapshot;
  *   2. write, in one transaction: run, channels, hits and their records,
- *      gaps, spectra and peaks channel by channel, predictions.
+ *      gaps, spectra and peaks channel by channel, predictions, modes.
  */
 #include "run_save.h"
 #include "run_acq.h"
 #include "cfg.h"
+#include "fit.h"
 #include "log.h"
 #include "peaks.h"
 #include "quantity.h"
@@ -60,6 +62,8 @@ struct run_save {
 	struct wheel_mode pred[SAVE_MAX_PREDICTIONS];
 	int npred;
 	char *cfgtext;			/* [SAVE_CFG_TEXT] */
+	struct fit *fit;		/* NULL: no modes for such runs (a record with no free decay) */
+	struct fit_result *modes;
 };
 
 static double *alloc_bins(size_t nb)
@@ -103,6 +107,19 @@ int run_save_create(struct run_save **out, const struct cfg *c)
 		    (!force && (ch->items = malloc(sizeof(*ch->items) * SAVE_MAX_PEAKS)) == NULL))
 			goto nomem;
 	}
+	{
+		struct fit_params fp = {
+			.nch = s->nch, .force_ch = c->force_ch, .block = s->block,
+			.pre = (size_t)llround(c->trig.pretrigger * c->acq.sample_rate),
+			.rate = c->acq.sample_rate, .fmin = c->an.fmin, .fmax = c->an.fmax,
+		};
+		int rc = fit_create(&s->fit, &fp);
+
+		if (rc == -ENOMEM || (s->modes = malloc(sizeof(*s->modes))) == NULL)
+			goto nomem;
+		if (rc < 0)
+			log_debug("no modal fit for these runs: a record holds no free decay");
+	}
 	if (c->store.keep_records && (s->records = tmpfile()) == NULL) {
 		int err = errno;
 
@@ -135,6 +152,8 @@ void run_save_destroy(struct run_save *s)
 	free(s->floor_);
 	free(s->frf);
 	free(s->cfgtext);
+	fit_destroy(s->fit);
+	free(s->modes);
 	free(s);
 }
 
@@ -149,6 +168,19 @@ long run_save_keep(struct run_save *s, const float *rec)
 		return -EIO;
 	}
 	return s->nrec++;
+}
+
+/* Kept record idx back into recbuf. 0 or -EIO (logged). */
+static int read_record(struct run_save *s, long idx)
+{
+	size_t n = s->nch * s->block;
+
+	if (fseek(s->records, idx * (long)(n * sizeof(float)), SEEK_SET) != 0 ||
+	    fread(s->recbuf, sizeof(float), n, s->records) != n) {
+		log_err("cannot read a hit record back: %s", strerror(errno));
+		return -EIO;
+	}
+	return 0;
 }
 
 /* ---- 1. compute --------------------------------------------------------- */
@@ -201,8 +233,38 @@ static int compute_channel(struct run_save *s, const struct spec *sp, size_t i)
 	return ch->npeaks < 0 ? ch->npeaks : 0;
 }
 
-static int compute(struct run_save *s, const struct spec *sp)
+/*
+ * The modes, from the H1 or from the accepted records (fit.h). A fit that
+ * fails leaves the run without modes, said in the log: the run is kept.
+ */
+static int compute_modes(struct run_save *s, const struct verdict *v)
 {
+	const struct spec *sp = verdict_get_spec(v);
+	int rc;
+
+	s->modes->nmodes = s->modes->nchart = 0;
+	if (s->fit == NULL)
+		return 0;
+	for (size_t i = 0; s->cfg->force_ch < 0 && s->records && i < verdict_get_count(v); i++) {
+		const struct verdict_hit *h = verdict_get_hit(v, i);
+
+		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
+			continue;
+		if ((rc = read_record(s, h->record)) < 0)
+			return rc;
+		fit_add_record(s->fit, s->recbuf);
+	}
+	if ((rc = fit_run(s->fit, sp, s->modes)) < 0) {
+		log_warn("the modal fit found no solution (%s): the run is stored without modes",
+			 strerror(-rc));
+		s->modes->nmodes = s->modes->nchart = 0;
+	}
+	return 0;
+}
+
+static int compute(struct run_save *s, const struct verdict *v)
+{
+	const struct spec *sp = verdict_get_spec(v);
 	int rc;
 
 	for (size_t i = 0; i < s->nch; i++) {
@@ -215,6 +277,8 @@ static int compute(struct run_save *s, const struct spec *sp)
 		if ((rc = compute_channel(s, sp, i)) < 0)
 			return rc;
 	}
+	if ((rc = compute_modes(s, v)) < 0)
+		return rc;
 	s->npred = wheel_predict(&s->cfg->wheel, s->pred, SAVE_MAX_PREDICTIONS);
 	if (cfg_format(s->cfg, s->cfgtext, SAVE_CFG_TEXT) < 0)
 		return -ENOSPC;
@@ -256,7 +320,6 @@ static void fill_run(const struct run_save *s, const struct spec *sp, const stru
 
 static int write_hits(struct run_save *s, struct store *st, int64_t id, const struct verdict *v)
 {
-	size_t n = s->nch * s->block;
 	int rc;
 
 	for (size_t i = 0; i < verdict_get_count(v); i++) {
@@ -274,11 +337,8 @@ static int write_hits(struct run_save *s, struct store *st, int64_t id, const st
 			return rc;
 		if (h->record < 0)
 			continue;
-		if (fseek(s->records, h->record * (long)(n * sizeof(float)), SEEK_SET) != 0 ||
-		    fread(s->recbuf, sizeof(float), n, s->records) != n) {
-			log_err("cannot read a hit record back: %s", strerror(errno));
-			return -EIO;
-		}
+		if ((rc = read_record(s, h->record)) < 0)
+			return rc;
 		for (size_t ch = 0; ch < s->nch; ch++)
 			if ((rc = store_add_record(st, id, sh.index, (int)ch, h->start,
 						   s->recbuf + ch * s->block, s->block)) < 0)
@@ -312,6 +372,44 @@ static int write_channel_results(struct run_save *s, struct store *st, int64_t i
 		};
 
 		if ((rc = store_add_peak(st, id, &p)) < 0)
+			return rc;
+	}
+	return 0;
+}
+
+/* The modes with their shapes, each channel's fit, and the chart. */
+static int write_modes(const struct run_save *s, struct store *st, int64_t id)
+{
+	static const char *const status[] = { "new", "frequency", "damping", "stable" };
+	const struct fit_result *r = s->modes;
+	int rc;
+
+	for (size_t i = 0; i < r->nmodes; i++) {
+		const struct fit_mode *fm = &r->modes[i];
+		struct store_fit_mode m = {
+			.n = (int)i + 1, .frequency_hz = fm->freq_hz, .damping_ratio = fm->zeta,
+			.stable_orders = fm->stable, .mpc = fm->mpc, .nshape = r->nch,
+		};
+
+		copy(m.source, sizeof(m.source), r->source == FIT_H1 ? "h1" : "spectra");
+		for (size_t o = 0; o < r->nch; o++) {
+			copy(m.shape[o].channel, sizeof(m.shape[o].channel), s->cfg->ch[r->ch[o]].name);
+			m.shape[o].magnitude = cabs(fm->shape[o]);
+			m.shape[o].phase_deg = carg(fm->shape[o]) * 180.0 / M_PI;
+		}
+		if ((rc = store_add_mode(st, id, &m)) < 0)
+			return rc;
+	}
+	for (size_t o = 0; r->nmodes > 0 && o < r->nch; o++)
+		if ((rc = store_add_mode_fit(st, id, s->cfg->ch[r->ch[o]].name, r->fit[o])) < 0)
+			return rc;
+	for (size_t i = 0; i < r->nchart; i++) {
+		const struct modal_pole *p = &r->chart[i];
+		struct store_pole sp = { .order = p->order, .frequency_hz = p->freq_hz,
+					 .damping_ratio = p->zeta };
+
+		copy(sp.status, sizeof(sp.status), status[p->status]);
+		if ((rc = store_add_pole(st, id, &sp)) < 0)
 			return rc;
 	}
 	return 0;
@@ -353,7 +451,7 @@ static int write_rows(struct run_save *s, struct store *st, int64_t id, const st
 		if ((rc = store_add_prediction(st, id, &p)) < 0)
 			return rc;
 	}
-	return 0;
+	return write_modes(s, st, id);
 }
 
 int run_save_write(struct run_save *s, struct store *st, const struct verdict *v,
@@ -363,7 +461,7 @@ int run_save_write(struct run_save *s, struct store *st, const struct verdict *v
 	struct store_run sr;
 	int rc;
 
-	if ((rc = compute(s, sp)) < 0)
+	if ((rc = compute(s, v)) < 0)
 		return rc;
 	fill_run(s, sp, m, &sr);
 	if ((rc = store_begin_run(st, &sr)) < 0)

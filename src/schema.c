@@ -145,10 +145,47 @@ static const char schema_v7[] =
 	"ALTER TABLE hits ADD COLUMN second_hit_ms REAL;"
 	"ALTER TABLE hits ADD COLUMN double_hit_score REAL;";
 
+/*
+ * Version 8: the modes fitted to a run (fit.h): each mode's frequency,
+ * damping and quality, its shape on every channel fitted (normalised: the
+ * largest component 1 at phase 0), how well the model fits each channel,
+ * and the stabilisation chart, every model order's poles with their status.
+ */
+static const char schema_v8[] =
+	"CREATE TABLE modes ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" n INTEGER NOT NULL,"
+	" frequency_hz REAL NOT NULL,"
+	" damping_ratio REAL NOT NULL,"
+	" stable_orders INTEGER NOT NULL,"
+	" mpc REAL,"
+	" source TEXT NOT NULL CHECK (source IN ('h1', 'spectra')),"
+	" PRIMARY KEY (run_id, n)) STRICT;"
+	"CREATE TABLE mode_shapes ("
+	" run_id INTEGER NOT NULL,"
+	" n INTEGER NOT NULL,"
+	" channel TEXT NOT NULL,"
+	" magnitude REAL NOT NULL,"
+	" phase_deg REAL NOT NULL,"
+	" PRIMARY KEY (run_id, n, channel),"
+	" FOREIGN KEY (run_id, n) REFERENCES modes(run_id, n) ON DELETE CASCADE) STRICT;"
+	"CREATE TABLE mode_fits ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" channel TEXT NOT NULL,"
+	" fit REAL NOT NULL,"
+	" PRIMARY KEY (run_id, channel)) STRICT;"
+	"CREATE TABLE stability ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" model_order INTEGER NOT NULL,"
+	" frequency_hz REAL NOT NULL,"
+	" damping_ratio REAL NOT NULL,"
+	" status TEXT NOT NULL CHECK (status IN ('new', 'frequency', 'damping', 'stable'))) STRICT;"
+	"CREATE INDEX stability_run ON stability(run_id, model_order, frequency_hz);";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
 							       schema_v4, schema_v5, schema_v6,
-							       schema_v7 };
+							       schema_v7, schema_v8 };
 
 const char *schema_migration(int from)
 {

@@ -38,6 +38,19 @@ static const char *const sql[Q_COUNT] = {
 	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
 	[Q_GAP_INS] = "INSERT INTO gaps VALUES (?,?,?,?)",
 	[Q_GAP_CNT] = "SELECT count(*) FROM gaps WHERE run_id = ?",
+	[Q_MODE_INS] = "INSERT INTO modes VALUES (?,?,?,?,?,?,?)",
+	[Q_SHAPE_INS] = "INSERT INTO mode_shapes VALUES (?,?,?,?,?)",
+	[Q_MFIT_INS] = "INSERT INTO mode_fits VALUES (?,?,?)",
+	[Q_STAB_INS] = "INSERT INTO stability VALUES (?,?,?,?,?)",
+	[Q_MODE_SEL] = "SELECT n, frequency_hz, damping_ratio, stable_orders, mpc, source FROM modes"
+		       " WHERE run_id = ? ORDER BY n",
+	[Q_SHAPE_SEL] = "SELECT s.channel, s.magnitude, s.phase_deg FROM mode_shapes s JOIN channels c"
+			" ON c.run_id = s.run_id AND c.name = s.channel"
+			" WHERE s.run_id = ? AND s.n = ? ORDER BY c.position",
+	[Q_MFIT_SEL] = "SELECT f.channel, f.fit FROM mode_fits f JOIN channels c"
+		       " ON c.run_id = f.run_id AND c.name = f.channel WHERE f.run_id = ? ORDER BY c.position",
+	[Q_STAB_SEL] = "SELECT model_order, frequency_hz, damping_ratio, status FROM stability"
+		       " WHERE run_id = ? ORDER BY model_order, frequency_hz",
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
@@ -312,8 +325,7 @@ void store_close(struct store *st)
 	free(st);
 }
 
-/* Step a write statement to completion, then reset it. */
-static int step_done(struct store *st, sqlite3_stmt *q, const char *what)
+int store_int_step_done(struct store *st, sqlite3_stmt *q, const char *what)
 {
 	int rc = sqlite3_step(q);
 
@@ -322,7 +334,7 @@ static int step_done(struct store *st, sqlite3_stmt *q, const char *what)
 	return rc == SQLITE_DONE ? 0 : store_int_fail(st, rc, what);
 }
 
-static void bind_real_or_null(sqlite3_stmt *q, int i, double v)
+void store_int_bind_real(sqlite3_stmt *q, int i, double v)
 {
 	if (isnan(v))
 		sqlite3_bind_null(q, i);
@@ -369,7 +381,7 @@ int store_begin_run(struct store *st, struct store_run *r)
 		sqlite3_bind_text(q, 16, r->notes, -1, SQLITE_STATIC);
 	if (r->recording[0])
 		sqlite3_bind_text(q, 17, r->recording, -1, SQLITE_STATIC);
-	if ((rc = step_done(st, q, "cannot store the run")) < 0) {
+	if ((rc = store_int_step_done(st, q, "cannot store the run")) < 0) {
 		store_abort_run(st);
 		return rc;
 	}
@@ -389,8 +401,8 @@ int store_add_channel(struct store *st, int64_t run, const struct store_channel 
 	sqlite3_bind_text(q, 6, c->force ? "N" : "m/s^2", -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 7, c->sensitivity);
 	sqlite3_bind_text(q, 8, c->force ? "mV/N" : "mV/g", -1, SQLITE_STATIC);
-	bind_real_or_null(q, 9, c->noise_floor);
-	return step_done(st, q, "cannot store a channel");
+	store_int_bind_real(q, 9, c->noise_floor);
+	return store_int_step_done(st, q, "cannot store a channel");
 }
 
 int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
@@ -405,12 +417,12 @@ int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
 	sqlite3_bind_text(q, 5, h->accepted ? "accepted" : "rejected", -1, SQLITE_STATIC);
 	if (h->reason)
 		sqlite3_bind_text(q, 6, h->reason, -1, SQLITE_STATIC);
-	bind_real_or_null(q, 7, h->double_hit_ratio);
+	store_int_bind_real(q, 7, h->double_hit_ratio);
 	if (h->overrode)
 		sqlite3_bind_text(q, 8, h->overrode, -1, SQLITE_STATIC);
-	bind_real_or_null(q, 9, h->second_hit_ms);
-	bind_real_or_null(q, 10, h->double_hit_score);
-	if ((rc = step_done(st, q, "cannot store a hit")) < 0 || h->peak == NULL)
+	store_int_bind_real(q, 9, h->second_hit_ms);
+	store_int_bind_real(q, 10, h->double_hit_score);
+	if ((rc = store_int_step_done(st, q, "cannot store a hit")) < 0 || h->peak == NULL)
 		return rc;
 	q = st->q[Q_HITCH_INS];
 	for (size_t c = 0; c < h->nch; c++) {
@@ -418,7 +430,7 @@ int store_add_hit(struct store *st, int64_t run, const struct store_hit *h)
 		sqlite3_bind_int(q, 2, h->index);
 		sqlite3_bind_int(q, 3, (int)c);
 		sqlite3_bind_double(q, 4, h->peak[c]);
-		if ((rc = step_done(st, q, "cannot store a hit")) < 0)
+		if ((rc = store_int_step_done(st, q, "cannot store a hit")) < 0)
 			return rc;
 	}
 	return 0;
@@ -437,7 +449,7 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 4, df);
 	sqlite3_bind_text(q, 5, unit, -1, SQLITE_STATIC);
-	if ((rc = step_done(st, q, "cannot store a spectrum")) < 0)
+	if ((rc = store_int_step_done(st, q, "cannot store a spectrum")) < 0)
 		return rc;
 	id = sqlite3_last_insert_rowid(st->db);
 	q = st->q[Q_LINE_INS];
@@ -449,9 +461,9 @@ int store_add_spectrum(struct store *st, int64_t run, const char *channel, const
 		sqlite3_bind_double(q, 3, (double)k * df);
 		sqlite3_bind_double(q, 4, mag[k]);
 		if (phase_deg)
-			bind_real_or_null(q, 5, phase_deg[k]);
+			store_int_bind_real(q, 5, phase_deg[k]);
 		if (coherence)
-			bind_real_or_null(q, 6, coherence[k]);
+			store_int_bind_real(q, 6, coherence[k]);
 		rc = sqlite3_step(q);
 		sqlite3_reset(q);	/* every column is bound again on the next line */
 		if (rc != SQLITE_DONE)
@@ -470,10 +482,10 @@ int store_add_peak(struct store *st, int64_t run, const struct store_peak *p)
 	sqlite3_bind_text(q, 3, p->antiresonance ? "antiresonance" : "peak", -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 4, p->frequency_hz);
 	sqlite3_bind_double(q, 5, p->level_db);
-	bind_real_or_null(q, 6, p->damping_ratio);
-	bind_real_or_null(q, 7, p->coherence);
+	store_int_bind_real(q, 6, p->damping_ratio);
+	store_int_bind_real(q, 7, p->coherence);
 	sqlite3_bind_double(q, 8, p->prominence_db);
-	return step_done(st, q, "cannot store a peak");
+	return store_int_step_done(st, q, "cannot store a peak");
 }
 
 int store_add_prediction(struct store *st, int64_t run, const struct store_prediction *p)
@@ -487,7 +499,7 @@ int store_add_prediction(struct store *st, int64_t run, const struct store_predi
 	if (p->axial)
 		sqlite3_bind_text(q, 5, p->torsion ? "torsion" : "bending", -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 6, p->frequency_hz);
-	return step_done(st, q, "cannot store a prediction");
+	return store_int_step_done(st, q, "cannot store a prediction");
 }
 
 int store_add_record(struct store *st, int64_t run, int hit, int position, int64_t start_frame,
@@ -500,7 +512,7 @@ int store_add_record(struct store *st, int64_t run, int hit, int position, int64
 	sqlite3_bind_int(q, 3, position);
 	sqlite3_bind_int64(q, 4, start_frame);
 	sqlite3_bind_blob64(q, 5, samples, n * sizeof(float), SQLITE_STATIC);
-	return step_done(st, q, "cannot store a hit record");
+	return store_int_step_done(st, q, "cannot store a hit record");
 }
 
 int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, const char *kind)
@@ -511,7 +523,7 @@ int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, 
 	sqlite3_bind_int(q, 2, idx);
 	sqlite3_bind_int64(q, 3, sample_index);
 	sqlite3_bind_text(q, 4, kind, -1, SQLITE_STATIC);
-	return step_done(st, q, "cannot store a gap");
+	return store_int_step_done(st, q, "cannot store a gap");
 }
 
 int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t rejected)
@@ -524,7 +536,7 @@ int store_commit_run(struct store *st, int64_t run, int64_t accepted, int64_t re
 	sqlite3_bind_int64(q, 1, accepted);
 	sqlite3_bind_int64(q, 2, rejected);
 	sqlite3_bind_int64(q, 3, run);
-	if ((rc = step_done(st, q, "cannot store the run")) < 0 || (rc = exec(st, "COMMIT")) < 0) {
+	if ((rc = store_int_step_done(st, q, "cannot store the run")) < 0 || (rc = exec(st, "COMMIT")) < 0) {
 		store_abort_run(st);
 		return rc;
 	}

@@ -3,8 +3,9 @@
  * includes (SQLite's own sqliteInt.h pattern): the store object, its
  * prepared statements, and the one translation of SQLite's codes.
  *
- * store.c opens, migrates and writes; store_read.c reads. Both export
- * only what include/store.h declares.
+ * store.c opens, migrates and writes; store_read.c reads; store_modes.c
+ * writes and reads the fitted modes; store_import.c copies spill files.
+ * They export only what include/store.h declares.
  */
 #ifndef IMPACTD_STORE_INT_H
 #define IMPACTD_STORE_INT_H
@@ -18,6 +19,8 @@
 enum {
 	Q_RUN_INS, Q_RUN_FIN, Q_CHAN_INS, Q_HIT_INS, Q_HITCH_INS, Q_SPEC_INS, Q_LINE_INS, Q_PEAK_INS,
 	Q_PRED_INS, Q_REC_INS, Q_GAP_INS, Q_GAP_CNT,
+	Q_MODE_INS, Q_SHAPE_INS, Q_MFIT_INS, Q_STAB_INS, Q_MODE_SEL, Q_SHAPE_SEL, Q_MFIT_SEL,
+	Q_STAB_SEL,
 	Q_RUN_ALL, Q_RUN_ONE, Q_RUN_CFG, Q_CHAN_SEL, Q_HIT_SEL, Q_PEAK_SEL, Q_PEAK_SEL_CH,
 	Q_LINE_SEL, Q_LINE_HAS, Q_PRED_SEL, Q_SPEC_SEL, Q_REC_SEL, Q_COUNT
 };
@@ -40,5 +43,15 @@ struct store {
  * SQLite's code rc as a negative errno.
  */
 int store_int_fail(struct store *st, int rc, const char *what);
+/* Step a write statement to completion, then reset it: 0 or store_int_fail's. */
+int store_int_step_done(struct store *st, sqlite3_stmt *q, const char *what);
+/* Bind v, or null when v is NaN. */
+void store_int_bind_real(sqlite3_stmt *q, int i, double v);
+/* Column i as text into dst [len] ("" for null). */
+void store_int_text_col(sqlite3_stmt *q, int i, char *dst, size_t len);
+/* Column i as a number, NaN for null. */
+double store_int_real_col(sqlite3_stmt *q, int i);
+/* Finish a read loop: reset, and map the last step code (stop: the callback's, returned). */
+int store_int_read_end(struct store *st, sqlite3_stmt *q, int rc, int stop);
 
 #endif

@@ -13,14 +13,14 @@
 
 /* ---- reading ---------------------------------------------------------- */
 
-static void text_col(sqlite3_stmt *q, int i, char *dst, size_t len)
+void store_int_text_col(sqlite3_stmt *q, int i, char *dst, size_t len)
 {
 	const unsigned char *t = sqlite3_column_text(q, i);
 
 	snprintf(dst, len, "%s", t ? (const char *)t : "");
 }
 
-static double real_col(sqlite3_stmt *q, int i)
+double store_int_real_col(sqlite3_stmt *q, int i)
 {
 	return sqlite3_column_type(q, i) == SQLITE_NULL ? NAN : sqlite3_column_double(q, i);
 }
@@ -30,27 +30,26 @@ static void read_run(sqlite3_stmt *q, struct store_run *r)
 	memset(r, 0, sizeof(*r));
 	r->id = sqlite3_column_int64(q, 0);
 	r->parent_id = sqlite3_column_int64(q, 1);
-	text_col(q, 2, r->wheel, sizeof(r->wheel));
-	text_col(q, 3, r->started_at, sizeof(r->started_at));
-	text_col(q, 4, r->source, sizeof(r->source));
-	text_col(q, 5, r->source_sha256, sizeof(r->source_sha256));
+	store_int_text_col(q, 2, r->wheel, sizeof(r->wheel));
+	store_int_text_col(q, 3, r->started_at, sizeof(r->started_at));
+	store_int_text_col(q, 4, r->source, sizeof(r->source));
+	store_int_text_col(q, 5, r->source_sha256, sizeof(r->source_sha256));
 	r->sample_rate = sqlite3_column_double(q, 6);
 	r->block = sqlite3_column_int64(q, 7);
 	r->frames = sqlite3_column_int64(q, 8);
-	text_col(q, 9, r->window, sizeof(r->window));
+	store_int_text_col(q, 9, r->window, sizeof(r->window));
 	r->exp_decay = sqlite3_column_double(q, 10);
 	r->force_window = sqlite3_column_double(q, 11);
 	r->averages_target = sqlite3_column_int64(q, 12);
 	r->accepted = sqlite3_column_int64(q, 13);
 	r->rejected = sqlite3_column_int64(q, 14);
-	text_col(q, 15, r->program_version, sizeof(r->program_version));
-	text_col(q, 16, r->operator_, sizeof(r->operator_));
-	text_col(q, 17, r->notes, sizeof(r->notes));
-	text_col(q, 18, r->recording, sizeof(r->recording));
+	store_int_text_col(q, 15, r->program_version, sizeof(r->program_version));
+	store_int_text_col(q, 16, r->operator_, sizeof(r->operator_));
+	store_int_text_col(q, 17, r->notes, sizeof(r->notes));
+	store_int_text_col(q, 18, r->recording, sizeof(r->recording));
 }
 
-/* Finish a read loop: reset, and map the last step code. */
-static int read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)
+int store_int_read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)
 {
 	sqlite3_reset(q);
 	sqlite3_clear_bindings(q);
@@ -77,7 +76,7 @@ int store_foreach_run(struct store *st, const struct store_filter *f, store_run_
 		read_run(q, &r);
 		stop = cb(ctx, &r);
 	}
-	return read_end(st, q, rc, stop);
+	return store_int_read_end(st, q, rc, stop);
 }
 
 /* A run that is not there: said once, here. */
@@ -96,9 +95,9 @@ int store_get_run(struct store *st, int64_t id, struct store_run *r)
 	rc = sqlite3_step(q);
 	if (rc == SQLITE_ROW) {
 		read_run(q, r);
-		return read_end(st, q, SQLITE_DONE, 0);
+		return store_int_read_end(st, q, SQLITE_DONE, 0);
 	}
-	rc = read_end(st, q, rc, 0);
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : no_run(id);
 }
 
@@ -110,10 +109,10 @@ int store_get_config(struct store *st, int64_t id, char *buf, size_t len)
 	sqlite3_bind_int64(q, 1, id);
 	rc = sqlite3_step(q);
 	if (rc == SQLITE_ROW) {
-		text_col(q, 0, buf, len);
-		return read_end(st, q, SQLITE_DONE, 0);
+		store_int_text_col(q, 0, buf, len);
+		return store_int_read_end(st, q, SQLITE_DONE, 0);
 	}
-	rc = read_end(st, q, rc, 0);
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : no_run(id);
 }
 
@@ -128,15 +127,15 @@ int store_get_channels(struct store *st, int64_t run, struct store_channel *out,
 		struct store_channel *c = &out[n++];
 
 		c->position = sqlite3_column_int(q, 0);
-		text_col(q, 1, c->name, sizeof(c->name));
+		store_int_text_col(q, 1, c->name, sizeof(c->name));
 		c->file_index = sqlite3_column_int(q, 2);
 		c->force = sqlite3_column_int(q, 3) != 0;
 		c->sensitivity = sqlite3_column_double(q, 4);
-		c->noise_floor = real_col(q, 5);
+		c->noise_floor = store_int_real_col(q, 5);
 	}
 	if (rc == SQLITE_ROW)
 		rc = SQLITE_DONE;
-	rc = read_end(st, q, rc, 0);
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : (int)n;
 }
 
@@ -150,7 +149,7 @@ int store_get_gap_count(struct store *st, int64_t run)
 		n = sqlite3_column_int(q, 0);
 		rc = SQLITE_DONE;
 	}
-	rc = read_end(st, q, rc, 0);
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : n;
 }
 
@@ -168,16 +167,16 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 		h.sample_index = sqlite3_column_int64(q, 1);
 		h.time_s = sqlite3_column_double(q, 2);
 		h.accepted = sqlite3_column_int(q, 3) != 0;
-		text_col(q, 4, reason, sizeof(reason));
+		store_int_text_col(q, 4, reason, sizeof(reason));
 		h.reason = sqlite3_column_type(q, 4) == SQLITE_NULL ? NULL : reason;
-		h.double_hit_ratio = real_col(q, 5);
-		text_col(q, 6, overrode, sizeof(overrode));
+		h.double_hit_ratio = store_int_real_col(q, 5);
+		store_int_text_col(q, 6, overrode, sizeof(overrode));
 		h.overrode = sqlite3_column_type(q, 6) == SQLITE_NULL ? NULL : overrode;
-		h.second_hit_ms = real_col(q, 7);
-		h.double_hit_score = real_col(q, 8);
+		h.second_hit_ms = store_int_real_col(q, 7);
+		h.double_hit_score = store_int_real_col(q, 8);
 		stop = cb(ctx, &h);
 	}
-	return read_end(st, q, rc, stop);
+	return store_int_read_end(st, q, rc, stop);
 }
 
 int store_foreach_peak(struct store *st, int64_t run, const char *channel, store_peak_cb cb,
@@ -193,17 +192,17 @@ int store_foreach_peak(struct store *st, int64_t run, const char *channel, store
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
 		struct store_peak p;
 
-		text_col(q, 0, name, sizeof(name));
+		store_int_text_col(q, 0, name, sizeof(name));
 		p.channel = name;
 		p.antiresonance = sqlite3_column_int(q, 1) != 0;
 		p.frequency_hz = sqlite3_column_double(q, 2);
 		p.level_db = sqlite3_column_double(q, 3);
-		p.damping_ratio = real_col(q, 4);
-		p.coherence = real_col(q, 5);
+		p.damping_ratio = store_int_real_col(q, 4);
+		p.coherence = store_int_real_col(q, 5);
 		p.prominence_db = sqlite3_column_double(q, 6);
 		stop = cb(ctx, &p);
 	}
-	return read_end(st, q, rc, stop);
+	return store_int_read_end(st, q, rc, stop);
 }
 
 int store_foreach_line(struct store *st, int64_t run, const char *channel, const char *quantity,
@@ -219,8 +218,8 @@ int store_foreach_line(struct store *st, int64_t run, const char *channel, const
 	sqlite3_bind_double(q, 5, fhi);
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW)
 		stop = cb(ctx, sqlite3_column_double(q, 0), sqlite3_column_double(q, 1),
-			  real_col(q, 2), real_col(q, 3));
-	return read_end(st, q, rc, stop);
+			  store_int_real_col(q, 2), store_int_real_col(q, 3));
+	return store_int_read_end(st, q, rc, stop);
 }
 
 int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb cb, void *ctx)
@@ -238,7 +237,7 @@ int store_foreach_prediction(struct store *st, int64_t run, store_prediction_cb 
 
 		stop = cb(ctx, &p);
 	}
-	return read_end(st, q, rc, stop);
+	return store_int_read_end(st, q, rc, stop);
 }
 
 int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx)
@@ -249,12 +248,12 @@ int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, 
 
 	sqlite3_bind_int64(q, 1, run);
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
-		text_col(q, 0, ch, sizeof(ch));
-		text_col(q, 1, qty, sizeof(qty));
-		text_col(q, 2, unit, sizeof(unit));
+		store_int_text_col(q, 0, ch, sizeof(ch));
+		store_int_text_col(q, 1, qty, sizeof(qty));
+		store_int_text_col(q, 2, unit, sizeof(unit));
 		stop = cb(ctx, ch, qty, unit, sqlite3_column_double(q, 3));
 	}
-	return read_end(st, q, rc, stop);
+	return store_int_read_end(st, q, rc, stop);
 }
 
 int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity)
@@ -267,8 +266,8 @@ int store_has_spectrum(struct store *st, int64_t run, const char *channel, const
 	sqlite3_bind_text(q, 3, quantity, -1, SQLITE_STATIC);
 	rc = sqlite3_step(q);
 	if (rc == SQLITE_ROW)
-		return read_end(st, q, SQLITE_DONE, 0) < 0 ? -EIO : 1;
-	rc = read_end(st, q, rc, 0);
+		return store_int_read_end(st, q, SQLITE_DONE, 0) < 0 ? -EIO : 1;
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : 0;
 }
 
@@ -286,15 +285,15 @@ int store_get_record(struct store *st, int64_t run, int hit, int position, int64
 		size_t len = (size_t)sqlite3_column_bytes(q, 1);
 
 		if (len != n * sizeof(float)) {
-			read_end(st, q, SQLITE_DONE, 0);
+			store_int_read_end(st, q, SQLITE_DONE, 0);
 			log_err("%s: run %lld hit %d: a record of %zu bytes, not %zu", st->path,
 				(long long)run, hit, len, n * sizeof(float));
 			return -EPROTO;
 		}
 		*start_frame = sqlite3_column_int64(q, 0);
 		memcpy(samples, sqlite3_column_blob(q, 1), len);
-		return read_end(st, q, SQLITE_DONE, 0);
+		return store_int_read_end(st, q, SQLITE_DONE, 0);
 	}
-	rc = read_end(st, q, rc, 0);
+	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : -ENOENT;
 }

@@ -117,7 +117,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 7);
+	assert_int_equal(sqlite3_column_int(st, 0), 8);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
@@ -128,8 +128,8 @@ static void test_schema_identity(void **s)
 
 /*
  * A database of schema 4 (made here by taking the additions of versions 5
- * to 7 back out of a new one): readers refuse it with a clear message, and
- * the next stored run migrates it to 7 in place, keeping what it held.
+ * to 8 back out of a new one): readers refuse it with a clear message, and
+ * the next stored run migrates it to 8 in place, keeping what it held.
  */
 static void test_migration_from_v4(void **s)
 {
@@ -146,7 +146,9 @@ static void test_migration_from_v4(void **s)
 	snprintf(db, sizeof(db), "%s", old);
 	assert_int_equal(replay("wheel_wear_0", "wheel_wear_0.flac", "W-OLD"), 0);
 	assert_int_equal(sqlite3_open(old, &d), SQLITE_OK);
-	assert_int_equal(sqlite3_exec(d, "ALTER TABLE hits DROP COLUMN double_hit_score;"
+	assert_int_equal(sqlite3_exec(d, "DROP TABLE stability; DROP TABLE mode_fits;"
+				      "DROP TABLE mode_shapes; DROP TABLE modes;"
+				      "ALTER TABLE hits DROP COLUMN double_hit_score;"
 				      "ALTER TABLE hits DROP COLUMN second_hit_ms;"
 				      "DROP TABLE gaps;"
 				      "ALTER TABLE hits DROP COLUMN overrode;"
@@ -159,12 +161,15 @@ static void test_migration_from_v4(void **s)
 
 	assert_int_equal(h_run(runs, out, err), 1);
 	text = h_slurp(err);
-	assert_non_null(strstr(text, "schema version 4 is older than this program's (7)"));
+	assert_non_null(strstr(text, "schema version 4 is older than this program's (8)"));
 	free(text);
 
 	assert_int_equal(replay("wheel_wear_1", "wheel_wear_1.flac", "W-NEW"), 0);
 	memcpy(db, saved, sizeof(saved));
-	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 7);
+	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 8);
+	/* the new run's modes are stored, the old run has none */
+	assert_true(h_sql_int(old, "SELECT count(*) FROM modes WHERE run_id = 2") > 0);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM modes WHERE run_id = 1"), 0);
 	/* the old hits have no second-impact figures; the new run's judged hits have them */
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM hits WHERE run_id = 1 AND second_hit_ms IS NOT NULL"), 0);
 	assert_true(h_sql_int(old, "SELECT count(*) FROM hits WHERE run_id = 2 AND double_hit_score IS NOT NULL") > 0);
