@@ -44,12 +44,12 @@ int fit_create(struct fit **out, const struct fit_params *p)
 			}
 			f->resp[f->nresp++] = (int)c;
 		}
-	f->skip = (size_t)llround((getenv("FIT_SKIP") ? atof(getenv("FIT_SKIP")) : FIT_SKIP_S) * p->rate);
-	if (f->nresp == 0 || (p->force_ch < 0 && p->pre + f->skip + 64 > p->block)) {
+	f->skip = (size_t)llround(FIT_SKIP_S * p->rate);
+	if (f->nresp == 0 || (f->p.force_ch < 0 && p->pre + f->skip + 64 > p->block)) {
 		fit_destroy(f);
 		return -EINVAL;
 	}
-	f->len = p->force_ch >= 0 ? p->block : p->block - p->pre - f->skip;
+	f->len = f->p.force_ch >= 0 ? p->block : p->block - p->pre - f->skip;
 	f->nb = f->len / 2 + 1;
 	if ((f->f_hz = malloc(sizeof(double) * f->nb)) == NULL)
 		goto nomem;
@@ -57,7 +57,7 @@ int fit_create(struct fit **out, const struct fit_params *p)
 		if ((f->h[o] = calloc(f->nb, sizeof(double complex))) == NULL ||
 		    (f->band[o] = malloc(sizeof(double complex) * f->nb)) == NULL)
 			goto nomem;
-	if (p->force_ch < 0) {
+	if (f->p.force_ch < 0) {
 		f->in = fftw_alloc_real(f->len);
 		f->out = fftw_alloc_complex(f->nb);
 		if (!f->in || !f->out)
