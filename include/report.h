@@ -68,6 +68,9 @@ void report_rows_end(struct report_rows *r, const char *none);
 /* One row as a JSON object, not in a list. */
 void report_object(FILE *out, const struct report_col *cols, size_t ncols,
 		   const struct report_val *v);
+/* Its members alone, "key": value, ..., for an object that nests more after them. */
+void report_members(FILE *out, const struct report_col *cols, size_t ncols,
+		    const struct report_val *v);
 /* A string as a table shows it: control characters as '?'. */
 void report_text(FILE *out, const char *fmt, const char *s);
 
@@ -80,6 +83,14 @@ void report_text(FILE *out, const char *fmt, const char *s);
 int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out);
 int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
+/*
+ * A run's fitted modes (src/report_modes.c). Table and CSV: one row per
+ * mode and channel; the table ends with each channel's fit figure. JSON, a
+ * public contract: [{"n", "frequency_hz", "damping_ratio", "shape":
+ * {CHANNEL: {"magnitude", "phase_deg"}, ...}, "quality" (the MPC),
+ * "stable_orders", "source"}, ...].
+ */
+int report_modes(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 /*
  * One spectrum; quantity NULL picks accelerance_h1 when it exists, else
  * acceleration_spectrum (force_spectrum for the force channel). Band

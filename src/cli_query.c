@@ -148,6 +148,18 @@ static int cmd_peaks(const struct cli_ctx *ctx, int argc, char **argv)
 	return one_run_cmd(ctx, argc, argv, &cli_query_cmds[3], true, do_peaks);
 }
 
+static int do_modes(struct store *st, const void *arg)
+{
+	const struct run_args *r = arg;
+
+	return report_modes(st, r->run, r->fmt, stdout);
+}
+
+static int cmd_modes(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	return one_run_cmd(ctx, argc, argv, &cli_query_cmds[4], true, do_modes);
+}
+
 /* ---- spectrum --------------------------------------------------------------- */
 
 struct spectrum_args {
@@ -174,7 +186,7 @@ static int cmd_spectrum(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int opt;
 
-	cli_args_init(&a, &cli_query_cmds[4], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[5], argc, argv);
 	while ((opt = cli_getopt(&a, "", opts)) > 0) {
 		switch (opt) {
 		case OPT_CHANNEL: s.channel = optarg; break;
@@ -229,7 +241,7 @@ static int cmd_diff(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int opt;
 
-	cli_args_init(&a, &cli_query_cmds[5], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[6], argc, argv);
 	while ((opt = cli_getopt(&a, "", opts)) > 0)
 		if (opt == OPT_TOLERANCE && cli_parse_tolerance(optarg, &h.tol) < 0)
 			return 2;
@@ -251,7 +263,7 @@ static int cmd_trend(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int opt;
 
-	cli_args_init(&a, &cli_query_cmds[6], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[7], argc, argv);
 	while ((opt = cli_getopt(&a, "", opts)) > 0) {
 		switch (opt) {
 		case OPT_WHEEL: h.wheel = optarg; break;
@@ -313,7 +325,7 @@ static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int opt;
 
-	cli_args_init(&a, &cli_query_cmds[7], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[8], argc, argv);
 	while ((opt = cli_getopt(&a, "o:", opts)) > 0) {
 		if (opt == OPT_FORMAT)
 			format = optarg;
@@ -344,7 +356,7 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int opt;
 
-	cli_args_init(&a, &cli_query_cmds[8], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[9], argc, argv);
 	while ((opt = cli_getopt(&a, "o:", opts)) > 0) {
 		switch (opt) {
 		case OPT_CHANNEL: f.channel = optarg; break;
@@ -416,7 +428,7 @@ static int cmd_reprocess(const struct cli_ctx *ctx, int argc, char **argv)
 
 	if (sets == NULL)
 		return 1;
-	cli_args_init(&a, &cli_query_cmds[9], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[10], argc, argv);
 	while ((opt = cli_getopt(&a, "", opts)) > 0)
 		sets[nsets++] = optarg;
 	if (opt == 0 && one_run(&a, &run) == 0 && cli_need_db(ctx, a.cmd) == 0)
@@ -436,7 +448,7 @@ static int cmd_import(const struct cli_ctx *ctx, int argc, char **argv)
 	struct cli_args a;
 	int rc = 0;
 
-	cli_args_init(&a, &cli_query_cmds[10], argc, argv);
+	cli_args_init(&a, &cli_query_cmds[11], argc, argv);
 	if (cli_getopt(&a, "", opts) != 0 || cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	if (a.next >= a.argc) {
@@ -473,6 +485,8 @@ const struct cli_cmd cli_query_cmds[] = {
 	{ "impacts", "RUN [--json|--csv]", "every hit of a run with its verdict", cmd_impacts },
 	{ "peaks", "RUN [--json|--csv]", "a run's peaks and antiresonances with their damping",
 	  cmd_peaks },
+	{ "modes", "RUN [--json|--csv]", "a run's fitted modes: frequency, damping and shape on each "
+	  "channel", cmd_modes },
 	{ "spectrum", "RUN --channel NAME [--quantity Q] [--band LO:HI] [--csv|--json]",
 	  "one stored spectrum, line by line (CSV unless --json)", cmd_spectrum },
 	{ "diff", "RUN_A RUN_B [--tolerance PCT] [--json|--csv]",

@@ -119,16 +119,22 @@ static void json_value(FILE *o, const struct report_col *c, const struct report_
 		json_num(o, v->d);
 }
 
-void report_object(FILE *out, const struct report_col *cols, size_t ncols,
-		   const struct report_val *v)
+void report_members(FILE *out, const struct report_col *cols, size_t ncols,
+		    const struct report_val *v)
 {
-	fputc('{', out);
 	for (size_t i = 0; i < ncols; i++) {
 		fputs(i ? ", " : "", out);
 		json_str(out, cols[i].key);
 		fputs(": ", out);
 		json_value(out, &cols[i], &v[i]);
 	}
+}
+
+void report_object(FILE *out, const struct report_col *cols, size_t ncols,
+		   const struct report_val *v)
+{
+	fputc('{', out);
+	report_members(out, cols, ncols, v);
 	fputc('}', out);
 }
 
