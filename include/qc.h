@@ -9,9 +9,11 @@
  * A second impact without a force channel. A rebound's force f(t) + a f(t - tau)
  * makes every response x(t) + a x(t - tau). Each response channel is
  * whitened by a linear predictor spanning 0.625 ms (16 taps at 25.6 kHz, 32
- * at 51.2), fitted by Burg's method (no window) to the free decay 2 to 22 ms
- * after the trigger, then refitted without any burst of its error (a
- * rebound inside the fit window is not free decay). The predictor
+ * at 51.2), fitted by Burg's method (no window) to the free decay from 1.2
+ * ms after the trigger (a heavily damped mode, gone 2 ms after, must be in
+ * it, or its decay reads as a second impact), for 20 ms, then refitted
+ * without any burst of its error (a rebound inside the fit window is not
+ * free decay). The predictor
  * annihilates the modes, so each contact stands out of the error as a
  * short spike, the same shape each time. The template is the first 1 ms of
  * error from the first spike (the first, within 1 ms of the trigger, to
@@ -57,8 +59,9 @@
 #define QC_SHAPE 0.5		/* ... with the first spike's shape (cosine) above this ... */
 #define QC_MIN_Z 6.0		/* ... and this far out of the error around it: a double hit */
 #define QC_LOCAL_S 0.002	/* [s] the error around a window, each side */
+#define QC_FIT_FROM 0.0012	/* [s] after the trigger the predictor's fit starts */
 #define QC_FIT_S 0.02		/* [s] of free decay the predictor is fitted on */
-#define QC_BURST 4.0		/* error this many deviations out: not free decay, refitted without */
+#define QC_BURST 3.0		/* error this many deviations out: not free decay, refitted without */
 
 /*
  * True when x [size: n] reaches QC_OVERLOAD_FRACTION of full_scale, or sits

@@ -398,14 +398,14 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		     double *work, struct qc_second *out)
 {
 	struct wchan w[QC_MAX_RESPONSES];
-	size_t guard = (size_t)(0.002 * fs), start, end, L, t1, per = chan_doubles(n);
+	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, L, t1, per = chan_doubles(n);
 	size_t bg = (size_t)(QC_LOCAL_S * fs);
 	struct cand any = { 0, 0, 0, -1 }, pass = { 0, 0, 0, -1 }, *b;
 	double E = 0, most = 0, inv[QC_MAX_RESPONSES];
 
 	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = 0, .z = 0, .score = 0,
 				   .found = false };
-	if (nch == 0 || nch > QC_MAX_RESPONSES || n < trig + 2 * guard + 4 * QC_LPC_ORDER)
+	if (nch == 0 || nch > QC_MAX_RESPONSES || n < trig + (size_t)(0.004 * fs) + 4 * QC_LPC_ORDER)
 		return -EINVAL;
 	for (size_t c = 0; c < nch; c++) {
 		w[c].e = (float *)(work + c * per);

@@ -3,7 +3,9 @@
  * against the truth of each generated fixture (fixtures/NAME.fix), read
  * back from the database with plain SQL.
  *
- * For every fixture: every verdict matches the truth; every visible mode is
+ * For every fixture: every verdict matches the truth (the modal fixtures,
+ * whose clean hits include a mode damped at 5 %, for their verdicts alone);
+ * every visible mode is
  * found within max(0.3 %, one bin); at most 20 % of the listed peaks are
  * spurious; most antiresonances of the analytic response are found. Also:
  * replay is bit-identical from run to run, and the measured recording in
@@ -338,6 +340,25 @@ static void check_fixture(struct ctx *c, const char *name)
 	sqlite3_close(db);
 }
 
+/* The modal fixtures' clean hits (a mode damped at 5 % among them): every verdict exact. */
+static void check_verdicts_of(struct ctx *c, const char *name)
+{
+	struct h_fix fx;
+	sqlite3 *db;
+
+	h_fix_load(&fx, name);
+	assert_int_equal(replay(name, fx.output, c->db, NULL), 0);
+	db = open_db(c->db);
+	check_verdicts(db, last_run(db), &fx);
+	sqlite3_close(db);
+}
+
+static void test_fixture_modal_verdicts(void **s)
+{
+	check_verdicts_of(*s, "modal_2acc_51k2");
+	check_verdicts_of(*s, "modal_hammer_25k6");
+}
+
 static void test_fixture_2acc_51k2(void **s) { check_fixture(*s, "wheel_2acc_51k2"); }
 static void test_fixture_hammer_25k6(void **s) { check_fixture(*s, "wheel_hammer_25k6"); }
 static void test_fixture_hammer_float(void **s) { check_fixture(*s, "wheel_hammer_float_51k2"); }
@@ -468,6 +489,7 @@ static void test_realdata_float_wav(void **s)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
+		cmocka_unit_test_setup_teardown(test_fixture_modal_verdicts, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_2acc_51k2, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_hammer_25k6, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fixture_hammer_float, setup, teardown),

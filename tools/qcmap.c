@@ -7,7 +7,8 @@
  * Each hit is a wheel-like structure (ten modes from 390 Hz to 4.7 kHz with
  * three close pairs, their frequencies, damping and residues drawn anew per
  * hit; one hit in four has one strong mode and thirty weak ones up to
- * 0.45 fs, more than the predictor can whiten) struck by a half-sine
+ * 0.45 fs, more than the predictor can whiten, and another one in four a
+ * mode damped at 3 to 5 %, strongly driven) struck by a half-sine
  * contact, and, for a double hit, by a second contact of the same duration
  * `gap` later at `amp` times the force, made at four times the rate and
  * brought down through an ADC's anti-alias filter (0.45 fs), with Gaussian
@@ -82,7 +83,7 @@ struct mode {
 /* One hit's structure, drawn from rng (hit: its number, for the one-in-four variant). */
 static size_t draw_modes(struct synth_rng *rng, double fs, int hit, struct mode *m)
 {
-	bool weak = hit % 4 == 3;
+	bool weak = hit % 4 == 3, heavy = hit % 4 == 1;
 	size_t n = 0, strong = (size_t)(synth_uniform(rng) * NWHEEL);
 
 	for (size_t i = 0; i < NWHEEL; i++) {
@@ -90,6 +91,10 @@ static size_t draw_modes(struct synth_rng *rng, double fs, int hit, struct mode 
 
 		m[n].f = wheel[i].f * (0.97 + 0.06 * synth_uniform(rng));
 		m[n].zeta = wheel[i].zeta * (0.5 + 1.5 * synth_uniform(rng));
+		if (heavy && i == strong) {	/* one mode damped at 3 to 5 %, strongly driven */
+			m[n].zeta = 0.03 + 0.02 * synth_uniform(rng);
+			g *= 3;
+		}
 		m[n].r[0] = wheel[i].r * g;
 		m[n].r[1] = wheel[i].r * g * (synth_uniform(rng) < 0.5 ? -1 : 1) * (0.3 + 1.2 * synth_uniform(rng));
 		n++;
@@ -224,7 +229,8 @@ static int run(const struct grid *g, FILE *md, bool check)
 		"Each cell is the share of %d synthetic double hits flagged. A double hit is a\n"
 		"half-sine contact and a second one of the same duration, `gap` ms later at `amp`\n"
 		"times its force, on a wheel-like structure drawn anew for every hit (ten modes,\n"
-		"three close pairs; one hit in four with one strong mode and thirty weak ones),\n"
+		"three close pairs; one hit in four with one strong mode and thirty weak ones,\n"
+		"another one in four with one mode damped at 3 to 5 %%, strongly driven),\n"
 		"made at four times the rate and brought down through an ADC's anti-alias\n"
 		"filter (0.45 fs), with Gaussian noise at a fraction of each channel's peak, in\n"
 		"records of the default configuration (32768 frames). Channel 1 is the drive\n"
