@@ -40,11 +40,14 @@ SAN_FLAGS  = -fsanitize=$(SANITIZE) -fno-omit-frame-pointer -fno-sanitize-recove
 endif
 
 # Debian packages: build dependencies, the tools the tests call, and clang
-# for `make fuzz`. Only `make deps` installs them.
+# for `make fuzz`. Only `make deps` installs them. libopenblas0-serial puts
+# OpenBLAS behind LAPACK's libblas/liblapack (single-threaded, so a run's
+# results do not depend on threads): the modal fit takes half the time of
+# the reference BLAS's.
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
-           clang liblapacke-dev \
+           clang liblapacke-dev libopenblas0-serial \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke $(if $(filter 1,$(WITH_IIO)),libiio)
@@ -86,6 +89,7 @@ $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
+$(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/synth.o
 $(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o: ALL_CPPFLAGS += -Itools
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \

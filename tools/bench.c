@@ -20,6 +20,9 @@
  * replay of a 4-channel stream without a hit (armed and waiting; it decodes
  * FLAC too, which a live device spares): <= 5 % of one core.
  *
+ * The modal fit (bench_fit.c): the time a run's fit takes at 2 and 4
+ * channels, block 16384, with and without a hammer: <= 100 ms at 2.
+ *
  * And no sample lost in a 10-minute session paced in real time: the daemon
  * on the libiio driver, reading tests/fake_iiod.py, which streams the
  * 4-channel minute in a loop at 51.2 kHz through the iiod protocol; after
@@ -47,6 +50,8 @@
 #include <fcntl.h>
 #include <sndfile.h>
 #include <sqlite3.h>
+
+#include "bench_fit.h"
 
 extern char **environ;
 
@@ -806,6 +811,8 @@ int main(int argc, char **argv)
 
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "soak") == 0)
 		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "fit") == 0)
+		return bench_fit() ? 0 : 1;		/* the modal fit alone */
 	snprintf(db, sizeof(db), "%s/bench.db", dir);
 	unlink(db);
 	for (int i = 0; i < 2; i++) {
@@ -874,6 +881,8 @@ int main(int argc, char **argv)
 		if (!bench_store(b, sdb))
 			ok = 0;
 	}
+	if (!bench_fit())
+		ok = 0;
 	if (!bench_live(b, dir))
 		ok = 0;
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "replay") == 0) {
