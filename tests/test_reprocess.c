@@ -4,7 +4,8 @@
  * exponential one, each mode's peak level changes as the closed form says
  * (a decaying mode e^{-sigma t} seen through e^{-a t} peaks at 1/(sigma+a)
  * instead of 1/sigma: the ratio is sigma/(sigma+a)), and the window-corrected
- * damping ratios agree. What the records were cut with cannot change.
+ * damping ratios agree, as do the refitted modes. What the records were
+ * cut with cannot change.
  */
 #include "harness.h"
 
@@ -53,6 +54,11 @@ static void test_unchanged_is_bit_identical(void **s)
 		"SELECT position, name, noise_floor FROM channels WHERE run_id = ? ORDER BY position",
 		"SELECT hit_idx, position, start_frame, samples FROM hit_records WHERE run_id = ?"
 		" ORDER BY hit_idx, position",
+		"SELECT n, frequency_hz, damping_ratio, stable_orders, mpc, source FROM modes"
+		" WHERE run_id = ? ORDER BY n",
+		"SELECT n, channel, magnitude, phase_deg FROM mode_shapes WHERE run_id = ? ORDER BY n, channel",
+		"SELECT model_order, frequency_hz, damping_ratio, status FROM stability WHERE run_id = ?"
+		" ORDER BY model_order, frequency_hz",
 	};
 	sqlite3 *d;
 	sqlite3_stmt *q;
@@ -123,8 +129,25 @@ static void test_window_closed_form(void **s)
 		checked++;
 	}
 	sqlite3_finalize(q);
+	/*
+	 * The refit: the same modes through the other window, the exponential
+	 * one's decay taken out of its poles (the fixture's truth, within 0.1 %
+	 * and 10 %, is test_modes'): within 0.01 % and 2 % of each other.
+	 */
+	sqlite3_prepare_v2(d, "SELECT e.frequency_hz, r.frequency_hz, e.damping_ratio, r.damping_ratio"
+			      " FROM modes e JOIN modes r ON r.run_id = 3 AND r.n = e.n WHERE e.run_id = 1",
+			   -1, &q, NULL);
+	checked = 0;
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		assert_near(sqlite3_column_double(q, 0), sqlite3_column_double(q, 1),
+			    1e-4 * sqlite3_column_double(q, 0));
+		assert_near(sqlite3_column_double(q, 2), sqlite3_column_double(q, 3),
+			    0.02 * sqlite3_column_double(q, 2));
+		checked++;
+	}
+	sqlite3_finalize(q);
 	sqlite3_close(d);
-	assert_int_equal(checked, 6);
+	assert_int_equal(checked, 10);
 }
 
 static void test_reprocess_errors(void **s)
