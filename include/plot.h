@@ -4,7 +4,7 @@
  * A run: magnitude in dB against frequency (log or linear axis), the peaks and
  * antiresonances marked, the wheel model's predicted frequencies of the
  * channel's direction as vertical lines, and the coherence underneath when
- * the run has a hammer. The wheel model: its receptance curves and its
+ * the run has a hammer, or the modal fit's stabilisation chart. The wheel model: its receptance curves and its
  * frequencies against a parameter. It reads the store (or the model) and
  * writes one image file.
  *
@@ -19,16 +19,20 @@
 
 struct store;
 
+#define PLOT_LOGX 1u		/* a logarithmic frequency axis */
+#define PLOT_STABILITY 2u	/* the stabilisation chart over the spectrum, in the coherence's place */
+
 /*
  * Plot run's spectrum quantity (NULL: accelerance_h1 when there is one,
  * else acceleration_spectrum) of channel (NULL: radial, else the first
- * response). path ends in .png or .svg. logx: logarithmic frequency axis.
- * Returns 0, -ENOENT (no such run, channel or quantity), -EINVAL (another
- * extension) or a negative errno for a path that cannot be written; all
- * logged.
+ * response). path ends in .png or .svg. flags: PLOT_LOGX, PLOT_STABILITY
+ * (every model order's poles, by their status, on a model-order axis, and
+ * the fitted modes as lines). Returns 0, -ENOENT (no such run, channel,
+ * quantity or chart), -EINVAL (another extension) or a negative errno for
+ * a path that cannot be written; all logged.
  */
-int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity, int logx,
-	     const char *path);
+int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity,
+	     unsigned flags, const char *path);
 
 struct wheel_params;
 

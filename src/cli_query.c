@@ -21,7 +21,7 @@
 
 enum {
 	OPT_WHEEL = 256, OPT_SINCE, OPT_UNTIL, OPT_SOURCE, OPT_CHANNEL, OPT_QUANTITY, OPT_BAND,
-	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_SET,
+	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_SET, OPT_STABILITY,
 };
 
 #define O_WHEEL { "wheel", required_argument, NULL, OPT_WHEEL }
@@ -298,7 +298,7 @@ struct file_args {
 	int64_t run;
 	enum export_fmt format;
 	const char *channel, *quantity, *output;
-	int logx;
+	int logx, stability;
 };
 
 static int do_export(struct store *st, const void *arg)
@@ -312,7 +312,8 @@ static int do_plot(struct store *st, const void *arg)
 {
 	const struct file_args *f = arg;
 
-	return plot_run(st, f->run, f->channel, f->quantity, f->logx, f->output);
+	return plot_run(st, f->run, f->channel, f->quantity,
+			(f->logx ? PLOT_LOGX : 0) | (f->stability ? PLOT_STABILITY : 0), f->output);
 }
 
 static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
@@ -350,7 +351,8 @@ static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
 static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 {
 	static const struct option opts[] = {
-		O_CHANNEL, O_QUANTITY, { "log", no_argument, NULL, OPT_LOG }, O_OUTPUT, { 0 }
+		O_CHANNEL, O_QUANTITY, { "log", no_argument, NULL, OPT_LOG },
+		{ "stability", no_argument, NULL, OPT_STABILITY }, O_OUTPUT, { 0 }
 	};
 	struct file_args f = { 0 };
 	struct cli_args a;
@@ -361,6 +363,7 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 		switch (opt) {
 		case OPT_CHANNEL: f.channel = optarg; break;
 		case OPT_LOG: f.logx = 1; break;
+		case OPT_STABILITY: f.stability = 1; break;
 		case 'o': f.output = optarg; break;
 		case OPT_QUANTITY:
 			if (cli_parse_quantity(optarg) < 0)
@@ -495,8 +498,9 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "one wheel's modes over its runs", cmd_trend },
 	{ "export", "RUN --format uff58|csv|json -o FILE", "a run's spectra for other tools",
 	  cmd_export },
-	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] -o FILE.png|.svg",
-	  "a run's spectrum with its peaks and the model's frequencies", cmd_plot },
+	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg",
+	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "
+	  "stabilisation chart", cmd_plot },
 	{ "reprocess", "RUN [--set SECTION.KEY=VALUE]... [--json]",
 	  "analyse a run's stored records again, as a new run", cmd_reprocess },
 	{ "import", "FILE...", "copy the runs of a daemon's spill file into the store (again: "

@@ -150,12 +150,50 @@ static int pick_channel(const struct store_channel *ch, int nch, const char *cha
 	return found;
 }
 
+/* The stabilisation chart: every order's poles, and the modes kept. */
+struct chart {
+	size_t n, cap;
+	PLFLT *f, *order, *status;	/* status: 0 new, 1 frequency, 2 damping, 3 stable */
+	int nm, max_order;
+	PLFLT mode[512];
+};
+
+static int take_pole(void *arg, const struct store_pole *p)
+{
+	static const char *const names[] = { "new", "frequency", "damping", "stable" };
+	struct chart *c = arg;
+	double **const cols[] = { &c->f, &c->order, &c->status };	/* PLFLT is double */
+
+	if (vec_grow_columns(cols, 3, &c->cap, c->n, 1024) < 0)
+		return -ENOMEM;
+	c->f[c->n] = p->frequency_hz;
+	c->order[c->n] = p->order;
+	c->status[c->n] = 0;
+	for (int i = 0; i < 4; i++)
+		if (strcmp(p->status, names[i]) == 0)
+			c->status[c->n] = i;
+	c->max_order = p->order > c->max_order ? p->order : c->max_order;
+	c->n++;
+	return 0;
+}
+
+static int take_mode(void *arg, const struct store_fit_mode *m)
+{
+	struct chart *c = arg;
+
+	if (c->nm < 512)
+		c->mode[c->nm++] = m->frequency_hz;
+	return 0;
+}
+
 /* A run's spectrum with its marks, ready to draw. */
 struct figure {
 	struct lines l;
 	struct marks mk;
 	struct preds pr;
 	bool has_pred;
+	struct chart ch;
+	bool has_chart;
 	PLFLT ymin, ymax, x0, x1;
 };
 
@@ -191,6 +229,19 @@ static int load(struct store *st, int64_t run, const char *channel, const char *
 	fg->has_pred = strcmp(channel, "radial") == 0 || strcmp(channel, "axial") == 0;
 	if (fg->has_pred && (rc = store_foreach_prediction(st, run, take_pred, &fg->pr)) < 0)
 		return rc;
+	if (fg->has_chart) {
+		if ((rc = store_foreach_pole(st, run, take_pole, &fg->ch)) < 0 ||
+		    (rc = store_foreach_mode(st, run, take_mode, &fg->ch)) < 0)
+			return rc;
+		if (fg->ch.n == 0) {
+			log_err("run %lld has no stabilisation chart (a run stored before modes were "
+				"fitted: impactctl reprocess fits it)", (long long)run);
+			return -ENOENT;
+		}
+		for (size_t i = 0; i < fg->ch.n; i++)
+			fg->ch.f[i] = xval(fg->ch.f[i], logx);
+		l->has_coh = 0;		/* the chart takes the coherence's place */
+	}
 	fg->ymin = INFINITY;
 	fg->ymax = -INFINITY;
 	for (size_t k = 0; k < l->n; k++) {
@@ -205,12 +256,41 @@ static int load(struct store *st, int64_t run, const char *channel, const char *
 	return 0;
 }
 
+/* The stabilisation chart over the spectrum: model order on the right axis. */
+static void draw_chart(const struct figure *fg)
+{
+	static const char *const glyph[] = { "o", "f", "d", "s" };
+	static const int colour[] = { 5, 6, 4, 3 };
+	const struct chart *c = &fg->ch;
+
+	plwind(fg->x0, fg->x1, 0, c->max_order + 2);
+	plcol0(1);
+	plbox("", 0, 0, "cmstv", 0, 0);
+	plmtex("r", 3.0, 0.5, 0.5, "model order");
+	for (int i = 0; i < c->nm; i++) {		/* the modes kept */
+		PLFLT xs[2] = { c->mode[i], c->mode[i] }, ys[2] = { 0, c->max_order + 2 };
+
+		plcol0(3);
+		plline(2, xs, ys);
+	}
+	plschr(0, 0.6);
+	for (size_t i = 0; i < c->n; i++) {
+		if (c->f[i] < fg->x0 || c->f[i] > fg->x1)
+			continue;
+		int k = (int)c->status[i];
+
+		plcol0(colour[k]);
+		plstring(1, &c->f[i], &c->order[i], glyph[k]);
+	}
+	plschr(0, 1.0);
+}
+
 /* The spectrum panel (and the coherence panel below it, for an FRF). */
 static void draw(const struct figure *fg, int logx, const char *title, const char *ylabel)
 {
 	const struct lines *l = &fg->l;
 
-	plvpor(0.10, 0.97, l->has_coh ? 0.40 : 0.12, 0.91);
+	plvpor(0.10, fg->has_chart ? 0.90 : 0.97, l->has_coh ? 0.40 : 0.12, fg->has_chart ? 0.87 : 0.91);
 	plwind(fg->x0, fg->x1, fg->ymin, fg->ymax);
 	plcol0(1);
 	plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0, 0);
@@ -240,9 +320,12 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 	}
 	plcol0(1);
 	plschr(0, 0.8);
-	plmtex("t", 0.5, 1.0, 1.0, fg->has_pred ? "x peak, triangle antiresonance, dashed: model"
-						: "x peak, triangle antiresonance");
+	plmtex("t", 0.5, 1.0, 1.0, fg->has_chart ? "o new, f frequency, d damping, s stable; red: modes"
+				   : fg->has_pred ? "x peak, triangle antiresonance, dashed: model"
+						  : "x peak, triangle antiresonance");
 	plschr(0, 1.0);
+	if (fg->has_chart)
+		draw_chart(fg);
 	if (l->has_coh) {
 		plvpor(0.10, 0.97, 0.12, 0.31);
 		plwind(fg->x0, fg->x1, 0, 1.05);
@@ -254,9 +337,10 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 	}
 }
 
-int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity, int logx,
-	     const char *path)
+int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity,
+	     unsigned flags, const char *path)
 {
+	int logx = (flags & PLOT_LOGX) != 0;
 	static struct figure fg;
 	struct store_channel ch[CFG_MAX_CHANNELS];
 	struct store_run r;
@@ -284,6 +368,7 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 		return -ENOENT;
 	}
 	memset(&fg, 0, sizeof(fg));
+	fg.has_chart = (flags & PLOT_STABILITY) != 0;
 	if ((rc = load(st, run, channel, quantity, logx, &fg)) == 0 &&
 	    (rc = plot_begin(path, &of)) == 0) {
 		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
@@ -295,6 +380,9 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	free(fg.l.f);
 	free(fg.l.db);
 	free(fg.l.coh);
+	free(fg.ch.f);
+	free(fg.ch.order);
+	free(fg.ch.status);
 	return rc;
 }
 

@@ -8,6 +8,8 @@
  */
 #include "harness.h"
 
+#include <sqlite3.h>
+
 #include <libxml/parser.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -52,6 +54,8 @@ static int paeth(int a, int b, int c)
 
 	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
 }
+
+static int red_row = -1, red_runs;	/* png_check: count the runs of red pixels in this row */
 
 /* Decode an 8-bit RGB(A) PNG: width, height, and the share of non-white pixels. */
 static void png_check(const char *path, int *w, int *h, double *inked)
@@ -113,6 +117,13 @@ static void png_check(const char *path, int *w, int *h, double *inked)
 		for (int x = 0; x < *w; x++)
 			if (px[x * bpp] < 200 || px[x * bpp + 1] < 200 || px[x * bpp + 2] < 200)
 				ink++;
+		for (int x = 0, in = 0; y == red_row && x < *w; x++) {
+			int red = px[x * bpp] > 150 && px[x * bpp] - px[x * bpp + 1] > 50 &&
+				  px[x * bpp] - px[x * bpp + 2] > 50;	/* anti-aliased lines too */
+
+			red_runs += red && !in;
+			in = red;
+		}
 	}
 	*inked = (double)ink / ((double)*w * *h);
 	free(buf);
@@ -205,6 +216,56 @@ static void test_model_figures(void **s)
 	}
 }
 
+/*
+ * The stabilisation chart: the fitted modes are red lines from order 0 up,
+ * so a row of pixels just above the bottom axis (model order 0.4, below any
+ * pole) crosses one red line per mode the store holds; the chart adds ink.
+ * A run stored without modes has no chart to draw, and says so.
+ */
+static void test_stability_chart(void **s)
+{
+	char out[600], plain[600], exe[512], rdb[600];
+	int w, h;
+	double inked, plain_inked;
+	long long modes = h_sql_int(db, "SELECT count(*) FROM modes WHERE run_id = 1 AND frequency_hz <= 5000");
+
+	(void)s;
+	assert_true(modes >= 10);
+	snprintf(out, sizeof(out), "%s/stability.png", dir);
+	snprintf(plain, sizeof(plain), "%s/plain.png", dir);
+	assert_int_equal(plot(plain, NULL, NULL, NULL), 0);
+	png_check(plain, &w, &h, &plain_inked);
+	assert_int_equal(plot(out, "--stability", NULL, NULL), 0);
+	red_row = 800 - (int)(0.12 * 800) - 4;	/* the viewport's bottom is at 12 % */
+	red_runs = 0;
+	png_check(out, &w, &h, &inked);
+	red_row = -1;
+	assert_int_equal(red_runs, modes);
+	assert_true(inked > plain_inked);
+	/* no chart: a run whose modes were taken out, as an older store's are */
+	snprintf(rdb, sizeof(rdb), "%s/nochart.db", dir);
+	assert_int_equal(h_replay("wheel_2acc_51k2", "wheel_2acc_51k2.flac", rdb, NULL), 0);
+	{
+		char *pl[] = { exe, "--db", rdb, "plot", "1", "--stability", "-o", out, NULL };
+		char err[600];
+		char *text;
+		sqlite3 *d;
+
+		assert_int_equal(sqlite3_open(rdb, &d), SQLITE_OK);
+		assert_int_equal(sqlite3_exec(d, "DELETE FROM stability; DELETE FROM mode_shapes;"
+					      " DELETE FROM modes;", NULL, NULL, NULL), SQLITE_OK);
+		sqlite3_close(d);
+		snprintf(exe, sizeof(exe), "%s", impactctl);
+		snprintf(err, sizeof(err), "%s/nochart.err", dir);
+		unlink(out);
+		assert_int_equal(h_run(pl, NULL, err), 1);
+		text = h_slurp(err);
+		assert_non_null(strstr(text, "run 1 has no stabilisation chart"));
+		free(text);
+		assert_false(h_exists(out));
+	}
+}
+
 static void test_plot_errors(void **s)
 {
 	char out[600];
@@ -227,6 +288,7 @@ int main(void)
 		cmocka_unit_test(test_png),
 		cmocka_unit_test(test_svg),
 		cmocka_unit_test(test_model_figures),
+		cmocka_unit_test(test_stability_chart),
 		cmocka_unit_test(test_plot_errors),
 	};
 
