@@ -204,7 +204,42 @@ struct cmp {
 	int have[2];			/* the run has a channel of that name */
 	const char *chan;		/* peak iterator: the channel collected */
 	int dir;
+	/* the fitted modes, when the run has them: they stand in for the peaks */
+	int nm;
+	double mf[MODEL_MAX], mz[MODEL_MAX], mag[MODEL_MAX][2];	/* mag: shape on radial, axial */
+	int mi[2][MODEL_MAX];		/* a direction's candidate -> mode index */
 };
+
+#define CMP_SHAPE 0.3	/* a mode is a direction's candidate with this much shape on its channel */
+
+static int take_mode(void *arg, const struct store_fit_mode *m)
+{
+	struct cmp *c = arg;
+
+	if (c->nm == MODEL_MAX)
+		return 0;
+	c->mf[c->nm] = m->frequency_hz;
+	c->mz[c->nm] = m->damping_ratio;
+	c->mag[c->nm][0] = c->mag[c->nm][1] = 0;
+	for (size_t i = 0; i < m->nshape; i++)
+		for (int d = 0; d < 2; d++)
+			if (strcmp(m->shape[i].channel, d ? "axial" : "radial") == 0)
+				c->mag[c->nm][d] = m->shape[i].magnitude;
+	c->nm++;
+	return 0;
+}
+
+/* Direction d's candidates from the modes: those with CMP_SHAPE of shape on its channel. */
+static void mode_candidates(struct cmp *c, int d)
+{
+	c->nf[d] = 0;
+	for (int i = 0; i < c->nm; i++)
+		if (c->mag[i][d] >= CMP_SHAPE) {
+			c->mi[d][c->nf[d]] = i;
+			c->f[d][c->nf[d]] = c->mf[i];
+			c->zeta[d][c->nf[d]++] = c->mz[i];
+		}
+}
 
 static int take_pred(void *arg, const struct store_prediction *p)
 {
@@ -339,10 +374,24 @@ static void compare_modes(const struct cmp *c, const struct pairing *pr, struct 
 		}
 }
 
-/* The measured peaks no prediction explains. */
+/* The measured peaks (or modes: each once, on its larger channel) no prediction explains. */
 static void compare_extra(const struct cmp *c, const struct pairing *pr, struct report_rows *r)
 {
-	for (int d = 0; d < 2; d++)
+	for (int i = 0; i < c->nm; i++) {
+		int explained = 0, d = c->mag[i][1] > c->mag[i][0];
+
+		for (int e = 0; e < 2; e++)
+			for (int j = 0; j < c->nf[e]; j++)
+				explained |= c->mi[e][j] == i && pr[e].mp[j] >= 0;
+		if (!explained) {
+			struct report_val v[] = {
+				REPORT_STRV(dir_names[d]), REPORT_NUMV(c->mf[i]), REPORT_NUMV(c->mz[i]),
+			};
+
+			report_row(r, v);
+		}
+	}
+	for (int d = 0; c->nm == 0 && d < 2; d++)
 		for (int j = 0; j < c->nf[d]; j++)
 			if (pr[d].mp[j] < 0) {
 				struct report_val v[] = {
@@ -377,18 +426,19 @@ static void print_compare(const struct cmp *c, const struct pairing *pr,
 	struct report_rows r;
 
 	if (fmt == REPORT_JSON)
-		fprintf(out, "{\"run\": %lld, \"tolerance_percent\": %.10g,\n\"modes\": ",
-			(long long)run, 100 * tol);
+		fprintf(out, "{\"run\": %lld, \"tolerance_percent\": %.10g, \"measured\": \"%s\",\n"
+			"\"modes\": ", (long long)run, 100 * tol, c->nm ? "modes" : "peaks");
 	else if (fmt == REPORT_TABLE)
-		fprintf(out, "run %lld against the wheel model (tolerance %.3g %%)\n\n", (long long)run,
-			100 * tol);
+		fprintf(out, "run %lld against the wheel model (tolerance %.3g %%; measured: %s)\n\n",
+			(long long)run, 100 * tol, c->nm ? "the fitted modes" : "the spectra's peaks");
 	report_rows_begin(&r, out, fmt, cmp_cols, REPORT_N(cmp_cols));
 	compare_modes(c, pr, &r);
 	report_rows_end(&r, "no predictions");
 	if (fmt == REPORT_CSV)
 		return;
 	fputs(fmt == REPORT_JSON ? ",\n\"unexplained\": "
-	      : "\nmeasured peaks no prediction explains (axle, disc or coupled modes):\n", out);
+	      : c->nm ? "\nfitted modes no prediction explains (axle, disc or coupled modes):\n"
+		      : "\nmeasured peaks no prediction explains (axle, disc or coupled modes):\n", out);
 	report_rows_begin(&r, out, fmt, extra_cols, REPORT_N(extra_cols));
 	r.indent = "  ";
 	compare_extra(c, pr, &r);
@@ -425,11 +475,15 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 	/* the run's own [wheel] section, for the receptance curves */
 	have_cfg = store_get_config(st, run, text, sizeof(text)) == 0 &&
 		   cfg_load_text(&cfg, text, "the run's configuration") == 0;
+	if ((rc = store_foreach_mode(st, run, take_mode, &c)) < 0)
+		return rc;
 	for (int d = 0; d < 2; d++) {
 		for (int i = 0; i < nch; i++)
 			c.have[d] |= strcmp(ch[i].name, dir_names[d]) == 0;
 		c.dir = d;
-		if (c.have[d] && (rc = store_foreach_peak(st, run, dir_names[d], take_peak, &c)) < 0)
+		if (c.nm > 0)
+			mode_candidates(&c, d);
+		else if (c.have[d] && (rc = store_foreach_peak(st, run, dir_names[d], take_peak, &c)) < 0)
 			return rc;
 		if ((rc = pair_direction(&c, d, tol, &pr[d])) < 0)
 			return rc;

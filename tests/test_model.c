@@ -4,7 +4,8 @@
  * The JSON outputs are read back with SQLite's JSON functions (a parser
  * independent of the writer). compare is checked on a fixture whose modes
  * sit at the model's frequencies plus known offsets (fixtures/
- * wheel_model_offsets.fix), and its receptance bands on a run whose
+ * wheel_model_offsets.fix): the run's fitted modes are what it compares,
+ * each matched one a row of the modes table; and its receptance bands on a run whose
  * measured receptance is the model's own curve, where every band must read
  * 0 dB.
  */
@@ -209,6 +210,35 @@ static void test_compare_offsets(void **s)
 				   " = 'axial' AND abs(json_extract(value, '$.frequency_hz') - 700) < 2"), 1);
 	/* a hammer run: receptance bands on both channels */
 	assert_true(jcount(t, "json_each(?, '$.receptance') WHERE json_extract(value, '$.lines') > 0") >= 8);
+	/* the run has fitted modes: they are what was compared, each matched one a stored mode */
+	assert_int_equal(jcount(t, "json_each(?) WHERE key = 'measured' AND value = 'modes'"), 1);
+	{
+		sqlite3 *d;
+		sqlite3_stmt *st;
+		int matched = 0;
+
+		assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+		assert_int_equal(sqlite3_prepare_v2(mem, "SELECT json_extract(value, '$.measured_hz'),"
+						     " json_extract(value, '$.damping_ratio') FROM json_each(?, '$.modes')"
+						     " WHERE json_extract(value, '$.matched')", -1, &st, NULL), SQLITE_OK);
+		sqlite3_bind_text(st, 1, t, -1, SQLITE_STATIC);
+		while (sqlite3_step(st) == SQLITE_ROW) {
+			sqlite3_stmt *m;
+
+			sqlite3_prepare_v2(d, "SELECT count(*) FROM modes WHERE run_id = 1 AND"
+					      " abs(frequency_hz - ?1) < 1e-6 * ?1 AND abs(damping_ratio - ?2) < 1e-6 * ?2",
+					   -1, &m, NULL);
+			sqlite3_bind_double(m, 1, sqlite3_column_double(st, 0));
+			sqlite3_bind_double(m, 2, sqlite3_column_double(st, 1));
+			assert_int_equal(sqlite3_step(m), SQLITE_ROW);
+			assert_int_equal(sqlite3_column_int(m, 0), 1);
+			sqlite3_finalize(m);
+			matched++;
+		}
+		sqlite3_finalize(st);
+		sqlite3_close(d);
+		assert_true(matched >= 8);
+	}
 	free(t);
 	/* a narrower tolerance leaves the 3 % mode unmatched */
 	{
@@ -316,6 +346,8 @@ static void test_compare_receptance_closed_form(void **s)
 	assert_int_equal(jcount(t, "json_each(?, '$.receptance')"), 12);
 	assert_int_equal(jcount(t, "json_each(?, '$.receptance') WHERE"
 				   " abs(json_extract(value, '$.mean_difference_db')) < 1e-6"), 12);
+	/* a run with no fitted modes (written without them) is compared by its peaks */
+	assert_int_equal(jcount(t, "json_each(?) WHERE key = 'measured' AND value = 'peaks'"), 1);
 	free(t);
 }
 
