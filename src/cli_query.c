@@ -336,7 +336,7 @@ static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
 	if (opt < 0 || one_run(&a, &f.run) < 0)
 		return 2;
 	if (format == NULL || export_parse_format(format, &f.format) < 0) {
-		log_err("export: --format uff58, csv or json is required");
+		log_err("export: --format uff58, uff55, csv or json is required");
 		return 2;
 	}
 	if (f.output == NULL) {
@@ -496,7 +496,7 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "each peak's shift between two runs, Hz and %", cmd_diff },
 	{ "trend", "--wheel ID [--channel NAME] [--near HZ] [--tolerance PCT] [--json|--csv]",
 	  "one wheel's modes over its runs", cmd_trend },
-	{ "export", "RUN --format uff58|csv|json -o FILE", "a run's spectra for other tools",
+	{ "export", "RUN --format uff58|uff55|csv|json -o FILE", "a run's spectra (uff55: its modes) for other tools",
 	  cmd_export },
 	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg",
 	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "

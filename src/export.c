@@ -295,10 +295,63 @@ static int take_header(void *arg, const char *channel, const char *quantity, con
 	return 0;
 }
 
+/* ---- UFF 55: the fitted modes ------------------------------------------ */
+
+/*
+ * One dataset 55 per mode: complex eigenvalue, first order (analysis type
+ * 3), the shape as complex 3-DOF translations (data characteristic 2,
+ * displacement, complex), at each channel's node and direction (as in the
+ * UFF 58 records: the channel's column + 1; radial +Z, axial +Y). Modal A
+ * and B are not known (the shapes are normalised): written as 0.
+ */
+static int uff55_mode(void *arg, const struct store_fit_mode *m)
+{
+	struct exp_ctx *c = arg;
+	FILE *o = c->out;
+	double w = 2 * M_PI * m->frequency_hz, z = m->damping_ratio;
+	char id[128], date[32];
+
+	fprintf(o, "%6d\n%6d%74s\n", -1, 55, "");
+	snprintf(id, sizeof(id), "mode %d: %.6g Hz, damping %.6g (impactd, from %s)", m->n,
+		 m->frequency_hz, z, m->source);
+	report_text(o, "%-80.80s\n", id);
+	snprintf(id, sizeof(id), "wheel %.30s run %lld", c->r.wheel[0] ? c->r.wheel : "-",
+		 (long long)c->run);
+	report_text(o, "%-80.80s\n", id);
+	uff_date(c->r.started_at, date, sizeof(date));
+	report_text(o, "%-80.80s\n", date);
+	report_text(o, "%-80.80s\n", c->r.source);
+	report_text(o, "%-80.80s\n", c->r.program_version);
+	fprintf(o, "%10d%10d%10d%10d%10d%10d\n", 1, 3, 2, 8, 5, 3);
+	fprintf(o, "%10d%10d%10d%10d\n", 2, 6, 1, m->n);
+	fprintf(o, "%13.5E%13.5E%13.5E%13.5E%13.5E%13.5E\n", -z * w, w * sqrt(1 - z * z), 0.0, 0.0,
+		0.0, 0.0);
+	for (size_t i = 0; i < m->nshape; i++) {
+		const struct store_channel *ch = find_channel(c, m->shape[i].channel);
+		double complex v = m->shape[i].magnitude * cexp(I * m->shape[i].phase_deg * M_PI / 180);
+		double comp[6] = { 0 };
+		int node, d;
+
+		node_dir(ch, &node, &d);
+		if (d < 1)
+			d = 3;		/* a channel of no known direction: along z */
+		comp[2 * (d - 1)] = creal(v);
+		comp[2 * (d - 1) + 1] = cimag(v);
+		fprintf(o, "%10d\n", node);
+		fprintf(o, "%13.5E%13.5E%13.5E%13.5E%13.5E%13.5E\n", comp[0], comp[1], comp[2], comp[3],
+			comp[4], comp[5]);
+	}
+	fprintf(o, "%6d\n", -1);
+	c->count++;
+	return 0;
+}
+
 int export_parse_format(const char *name, enum export_fmt *fmt)
 {
 	if (strcmp(name, "uff58") == 0)
 		*fmt = EXPORT_UFF58;
+	else if (strcmp(name, "uff55") == 0)
+		*fmt = EXPORT_UFF55;
 	else if (strcmp(name, "csv") == 0)
 		*fmt = EXPORT_CSV;
 	else if (strcmp(name, "json") == 0)
@@ -364,6 +417,17 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 		return rc;
 	if ((c.nch = store_get_channels(st, run, c.ch, CFG_MAX_CHANNELS)) < 0)
 		return c.nch;
+	if (fmt == EXPORT_UFF55) {
+		if ((rc = outfile_open(&of, path, "")) < 0)
+			goto out;
+		c.out = of.f;
+		if ((rc = store_foreach_mode(st, run, uff55_mode, &c)) == 0 && c.count == 0) {
+			log_err("run %lld has no fitted modes to export (impactctl reprocess fits a run "
+				"stored before)", (long long)run);
+			rc = -ENOENT;
+		}
+		goto written;
+	}
 	if ((rc = store_foreach_spectrum(st, run, take_header, &h)) < 0)
 		goto out;
 	if (h.n == 0) {
@@ -379,6 +443,7 @@ int export_run(struct store *st, int64_t run, enum export_fmt fmt, const char *p
 	free(c.s.mag);
 	free(c.s.ph);
 	free(c.s.coh);
+written:
 	if ((fflush(c.out) != 0 || ferror(c.out)) && rc == 0) {
 		rc = -EIO;
 		log_err("%s: cannot write: %s", path, strerror(errno));

@@ -5,6 +5,7 @@
  */
 #include "harness.h"
 
+#include <complex.h>
 #include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -318,6 +319,133 @@ static void test_csv_and_json(void **s)
 	free(t);
 }
 
+/* ---- an independent UFF 55 reader ---------------------------------------- */
+
+struct uff55 {
+	char id1[81];
+	int model, analysis, characteristic, specific, dtype, ndv;
+	int nint, nreal, load, mode;
+	double complex eig;
+	int nnodes, node[8];
+	double complex v[8][3];		/* x, y, z per node */
+};
+
+/* Read every dataset 55 of the file; returns how many (<= max). */
+static int uff55_read(const char *path, struct uff55 *out, int max)
+{
+	FILE *f = fopen(path, "r");
+	char line[256], prev[256] = "";
+	int n = 0;
+
+	assert_non_null(f);
+	while (fgets(line, sizeof(line), f)) {
+		struct uff55 *d;
+		char rec[9][256];
+
+		if (!(strncmp(prev, "    -1", 6) == 0 && strncmp(line, "    55", 6) == 0)) {
+			snprintf(prev, sizeof(prev), "%s", line);
+			continue;
+		}
+		prev[0] = '\0';
+		assert_true(n < max);
+		d = &out[n++];
+		memset(d, 0, sizeof(*d));
+		for (int r = 1; r <= 8; r++)
+			assert_non_null(fgets(rec[r], sizeof(rec[r]), f));
+		field(rec[1], 0, 80, d->id1);
+		/* R6: 6I10 */
+		d->model = (int)ifield(rec[6], 0, 10);
+		d->analysis = (int)ifield(rec[6], 10, 10);
+		d->characteristic = (int)ifield(rec[6], 20, 10);
+		d->specific = (int)ifield(rec[6], 30, 10);
+		d->dtype = (int)ifield(rec[6], 40, 10);
+		d->ndv = (int)ifield(rec[6], 50, 10);
+		/* R7: 8I10, R8: 6E13.5 */
+		d->nint = (int)ifield(rec[7], 0, 10);
+		d->nreal = (int)ifield(rec[7], 10, 10);
+		d->load = (int)ifield(rec[7], 20, 10);
+		d->mode = (int)ifield(rec[7], 30, 10);
+		d->eig = dfield(rec[8], 0, 13) + I * dfield(rec[8], 13, 13);
+		/* R9 (I10) and R10 (6E13.5) per node, until -1 */
+		while (fgets(line, sizeof(line), f) && strncmp(line, "    -1", 6) != 0) {
+			char vals[256];
+			int k = d->nnodes++;
+
+			assert_true(k < 8);
+			d->node[k] = (int)ifield(line, 0, 10);
+			assert_non_null(fgets(vals, sizeof(vals), f));
+			for (int c = 0; c < 3; c++)
+				d->v[k][c] = dfield(vals, 26 * c, 13) + I * dfield(vals, 26 * c + 13, 13);
+		}
+	}
+	fclose(f);
+	return n;
+}
+
+/*
+ * UFF 55: one dataset per stored mode, complex eigenvalue and shape, read
+ * back by the reader above: the eigenvalue gives the mode's frequency and
+ * damping, each channel's node and direction (its column + 1; radial +Z,
+ * axial +Y, the force channel none) holds its shape, to the 6 digits UFF
+ * keeps. A run without modes is an error and leaves no file.
+ */
+static void test_uff55_modes(void **s)
+{
+	static struct uff55 ds[64];
+	char path[600];
+	sqlite3 *d;
+	sqlite3_stmt *st;
+	int n, checked = 0;
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/modes.uff", dir);
+	assert_int_equal(export_to("uff55", path), 0);
+	n = uff55_read(path, ds, 64);
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	assert_int_equal(n, h_sql_int(db, "SELECT count(*) FROM modes WHERE run_id = 1"));
+	assert_true(n >= 5);
+	sqlite3_prepare_v2(d, "SELECT m.frequency_hz, m.damping_ratio, s.magnitude, s.phase_deg, c.file_index,"
+			      " c.name FROM modes m JOIN mode_shapes s ON s.run_id = m.run_id AND s.n = m.n"
+			      " JOIN channels c ON c.run_id = m.run_id AND c.name = s.channel"
+			      " WHERE m.run_id = 1 AND m.n = ?", -1, &st, NULL);
+	for (int i = 0; i < n; i++) {
+		const struct uff55 *u = &ds[i];
+		double f = cabs(u->eig) / (2 * M_PI), zeta = -creal(u->eig) / cabs(u->eig);
+
+		assert_int_equal(u->model, 1);
+		assert_int_equal(u->analysis, 3);	/* complex eigenvalue, first order */
+		assert_int_equal(u->characteristic, 2);	/* 3 DOF translation */
+		assert_int_equal(u->dtype, 5);		/* complex */
+		assert_int_equal(u->ndv, 3);
+		assert_int_equal(u->nint, 2);
+		assert_int_equal(u->nreal, 6);
+		assert_int_equal(u->mode, i + 1);
+		assert_non_null(strstr(u->id1, "mode"));
+		sqlite3_reset(st);
+		sqlite3_bind_int(st, 1, u->mode);
+		while (sqlite3_step(st) == SQLITE_ROW) {
+			double complex want = sqlite3_column_double(st, 2) *
+					      cexp(I * sqlite3_column_double(st, 3) * M_PI / 180);
+			const char *name = (const char *)sqlite3_column_text(st, 5);
+			int node = sqlite3_column_int(st, 4) + 1, dirn = strcmp(name, "axial") == 0 ? 1 : 2;
+			int k = -1;
+
+			assert_near(f, sqlite3_column_double(st, 0), 1e-5 * f);
+			assert_near(zeta, sqlite3_column_double(st, 1), 1e-4 * zeta + 1e-9);
+			for (int j = 0; j < u->nnodes; j++)
+				if (u->node[j] == node)
+					k = j;
+			assert_true(k >= 0);
+			assert_true(cabs(u->v[k][dirn] - want) < 1e-5);
+			assert_true(cabs(u->v[k][0]) == 0);	/* x is never used */
+			checked++;
+		}
+	}
+	sqlite3_finalize(st);
+	sqlite3_close(d);
+	assert_int_equal(checked, 2 * n);		/* two responses each */
+}
+
 static void test_export_errors(void **s)
 {
 	char path[600];
@@ -333,6 +461,21 @@ static void test_export_errors(void **s)
 	snprintf(path, sizeof(path), "%s/none.csv", dir);
 	assert_int_equal(h_run(norun, NULL, NULL), 1);
 	assert_false(h_exists(path));
+	{	/* modes asked of a run that has none */
+		char mdb[600], *nomodes[] = { impactctl, "--db", mdb, "export", "1", "--format", "uff55",
+					       "-o", path, NULL };
+		sqlite3 *d;
+
+		snprintf(mdb, sizeof(mdb), "%s/nomodes.db", dir);
+		assert_int_equal(h_replay("wheel_2acc_51k2", "wheel_2acc_51k2.flac", mdb, NULL), 0);
+		assert_int_equal(sqlite3_open(mdb, &d), SQLITE_OK);
+		assert_int_equal(sqlite3_exec(d, "DELETE FROM mode_shapes; DELETE FROM modes;", NULL, NULL,
+					      NULL), SQLITE_OK);
+		sqlite3_close(d);
+		snprintf(path, sizeof(path), "%s/none.uff", dir);
+		assert_int_equal(h_run(nomodes, NULL, NULL), 1);
+		assert_false(h_exists(path));
+	}
 }
 
 /* The names of dir's entries, sorted, newline-joined, into buf [size: len]. */
@@ -401,6 +544,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_uff58_round_trip),
+		cmocka_unit_test(test_uff55_modes),
 		cmocka_unit_test(test_csv_and_json),
 		cmocka_unit_test(test_export_errors),
 		cmocka_unit_test(test_export_targets),
