@@ -27,7 +27,7 @@
 
 #include "modal.h"
 
-#define FIT_MAX_ORDER 60	/* the highest model order fitted */
+#define FIT_MAX_ORDER 80	/* the highest model order fitted */
 #define FIT_MAX_MODES 64	/* modes kept at most */
 #define FIT_CHART_MAX 1024	/* stabilisation chart poles kept at most */
 #define FIT_SKIP_S 0.001	/* [s] after the trigger a record's free decay starts (the contact) */

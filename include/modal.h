@@ -15,8 +15,8 @@
  * The fit is run over a range of orders. A pole is stable when the order
  * below has one within MODAL_DF in frequency and MODAL_DZETA in damping,
  * and a mode is a pole stable over MODAL_STABLE orders running. The linear
- * algebra is LAPACK's (Cholesky, LU, the eigenvalues of D's companion
- * matrix).
+ * algebra is LAPACK's (Cholesky or QR, least squares, the eigenvalues of
+ * D's companion matrix).
  *
  * This is the estimator alone: it does not window, read the store or
  * estimate mode shapes. Pure functions; one thread per call. They allocate
@@ -31,7 +31,7 @@
 #define MODAL_MAX_ORDER 80	/* the highest model order fitted */
 #define MODAL_DF 0.01		/* a stable pole: frequency within this fraction ... */
 #define MODAL_DZETA 0.05	/* ... and damping within this fraction of the order below's */
-#define MODAL_STABLE 5		/* a mode: stable over this many orders running */
+#define MODAL_STABLE 4		/* a mode: stable over this many orders running */
 #define MODAL_MAX_ZETA 0.2	/* above this damping a pole is computational, not a mode */
 #define MODAL_SAME 0.001	/* poles of two orders this close in frequency: one mode */
 #define MODAL_MAC 0.98		/* ... and shape: MAC with the order below's at least this */

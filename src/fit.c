@@ -126,6 +126,42 @@ static void unwindow(struct modal_pole *p, double decay)
 	p->zeta = -creal(p->lambda) / cabs(p->lambda);
 }
 
+static int by_freq(const void *a, const void *b)
+{
+	double fa = ((const struct modal_pole *)a)->freq_hz, fb = ((const struct modal_pole *)b)->freq_hz;
+
+	return (fa > fb) - (fa < fb);
+}
+
+/*
+ * The refined poles [n] in increasing frequency, without those that left
+ * the band or passed MODAL_MAX_ZETA, and each mode once: two poles that
+ * the refinement brought together (within MODAL_SAME, or a tenth of the
+ * half-power bandwidth) are one, the one stable over more orders kept.
+ * Returns how many are left.
+ */
+static size_t settle(struct modal_pole *p, size_t n, const struct modal_data *d)
+{
+	size_t kept = 0;
+
+	qsort(p, n, sizeof(*p), by_freq);
+	for (size_t i = 0; i < n; i++) {
+		struct modal_pole *last = kept ? &p[kept - 1] : NULL;
+
+		if (p[i].freq_hz < d->f_hz[0] || p[i].freq_hz > d->f_hz[d->nf - 1] ||
+		    !(p[i].zeta <= MODAL_MAX_ZETA))
+			continue;
+		if (last && p[i].freq_hz - last->freq_hz <=
+				    fmax(MODAL_SAME, 0.2 * fmax(p[i].zeta, last->zeta)) * p[i].freq_hz) {
+			if (p[i].stable > last->stable)
+				*last = p[i];
+			continue;
+		}
+		p[kept++] = p[i];
+	}
+	return kept;
+}
+
 /* The modes' shapes, normalised, with their MPC, and each channel's fit figure. */
 static int shapes(const struct modal_data *d, const struct modal_pole *poles, struct fit_result *res)
 {
@@ -187,6 +223,7 @@ int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 		return n;
 	if (n > 0 && (rc = modal_refine(&d, poles, (size_t)n)) < 0)
 		return rc;
+	n = (int)settle(poles, (size_t)n, &d);
 	res->source = frf ? FIT_H1 : FIT_SPECTRA;
 	res->nmodes = (size_t)n;
 	res->nchart = chart.n;

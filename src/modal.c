@@ -12,12 +12,19 @@
 
 /*
  * The least-squares data, factored once for every order up to N. For each
- * channel o the real matrix [X Y_o] (rows: each line's real part, then its
- * imaginary part; X[f][j] = w_f^j, Y_o[f][j] = -g H_o(f) w_f^j, g = 1 / the
- * channel's RMS) with its columns interleaved, x_0 y_0 x_1 y_1 ..., is
- * QR-factored: the leading 2 (n + 1) columns are order n's problem, so
- * the leading block of R is order n's R.
+ * channel o the real matrix A = [X Y_o] (rows: each line's real part, then
+ * its imaginary part; X[f][j] = w_f^j, Y_o[f][j] = -g H_o(f) w_f^j, g = 1 /
+ * the channel's RMS) with its columns interleaved, x_0 y_0 x_1 y_1 ..., is
+ * factored A = Q R: the leading 2 (n + 1) columns are order n's problem, so
+ * the leading block of R is order n's R. R comes from the Cholesky factor
+ * of A^T A, whose blocks are Toeplitz (each entry a sum over the lines of
+ * w^m, g H w^m or g^2 |H|^2 w^m, m the difference of the two columns'
+ * powers): O(lines x N) to form instead of the QR's O(lines x N^2). That
+ * squares A's condition number, so when the factor's reciprocal condition
+ * (LAPACK's estimate) is under MODAL_GRAM_RCOND (data with almost no noise,
+ * an exact model) A itself is QR-factored (Householder) instead.
  */
+#define MODAL_GRAM_RCOND 1e-12
 struct factored {
 	size_t k2;			/* 2 (N + 1): R's size */
 	size_t nch;			/* channels factored (the silent ones left out) */
@@ -29,6 +36,60 @@ static void unfactor(struct factored *F)
 {
 	free(F->R);
 	F->R = NULL;
+}
+
+/*
+ * R [k2 * k2] (column-major, upper) of channel o's A (see above) from A^T
+ * A: 0, or -EDOM when A^T A is too ill-conditioned to stand for A (R is
+ * then left zero), -ENOMEM.
+ */
+static int gram(const struct modal_data *d, size_t o, int N, double rms, double *R)
+{
+	size_t k = (size_t)N + 1, k2 = 2 * k, M = 2 * (size_t)N + 1;
+	double complex *S0 = calloc(M, sizeof(*S0)), *S1 = calloc(M, sizeof(*S1));
+	double complex *S2 = calloc(M, sizeof(*S2));
+	double anorm, rcond = 0;
+	int rc = -ENOMEM;
+
+	if (!S0 || !S1 || !S2)
+		goto out;
+	for (size_t f = 0; f < d->nf; f++) {	/* S(m) at S[N + m], m = -N .. N */
+		double complex step = cexp(-I * 2 * M_PI * d->f_hz[f] * d->dt), hg = -d->h[o][f] / rms;
+		double complex wp = 1, wm = 1;
+		double a2 = creal(hg * conj(hg));
+
+		for (size_t m = 0; m <= (size_t)N; m++, wp *= step, wm *= conj(step)) {
+			S0[N + m] += wp;
+			S1[N + m] += hg * wp;
+			S2[N + m] += a2 * wp;
+			if (m > 0) {
+				S0[N - m] += wm;
+				S1[N - m] += hg * wm;
+				S2[N - m] += a2 * wm;
+			}
+		}
+	}
+	for (size_t j = 0; j < k; j++)		/* row 2j (x_j) and 2j+1 (y_j), column 2l, 2l+1 */
+		for (size_t l = 0; l < k; l++) {
+			size_t m = N + l - j, mt = N + j - l;	/* the columns' power difference, and its opposite */
+
+			R[(2 * l) * k2 + 2 * j] = creal(S0[m]);
+			R[(2 * l + 1) * k2 + 2 * j] = creal(S1[m]);
+			R[(2 * l) * k2 + 2 * j + 1] = creal(S1[mt]);
+			R[(2 * l + 1) * k2 + 2 * j + 1] = creal(S2[m]);
+		}
+	anorm = LAPACKE_dlange(LAPACK_COL_MAJOR, '1', (lapack_int)k2, (lapack_int)k2, R, (lapack_int)k2);
+	rc = LAPACKE_dpotrf(LAPACK_COL_MAJOR, 'U', (lapack_int)k2, R, (lapack_int)k2) == 0 &&
+	     LAPACKE_dpocon(LAPACK_COL_MAJOR, 'U', (lapack_int)k2, R, (lapack_int)k2, anorm, &rcond) == 0 &&
+	     rcond >= MODAL_GRAM_RCOND ? 0 : -EDOM;
+	for (size_t c = 0; c < k2; c++)		/* below the diagonal: zero (all of it, on failure) */
+		for (size_t r = rc == 0 ? c + 1 : 0; r < k2; r++)
+			R[c * k2 + r] = 0;
+out:
+	free(S0);
+	free(S1);
+	free(S2);
+	return rc;
 }
 
 static int factor(const struct modal_data *d, int N, struct factored *F)
@@ -57,6 +118,13 @@ static int factor(const struct modal_data *d, int N, struct factored *F)
 		if (!(rms > 0))
 			continue;	/* a silent channel adds nothing */
 		F->rms[F->nch] = rms;
+		if ((rc = gram(d, o, N, rms, R)) == 0) {
+			F->nch++;
+			continue;
+		}
+		if (rc != -EDOM)
+			goto out;
+		rc = 0;
 		for (size_t f = 0; f < d->nf; f++) {	/* column-major: A[col * rows + row] */
 			double complex step = cexp(-I * 2 * M_PI * d->f_hz[f] * d->dt), wj = 1;
 			double complex hg = -d->h[o][f] / rms;

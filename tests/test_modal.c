@@ -184,14 +184,14 @@ static void test_shapes(void **state)
  * Measured data: the H1 of ../shared/realdata/pyfrf-5hits that scipy
  * computed (reference_H1_rect_1Hz.csv, 1 Hz lines), fitted from 100 Hz to
  * 5 kHz with dt = 1 / (2 x 5 kHz), the band mapped onto the whole circle as
- * pyEMA does: the close pair at 3669 and 3689 Hz comes out as two modes,
- * and 810, 900 and 2640 Hz too, each within 0.3 % of the reference's
- * zero-padded peaks and with a damping ratio. (The 4128 Hz mode is not
- * found yet: issue 12 is open.)
+ * pyEMA does, at orders up to 80, then refined (modal_refine): the close
+ * pair at 3669 and 3689 Hz comes out as two modes, and 810, 900, 2640 and
+ * 4128 Hz too, each within 0.3 % of the reference's zero-padded peaks and
+ * with a damping ratio.
  */
 static void test_measured_h1(void **state)
 {
-	static const double want[] = { 810.3, 899.9, 2640.3, 3668.9, 3689.5 };
+	static const double want[] = { 810.3, 899.9, 2640.3, 3668.9, 3689.5, 4127.6 };
 	const char *path = SHARED_DIR "/realdata/pyfrf-5hits/reference_H1_rect_1Hz.csv";
 	static double f[8000];
 	static double complex h[8000];
@@ -217,7 +217,8 @@ static void test_measured_h1(void **state)
 	}
 	fclose(in);
 	assert_int_equal(d.nf, 4901);
-	n = modal_modes(&d, 60, m, 64, NULL);
+	n = modal_modes(&d, 80, m, 64, NULL);
+	assert_int_equal(modal_refine(&d, m, (size_t)n), 0);
 	for (int i = 0; i < n; i++)
 		printf("    mode %d: %.2f Hz, zeta %.5f, stable over %d orders\n", i + 1, m[i].freq_hz, m[i].zeta,
 		       m[i].stable);

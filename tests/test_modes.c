@@ -12,7 +12,7 @@
  * antiresonance); the pair's shapes must come back as made. impactctl
  * modes prints the stored modes as a table, CSV and the JSON of its
  * contract (read back with SQLite's JSON functions, an independent
- * parser).
+ * parser). The measured pyfrf-5hits recording gives its reference modes.
  */
 #include "harness.h"
 
@@ -266,6 +266,52 @@ static void test_cli_modes(void **s)
 	free(text);
 }
 
+/*
+ * The measured recording ../shared/realdata/pyfrf-5hits (a hammer and one
+ * accelerometer, 25.6 kHz, lines about 1 Hz apart, zeta about 0.0002 to
+ * 0.0014): its reference peaks (810.3, 899.9, 2640.3, 3668.9, 3689.5 and
+ * 4127.6 Hz, from a scipy H1 zero-padded x8) are all fitted, within 0.3 %,
+ * each with a damping value. Skipped without ../shared.
+ */
+static void test_measured_pyfrf(void **s)
+{
+	static const double want[] = { 810.3, 899.9, 2640.3, 3668.9, 3689.5, 4127.6 };
+	struct ctx *c = *s;
+	char file[1024], conf[1024], exe[512];
+	char *argv[] = { exe, "--replay", file, "--config", conf, "--db", c->db, NULL };
+	sqlite3 *db;
+	sqlite3_stmt *st;
+
+	snprintf(file, sizeof(file), "%s/realdata/pyfrf-5hits/pyfrf_5hits_force_response_25600Hz_pcm24.flac",
+		 SHARED_DIR);
+	if (!h_exists(file)) {
+		printf("    %s absent: skipped\n", file);
+		skip();
+	}
+	snprintf(conf, sizeof(conf), "%s/pyfrf_5hits_flac.conf", FIXTURE_DIR);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	unlink(c->db);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	assert_int_equal(sqlite3_open_v2(c->db, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(db, "SELECT frequency_hz, damping_ratio FROM modes WHERE run_id = 1"
+					    " AND abs(frequency_hz - ?1) < 0.003 * ?1", -1, &st, NULL), SQLITE_OK);
+	for (size_t i = 0; i < sizeof(want) / sizeof(want[0]); i++) {
+		int found = 0;
+
+		sqlite3_reset(st);
+		sqlite3_bind_double(st, 1, want[i]);
+		while (sqlite3_step(st) == SQLITE_ROW) {
+			printf("    %.1f Hz: fitted %.2f Hz, zeta %.5f\n", want[i], sqlite3_column_double(st, 0),
+			       sqlite3_column_double(st, 1));
+			found += sqlite3_column_double(st, 1) > 0 && sqlite3_column_double(st, 1) < 0.01;
+		}
+		if (found != 1)
+			fail_msg("the measured mode at %.1f Hz: %d fitted modes within 0.3 %%", want[i], found);
+	}
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -273,6 +319,7 @@ int main(void)
 		cmocka_unit_test(test_modal_hammer),
 		cmocka_unit_test(test_earlier_fixtures),
 		cmocka_unit_test(test_cli_modes),
+		cmocka_unit_test(test_measured_pyfrf),
 	};
 
 	return cmocka_run_group_tests_name("modes", tests, setup, teardown);
