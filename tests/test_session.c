@@ -481,6 +481,11 @@ static void test_session_completes_like_replay(void **state)
 				" FROM peaks WHERE run_id = ? ORDER BY channel, frequency_hz", 1, 4) > 10);
 	assert_int_equal(h_same_rows(db, "SELECT wheel, source_sha256, accepted, averages_target"
 				     " FROM runs WHERE id = ?", 1, 4), 1);
+	/* the session was fitted when it was stored, as the replay is: the same modes, bit for bit */
+	assert_true(h_same_rows(db, "SELECT n, frequency_hz, damping_ratio, stable_orders, mpc, source"
+				" FROM modes WHERE run_id = ? ORDER BY n", 1, 4) >= 10);
+	assert_true(h_same_rows(db, "SELECT n, channel, magnitude, phase_deg FROM mode_shapes"
+				" WHERE run_id = ? ORDER BY n, channel", 1, 4) >= 20);
 }
 
 /*
