@@ -5,8 +5,10 @@
  * run's window on it), and takes the exponential window's decay out of
  * every pole, as the peak table does. Without one, it reads the accepted
  * hits' records: of each, every channel's free decay from FIT_SKIP_S after
- * the trigger to the record's end, as one DFT of that length (no window, so
- * nothing to correct), averaged over the hits. A sampled free decay is a
+ * the trigger to (nearly) the record's end, as one DFT of that length (no
+ * window, so nothing to correct; the length FFTW transforms fastest, its
+ * factors 2, 3, 5 and 7), averaged over the hits (the decays are summed as
+ * they come and transformed once: the DFT is linear). A sampled free decay is a
  * sum of damped exponentials, and a sum of such records has the same
  * poles, so the average is exactly what the estimator models; phase is
  * kept, which averaged magnitudes lose. The lines are those of the
@@ -76,7 +78,7 @@ int fit_create(struct fit **out, const struct fit_params *p);
 /* NULL is a no-op. */
 void fit_destroy(struct fit *f);
 
-/* Without a hammer: one accepted hit's record [nch][block] (borrowed) into the average. */
+/* Without a hammer: one accepted hit's record [nch][block] (borrowed) into the sum. */
 void fit_add_record(struct fit *f, const float *rec);
 
 /*

@@ -18,7 +18,8 @@ struct fit {
 	int resp[MODAL_MAX_CH];		/* their positions */
 	size_t nb;			/* lines of one spectrum: H1's, or the decay's DFT's */
 	size_t skip, len;		/* a record's free decay: from pre + skip, len frames */
-	double complex *h[MODAL_MAX_CH];	/* [nb] each: H1, or the records' sum */
+	double complex *h[MODAL_MAX_CH];	/* [nb] each: H1, or the records' summed decay's DFT */
+	double *sum[MODAL_MAX_CH];		/* [len] each: the records' free decays, summed */
 	double *f_hz;			/* [nb] */
 	double complex *band[MODAL_MAX_CH];	/* [nb] each: the band's lines handed to modal */
 	size_t nrec;			/* records added */
@@ -26,6 +27,26 @@ struct fit {
 	fftw_complex *out;		/* [nb] */
 	fftw_plan plan;
 };
+
+/*
+ * The largest length <= n whose prime factors are 2, 3, 5 and 7: FFTW's
+ * fast sizes (a record's free decay, 32461 frames by default, is 11 x 13 x
+ * 227, which FFTW transforms several times slower). Any length is exact
+ * for the model, as long as the data fill it.
+ */
+static size_t smooth_len(size_t n)
+{
+	for (; n > 1; n--) {
+		size_t m = n;
+
+		for (size_t q = 2; q <= 7; q++)
+			while (m % q == 0)
+				m /= q;
+		if (m == 1)
+			return n;
+	}
+	return n;
+}
 
 int fit_create(struct fit **out, const struct fit_params *p)
 {
@@ -49,13 +70,14 @@ int fit_create(struct fit **out, const struct fit_params *p)
 		fit_destroy(f);
 		return -EINVAL;
 	}
-	f->len = f->p.force_ch >= 0 ? p->block : p->block - p->pre - f->skip;
+	f->len = f->p.force_ch >= 0 ? p->block : smooth_len(p->block - p->pre - f->skip);
 	f->nb = f->len / 2 + 1;
 	if ((f->f_hz = malloc(sizeof(double) * f->nb)) == NULL)
 		goto nomem;
 	for (size_t o = 0; o < f->nresp; o++)
 		if ((f->h[o] = calloc(f->nb, sizeof(double complex))) == NULL ||
-		    (f->band[o] = malloc(sizeof(double complex) * f->nb)) == NULL)
+		    (f->band[o] = malloc(sizeof(double complex) * f->nb)) == NULL ||
+		    (p->force_ch < 0 && (f->sum[o] = calloc(f->len, sizeof(double))) == NULL))
 			goto nomem;
 	if (f->p.force_ch < 0) {
 		f->in = fftw_alloc_real(f->len);
@@ -84,6 +106,7 @@ void fit_destroy(struct fit *f)
 	for (size_t o = 0; o < MODAL_MAX_CH; o++) {
 		free(f->h[o]);
 		free(f->band[o]);
+		free(f->sum[o]);
 	}
 	free(f->f_hz);
 	free(f);
@@ -93,16 +116,24 @@ void fit_add_record(struct fit *f, const float *rec)
 {
 	if (f->p.force_ch >= 0)
 		return;
-	for (size_t o = 0; o < f->nresp; o++) {
+	for (size_t o = 0; o < f->nresp; o++) {	/* the DFT is linear: sum now, transform once */
 		const float *x = rec + (size_t)f->resp[o] * f->p.block + f->p.pre + f->skip;
 
 		for (size_t k = 0; k < f->len; k++)
-			f->in[k] = x[k];
-		fftw_execute(f->plan);
-		for (size_t k = 0; k < f->nb; k++)
-			f->h[o][k] += f->out[k];	/* complex.h first: fftw_complex is double complex */
+			f->sum[o][k] += x[k];
 	}
 	f->nrec++;
+}
+
+/* Each channel's summed free decay, transformed: the DFT of the records' average, but for 1/n. */
+static void transform_sums(struct fit *f)
+{
+	for (size_t o = 0; o < f->nresp; o++) {
+		memcpy(f->in, f->sum[o], sizeof(double) * f->len);
+		fftw_execute(f->plan);
+		for (size_t k = 0; k < f->nb; k++)
+			f->h[o][k] = f->out[k];	/* complex.h first: fftw_complex is double complex */
+	}
 }
 
 /* The modal phase collinearity of shape [n]: 1 for a real (normal) mode. */
@@ -202,6 +233,8 @@ int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 	memcpy(res->ch, f->resp, sizeof(res->ch));
 	if (frf ? sp == NULL || spec_get_count(sp) == 0 : f->nrec == 0)
 		return 0;
+	if (!frf)
+		transform_sums(f);
 	if (frf) {
 		decay = spec_get_decay_rate(sp);
 		for (size_t o = 0; o < f->nresp; o++)
