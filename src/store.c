@@ -176,14 +176,12 @@ static int migrate(struct store *st)
 	/*
 	 * A new file gets 64 KiB pages: a run is mostly spectrum lines and hit
 	 * records written in bulk, and large pages write them in far fewer
-	 * calls. It is in WAL mode from its first write (the schema's), and its
-	 * page cache is sized again for those pages: SQLite turned the 2 MiB of
-	 * cache_size into pages of the 4 KiB it read the schema with, and a new
-	 * store then cached up to 32 MiB of 64 KiB pages.
+	 * calls. Its page cache is sized again for those pages: SQLite had
+	 * turned the 2 MiB of cache_size into pages of the 4 KiB it read the
+	 * schema with, and a new store then cached up to 32 MiB of 64 KiB pages.
 	 */
 	if (version == 0 && tables == 0 &&
-	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA journal_mode = WAL;"
-			   " PRAGMA cache_size = -2000")) < 0)
+	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = -2000")) < 0)
 		return rc;
 	/* one transaction: the database is at the new version or untouched */
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
