@@ -76,8 +76,15 @@ long run_acq_peek(struct run_acq *a, const float **frames, size_t max);
 void run_acq_consume(struct run_acq *a, size_t n, size_t fed);
 /* Has the acquisition ended and the ring been emptied? */
 bool run_acq_drained(const struct run_acq *a);
-/* Wait a little for frames (an empty ring). */
+/*
+ * Processing thread: wait for frames (an empty ring), without polling: the
+ * acquisition thread wakes it when it commits frames or ends. Returns after
+ * 20 ms at most (a flag a signal handler set is seen then), or at
+ * run_acq_wake.
+ */
 void run_acq_idle(struct run_acq *a);
+/* Any thread: end the processing thread's run_acq_idle now (a request for it to serve). */
+void run_acq_wake(struct run_acq *a);
 
 /*
  * After run_acq_stop: the gap the stream ended in, if any, is collected.

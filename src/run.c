@@ -254,6 +254,8 @@ int run_override(struct run *r, bool accept, char *msg, size_t len)
 	seq = ++r->ov.asked;
 	r->ov.accept = accept;
 	atomic_store(&r->ov.req, 1);
+	if (r->acq)
+		run_acq_wake(r->acq);	/* an armed, idle session answers now */
 	while (r->ov.answered != seq && rc == 0)
 		rc = pthread_cond_timedwait(&r->ov.cv, &r->ov.mu, &until);
 	if (r->ov.answered == seq) {

@@ -20,10 +20,24 @@
 #include <time.h>
 
 #define ACQ_CHUNK 4096			/* frames per driver read */
-#define ACQ_IDLE_US 500			/* consumer's nap on an empty ring: lets a batch gather */
+#define ACQ_WAIT_MS 20			/* a wait's longest: flags a signal handler set are seen */
+#define ACQ_WAKE_FRAMES (8 * ACQ_CHUNK)	/* a file's frames gathered before the processing wakes */
 #define ACQ_GAPQ 256			/* gaps published and not yet collected, at most */
 
 static const char gap_device_lost[] = "device_lost", gap_overrun[] = "overrun";
+
+/*
+ * One side waits for a condition the other side makes true (frames in the
+ * ring, room in it) and wakes it. The waiter tests the condition under the
+ * mutex and waits on it; the other side changes the ring, then signals
+ * under the mutex: a change made before the test is seen by it, one made
+ * after reaches the wait (no lost wake-up). A wait also ends after
+ * ACQ_WAIT_MS. The mutex is taken once per committed chunk, uncontended.
+ */
+struct waiter {
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+};
 
 struct run_acq {
 	struct run_acq_params p;
@@ -48,6 +62,10 @@ struct run_acq {
 	int64_t conv_at;		/* processing side: the first frame on another conversion, or -1 */
 	uint64_t taken;			/* processing side: frames consumed */
 
+	struct waiter data;		/* the processing thread waits for frames */
+	struct waiter room;		/* the acquisition thread waits for room (a file only) */
+	bool waiters;			/* initialised */
+
 	pthread_t acq_thread, hash_thread;
 	bool acq_started, hash_started;
 	atomic_int done;		/* the acquisition thread has finished */
@@ -57,6 +75,72 @@ struct run_acq {
 	char sha256[65];
 	struct stat hashed;		/* the file as the run began to read it */
 };
+
+static int waiter_init(struct waiter *w)
+{
+	pthread_condattr_t at;
+	int rc;
+
+	if ((rc = pthread_mutex_init(&w->mu, NULL)) != 0)
+		return -rc;
+	if ((rc = pthread_condattr_init(&at)) != 0 ||
+	    (rc = pthread_condattr_setclock(&at, CLOCK_MONOTONIC)) != 0 ||
+	    (rc = pthread_cond_init(&w->cv, &at)) != 0) {
+		pthread_mutex_destroy(&w->mu);
+		return -rc;
+	}
+	pthread_condattr_destroy(&at);
+	return 0;
+}
+
+static void waiter_destroy(struct waiter *w)
+{
+	pthread_cond_destroy(&w->cv);
+	pthread_mutex_destroy(&w->mu);
+}
+
+/* Wait until ready(a), a wake-up or ACQ_WAIT_MS. */
+static void waiter_wait(struct waiter *w, bool (*ready)(const struct run_acq *), const struct run_acq *a)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	t.tv_nsec += ACQ_WAIT_MS * 1000000L;
+	if (t.tv_nsec >= 1000000000L) {
+		t.tv_sec++;
+		t.tv_nsec -= 1000000000L;
+	}
+	pthread_mutex_lock(&w->mu);
+	if (!ready(a))
+		pthread_cond_timedwait(&w->cv, &w->mu, &t);
+	pthread_mutex_unlock(&w->mu);
+}
+
+/* After changing what w's side waits for: wake it, if it waits. */
+static void waiter_wake(struct waiter *w)
+{
+	pthread_mutex_lock(&w->mu);
+	pthread_cond_signal(&w->cv);
+	pthread_mutex_unlock(&w->mu);
+}
+
+/* Frames worth waking the processing for: live, any; from a file, a batch (half the ring at most). */
+static size_t wake_frames(const struct run_acq *a)
+{
+	size_t half = ring_get_capacity(a->ring) / 2;
+
+	return a->p.live ? 1 : ACQ_WAKE_FRAMES < half ? ACQ_WAKE_FRAMES : half;
+}
+
+static bool has_frames(const struct run_acq *a)
+{
+	return ring_get_fill(a->ring) >= wake_frames(a) || atomic_load(&a->done);
+}
+
+static bool has_room(const struct run_acq *a)
+{
+	return ring_get_fill(a->ring) < ring_get_capacity(a->ring) || atomic_load(&a->quit);
+}
 
 int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
 {
@@ -70,6 +154,11 @@ int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
 	atomic_init(&a->done, 0);
 	atomic_init(&a->status, 0);
 	atomic_init(&a->quit, 0);
+	if (waiter_init(&a->data) < 0 || (waiter_init(&a->room) < 0 && (waiter_destroy(&a->data), 1))) {
+		free(a);
+		return -ENOMEM;
+	}
+	a->waiters = true;
 	if (ring_create(&a->ring, p->nch, p->ring_frames) < 0 ||
 	    (p->rec && ring_create(&a->cring, p->nch, ring_get_capacity(a->ring)) < 0) ||
 	    (a->scratch = malloc(sizeof(float) * ACQ_CHUNK * p->nch)) == NULL) {
@@ -89,17 +178,14 @@ void run_acq_destroy(struct run_acq *a)
 	ring_destroy(a->cring);
 	free(a->scratch);
 	free(a->gaps);
+	if (a->waiters) {
+		waiter_destroy(&a->data);
+		waiter_destroy(&a->room);
+	}
 	free(a);
 }
 
 /* ---- the acquisition thread ---------------------------------------------- */
-
-static void nap(long usec)
-{
-	struct timespec t = { 0, usec * 1000 };
-
-	nanosleep(&t, NULL);
-}
 
 /* Publish the pending gap, unless the queue is full. */
 static bool publish_gap(struct run_acq *a)
@@ -144,7 +230,7 @@ static void *acq_main(void *arg)
 			n = ring_reserve(a->cring, &croom, n);
 		full = n == 0;
 		if (full && !a->p.live) {	/* a file waits for the consumer */
-			nap(50);
+			waiter_wait(&a->room, has_room, a);
 			continue;
 		}
 		got = drv_read(a->p.drv, full ? a->scratch : room, full ? ACQ_CHUNK : n);
@@ -181,9 +267,13 @@ static void *acq_main(void *arg)
 		}
 		ring_commit(a->ring, (size_t)got);
 		a->acq_frames += (uint64_t)got;
+		/* live: at once; a file: once a batch has gathered (no wake-up per chunk) */
+		if (ring_get_fill(a->ring) >= wake_frames(a))
+			waiter_wake(&a->data);
 	}
 	atomic_store(&a->status, status);
 	atomic_store(&a->done, 1);
+	waiter_wake(&a->data);
 	return NULL;
 }
 
@@ -217,6 +307,7 @@ void run_acq_stop(struct run_acq *a)
 {
 	if (a->acq_started) {
 		atomic_store(&a->quit, 1);
+		waiter_wake(&a->room);
 		drv_stop(a->p.drv);	/* a blocked read returns now */
 		pthread_join(a->acq_thread, NULL);
 		a->acq_started = false;
@@ -291,6 +382,8 @@ void run_acq_consume(struct run_acq *a, size_t n, size_t fed)
 	}
 	ring_consume(a->ring, n);
 	a->taken += n;
+	if (!a->p.live)
+		waiter_wake(&a->room);	/* a file's reader may wait for room */
 }
 
 bool run_acq_drained(const struct run_acq *a)
@@ -300,8 +393,12 @@ bool run_acq_drained(const struct run_acq *a)
 
 void run_acq_idle(struct run_acq *a)
 {
-	(void)a;
-	nap(ACQ_IDLE_US);
+	waiter_wait(&a->data, has_frames, a);
+}
+
+void run_acq_wake(struct run_acq *a)
+{
+	waiter_wake(&a->data);
 }
 
 int run_acq_finish(struct run_acq *a)
