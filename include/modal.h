@@ -113,10 +113,17 @@ int modal_shapes(const struct modal_data *d, const struct modal_pole *modes, siz
  * projection, Kaufman's Jacobian, Levenberg-Marquardt). LSCF's linearised
  * problem weighs the data by the denominator, and noise biases it (a weak,
  * heavily damped mode most); the output error does not. Start from
- * modal_modes' poles. modes' lambda, freq_hz and zeta are updated. Returns
- * 0, -EINVAL, -EDOM or -ENOMEM (modes left as they were but for -EDOM's
- * partial steps, each of which lowered the misfit).
+ * modal_modes' poles. A step is taken only when it lowers the misfit and
+ * keeps every pole decaying and in the band. Then modes [0, count) are the
+ * refined poles in increasing frequency, those past MODAL_MAX_ZETA left
+ * out, and two that converged to one mode (as modal_modes tells them)
+ * merged. Returns that count, or -EINVAL, -EDOM or -ENOMEM.
  */
 int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm);
+
+/* p's lambda, and the frequency and damping it gives. */
+void modal_pole_set(struct modal_pole *p, double complex lambda);
+/* The name of a modal_status as the store keeps it: new, frequency, damping, stable; NULL else. */
+const char *modal_status_name(int status);
 
 #endif

@@ -149,50 +149,6 @@ static double mpc(const double complex *shape, size_t n)
 	return sxx + syy > 0 ? ((sxx - syy) * (sxx - syy) + 4 * sxy * sxy) / ((sxx + syy) * (sxx + syy)) : NAN;
 }
 
-/* A pole with the window's decay [1/s] taken out. */
-static void unwindow(struct modal_pole *p, double decay)
-{
-	p->lambda += decay;
-	p->freq_hz = cabs(p->lambda) / (2 * M_PI);
-	p->zeta = -creal(p->lambda) / cabs(p->lambda);
-}
-
-static int by_freq(const void *a, const void *b)
-{
-	double fa = ((const struct modal_pole *)a)->freq_hz, fb = ((const struct modal_pole *)b)->freq_hz;
-
-	return (fa > fb) - (fa < fb);
-}
-
-/*
- * The refined poles [n] in increasing frequency, without those that left
- * the band or passed MODAL_MAX_ZETA, and each mode once: two poles that
- * the refinement brought together (within MODAL_SAME, or a tenth of the
- * half-power bandwidth) are one, the one stable over more orders kept.
- * Returns how many are left.
- */
-static size_t settle(struct modal_pole *p, size_t n, const struct modal_data *d)
-{
-	size_t kept = 0;
-
-	qsort(p, n, sizeof(*p), by_freq);
-	for (size_t i = 0; i < n; i++) {
-		struct modal_pole *last = kept ? &p[kept - 1] : NULL;
-
-		if (p[i].freq_hz < d->f_hz[0] || p[i].freq_hz > d->f_hz[d->nf - 1] ||
-		    !(p[i].zeta <= MODAL_MAX_ZETA))
-			continue;
-		if (last && p[i].freq_hz - last->freq_hz <=
-				    fmax(MODAL_SAME, 0.2 * fmax(p[i].zeta, last->zeta)) * p[i].freq_hz) {
-			if (p[i].stable > last->stable)
-				*last = p[i];
-			continue;
-		}
-		p[kept++] = p[i];
-	}
-	return kept;
-}
-
 /* The modes' shapes, normalised, with their MPC, and each channel's fit figure. */
 static int shapes(const struct modal_data *d, const struct modal_pole *poles, struct fit_result *res)
 {
@@ -233,12 +189,12 @@ int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 	memcpy(res->ch, f->resp, sizeof(res->ch));
 	if (frf ? sp == NULL || spec_get_count(sp) == 0 : f->nrec == 0)
 		return 0;
-	if (!frf)
-		transform_sums(f);
 	if (frf) {
 		decay = spec_get_decay_rate(sp);
 		for (size_t o = 0; o < f->nresp; o++)
 			spec_get_h1(sp, (size_t)f->resp[o], f->h[o]);
+	} else {
+		transform_sums(f);
 	}
 	for (size_t k = 0; k < f->nb; k++) {
 		double fk = (double)k * df;
@@ -254,21 +210,21 @@ int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 	d.dt = 1.0 / (2 * f->f_hz[d.nf - 1]);	/* the band over the whole circle, as pyEMA does */
 	if ((n = modal_modes(&d, FIT_MAX_ORDER, poles, FIT_MAX_MODES, &chart)) < 0)
 		return n;
-	if (n > 0 && (rc = modal_refine(&d, poles, (size_t)n)) < 0)
-		return rc;
-	n = (int)settle(poles, (size_t)n, &d);
+	if (n > 0 && (n = modal_refine(&d, poles, (size_t)n)) < 0)
+		return n;
 	res->source = frf ? FIT_H1 : FIT_SPECTRA;
 	res->nmodes = (size_t)n;
 	res->nchart = chart.n;
 	if (n > 0 && (rc = shapes(&d, poles, res)) < 0)
 		return rc;
+	/* the window's decay [1/s] out of every pole */
 	for (size_t r = 0; r < res->nmodes; r++) {
-		unwindow(&poles[r], decay);
+		modal_pole_set(&poles[r], poles[r].lambda + decay);
 		res->modes[r].freq_hz = poles[r].freq_hz;
 		res->modes[r].zeta = poles[r].zeta;
 		res->modes[r].stable = poles[r].stable;
 	}
 	for (size_t i = 0; i < res->nchart; i++)
-		unwindow(&res->chart[i], decay);
+		modal_pole_set(&res->chart[i], res->chart[i].lambda + decay);
 	return (int)res->nmodes;
 }

@@ -1,7 +1,7 @@
 /*
  * modal.c - modal parameters by curve fitting (see modal.h).
  */
-#include "modal.h"
+#include "modal_int.h"
 
 #include <errno.h>
 #include <lapacke.h>
@@ -235,16 +235,36 @@ struct opole {
 	double complex phi[MODAL_MAX_CH];
 };
 
-static int by_frequency_pole(const void *a, const void *b)
+int modal_int_by_frequency(const void *a, const void *b)
 {
 	double fa = ((const struct modal_pole *)a)->freq_hz, fb = ((const struct modal_pole *)b)->freq_hz;
 
 	return (fa > fb) - (fa < fb);
 }
 
+bool modal_int_same(const struct modal_pole *p, const struct modal_pole *q)
+{
+	return fabs(p->freq_hz - q->freq_hz) <= fmax(MODAL_SAME, 0.2 * fmax(p->zeta, q->zeta)) * p->freq_hz;
+}
+
+void modal_pole_set(struct modal_pole *p, double complex lambda)
+{
+	p->lambda = lambda;
+	p->freq_hz = cabs(lambda) / (2 * M_PI);
+	p->zeta = -creal(lambda) / cabs(lambda);
+}
+
+const char *modal_status_name(int status)
+{
+	static const char *const names[] = { [MODAL_NEW] = "new", [MODAL_FREQ] = "frequency",
+					     [MODAL_DAMP] = "damping", [MODAL_ALL] = "stable" };
+
+	return status >= 0 && status <= MODAL_ALL ? names[status] : NULL;
+}
+
 static int by_frequency(const void *a, const void *b)
 {
-	return by_frequency_pole(&((const struct opole *)a)->p, &((const struct opole *)b)->p);
+	return modal_int_by_frequency(&((const struct opole *)a)->p, &((const struct opole *)b)->p);
 }
 
 /* Order n's poles from F (see modal_lscf), with their shapes. */
@@ -282,9 +302,8 @@ static int poles_of(const struct modal_data *d, const struct factored *F, int n,
 
 		if (!(cimag(lambda) > 0) || !(creal(lambda) < 0))
 			continue;	/* the conjugate half, or a growing pole */
-		op->p = (struct modal_pole){ .lambda = lambda, .stable = 1, .order = n,
-					     .status = MODAL_NEW, .freq_hz = cabs(lambda) / (2 * M_PI),
-					     .zeta = -creal(lambda) / cabs(lambda) };
+		op->p = (struct modal_pole){ .stable = 1, .order = n, .status = MODAL_NEW };
+		modal_pole_set(&op->p, lambda);
 		if (op->p.freq_hz < f_lo || op->p.freq_hz > f_hi)
 			continue;
 		for (size_t o = 0; o < F->nch; o++) {	/* the residue, but for a factor all share */
@@ -372,18 +391,11 @@ static void stabilise(struct opole *p, const struct opole *q, int nq, size_t nch
 	p->p.stable = best->p.stable + 1;
 }
 
-/*
- * Is p a mode of modes [nm] already, found at another order? Within
- * MODAL_SAME in frequency, or a tenth of its half-power bandwidth (2 zeta
- * f): a heavily damped pole wanders more across orders, and two modes
- * that close could not be told apart.
- */
+/* Is p a mode of modes [nm] already, found at another order? */
 static bool taken(const struct modal_pole *modes, size_t nm, const struct modal_pole *p)
 {
-	double tol = fmax(MODAL_SAME, 0.2 * p->zeta) * p->freq_hz;
-
 	for (size_t m = 0; m < nm; m++)
-		if (fabs(modes[m].freq_hz - p->freq_hz) <= tol)
+		if (modal_int_same(&modes[m], p))
 			return true;
 	return false;
 }
@@ -432,7 +444,7 @@ int modal_modes(const struct modal_data *d, int max_order, struct modal_pole *mo
 			break;
 		modes[nm++] = *best;
 	}
-	qsort(modes, nm, sizeof(*modes), by_frequency_pole);
+	qsort(modes, nm, sizeof(*modes), modal_int_by_frequency);
 	rc = (int)nm;
 out:
 	for (int l = 0; l < levels + 1 && l <= MODAL_MAX_ORDER / 2; l++)

@@ -12,7 +12,7 @@
  * every channel's coefficients, residual and projection come from that one
  * factorisation (LAPACK: dgeqrf, dormqr, dtrtrs, dgels).
  */
-#include "modal.h"
+#include "modal_int.h"
 
 #include <errno.h>
 #include <lapacke.h>
@@ -240,6 +240,29 @@ static int admissible(const struct modal_data *d, const double complex *lam, siz
 	return 1;
 }
 
+/*
+ * The refined poles [n] in increasing frequency, without those past
+ * MODAL_MAX_ZETA, and each mode once: two poles the refinement brought
+ * together are one, the one stable over more orders kept. Their count.
+ */
+static size_t settle(struct modal_pole *p, size_t n)
+{
+	size_t kept = 0;
+
+	qsort(p, n, sizeof(*p), modal_int_by_frequency);
+	for (size_t i = 0; i < n; i++) {
+		if (!(p[i].zeta <= MODAL_MAX_ZETA))
+			continue;
+		if (kept && modal_int_same(&p[kept - 1], &p[i])) {
+			if (p[i].stable > p[kept - 1].stable)
+				p[kept - 1] = p[i];
+			continue;
+		}
+		p[kept++] = p[i];
+	}
+	return kept;
+}
+
 int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm)
 {
 	double complex lam[2 * MODAL_MAX_ORDER], trial[2 * MODAL_MAX_ORDER];
@@ -295,12 +318,9 @@ int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm
 		if (before - m.cost < REFINE_TOL * before)
 			break;
 	}
-	for (size_t r = 0; r < nm; r++) {
-		modes[r].lambda = lam[r];
-		modes[r].freq_hz = cabs(lam[r]) / (2 * M_PI);
-		modes[r].zeta = -creal(lam[r]) / cabs(lam[r]);
-	}
-	rc = 0;
+	for (size_t r = 0; r < nm; r++)
+		modal_pole_set(&modes[r], lam[r]);
+	rc = (int)settle(modes, nm);
 out:
 	free(J);
 	free(A);

@@ -6,6 +6,7 @@
 #include "cfg.h"
 #include "wheel.h"
 #include "log.h"
+#include "modal.h"
 #include "outfile.h"
 #include "report.h"
 #include "store.h"
@@ -160,7 +161,6 @@ struct chart {
 
 static int take_pole(void *arg, const struct store_pole *p)
 {
-	static const char *const names[] = { "new", "frequency", "damping", "stable" };
 	struct chart *c = arg;
 	double **const cols[] = { &c->f, &c->order, &c->status };	/* PLFLT is double */
 
@@ -169,8 +169,8 @@ static int take_pole(void *arg, const struct store_pole *p)
 	c->f[c->n] = p->frequency_hz;
 	c->order[c->n] = p->order;
 	c->status[c->n] = 0;
-	for (int i = 0; i < 4; i++)
-		if (strcmp(p->status, names[i]) == 0)
+	for (int i = MODAL_NEW; i <= MODAL_ALL; i++)
+		if (strcmp(p->status, modal_status_name(i)) == 0)
 			c->status[c->n] = i;
 	c->max_order = p->order > c->max_order ? p->order : c->max_order;
 	c->n++;

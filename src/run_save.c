@@ -380,7 +380,6 @@ static int write_channel_results(struct run_save *s, struct store *st, int64_t i
 /* The modes with their shapes, each channel's fit, and the chart. */
 static int write_modes(const struct run_save *s, struct store *st, int64_t id)
 {
-	static const char *const status[] = { "new", "frequency", "damping", "stable" };
 	const struct fit_result *r = s->modes;
 	int rc;
 
@@ -408,7 +407,7 @@ static int write_modes(const struct run_save *s, struct store *st, int64_t id)
 		struct store_pole sp = { .order = p->order, .frequency_hz = p->freq_hz,
 					 .damping_ratio = p->zeta };
 
-		copy(sp.status, sizeof(sp.status), status[p->status]);
+		copy(sp.status, sizeof(sp.status), modal_status_name(p->status));
 		if ((rc = store_add_pole(st, id, &sp)) < 0)
 			return rc;
 	}

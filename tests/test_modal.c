@@ -218,7 +218,8 @@ static void test_measured_h1(void **state)
 	fclose(in);
 	assert_int_equal(d.nf, 4901);
 	n = modal_modes(&d, 80, m, 64, NULL);
-	assert_int_equal(modal_refine(&d, m, (size_t)n), 0);
+	n = modal_refine(&d, m, (size_t)n);
+	assert_true(n > 0);
 	for (int i = 0; i < n; i++)
 		printf("    mode %d: %.2f Hz, zeta %.5f, stable over %d orders\n", i + 1, m[i].freq_hz, m[i].zeta,
 		       m[i].stable);
