@@ -47,10 +47,10 @@ endif
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
-           clang liblapacke-dev libopenblas0-serial \
+           clang liblapacke-dev libopenblas0-serial libflac-dev \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
-PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke $(if $(filter 1,$(WITH_IIO)),libiio)
+PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac $(if $(filter 1,$(WITH_IIO)),libiio)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
@@ -161,7 +161,7 @@ check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
 
 # The threaded parts again under ThreadSanitizer, in their own tree.
-TSAN_TESTS = test_ring test_runstop test_iio test_daemon test_session test_live test_ctlsock
+TSAN_TESTS = test_ring test_keep test_runstop test_iio test_daemon test_session test_live test_ctlsock
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check

@@ -102,6 +102,14 @@ int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset)
 	return 0;
 }
 
+int drv_get_conversion(const struct drv *d, size_t ch, struct drv_conversion *cv)
+{
+	if (!d->has_conv || ch >= d->nch)
+		return -ENOTSUP;
+	*cv = d->conv[ch];
+	return 0;
+}
+
 unsigned drv_get_conversion_changes(const struct drv *d)
 {
 	return d->conversion_changes;

@@ -378,6 +378,9 @@ static int iiod_open(struct drv *d, const struct cfg *c)
 	}
 	d->rate = p->rate;
 	d->has_raw = true;
+	d->has_conv = true;
+	for (size_t i = 0; i < c->nch; i++)
+		d->conv[i] = (struct drv_conversion){ d->offset[i], d->vpc[i], p->range, p->gain[i] };
 	d->raw = p->raw;
 	return 0;
 }

@@ -136,6 +136,23 @@ static int regular_file(const char *path)
 	return fd;
 }
 
+/*
+ * The counts behind the values, when the file has them: an impactd
+ * recording's own conversion, or a PCM file's full scale (libsndfile's
+ * float is the count over 2^(bits - 1), exactly).
+ */
+static void set_conversion(struct drv *d, const struct replay *r, int sub)
+{
+	int bits = sub == SF_FORMAT_PCM_24 ? 24 : sub == SF_FORMAT_PCM_16 ? 16 :
+		   sub == SF_FORMAT_PCM_S8 || sub == SF_FORMAT_PCM_U8 ? 8 : 0;
+
+	d->has_conv = r->counts || bits > 0;
+	for (size_t c = 0; c < d->nch && d->has_conv; c++)
+		d->conv[c] = r->counts ? (struct drv_conversion){ r->offset[c], r->vpc[c], r->range,
+								 r->gainf[c] }
+			   : (struct drv_conversion){ 0, ldexp(1.0, 1 - bits), 1.0, r->gainf[c] };
+}
+
 /* Bytes of one sample of libsndfile subformat sub, or 0 when it is not fixed. */
 static int sample_bytes(int sub)
 {
@@ -238,6 +255,7 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		r->gainf[i] = (float)(volts_per_unit * cfg_channel_units_per_volt(&c->ch[i]));
 		r->identity &= r->col[i] == (int)i;
 	}
+	set_conversion(d, r, sub);
 	r->buf = malloc(sizeof(float) * REPLAY_CHUNK * r->nfile);
 	if (r->buf == NULL)
 		goto fail;

@@ -44,6 +44,16 @@
 struct cfg;
 struct drv;
 
+/*
+ * How a backend made a channel's values from integer counts: value =
+ * (float)(((double)count + offset) * vpc / range) * gain, the last multiply
+ * in float (drv_get_conversion).
+ */
+struct drv_conversion {
+	double offset, vpc, range;
+	float gain;
+};
+
 struct drv_ops {
 	const char *name;				/* "replay", "iio" */
 	int     (*open)(struct drv *d, const struct cfg *c);
@@ -66,6 +76,8 @@ struct drv {
 	const int32_t *raw;		/* counts of the last read [n * nch] */
 	double vpc[DRV_MAX_CHANNELS];			/* volts per count, per channel (with raw) */
 	double offset[DRV_MAX_CHANNELS];		/* counts added before scaling, per channel (with raw) */
+	bool has_conv;			/* the frames are counts through conv[] */
+	struct drv_conversion conv[DRV_MAX_CHANNELS];	/* as open found it */
 	unsigned conversion_changes;	/* reconnections that changed vpc or offset (acquisition thread) */
 	atomic_int incompatible;	/* the device answers but does not fit the configuration */
 };
@@ -113,6 +125,13 @@ const int32_t *drv_get_raw(const struct drv *d);
  * Returns 0, or -ENOTSUP when the backend has no counts.
  */
 int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset);
+/*
+ * Channel ch's values as counts through *cv, as drv_open found them (a
+ * 24-bit or 16-bit file, an impactd recording, a device). 0, or -ENOTSUP
+ * when the values are no counts (a float file). A later conversion
+ * change is not followed: drv_get_conversion_changes counts it.
+ */
+int drv_get_conversion(const struct drv *d, size_t ch, struct drv_conversion *cv);
 /*
  * How many reconnections so far found another conversion than the one
  * before them (0 for replay). Acquisition thread only (drv_read updates it).

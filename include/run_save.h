@@ -3,17 +3,19 @@
  * transaction.
  *
  * run_save keeps the raw record of every complete hit while the run goes
- * on (a temporary file, when [store] keep_records is on), and at the end
+ * on (keep.h: compressed on a thread of its own, into a temporary file,
+ * when [store] keep_records is on), and at the end
  * turns the verdicts and the averaged spectra into rows: the run and its
  * channels, hits and records, gaps, every spectrum of every channel, the
  * peaks and antiresonances (peaks.h) and the wheel model's predictions
  * (wheel.h). Everything that is computed is computed before the
- * transaction opens; inside it, only rows are written. It does not judge
+ * transaction opens; inside it, only rows are written, the records as the
+ * blobs they were kept as. It does not judge
  * hits (verdict.h) or read a stream (run.h, reprocess.h).
  *
  * Invariant: a run is in the store whole or not at all. Every buffer is
- * sized in run_save_create; keeping a record writes to the file and
- * allocates nothing. One thread calls it: the run's processing thread.
+ * sized in run_save_create; keeping a record copies it and allocates
+ * nothing. One thread calls it: the run's processing thread.
  */
 #ifndef IMPACTD_RUN_SAVE_H
 #define IMPACTD_RUN_SAVE_H
@@ -22,6 +24,7 @@
 #include <stdint.h>
 
 struct cfg;
+struct recblob_conv;
 struct run_acq_gap;
 struct store;
 struct verdict;
@@ -43,9 +46,11 @@ struct run_save_meta {
 
 /*
  * Sized for cfg (borrowed; must outlive s): its channels, block, and
- * whether records are kept. Returns 0, or a negative errno (logged).
+ * whether records are kept; conv [nch] (copied; NULL: none) is how the
+ * source's counts became the values, so records are kept as counts.
+ * Returns 0, or a negative errno (logged).
  */
-int run_save_create(struct run_save **out, const struct cfg *cfg);
+int run_save_create(struct run_save **out, const struct cfg *cfg, const struct recblob_conv *conv);
 /* NULL is a no-op. */
 void run_save_destroy(struct run_save *s);
 
@@ -54,6 +59,8 @@ void run_save_destroy(struct run_save *s);
  * Returns its index (>= 0), -1 when records are not kept, or -EIO (logged).
  */
 long run_save_keep(struct run_save *s, const float *rec);
+/* Keep a record already encoded (recblob.h: a stored run's, reprocessed), blob [len] copied. */
+long run_save_keep_blob(struct run_save *s, const void *blob, size_t len);
 
 /*
  * Compute the results of v's hits and spectra, then write the run into st

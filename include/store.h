@@ -181,14 +181,17 @@ int store_add_mode_fit(struct store *st, int64_t run, const char *channel, doubl
 /* One pole of the stabilisation chart. */
 int store_add_pole(struct store *st, int64_t run, const struct store_pole *p);
 /*
- * The raw record of one channel of a hit: n float32 samples in physical
- * units (borrowed during the call), the record's first frame.
+ * The raw record of a hit, every channel, as one blob (recblob.h) of len
+ * bytes (borrowed during the call), and the record's first frame.
  */
-int store_add_record(struct store *st, int64_t run, int hit, int position, int64_t start_frame,
-		     const float *samples, size_t n);
-/* Read that record back into samples [size: n]; -ENOENT if none, -EPROTO if not n long. */
-int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
-		     float *samples, size_t n);
+int store_add_record(struct store *st, int64_t run, int hit, int64_t start_frame,
+		     const void *blob, size_t len);
+/*
+ * Read that record's blob back into buf [size: cap], its length into *len.
+ * Returns 0, -ENOENT if none, or -EPROTO if it is longer than cap (logged).
+ */
+int store_get_record(struct store *st, int64_t run, int hit, int64_t *start_frame, void *buf,
+		     size_t cap, size_t *len);
 /* Set the final hit counts and commit. Returns 0 or <0 (then rolled back). */
 /*
  * A discontinuity of the stream before frame sample_index (idx: 1-based);

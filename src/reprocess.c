@@ -6,6 +6,7 @@
 #include "cfg.h"
 #include "detect.h"
 #include "log.h"
+#include "recblob.h"
 #include "run_save.h"
 #include "store.h"
 #include "verdict.h"
@@ -70,33 +71,49 @@ static const char *changed_key(const struct cfg *a, const struct cfg *b)
 	return NULL;
 }
 
+/* What rejudge reads a record with. */
+struct reader {
+	struct recblob *rb;
+	uint8_t *blob;			/* [cap] */
+	size_t cap;
+	float *rec;			/* [nch * block] */
+};
+
+/* The parent's record of hit p into rd->rec, and kept for the new run as it is. */
+static long read_record(struct store *st, int64_t parent, const struct phit *p, struct reader *rd,
+			struct run_save *save, int64_t *start)
+{
+	size_t len;
+	int rc = store_get_record(st, parent, p->index, start, rd->blob, rd->cap, &len);
+
+	if (rc == -ENOENT)
+		log_err("run %lld kept no record of hit %d ([store] keep_records was off)",
+			(long long)parent, p->index);
+	if (rc < 0)
+		return rc;
+	if (recblob_decode(rd->rb, rd->blob, len, rd->rec) < 0) {
+		log_err("run %lld hit %d: the stored record is damaged, or not of this run's "
+			"channels and block", (long long)parent, p->index);
+		return -EPROTO;
+	}
+	return run_save_keep_blob(save, rd->blob, len);
+}
+
 /* Judge the parent's hits again from their records, in hit order. */
 static int rejudge(struct store *st, int64_t parent, const struct phits *ph, struct verdict *v,
-		   struct run_save *save, float *rec, size_t nch, size_t block)
+		   struct run_save *save, struct reader *rd)
 {
 	for (size_t i = 0; i < ph->n; i++) {
 		const struct phit *p = &ph->h[i];
 		struct detect_hit dh = {
 			.trigger_frame = (uint64_t)p->frame, .time_s = p->time_s,
-			.truncated = p->truncated,
+			.truncated = p->truncated, .data = p->truncated ? NULL : rd->rec,
 		};
 		long kept = -1;
 		int rc;
 
-		if (!dh.truncated) {
-			for (size_t ch = 0; ch < nch; ch++) {
-				rc = store_get_record(st, parent, p->index, (int)ch, &dh.start_frame,
-						      rec + ch * block, block);
-				if (rc == -ENOENT)
-					log_err("run %lld kept no record of hit %d ([store] keep_records was off)",
-						(long long)parent, p->index);
-				if (rc < 0)
-					return rc;
-			}
-			dh.data = rec;
-			if ((kept = run_save_keep(save, rec)) < -1)
-				return (int)kept;
-		}
+		if (!dh.truncated && (kept = read_record(st, parent, p, rd, save, &dh.start_frame)) < -1)
+			return (int)kept;
 		if ((rc = verdict_add(v, &dh, p->fixed, p->overrode, kept)) < 0)
 			return rc;
 	}
@@ -111,7 +128,7 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 	struct store_run pr;
 	struct verdict *v = NULL;
 	struct run_save *save = NULL;
-	float *rec = NULL;
+	struct reader rd = { 0 };
 	const char *key;
 	int rc;
 
@@ -122,13 +139,16 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 	if ((rc = store_get_run(st, parent, &pr)) < 0)
 		return rc;
 	verdict_params_init(&vp, c, false);
-	if ((rc = verdict_create(&v, &vp)) < 0 || (rc = run_save_create(&save, c)) < 0)
+	if ((rc = verdict_create(&v, &vp)) < 0 || (rc = run_save_create(&save, c, NULL)) < 0 ||
+	    (rc = recblob_create(&rd.rb, c->nch, c->an.block, c->acq.sample_rate)) < 0)
 		goto out;
 	rc = -ENOMEM;
-	if ((rec = malloc(sizeof(float) * c->nch * c->an.block)) == NULL)
+	rd.cap = recblob_max_bytes(rd.rb);
+	if ((rd.rec = malloc(sizeof(float) * c->nch * c->an.block)) == NULL ||
+	    (rd.blob = malloc(rd.cap)) == NULL)
 		goto out;
 	if ((rc = store_foreach_hit(st, parent, take_parent_hit, &ph)) < 0 ||
-	    (rc = rejudge(st, parent, &ph, v, save, rec, c->nch, c->an.block)) < 0)
+	    (rc = rejudge(st, parent, &ph, v, save, &rd)) < 0)
 		goto out;
 	{	/* the same measurement, analysed again */
 		struct run_save_meta m = {
@@ -141,7 +161,9 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 	}
 out:
 	free(ph.h);
-	free(rec);
+	free(rd.rec);
+	free(rd.blob);
+	recblob_destroy(rd.rb);
 	run_save_destroy(save);
 	verdict_destroy(v);
 	return rc;

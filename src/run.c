@@ -13,6 +13,7 @@
 #include "drv.h"
 #include "log.h"
 #include "rec.h"
+#include "recblob.h"
 #include "run_save.h"
 
 #include <errno.h>
@@ -67,12 +68,27 @@ struct run {
 
 /* ---- lifecycle --------------------------------------------------------- */
 
+/* How the driver's counts became its values, into conv [nch]; NULL when it has none. */
+static const struct recblob_conv *counts(const struct drv *d, struct recblob_conv *conv)
+{
+	for (size_t i = 0; i < drv_get_channels(d); i++) {
+		struct drv_conversion dc;
+
+		if (drv_get_conversion(d, i, &dc) < 0)
+			return NULL;
+		conv[i] = (struct recblob_conv){ .valid = true, .offset = dc.offset, .vpc = dc.vpc,
+						 .range = dc.range, .gain = dc.gain };
+	}
+	return conv;
+}
+
 int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 {
 	struct run *r = calloc(1, sizeof(*r));
 	struct detect_params dp;
 	struct verdict_params vp;
 	struct run_acq_params ap;
+	struct recblob_conv conv[CFG_MAX_CHANNELS];
 	int rc;
 
 	if (r == NULL)
@@ -95,7 +111,7 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	verdict_params_init(&vp, c, o->overrides);
 	vp.spec.rate = r->rate;
 	if ((rc = detect_create(&r->det, &dp)) < 0 || (rc = verdict_create(&r->v, &vp)) < 0 ||
-	    (rc = run_save_create(&r->save, c)) < 0)
+	    (rc = run_save_create(&r->save, c, counts(r->drv, conv))) < 0)
 		goto fail;
 	if (o->record && (rc = rec_open(&r->rec, o->record, c, r->drv, o->wheel)) < 0)
 		goto fail;

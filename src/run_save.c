@@ -12,6 +12,7 @@
 #include "run_acq.h"
 #include "cfg.h"
 #include "fit.h"
+#include "keep.h"
 #include "log.h"
 #include "peaks.h"
 #include "quantity.h"
@@ -53,8 +54,7 @@ struct chan {
 struct run_save {
 	const struct cfg *cfg;
 	size_t nch, block, nb;
-	FILE *records;			/* raw records of the hits, until the run is written */
-	long nrec;
+	struct keep *keep;		/* raw records of the hits, until the run is written */
 	float *recbuf;			/* [nch * block] one record read back */
 	struct chan ch[CFG_MAX_CHANNELS];
 	double *floor_;			/* [nb] scratch */
@@ -71,7 +71,7 @@ static double *alloc_bins(size_t nb)
 	return malloc(sizeof(double) * nb);
 }
 
-int run_save_create(struct run_save **out, const struct cfg *c)
+int run_save_create(struct run_save **out, const struct cfg *c, const struct recblob_conv *conv)
 {
 	struct run_save *s = calloc(1, sizeof(*s));
 	bool frf = c->force_ch >= 0;
@@ -120,12 +120,13 @@ int run_save_create(struct run_save **out, const struct cfg *c)
 		if (rc < 0)
 			log_debug("no modal fit for these runs: a record holds no free decay");
 	}
-	if (c->store.keep_records && (s->records = tmpfile()) == NULL) {
-		int err = errno;
+	if (c->store.keep_records) {
+		int rc = keep_create(&s->keep, s->nch, s->block, c->acq.sample_rate, conv);
 
-		log_err("cannot create a temporary file for the hit records: %s", strerror(err));
-		run_save_destroy(s);
-		return -err;
+		if (rc < 0) {
+			run_save_destroy(s);
+			return rc;
+		}
 	}
 	*out = s;
 	return 0;
@@ -146,8 +147,7 @@ void run_save_destroy(struct run_save *s)
 		free(s->ch[i].coh);
 		free(s->ch[i].items);
 	}
-	if (s->records)
-		fclose(s->records);
+	keep_destroy(s->keep);
 	free(s->recbuf);
 	free(s->floor_);
 	free(s->frf);
@@ -159,28 +159,12 @@ void run_save_destroy(struct run_save *s)
 
 long run_save_keep(struct run_save *s, const float *rec)
 {
-	size_t n = s->nch * s->block;
-
-	if (s->records == NULL)
-		return -1;
-	if (fwrite(rec, sizeof(float), n, s->records) != n) {
-		log_err("cannot keep a hit record: %s", strerror(errno));
-		return -EIO;
-	}
-	return s->nrec++;
+	return s->keep ? keep_put(s->keep, rec) : -1;
 }
 
-/* Kept record idx back into recbuf. 0 or -EIO (logged). */
-static int read_record(struct run_save *s, long idx)
+long run_save_keep_blob(struct run_save *s, const void *blob, size_t len)
 {
-	size_t n = s->nch * s->block;
-
-	if (fseek(s->records, idx * (long)(n * sizeof(float)), SEEK_SET) != 0 ||
-	    fread(s->recbuf, sizeof(float), n, s->records) != n) {
-		log_err("cannot read a hit record back: %s", strerror(errno));
-		return -EIO;
-	}
-	return 0;
+	return s->keep ? keep_put_blob(s->keep, blob, len) : -1;
 }
 
 /* ---- 1. compute --------------------------------------------------------- */
@@ -245,12 +229,12 @@ static int compute_modes(struct run_save *s, const struct verdict *v)
 	s->modes->nmodes = s->modes->nchart = 0;
 	if (s->fit == NULL)
 		return 0;
-	for (size_t i = 0; s->cfg->force_ch < 0 && s->records && i < verdict_get_count(v); i++) {
+	for (size_t i = 0; s->cfg->force_ch < 0 && s->keep && i < verdict_get_count(v); i++) {
 		const struct verdict_hit *h = verdict_get_hit(v, i);
 
 		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
 			continue;
-		if ((rc = read_record(s, h->record)) < 0)
+		if ((rc = keep_decode(s->keep, h->record, s->recbuf)) < 0)
 			return rc;
 		fit_add_record(s->fit, s->recbuf);
 	}
@@ -320,6 +304,8 @@ static void fill_run(const struct run_save *s, const struct spec *sp, const stru
 
 static int write_hits(struct run_save *s, struct store *st, int64_t id, const struct verdict *v)
 {
+	const void *blob;
+	size_t len;
 	int rc;
 
 	for (size_t i = 0; i < verdict_get_count(v); i++) {
@@ -337,12 +323,9 @@ static int write_hits(struct run_save *s, struct store *st, int64_t id, const st
 			return rc;
 		if (h->record < 0)
 			continue;
-		if ((rc = read_record(s, h->record)) < 0)
+		if ((rc = keep_get(s->keep, h->record, &blob, &len)) < 0 ||
+		    (rc = store_add_record(st, id, sh.index, h->start, blob, len)) < 0)
 			return rc;
-		for (size_t ch = 0; ch < s->nch; ch++)
-			if ((rc = store_add_record(st, id, sh.index, (int)ch, h->start,
-						   s->recbuf + ch * s->block, s->block)) < 0)
-				return rc;
 	}
 	return 0;
 }
@@ -460,7 +443,7 @@ int run_save_write(struct run_save *s, struct store *st, const struct verdict *v
 	struct store_run sr;
 	int rc;
 
-	if ((rc = compute(s, v)) < 0)
+	if ((s->keep && (rc = keep_flush(s->keep)) < 0) || (rc = compute(s, v)) < 0)
 		return rc;
 	fill_run(s, sp, m, &sr);
 	if ((rc = store_begin_run(st, &sr)) < 0)

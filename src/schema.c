@@ -182,10 +182,29 @@ static const char schema_v8[] =
 	" status TEXT NOT NULL CHECK (status IN ('new', 'frequency', 'damping', 'stable'))) STRICT;"
 	"CREATE INDEX stability_run ON stability(run_id, model_order, frequency_hz);";
 
+/*
+ * Version 9: a hit's record is one blob for all its channels (recblob.h),
+ * the device's counts in FLAC where the source had counts. The float32
+ * rows of before are packed as they are (store_records.c).
+ */
+static const char schema_v9[] =
+	"CREATE TABLE hit_records_v9 ("
+	" run_id INTEGER NOT NULL,"
+	" hit_idx INTEGER NOT NULL,"
+	" start_frame INTEGER NOT NULL,"
+	" data BLOB NOT NULL,"
+	" PRIMARY KEY (run_id, hit_idx),"
+	" FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx) ON DELETE CASCADE) STRICT;"
+	"INSERT INTO hit_records_v9"
+	" SELECT run_id, hit_idx, min(start_frame), impactd_pack_floats(position, samples)"
+	" FROM hit_records GROUP BY run_id, hit_idx ORDER BY run_id, hit_idx;"
+	"DROP TABLE hit_records;"
+	"ALTER TABLE hit_records_v9 RENAME TO hit_records;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
 							       schema_v4, schema_v5, schema_v6,
-							       schema_v7, schema_v8 };
+							       schema_v7, schema_v8, schema_v9 };
 
 const char *schema_migration(int from)
 {

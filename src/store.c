@@ -35,7 +35,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_LINE_INS] = "INSERT INTO spectrum_bins VALUES (?,?,?,?,?,?)",
 	[Q_PEAK_INS] = "INSERT INTO peaks VALUES (?,?,?,?,?,?,?,?)",
 	[Q_PRED_INS] = "INSERT INTO predictions VALUES (?,?,?,?,?,?)",
-	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?,?)",
+	[Q_REC_INS] = "INSERT INTO hit_records VALUES (?,?,?,?)",
 	[Q_GAP_INS] = "INSERT INTO gaps VALUES (?,?,?,?)",
 	[Q_GAP_CNT] = "SELECT count(*) FROM gaps WHERE run_id = ?",
 	[Q_MODE_INS] = "INSERT INTO modes VALUES (?,?,?,?,?,?,?)",
@@ -78,8 +78,7 @@ static const char *const sql[Q_COUNT] = {
 		       " WHERE s.run_id = ? AND s.channel = ? AND s.quantity = ?"
 		       " AND b.frequency_hz BETWEEN ? AND ? ORDER BY b.frequency_hz",
 	[Q_LINE_HAS] = "SELECT 1 FROM spectra WHERE run_id = ? AND channel = ? AND quantity = ?",
-	[Q_REC_SEL] = "SELECT start_frame, samples FROM hit_records"
-		      " WHERE run_id = ? AND hit_idx = ? AND position = ?",
+	[Q_REC_SEL] = "SELECT start_frame, data FROM hit_records WHERE run_id = ? AND hit_idx = ?",
 	[Q_SPEC_SEL] = "SELECT s.channel, s.quantity, s.unit, s.df_hz FROM spectra s JOIN channels c"
 		       " ON c.run_id = s.run_id AND c.name = s.channel WHERE s.run_id = ?"
 		       " ORDER BY c.position, s.quantity",
@@ -254,7 +253,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	}
 	sqlite3_busy_timeout(st->db, 5000);
 	sqlite3_extended_result_codes(st->db, 1);
-	if ((rc = migrate(st)) < 0)
+	if ((rc = store_int_add_functions(st)) < 0 || (rc = migrate(st)) < 0)
 		goto fail;
 	/*
 	 * WAL with synchronous = NORMAL: a crash of the process (SIGKILL
@@ -504,19 +503,6 @@ int store_add_prediction(struct store *st, int64_t run, const struct store_predi
 		sqlite3_bind_text(q, 5, p->torsion ? "torsion" : "bending", -1, SQLITE_STATIC);
 	sqlite3_bind_double(q, 6, p->frequency_hz);
 	return store_int_step_done(st, q, "cannot store a prediction");
-}
-
-int store_add_record(struct store *st, int64_t run, int hit, int position, int64_t start_frame,
-		     const float *samples, size_t n)
-{
-	sqlite3_stmt *q = st->q[Q_REC_INS];
-
-	sqlite3_bind_int64(q, 1, run);
-	sqlite3_bind_int(q, 2, hit);
-	sqlite3_bind_int(q, 3, position);
-	sqlite3_bind_int64(q, 4, start_frame);
-	sqlite3_bind_blob64(q, 5, samples, n * sizeof(float), SQLITE_STATIC);
-	return store_int_step_done(st, q, "cannot store a hit record");
 }
 
 int store_add_gap(struct store *st, int64_t run, int idx, int64_t sample_index, const char *kind)

@@ -4,7 +4,9 @@
  * prepared statements, and the one translation of SQLite's codes.
  *
  * store.c opens, migrates and writes; store_read.c reads; store_modes.c
- * writes and reads the fitted modes; store_import.c copies spill files.
+ * writes and reads the fitted modes; store_records.c writes and reads the
+ * hits' records, and migrates float32 ones; store_import.c copies spill
+ * files.
  * They export only what include/store.h declares.
  */
 #ifndef IMPACTD_STORE_INT_H
@@ -51,6 +53,11 @@ void store_int_bind_real(sqlite3_stmt *q, int i, double v);
 void store_int_text_col(sqlite3_stmt *q, int i, char *dst, size_t len);
 /* Column i as a number, NaN for null. */
 double store_int_real_col(sqlite3_stmt *q, int i);
+/*
+ * Add the SQL functions the migrations call (store_records.c) to st's
+ * connection. 0 or store_int_fail's.
+ */
+int store_int_add_functions(struct store *st);
 /* Finish a read loop: reset, and map the last step code (stop: the callback's, returned). */
 int store_int_read_end(struct store *st, sqlite3_stmt *q, int rc, int stop);
 

@@ -270,30 +270,3 @@ int store_has_spectrum(struct store *st, int64_t run, const char *channel, const
 	rc = store_int_read_end(st, q, rc, 0);
 	return rc < 0 ? rc : 0;
 }
-
-int store_get_record(struct store *st, int64_t run, int hit, int position, int64_t *start_frame,
-		     float *samples, size_t n)
-{
-	sqlite3_stmt *q = st->q[Q_REC_SEL];
-	int rc;
-
-	sqlite3_bind_int64(q, 1, run);
-	sqlite3_bind_int(q, 2, hit);
-	sqlite3_bind_int(q, 3, position);
-	rc = sqlite3_step(q);
-	if (rc == SQLITE_ROW) {
-		size_t len = (size_t)sqlite3_column_bytes(q, 1);
-
-		if (len != n * sizeof(float)) {
-			store_int_read_end(st, q, SQLITE_DONE, 0);
-			log_err("%s: run %lld hit %d: a record of %zu bytes, not %zu", st->path,
-				(long long)run, hit, len, n * sizeof(float));
-			return -EPROTO;
-		}
-		*start_frame = sqlite3_column_int64(q, 0);
-		memcpy(samples, sqlite3_column_blob(q, 1), len);
-		return store_int_read_end(st, q, SQLITE_DONE, 0);
-	}
-	rc = store_int_read_end(st, q, rc, 0);
-	return rc < 0 ? rc : -ENOENT;
-}

@@ -2,6 +2,7 @@
  * harness.c - shared helpers of the cmocka tests (see harness.h).
  */
 #include "harness.h"
+#include "recblob.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -224,14 +225,49 @@ int h_replay(const char *name, const char *file, const char *db, const char *whe
 	return h_run(argv, NULL, NULL);
 }
 
+/* record_floats(data): a stored record's values (recblob.h), its channels' float32 back to back. */
+static void record_floats(sqlite3_context *cx, int argc, sqlite3_value **argv)
+{
+	const void *blob = sqlite3_value_blob(argv[0]);
+	size_t len = (size_t)sqlite3_value_bytes(argv[0]);
+	struct recblob_info info;
+	struct recblob *rb;
+	float *x;
+
+	(void)argc;
+	if (recblob_info(blob, len, &info) < 0) {
+		sqlite3_result_error(cx, "record_floats: not a record blob", -1);
+		return;
+	}
+	if (recblob_create(&rb, info.nch, info.frames, 48000) < 0 ||
+	    (x = sqlite3_malloc64(sizeof(float) * info.nch * info.frames)) == NULL)
+		fail_msg("record_floats: out of memory");
+	if (recblob_decode(rb, blob, len, x) < 0)
+		sqlite3_result_error(cx, "record_floats: the record does not decode", -1);
+	else
+		sqlite3_result_blob64(cx, x, sizeof(float) * info.nch * info.frames, SQLITE_TRANSIENT);
+	sqlite3_free(x);
+	recblob_destroy(rb);
+}
+
+static sqlite3 *open_ro(const char *path)
+{
+	sqlite3 *d;
+
+	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
+		fail_msg("%s: cannot open", path);
+	sqlite3_create_function(d, "record_floats", 1, SQLITE_UTF8 | SQLITE_DETERMINISTIC, NULL,
+				record_floats, NULL, NULL);
+	return d;
+}
+
 long long h_sql_int(const char *path, const char *sql)
 {
 	sqlite3 *d;
 	sqlite3_stmt *st;
 	long long v = -1;
 
-	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
-		fail_msg("%s: cannot open", path);
+	d = open_ro(path);
 	if (sqlite3_prepare_v2(d, sql, -1, &st, NULL) != SQLITE_OK)
 		fail_msg("%s: %s", sql, sqlite3_errmsg(d));
 	if (sqlite3_step(st) == SQLITE_ROW)
@@ -247,8 +283,7 @@ long h_same_rows(const char *db, const char *sql, long long a, long long b)
 	sqlite3_stmt *x, *y;
 	long rows = 0;
 
-	if (sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
-		fail_msg("cannot open %s", db);
+	d = open_ro(db);
 	if (sqlite3_prepare_v2(d, sql, -1, &x, NULL) != SQLITE_OK ||
 	    sqlite3_prepare_v2(d, sql, -1, &y, NULL) != SQLITE_OK)
 		fail_msg("%s: %s", sql, sqlite3_errmsg(d));

@@ -53,7 +53,11 @@ long h_same_rows(const char *db, const char *sql, long long a, long long b);
 int h_spawn(char *const argv[], const char *out_path, const char *err_path, const char *extra_env);
 /* SIGKILL and reap pid when it is still running (a test's cleanup); pid <= 0: no-op. */
 void h_kill(int pid);
-/* The first column of the first row of sql on the database at path, as an integer (-1: no row). */
+/*
+ * The first column of the first row of sql on the database at path, as an
+ * integer (-1: no row). It and h_same_rows have record_floats(data): a
+ * stored record's values, every channel's float32 back to back.
+ */
 long long h_sql_int(const char *path, const char *sql);
 /* Read a whole file into a malloc'ed NUL-terminated string (NULL if absent). */
 char *h_slurp(const char *path);

@@ -151,9 +151,8 @@ static void same_run(long long a, long long b)
 	assert_int_equal(h_same_rows(db, "SELECT idx, sample_index, time_s, status, reason,"
 				     " double_hit_ratio FROM hits WHERE run_id = ? AND idx <= 4 ORDER BY idx",
 				     a, b), 4);
-	assert_int_equal(h_same_rows(db, "SELECT hit_idx, position, start_frame, samples FROM hit_records"
-				     " WHERE run_id = ? AND hit_idx <= 4 ORDER BY hit_idx, position", a, b),
-			 8);
+	assert_int_equal(h_same_rows(db, "SELECT hit_idx, start_frame, record_floats(data) FROM hit_records"
+				     " WHERE run_id = ? AND hit_idx <= 4 ORDER BY hit_idx", a, b), 4);
 	assert_true(h_same_rows(db, "SELECT channel, quantity, frequency_hz, magnitude, phase_deg,"
 				" coherence FROM spectrum_lines WHERE run_id = ?"
 				" ORDER BY channel, quantity, frequency_hz", a, b) > 30000);
@@ -357,13 +356,13 @@ static void test_faults(void **state)
 			" WHERE r.wheel = 'W-F' AND h.reason = 'data_gap'");
 		long long spanning = h_sql_int(db,
 			"SELECT count(DISTINCT h.idx) FROM hits h JOIN runs r ON r.id = h.run_id"
-			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx"
 			" JOIN gaps g ON g.run_id = h.run_id"
 			" WHERE r.wheel = 'W-F' AND g.sample_index > k.start_frame"
 			" AND g.sample_index < k.start_frame + r.block");
 		long long accepted_spanning = h_sql_int(db,
 			"SELECT count(*) FROM hits h JOIN runs r ON r.id = h.run_id"
-			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+			" JOIN hit_records k ON k.run_id = h.run_id AND k.hit_idx = h.idx"
 			" JOIN gaps g ON g.run_id = h.run_id"
 			" WHERE r.wheel = 'W-F' AND h.status = 'accepted' AND g.sample_index > k.start_frame"
 			" AND g.sample_index < k.start_frame + r.block");
@@ -382,7 +381,8 @@ static void test_faults(void **state)
 		snprintf(sql, sizeof(sql),
 			 "SELECT count(*) FROM hits h JOIN hit_records k ON k.run_id = h.run_id"
 			 " AND k.hit_idx = h.idx WHERE h.run_id = %lld AND h.status = 'accepted'"
-			 " AND k.samples NOT IN (SELECT samples FROM hit_records WHERE run_id = %lld)",
+			 " AND record_floats(k.data) NOT IN"
+			 " (SELECT record_floats(data) FROM hit_records WHERE run_id = %lld)",
 			 run, full);
 		assert_int_equal(h_sql_int(db, sql), 0);
 		snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld"
@@ -545,10 +545,10 @@ static void test_reconnect_changed_scale(void **state)
 	assert_int_equal(h_same_rows(db, "SELECT idx, sample_index, time_s, status, reason"
 				     " FROM hits WHERE run_id = ? AND status = 'accepted' ORDER BY idx",
 				     session, session + 1), 2);
-	assert_int_equal(h_same_rows(db, "SELECT k.hit_idx, k.position, k.samples FROM hit_records k"
+	assert_int_equal(h_same_rows(db, "SELECT k.hit_idx, k.data FROM hit_records k"
 				     " JOIN hits h ON h.run_id = k.run_id AND h.idx = k.hit_idx"
 				     " WHERE k.run_id = ? AND h.status = 'accepted'"
-				     " ORDER BY k.hit_idx, k.position", session, session + 1), 4);
+				     " ORDER BY k.hit_idx", session, session + 1), 2);
 	assert_int_equal(h_same_rows(db, "SELECT accepted FROM runs WHERE id = ?", session, session + 1), 1);
 }
 

@@ -52,8 +52,7 @@ static void test_unchanged_is_bit_identical(void **s)
 		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio"
 		" FROM hits WHERE run_id = ? ORDER BY idx",
 		"SELECT position, name, noise_floor FROM channels WHERE run_id = ? ORDER BY position",
-		"SELECT hit_idx, position, start_frame, samples FROM hit_records WHERE run_id = ?"
-		" ORDER BY hit_idx, position",
+		"SELECT hit_idx, start_frame, data FROM hit_records WHERE run_id = ? ORDER BY hit_idx",
 		"SELECT n, frequency_hz, damping_ratio, stable_orders, mpc, source FROM modes"
 		" WHERE run_id = ? ORDER BY n",
 		"SELECT n, channel, magnitude, phase_deg FROM mode_shapes WHERE run_id = ? ORDER BY n, channel",

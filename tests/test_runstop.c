@@ -201,7 +201,7 @@ static void test_overrun_is_counted(void **state)
 		 (long long)res.run_id);
 	assert_int_equal(h_sql_int(db, sql), live.gaps);
 	snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits h JOIN hit_records k"
-		 " ON k.run_id = h.run_id AND k.hit_idx = h.idx AND k.position = 0"
+		 " ON k.run_id = h.run_id AND k.hit_idx = h.idx"
 		 " JOIN gaps g ON g.run_id = h.run_id WHERE h.run_id = %lld AND h.status = 'accepted'"
 		 " AND g.sample_index > k.start_frame AND g.sample_index < k.start_frame + 32768",
 		 (long long)res.run_id);

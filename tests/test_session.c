@@ -10,6 +10,7 @@
 #include "harness.h"
 
 #include "cfg.h"
+#include "recblob.h"
 #include "spec.h"
 
 #include <errno.h>
@@ -193,7 +194,7 @@ static void import_spill(const char *spill)
 		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio FROM %shits"
 		" WHERE run_id = %lld",
 		"SELECT hit_idx, position, peak FROM %shit_channels WHERE run_id = %lld",
-		"SELECT hit_idx, position, start_frame, samples FROM %shit_records WHERE run_id = %lld",
+		"SELECT hit_idx, start_frame, data FROM %shit_records WHERE run_id = %lld",
 		"SELECT channel, quantity, frequency_hz, magnitude, phase_deg, coherence"
 		" FROM %sspectrum_lines WHERE run_id = %lld",
 		"SELECT channel, kind, frequency_hz, level_db, damping_ratio, prominence_db FROM %speaks"
@@ -500,6 +501,7 @@ static void spectrum_is_average_of(long long run, const int *hits, int nhits)
 	struct spec_params p;
 	static float rec[2 * 32768];
 	static double amp[16385];
+	struct recblob *rb;
 	sqlite3 *d;
 	sqlite3_stmt *q;
 	int bins = 0;
@@ -511,20 +513,19 @@ static void spectrum_is_average_of(long long run, const int *hits, int nhits)
 	assert_int_equal(c.an.block, 32768);
 	assert_int_equal(spec_create(&sp, &p), 0);
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
-	assert_int_equal(sqlite3_prepare_v2(d, "SELECT samples FROM hit_records WHERE run_id = ?"
-					    " AND hit_idx = ? AND position = ?", -1, &q, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(d, "SELECT data FROM hit_records WHERE run_id = ?"
+					    " AND hit_idx = ?", -1, &q, NULL), SQLITE_OK);
+	assert_int_equal(recblob_create(&rb, 2, 32768, c.acq.sample_rate), 0);
 	for (int i = 0; i < nhits; i++) {
-		for (int ch = 0; ch < 2; ch++) {
-			sqlite3_bind_int64(q, 1, run);
-			sqlite3_bind_int(q, 2, hits[i]);
-			sqlite3_bind_int(q, 3, ch);
-			assert_int_equal(sqlite3_step(q), SQLITE_ROW);
-			assert_int_equal(sqlite3_column_bytes(q, 0), 32768 * 4);
-			memcpy(rec + ch * 32768, sqlite3_column_blob(q, 0), 32768 * 4);
-			sqlite3_reset(q);
-		}
+		sqlite3_bind_int64(q, 1, run);
+		sqlite3_bind_int(q, 2, hits[i]);
+		assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+		assert_int_equal(recblob_decode(rb, sqlite3_column_blob(q, 0),
+						(size_t)sqlite3_column_bytes(q, 0), rec), 0);
+		sqlite3_reset(q);
 		spec_add(sp, rec);
 	}
+	recblob_destroy(rb);
 	sqlite3_finalize(q);
 	assert_int_equal(spec_get_amplitude(sp, 0, amp), 0);
 	assert_int_equal(sqlite3_prepare_v2(d, "SELECT b.bin, b.magnitude FROM spectra s JOIN spectrum_bins b"

@@ -5,6 +5,8 @@
  */
 #include "harness.h"
 
+#include "recblob.h"
+
 #include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -117,7 +119,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 8);
+	assert_int_equal(sqlite3_column_int(st, 0), 9);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
@@ -127,14 +129,106 @@ static void test_schema_identity(void **s)
 }
 
 /*
+ * Put run 1's records back as schema 4 held them: a row per hit and
+ * channel, float32 samples. Their values into *floats [hits][nch][block]
+ * (malloc'ed), in hit order; returns the hits.
+ */
+static long records_to_v4(sqlite3 *d, float **floats)
+{
+	sqlite3_stmt *q, *ins;
+	long n = 0, block = h_sql_int(db, "SELECT block FROM runs WHERE id = 1");
+	struct recblob *rb;
+
+	assert_true(block > 0);
+	assert_int_equal(recblob_create(&rb, 2, (size_t)block, 51200), 0);
+	assert_non_null(*floats = malloc(sizeof(float) * 2 * (size_t)block * 64));
+	assert_int_equal(sqlite3_exec(d, "CREATE TABLE old_records (run_id INTEGER NOT NULL,"
+				      " hit_idx INTEGER NOT NULL, position INTEGER NOT NULL,"
+				      " start_frame INTEGER NOT NULL, samples BLOB NOT NULL,"
+				      " PRIMARY KEY (run_id, hit_idx, position),"
+				      " FOREIGN KEY (run_id, hit_idx) REFERENCES hits(run_id, idx)"
+				      " ON DELETE CASCADE) STRICT", NULL, NULL, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(d, "SELECT hit_idx, start_frame, data FROM hit_records"
+					    " WHERE run_id = 1 ORDER BY hit_idx", -1, &q, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(d, "INSERT INTO old_records VALUES (1, ?, ?, ?, ?)", -1,
+					    &ins, NULL), SQLITE_OK);
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		float *x = *floats + n * 2 * block;
+
+		assert_true(n < 64);
+		assert_int_equal(recblob_decode(rb, sqlite3_column_blob(q, 2),
+						(size_t)sqlite3_column_bytes(q, 2), x), 0);
+		for (int ch = 1; ch >= 0; ch--) {	/* rows out of position order */
+			sqlite3_bind_int(ins, 1, sqlite3_column_int(q, 0));
+			sqlite3_bind_int(ins, 2, ch);
+			sqlite3_bind_int64(ins, 3, sqlite3_column_int64(q, 1));
+			sqlite3_bind_blob(ins, 4, x + ch * block, (int)(sizeof(float) * (size_t)block),
+					  SQLITE_STATIC);
+			assert_int_equal(sqlite3_step(ins), SQLITE_DONE);
+			sqlite3_reset(ins);
+		}
+		n++;
+	}
+	sqlite3_finalize(q);
+	sqlite3_finalize(ins);
+	recblob_destroy(rb);
+	assert_true(n > 0);
+	assert_int_equal(sqlite3_exec(d, "DROP TABLE hit_records;"
+				      "ALTER TABLE old_records RENAME TO hit_records", NULL, NULL, NULL),
+			 SQLITE_OK);
+	return n;
+}
+
+/* Run 1's migrated records hold floats [n][2][block]; run 2's are counts. */
+static void check_migrated_records(const char *path, const float *floats, long n)
+{
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	long k = 0, block = h_sql_int(path, "SELECT block FROM runs WHERE id = 1");
+
+	assert_int_equal(sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_prepare_v2(d, "SELECT run_id, data FROM hit_records WHERE run_id <= 2"
+					    " ORDER BY run_id, hit_idx", -1, &q, NULL), SQLITE_OK);
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		const void *blob = sqlite3_column_blob(q, 1);
+		size_t len = (size_t)sqlite3_column_bytes(q, 1);
+		struct recblob_info info;
+
+		assert_int_equal(recblob_info(blob, len, &info), 0);
+		assert_int_equal(info.nch, 2);
+		assert_int_equal(info.frames, block);
+		if (sqlite3_column_int(q, 0) == 2) {
+			assert_int_equal(info.counts, 2);
+			assert_true(len < sizeof(float) * 2 * (size_t)block / 2);
+			continue;
+		}
+		assert_int_equal(info.counts, 0);
+		assert_true(k < n);
+		assert_int_equal(len, RECBLOB_HEADER + 2 * (RECBLOB_ENTRY + sizeof(float) * (size_t)block));
+		for (int ch = 0; ch < 2; ch++)	/* float32 little-endian, after the entries */
+			assert_memory_equal((const char *)blob + RECBLOB_HEADER + 2 * RECBLOB_ENTRY +
+					    ch * sizeof(float) * (size_t)block,
+					    floats + (k * 2 + ch) * block, sizeof(float) * (size_t)block);
+		k++;
+	}
+	sqlite3_finalize(q);
+	sqlite3_close(d);
+	assert_int_equal(k, n);
+}
+
+/*
  * A database of schema 4 (made here by taking the additions of versions 5
- * to 8 back out of a new one): readers refuse it with a clear message, and
- * the next stored run migrates it to 8 in place, keeping what it held.
+ * to 9 back out of a new one): readers refuse it with a clear message, and
+ * the next stored run migrates it to 9 in place, keeping what it held: its
+ * float32 records too, which reprocess then reads.
  */
 static void test_migration_from_v4(void **s)
 {
 	char old[580], saved[600], out[700], err[700], exe[512], *text;
 	char *runs[] = { exe, "--db", old, "runs", NULL };
+	char *again[] = { exe, "--db", old, "reprocess", "1", NULL };
+	float *floats;
+	long nrec;
 	sqlite3 *d;
 
 	(void)s;
@@ -146,6 +240,7 @@ static void test_migration_from_v4(void **s)
 	snprintf(db, sizeof(db), "%s", old);
 	assert_int_equal(replay("wheel_wear_0", "wheel_wear_0.flac", "W-OLD"), 0);
 	assert_int_equal(sqlite3_open(old, &d), SQLITE_OK);
+	nrec = records_to_v4(d, &floats);
 	assert_int_equal(sqlite3_exec(d, "DROP TABLE stability; DROP TABLE mode_fits;"
 				      "DROP TABLE mode_shapes; DROP TABLE modes;"
 				      "ALTER TABLE hits DROP COLUMN double_hit_score;"
@@ -161,12 +256,12 @@ static void test_migration_from_v4(void **s)
 
 	assert_int_equal(h_run(runs, out, err), 1);
 	text = h_slurp(err);
-	assert_non_null(strstr(text, "schema version 4 is older than this program's (8)"));
+	assert_non_null(strstr(text, "schema version 4 is older than this program's (9)"));
 	free(text);
 
 	assert_int_equal(replay("wheel_wear_1", "wheel_wear_1.flac", "W-NEW"), 0);
 	memcpy(db, saved, sizeof(saved));
-	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 8);
+	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 9);
 	/* the new run's modes are stored, the old run has none */
 	assert_true(h_sql_int(old, "SELECT count(*) FROM modes WHERE run_id = 2") > 0);
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM modes WHERE run_id = 1"), 0);
@@ -181,6 +276,15 @@ static void test_migration_from_v4(void **s)
 			     " WHERE run_id = 1") > 1000);
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE operator IS NULL AND notes IS NULL"), 2);
 	assert_int_equal(h_run(runs, out, err), 0);
+	/* the float32 records are one blob per hit now, bit for bit; the new run's are counts */
+	check_migrated_records(old, floats, nrec);
+	free(floats);
+	assert_int_equal(h_run(again, out, err), 0);	/* run 3: the old run's records analysed again */
+	assert_int_equal(h_same_rows(old, "SELECT hit_idx, start_frame, data FROM hit_records"
+				     " WHERE run_id = ? ORDER BY hit_idx", 1, 3), nrec);
+	assert_int_equal(h_same_rows(old, "SELECT channel, kind, frequency_hz, level_db FROM peaks"
+				     " WHERE run_id = ? ORDER BY channel, frequency_hz", 1, 3),
+			 h_sql_int(old, "SELECT count(*) FROM peaks WHERE run_id = 1"));
 }
 
 int main(void)
