@@ -59,7 +59,7 @@ ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                -Wmissing-prototypes -pthread \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
 ALL_LDFLAGS  = -pthread -Wl,--as-needed $(SAN_FLAGS) $(LDFLAGS)
-ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lm $(LDLIBS)
+ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lfftw3_threads -lm $(LDLIBS)
 TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 
 # What links where. The daemon side (acquisition, sessions, socket, drivers)
@@ -67,7 +67,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
 DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/persist.c src/ctlsock.c src/ctlproto.c \
-               src/ring.c src/rec.c src/detect.c src/hash.c) $(wildcard drivers/*.c)
+               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c \
                src/model.c src/match.c src/reprocess.c)
 COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
@@ -89,7 +89,8 @@ $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
-$(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/synth.o
+$(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/bench_replay.o $(B)/tools/bench_util.o \
+		   $(B)/tools/synth.o
 $(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o: ALL_CPPFLAGS += -Itools
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
@@ -161,7 +162,7 @@ check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
 
 # The threaded parts again under ThreadSanitizer, in their own tree.
-TSAN_TESTS = test_ring test_keep test_runstop test_iio test_daemon test_session test_live test_ctlsock
+TSAN_TESTS = test_ring test_keep test_batch test_runstop test_iio test_daemon test_session test_live test_ctlsock
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check

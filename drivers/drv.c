@@ -34,6 +34,7 @@ int drv_open(struct drv **out, const struct cfg *c, bool realtime)
 		return -ENOMEM;
 	d->ops = ops;
 	d->fd = -1;
+	d->length = -1;
 	d->nch = c->nch;
 	d->realtime = realtime;
 	rc = ops->open(d, c);
@@ -100,6 +101,11 @@ int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset)
 	*vpc = d->vpc[ch];
 	*offset = d->offset[ch];
 	return 0;
+}
+
+int64_t drv_get_length(const struct drv *d)
+{
+	return d->length;
 }
 
 int drv_get_conversion(const struct drv *d, size_t ch, struct drv_conversion *cv)

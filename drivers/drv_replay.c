@@ -11,6 +11,7 @@
  * against the configuration, and refuses NaN/Inf samples and files that end
  * early, naming the file and the frame.
  */
+#include "drv_replay_int.h"
 #include "drv.h"
 #include "cfg.h"
 #include "log.h"
@@ -28,25 +29,6 @@
 #include <sys/stat.h>
 #include <fcntl.h>
 #include <time.h>
-
-#define REPLAY_CHUNK 4096	/* frames per libsndfile read */
-
-struct replay {
-	SNDFILE *sf;
-	SF_INFO info;
-	size_t nfile;			/* channels in the file */
-	int col[64];			/* file column of each configured channel */
-	double range;			/* [V] of a sample of 1.0 (an impactd recording: range_v) */
-	float gainf[64];		/* sample -> physical unit, per configured channel */
-	bool identity;			/* file columns are the configured channels, in order */
-	bool is_float;			/* float or double samples: may hold NaN or infinity */
-	bool counts;			/* an impactd recording: per-channel count conversion */
-	double vpc[64], offset[64];	/* with counts: volts = (count + offset) * vpc */
-	char name[64][32];		/* configured channel names, for messages */
-	float *buf;			/* [REPLAY_CHUNK * nfile] */
-	sf_count_t pos;			/* frames delivered so far */
-	struct timespec t0;		/* realtime pacing origin */
-};
 
 /*
  * The file column of each configured channel: [channel] index, or, in an
@@ -176,7 +158,7 @@ static int sample_bytes(int sub)
  */
 static int truncated(struct replay *r, const char *path)
 {
-	static char log[16384];
+	char log[16384];
 	long long declared = -1, n, m;
 	int bpf = sample_bytes(r->info.format & SF_FORMAT_SUBMASK) * r->info.channels;
 	bool w64 = (r->info.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_W64, past_end = false;
@@ -223,6 +205,9 @@ static int replay_open(struct drv *d, const struct cfg *c)
 		close(fd);
 		return -ENOMEM;
 	}
+	r->path = d->source;
+	r->nch = c->nch;
+	r->decoders = c->acq.decoders;
 	/* one open file: what is decoded is what is hashed (drv_get_fd) */
 	r->sf = sf_open_fd(fd, SFM_READ, &r->info, SF_FALSE);
 	if (r->sf == NULL) {
@@ -260,6 +245,7 @@ static int replay_open(struct drv *d, const struct cfg *c)
 	if (r->buf == NULL)
 		goto fail;
 	d->rate = r->info.samplerate;
+	d->length = r->info.frames;
 	d->priv = r;
 	return 0;
 fail:
@@ -300,14 +286,14 @@ static inline bool replay_convert_n(const float *restrict in, float *restrict ou
 	return bad == 0;
 }
 
-static bool replay_convert(const struct replay *r, float *out, size_t n, size_t nch)
+bool replay_convert(const struct replay *r, const float *in, float *out, size_t n, size_t nch)
 {
 	bool chk = r->is_float;
 
 	if (r->counts) {	/* exactly as the iio driver converts what it recorded */
 		for (size_t i = 0; i < n; i++)
 			for (size_t c = 0; c < nch; c++) {
-				double count = (double)r->buf[i * r->nfile + (size_t)r->col[c]] * 8388608.0;
+				double count = (double)in[i * r->nfile + (size_t)r->col[c]] * 8388608.0;
 
 				out[i * nch + c] = (float)((count + r->offset[c]) * r->vpc[c] / r->range) *
 						   r->gainf[c];
@@ -316,15 +302,15 @@ static bool replay_convert(const struct replay *r, float *out, size_t n, size_t 
 	}
 
 	if (r->identity && nch == 2)
-		return chk ? replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 2, 2, r->col, r->gainf, true, false);
+		return chk ? replay_convert_n(in, out, n, 2, 2, r->col, r->gainf, true, true)
+			   : replay_convert_n(in, out, n, 2, 2, r->col, r->gainf, true, false);
 	if (r->identity && nch == 3)
-		return chk ? replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 3, 3, r->col, r->gainf, true, false);
+		return chk ? replay_convert_n(in, out, n, 3, 3, r->col, r->gainf, true, true)
+			   : replay_convert_n(in, out, n, 3, 3, r->col, r->gainf, true, false);
 	if (r->identity && nch == 4)
-		return chk ? replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, true)
-			   : replay_convert_n(r->buf, out, n, 4, 4, r->col, r->gainf, true, false);
-	return replay_convert_n(r->buf, out, n, nch, r->nfile, r->col, r->gainf, false, chk);
+		return chk ? replay_convert_n(in, out, n, 4, 4, r->col, r->gainf, true, true)
+			   : replay_convert_n(in, out, n, 4, 4, r->col, r->gainf, true, false);
+	return replay_convert_n(in, out, n, nch, r->nfile, r->col, r->gainf, false, chk);
 }
 
 static int replay_start(struct drv *d)
@@ -332,6 +318,9 @@ static int replay_start(struct drv *d)
 	struct replay *r = d->priv;
 
 	clock_gettime(CLOCK_MONOTONIC, &r->t0);
+	/* as fast as it goes: two decoders, when the file is long enough to split */
+	if (!d->realtime && r->decoders > 1 && r->info.frames > 2 * replay_split_chunk(r))
+		return replay_split_create(&r->split, r, d->fd);
 	return 0;
 }
 
@@ -351,12 +340,40 @@ static void replay_pace(const struct drv *d, const struct replay *r)
 		;
 }
 
+ssize_t replay_decode(const struct replay *r, SNDFILE *sf, float *raw, float *out, sf_count_t pos,
+		      sf_count_t want, char *err, size_t errlen)
+{
+	sf_count_t got = sf_readf_float(sf, raw, want);
+
+	if (got <= 0 || sf_error(sf) != SF_ERR_NO_ERROR) {
+		snprintf(err, errlen, "%s: truncated or unreadable at frame %lld of %lld: %s", r->path,
+			 (long long)pos, (long long)r->info.frames,
+			 sf_error(sf) ? sf_strerror(sf) : "file ends early");
+		return -EIO;
+	}
+	if (!replay_convert(r, raw, out, (size_t)got, r->nch)) {
+		for (size_t k = 0; k < (size_t)got * r->nch; k++)
+			if (!isfinite(out[k])) {	/* x * gain keeps NaN and infinity */
+				snprintf(err, errlen, "%s: frame %lld, channel '%s': sample is %s", r->path,
+					 (long long)(pos + (sf_count_t)(k / r->nch)), r->name[k % r->nch],
+					 isnan(out[k]) ? "NaN" : "infinite, or beyond a float's range "
+					 "(|x| > 3.4e38) in physical units");
+				break;
+			}
+		return -EINVAL;
+	}
+	return (ssize_t)got;
+}
+
 static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 {
 	struct replay *r = d->priv;
 	sf_count_t want = max_frames < REPLAY_CHUNK ? (sf_count_t)max_frames : REPLAY_CHUNK;
-	sf_count_t got;
+	char err[1400];
+	ssize_t got;
 
+	if (r->split)
+		return replay_split_read(r, frames, max_frames);
 	if (r->pos >= r->info.frames)
 		return -ENODATA;
 	if (d->realtime) {
@@ -367,26 +384,13 @@ static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 			want = step;
 		replay_pace(d, r);
 	}
-	got = sf_readf_float(r->sf, r->buf, want);	/* into a buffer that stays in cache */
-	if (got <= 0 || sf_error(r->sf) != SF_ERR_NO_ERROR) {
-		log_err("%s: truncated or unreadable at frame %lld of %lld: %s", d->source,
-			(long long)r->pos, (long long)r->info.frames,
-			sf_error(r->sf) ? sf_strerror(r->sf) : "file ends early");
-		return -EIO;
-	}
-	if (!replay_convert(r, frames, (size_t)got, d->nch)) {
-		for (size_t k = 0; k < (size_t)got * d->nch; k++)
-			if (!isfinite(frames[k])) {	/* x * gain keeps NaN and infinity */
-				log_err("%s: frame %lld, channel '%s': sample is %s", d->source,
-					(long long)(r->pos + (sf_count_t)(k / d->nch)), r->name[k % d->nch],
-					isnan(frames[k]) ? "NaN" : "infinite, or beyond a float's range "
-					"(|x| > 3.4e38) in physical units");
-				break;
-			}
-		return -EINVAL;
+	/* into a buffer that stays in cache */
+	if ((got = replay_decode(r, r->sf, r->buf, frames, r->pos, want, err, sizeof(err))) < 0) {
+		log_err("%s", err);
+		return got;
 	}
 	r->pos += got;
-	return (ssize_t)got;
+	return got;
 }
 
 static int replay_stop(struct drv *d)
@@ -401,6 +405,7 @@ static void replay_close(struct drv *d)
 
 	if (r == NULL)
 		return;
+	replay_split_destroy(r->split);	/* its threads first: one of them reads r->sf */
 	sf_close(r->sf);
 	if (d->fd >= 0)
 		close(d->fd);

@@ -54,6 +54,7 @@ struct cfg {
 		char file[CFG_PATH_MAX];	/* replay: recording to read ("" = from the command line) */
 		double sample_rate;		/* [Hz] expected of the file / asked of the device */
 		double range_v;			/* [V] PCM full scale +-1.0 maps to +-range_v */
+		int decoders;			/* replay as fast as it goes: decoder threads, 1 or 2 */
 		char uri[256];			/* iio: context URI */
 		char device[64];		/* iio: device name or id */
 	} acq;

@@ -76,6 +76,7 @@ struct drv {
 	const int32_t *raw;		/* counts of the last read [n * nch] */
 	double vpc[DRV_MAX_CHANNELS];			/* volts per count, per channel (with raw) */
 	double offset[DRV_MAX_CHANNELS];		/* counts added before scaling, per channel (with raw) */
+	int64_t length;			/* frames the source holds (replay), or -1 */
 	bool has_conv;			/* the frames are counts through conv[] */
 	struct drv_conversion conv[DRV_MAX_CHANNELS];	/* as open found it */
 	unsigned conversion_changes;	/* reconnections that changed vpc or offset (acquisition thread) */
@@ -125,6 +126,8 @@ const int32_t *drv_get_raw(const struct drv *d);
  * Returns 0, or -ENOTSUP when the backend has no counts.
  */
 int drv_get_scale(const struct drv *d, size_t ch, double *vpc, double *offset);
+/* Frames the source holds (a file), or -1 (a device). */
+int64_t drv_get_length(const struct drv *d);
 /*
  * Channel ch's values as counts through *cv, as drv_open found them (a
  * 24-bit or 16-bit file, an impactd recording, a device). 0, or -ENOTSUP

@@ -11,6 +11,7 @@
 #ifndef IMPACTD_REPORT_H
 #define IMPACTD_REPORT_H
 
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 
@@ -36,11 +37,12 @@ struct report_col {
 	unsigned flags;			/* REPORT_NOTE, REPORT_NO_TABLE */
 };
 
-/* A value: s for REPORT_STR (NULL = null), i for INT and BOOL, d for NUM (NaN = null). */
+/* A value: s for REPORT_STR (NULL = null), i for INT and BOOL, d for NUM (NaN = null); null: any type. */
 struct report_val {
 	const char *s;
 	long long i;
 	double d;
+	bool null;
 };
 
 /*
@@ -77,6 +79,7 @@ void report_text(FILE *out, const char *fmt, const char *s);
 #define REPORT_STRV(x) ((struct report_val){ .s = (x) })
 #define REPORT_INTV(x) ((struct report_val){ .i = (x) })
 #define REPORT_NUMV(x) ((struct report_val){ .d = (x) })
+#define REPORT_NULLV ((struct report_val){ .null = true })
 #define REPORT_N(cols) (sizeof(cols) / sizeof((cols)[0]))
 
 /* Each returns 0, -ENOENT (no such run/channel/quantity: logged), or <0. */

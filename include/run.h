@@ -26,6 +26,7 @@
 #ifndef IMPACTD_RUN_H
 #define IMPACTD_RUN_H
 
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -64,6 +65,15 @@ struct run_opts {
 	/* called on the processing thread after each verdict; may be NULL */
 	void (*on_hit)(void *arg, const struct run_hit_event *ev);
 	void *on_hit_arg;
+	/* held around the run's transaction only, when runs share a store; may be NULL */
+	pthread_mutex_t *store_lock;
+};
+
+/* How far a running run_execute is (run_get_progress). */
+struct run_progress {
+	uint64_t frames;		/* processed */
+	int64_t length;			/* frames of the source, -1 for a device */
+	int hits;			/* judged */
 };
 
 struct run_result {
@@ -112,6 +122,8 @@ int run_store(struct run *r, struct store *st);
 int run_override(struct run *r, bool accept, char *msg, size_t len);
 /* The live counters of a running run_execute (any thread). live: output. */
 void run_get_live(struct run *r, struct run_acq_live *live);
+/* How far it is: any thread, while run_execute runs or after. p: output. */
+void run_get_progress(struct run *r, struct run_progress *p);
 /* Counts and the id of the stored run. res: output. */
 void run_get_result(const struct run *r, struct run_result *res);
 

@@ -20,6 +20,7 @@
 #ifndef IMPACTD_RUN_SAVE_H
 #define IMPACTD_RUN_SAVE_H
 
+#include <pthread.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -42,6 +43,7 @@ struct run_save_meta {
 	uint64_t frames;		/* frames in the stream */
 	const struct run_acq_gap *gaps;	/* [ngaps], in stream order (run_acq.h) */
 	size_t ngaps;
+	pthread_mutex_t *lock;		/* held around the transaction only; NULL = none */
 };
 
 /*

@@ -42,6 +42,7 @@ static const struct key cfg_keys[] = {
 	STR("acquisition", "file", acq.file),
 	NUM("acquisition", "sample_rate", K_DBL, acq.sample_rate, 0, 1e6, true),
 	NUM("acquisition", "range_v", K_DBL, acq.range_v, 0, 1000, true),
+	NUM("acquisition", "decoders", K_INT, acq.decoders, 1, 2, false),
 	STR("acquisition", "uri", acq.uri),
 	STR("acquisition", "device", acq.device),
 	STR("trigger", "channel", trig.channel),
@@ -120,6 +121,7 @@ int cfg_defaults(struct cfg *c)
 	snprintf(c->acq.driver, sizeof(c->acq.driver), "replay");
 	c->acq.sample_rate = 51200;
 	c->acq.range_v = 5.0;
+	c->acq.decoders = 2;
 	add_channel(c, "radial", 0, CFG_CHAN_ACCEL, 10.0);
 	add_channel(c, "axial", 1, CFG_CHAN_ACCEL, 10.0);
 	c->trig.ch = 0;

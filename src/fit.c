@@ -5,6 +5,7 @@
 #include "spec.h"
 
 #include <errno.h>
+#include <pthread.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <fftw3.h>
@@ -174,6 +175,13 @@ static int shapes(const struct modal_data *d, const struct modal_pole *poles, st
 	return rc;
 }
 
+/*
+ * One fit at a time in the process: Debian's OpenBLAS (serial), behind
+ * LAPACK, shares its work buffers between threads, and two fits at once
+ * then give results that differ in the last digits from run to run.
+ */
+static pthread_mutex_t lapack_lock = PTHREAD_MUTEX_INITIALIZER;
+
 int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 {
 	bool frf = f->p.force_ch >= 0;
@@ -208,14 +216,19 @@ int fit_run(struct fit *f, const struct spec *sp, struct fit_result *res)
 	if (d.nf < 2 * FIT_MAX_ORDER)
 		return 0;	/* a band too narrow to fit */
 	d.dt = 1.0 / (2 * f->f_hz[d.nf - 1]);	/* the band over the whole circle, as pyEMA does */
-	if ((n = modal_modes(&d, FIT_MAX_ORDER, poles, FIT_MAX_MODES, &chart)) < 0)
-		return n;
-	if (n > 0 && (n = modal_refine(&d, poles, (size_t)n)) < 0)
-		return n;
-	res->source = frf ? FIT_H1 : FIT_SPECTRA;
-	res->nmodes = (size_t)n;
-	res->nchart = chart.n;
-	if (n > 0 && (rc = shapes(&d, poles, res)) < 0)
+	pthread_mutex_lock(&lapack_lock);
+	n = modal_modes(&d, FIT_MAX_ORDER, poles, FIT_MAX_MODES, &chart);
+	if (n > 0)
+		n = modal_refine(&d, poles, (size_t)n);
+	rc = n;
+	if (n >= 0) {
+		res->source = frf ? FIT_H1 : FIT_SPECTRA;
+		res->nmodes = (size_t)n;
+		res->nchart = chart.n;
+		rc = n > 0 ? shapes(&d, poles, res) : 0;
+	}
+	pthread_mutex_unlock(&lapack_lock);
+	if (rc < 0)
 		return rc;
 	/* the window's decay [1/s] out of every pole */
 	for (size_t r = 0; r < res->nmodes; r++) {

@@ -1,13 +1,14 @@
 /*
- * impactd.c - the entry point: options, then one replayed run, or daemon
- * mode (daemon.c) when there is no --replay.
+ * impactd.c - the entry point: options, then replayed runs (batch.c: one
+ * per file), or daemon mode (daemon.c) when there is no --replay.
  *
  * Replay's startup order:
  *   1. options, stderr logging   2. configuration (file, then --set)
  *   3. signals (they only set a flag)   4. pipeline   5. store   6. report
- * Exit status: 0 when the run is stored, 1 when it failed, 2 for bad usage
- * or a bad configuration, 128+N after signal N.
+ * Exit status: 0 when every run is stored, 1 when one failed, 2 for bad
+ * usage or a bad configuration, 128+N after signal N.
  */
+#include "batch.h"
 #include "cfg.h"
 #include "daemon.h"
 #include "text.h"
@@ -54,14 +55,16 @@ static void install_signals(bool hup)
 
 static void usage(FILE *f)
 {
-	fputs("usage: impactd --replay FILE [--config F] [--db F] [--wheel ID] [--realtime]\n"
-	      "               [--json] [--set SECTION.KEY=VALUE]... [-v]\n"
+	fputs("usage: impactd --replay FILE|DIR [FILE|DIR]... [--jobs N] [--config F] [--db F]\n"
+	      "               [--wheel ID] [--realtime] [--json] [--quiet]\n"
+	      "               [--set SECTION.KEY=VALUE]... [-v]\n"
 	      "       impactd [--config F] [--db F] [--socket PATH] [--set SECTION.KEY=VALUE]... [-v]\n"
 	      "       impactd --check-config FILE\n"
 	      "       impactd --version\n"
 	      "\n"
-	      "Replays a recording through the impact pipeline (detection, verdicts,\n"
-	      "averaged spectra and FRFs, peaks) and stores the run in the database;\n"
+	      "Replays recordings through the impact pipeline (detection, verdicts,\n"
+	      "averaged spectra and FRFs, peaks, modes) and stores one run per file\n"
+	      "(a directory: its recordings), N files at a time with --jobs N;\n"
 	      "without --replay, runs in the foreground as a daemon (systemd Type=notify)\n"
 	      "serving the control socket.\n", f);
 }
@@ -71,7 +74,10 @@ struct args {
 	const char *replay, *config, *db, *wheel, *check, *socket;
 	const char *sets[64];
 	size_t nsets;
-	bool realtime, json;
+	char **more;			/* further files or directories to replay */
+	size_t nmore;
+	int jobs;
+	bool realtime, json, quiet;
 };
 
 /* Parse the options into a. Returns -1 to go on, else the exit status. */
@@ -84,6 +90,8 @@ static int parse(int argc, char **argv, struct args *a)
 		{ "wheel", required_argument, NULL, 'w' },
 		{ "realtime", no_argument, NULL, 'R' },
 		{ "json", no_argument, NULL, 'j' },
+		{ "jobs", required_argument, NULL, 'J' },
+		{ "quiet", no_argument, NULL, 'q' },
 		{ "set", required_argument, NULL, 's' },
 		{ "check-config", required_argument, NULL, 'C' },
 		{ "socket", required_argument, NULL, 'S' },
@@ -111,6 +119,19 @@ static int parse(int argc, char **argv, struct args *a)
 		}
 		case 'R': a->realtime = true; break;
 		case 'j': a->json = true; break;
+		case 'q': a->quiet = true; break;
+		case 'J': {
+			char *end;
+			long n = strtol(optarg, &end, 10);
+
+			if (*optarg == '\0' || *end != '\0' || n < 1 || n > BATCH_MAX_JOBS) {
+				log_err("--jobs: '%s' is not a number of files at once (1 to %d)", optarg,
+					BATCH_MAX_JOBS);
+				return 2;
+			}
+			a->jobs = (int)n;
+			break;
+		}
 		case 'C': a->check = optarg; break;
 		case 'S': a->socket = optarg; break;
 		case 'v': log_set_level(LOG_LVL_DEBUG); break;
@@ -126,11 +147,13 @@ static int parse(int argc, char **argv, struct args *a)
 		default: usage(stderr); return 2;
 		}
 	}
-	if (optind < argc) {
+	if (optind < argc && a->replay == NULL) {
 		log_err("unexpected argument '%s'", argv[optind]);
 		usage(stderr);
 		return 2;
 	}
+	a->more = argv + optind;	/* more files to replay */
+	a->nmore = (size_t)(argc - optind);
 	return -1;
 }
 
@@ -146,37 +169,34 @@ static int configure(const struct args *a, struct cfg *c)
 	return 0;
 }
 
-/* 4. pipeline, 5. store (opened only once there is a run to write), 6. report. */
+/* 4. pipelines, 5. store (opened only once there is a run to write), 6. report (batch.c). */
 static int replay(const struct args *a, const struct cfg *c)
 {
-	struct run_opts ro = { .wheel = a->wheel, .realtime = a->realtime, .stop = &got_signal };
-	struct store *st = NULL;
-	struct run *run = NULL;
-	struct run_result res;
+	char *first[] = { (char *)a->replay };
+	char **files = NULL, **paths;
+	size_t nfiles, npaths = 1 + a->nmore;
 	int rc;
 
-	if ((rc = run_create(&run, c, &ro)) < 0)
+	if ((paths = malloc(sizeof(*paths) * npaths)) == NULL)
 		return 1;
-	rc = run_execute(run);
-	if (rc == 0 && (rc = store_open(&st, c->store.db, STORE_RW)) == 0)
-		rc = run_store(run, st);
-	run_get_result(run, &res);
-	run_destroy(run);
-	if (rc == -EINTR) {
-		log_err("interrupted by signal %d: nothing stored", atomic_load(&got_signal));
-		store_close(st);
-		return 128 + atomic_load(&got_signal);
+	paths[0] = first[0];
+	for (size_t i = 0; i < a->nmore; i++)
+		paths[1 + i] = a->more[i];
+	rc = batch_expand(paths, npaths, &files, &nfiles);
+	free(paths);
+	if (rc < 0)
+		return 1;	/* a file that cannot be read, as one file's replay */
+	{
+		struct batch_opts o = {
+			.files = files, .nfiles = nfiles, .jobs = a->jobs ? a->jobs : 1,
+			.wheel = a->wheel, .realtime = a->realtime, .quiet = a->quiet,
+			.fmt = a->json ? REPORT_JSON : REPORT_TABLE, .stop = &got_signal,
+		};
+
+		rc = batch_replay(c, &o);
 	}
-	if (rc < 0) {
-		log_err("%s: run not stored", a->replay);
-		store_close(st);
-		return 1;
-	}
-	log_info("%d hits judged; from a complete record to its verdict and the updated "
-		 "averages: mean %.2f ms, max %.2f ms", res.hits, res.hit_ms_mean, res.hit_ms_max);
-	rc = report_summary(st, res.run_id, a->json ? REPORT_JSON : REPORT_TABLE, stdout);
-	store_close(st);
-	return rc < 0 ? 1 : 0;
+	batch_free(files, nfiles);
+	return rc;
 }
 
 int main(int argc, char **argv)

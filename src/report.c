@@ -60,7 +60,8 @@ static void csv_str(FILE *out, const char *s)
 
 static bool is_null(const struct report_col *c, const struct report_val *v)
 {
-	return c->type == REPORT_STR ? v->s == NULL : c->type == REPORT_NUM ? !isfinite(v->d) : false;
+	return v->null || (c->type == REPORT_STR ? v->s == NULL
+			   : c->type == REPORT_NUM ? !isfinite(v->d) : false);
 }
 
 static bool in_table(const struct report_col *c)
@@ -109,7 +110,9 @@ static void table_cell(FILE *o, const struct report_col *c, const struct report_
 
 static void json_value(FILE *o, const struct report_col *c, const struct report_val *v)
 {
-	if (c->type == REPORT_STR)
+	if (v->null)
+		fputs("null", o);
+	else if (c->type == REPORT_STR)
 		json_str_or_null(o, v->s);
 	else if (c->type == REPORT_INT)
 		fprintf(o, "%lld", v->i);

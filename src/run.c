@@ -63,6 +63,8 @@ struct run {
 	int timed;
 	int64_t run_id;
 	uint64_t frames;
+	atomic_uint_fast64_t done;	/* = frames, for run_get_progress */
+	atomic_int judged;		/* hits judged, for run_get_progress */
 	char recorded[CFG_PATH_MAX];	/* the recording stored with the run, "" = none */
 };
 
@@ -100,6 +102,8 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	pthread_mutex_init(&r->ov.mu, NULL);
 	pthread_cond_init(&r->ov.cv, NULL);
 	atomic_init(&r->ov.req, 0);
+	atomic_init(&r->done, 0);
+	atomic_init(&r->judged, 0);
 	if ((rc = drv_open(&r->drv, c, o->realtime)) < 0)
 		goto fail;
 	r->rate = drv_get_rate(r->drv);
@@ -185,6 +189,7 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 		return (int)kept;
 	if ((idx = verdict_add(r->v, dh, fixed, VERDICT_NONE, kept)) < 0)
 		return idx;
+	atomic_store_explicit(&r->judged, idx, memory_order_relaxed);
 	ms = mono_ms() - t0;
 	if (!dh->truncated) {
 		r->hit_ms_sum += ms;
@@ -358,6 +363,7 @@ static int consume(struct run *r)
 		}
 		rc = feed(r, frames, (size_t)n, &fed);
 		r->frames += fed;
+		atomic_store_explicit(&r->done, r->frames, memory_order_relaxed);
 		run_acq_consume(r->acq, (size_t)n, fed);
 		if (rc != 0)
 			return rc < 0 ? rc : 0;
@@ -406,6 +412,7 @@ int run_store(struct run *r, struct store *st)
 		.wheel = r->opts.wheel, .operator_ = r->opts.operator_, .notes = r->opts.notes,
 		.source = drv_get_source(r->drv), .source_sha256 = run_acq_get_sha256(r->acq),
 		.sample_rate = r->rate, .frames = r->frames, .recording = r->recorded,
+		.lock = r->opts.store_lock,
 	};
 	int rc;
 
@@ -429,6 +436,13 @@ int run_store(struct run *r, struct store *st)
 void run_get_live(struct run *r, struct run_acq_live *live)
 {
 	run_acq_get_live(r->acq, live);
+}
+
+void run_get_progress(struct run *r, struct run_progress *p)
+{
+	p->frames = atomic_load_explicit(&r->done, memory_order_relaxed);
+	p->hits = atomic_load_explicit(&r->judged, memory_order_relaxed);
+	p->length = drv_get_length(r->drv);
 }
 
 void run_get_result(const struct run *r, struct run_result *res)

@@ -446,13 +446,17 @@ int run_save_write(struct run_save *s, struct store *st, const struct verdict *v
 	if ((s->keep && (rc = keep_flush(s->keep)) < 0) || (rc = compute(s, v)) < 0)
 		return rc;
 	fill_run(s, sp, m, &sr);
-	if ((rc = store_begin_run(st, &sr)) < 0)
-		return rc;
-	if ((rc = write_rows(s, st, sr.id, v, m)) < 0) {
-		store_abort_run(st);
-		return rc;
+	if (m->lock)
+		pthread_mutex_lock(m->lock);
+	if ((rc = store_begin_run(st, &sr)) == 0) {
+		if ((rc = write_rows(s, st, sr.id, v, m)) < 0)
+			store_abort_run(st);
+		else
+			rc = store_commit_run(st, sr.id, verdict_get_accepted(v), verdict_get_rejected(v));
 	}
-	if ((rc = store_commit_run(st, sr.id, verdict_get_accepted(v), verdict_get_rejected(v))) < 0)
+	if (m->lock)
+		pthread_mutex_unlock(m->lock);
+	if (rc < 0)
 		return rc;
 	*run_id = sr.id;
 	return 0;

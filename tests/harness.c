@@ -261,6 +261,22 @@ static sqlite3 *open_ro(const char *path)
 	return d;
 }
 
+const char *h_dir;
+
+int h_dir_setup(void **state)
+{
+	(void)state;
+	h_dir = h_tmpdir();
+	return 0;
+}
+
+int h_dir_teardown(void **state)
+{
+	(void)state;
+	h_rmdir(h_dir);
+	return 0;
+}
+
 long long h_sql_int(const char *path, const char *sql)
 {
 	sqlite3 *d;

@@ -23,6 +23,13 @@
 
 /* Make a fresh temporary directory; returns its path (static storage per call slot). */
 const char *h_tmpdir(void);
+/*
+ * A group's scratch directory: h_dir_setup makes it (h_tmpdir) into h_dir,
+ * h_dir_teardown removes it; pass them to cmocka_run_group_tests.
+ */
+extern const char *h_dir;
+int h_dir_setup(void **state);
+int h_dir_teardown(void **state);
 /* rm -rf a directory made by h_tmpdir. */
 void h_rmdir(const char *dir);
 

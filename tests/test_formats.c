@@ -1,12 +1,15 @@
 /*
  * test_formats.c - the replay driver reads every format it claims: the same
  * recording written as WAV PCM 16/24/32, float and double, W64, RF64 and
- * FLAC replays to the same verdicts and the same peaks; and random
+ * FLAC replays to the same verdicts and the same peaks; a file decoded on
+ * two threads gives the frames and the runs of one decoder, bit for bit,
+ * and fails the same way when it is cut short; and random
  * configuration text never crashes the parser (it loads or says why).
  */
 #include "harness.h"
 
 #include "cfg.h"
+#include "drv.h"
 
 #include <errno.h>
 #include <sndfile.h>
@@ -125,6 +128,135 @@ static void test_formats_agree(void **s)
 	}
 }
 
+/* Every frame of file through the replay driver, decoders 1 or 2, read max at a time. */
+static float *all_frames(const char *conf, const char *file, const char *decoders, size_t max,
+			 size_t *frames, size_t *nch)
+{
+	struct cfg c;
+	struct drv *d;
+	char set[64];
+	float *x = NULL;
+	size_t cap = 0, n = 0;
+	ssize_t got;
+
+	assert_int_equal(cfg_load(&c, conf), 0);
+	snprintf(c.acq.file, sizeof(c.acq.file), "%s", file);
+	snprintf(set, sizeof(set), "acquisition.decoders=%s", decoders);
+	assert_int_equal(cfg_set(&c, set), 0);
+	assert_int_equal(drv_open(&d, &c, false), 0);
+	assert_int_equal(drv_start(d), 0);
+	*nch = drv_get_channels(d);
+	for (;;) {
+		if (n + max > cap) {
+			cap = 2 * (n + max);
+			assert_non_null(x = realloc(x, sizeof(float) * cap * *nch));
+		}
+		if ((got = drv_read(d, x + n * *nch, max)) == -ENODATA)
+			break;
+		assert_true(got > 0);
+		n += (size_t)got;
+	}
+	drv_stop(d);
+	drv_close(d);
+	*frames = n;
+	return x;
+}
+
+/*
+ * Decoded on two threads (chunks of 1 MiB, read back in pieces that do not
+ * fall on their edges), a FLAC and a 3-channel WAV give the frames of one
+ * decoder, and runs with the same hits, records, spectra, peaks and modes.
+ */
+static void test_split_equals_single(void **s)
+{
+	static const struct { const char *name, *file; } f[] = {
+		{ "wheel_2acc_51k2", "wheel_2acc_51k2.flac" },
+		{ "wheel_rebound_hammer_51k2", "wheel_rebound_hammer_51k2.wav" },
+	};
+	static const char *const same[] = {
+		"SELECT idx, sample_index, time_s, status, reason, double_hit_ratio, second_hit_ms,"
+		" double_hit_score FROM hits WHERE run_id = ? ORDER BY idx",
+		"SELECT hit_idx, start_frame, data FROM hit_records WHERE run_id = ? ORDER BY hit_idx",
+		"SELECT channel, quantity, frequency_hz, magnitude, phase_deg, coherence"
+		" FROM spectrum_lines WHERE run_id = ? ORDER BY channel, quantity, frequency_hz",
+		"SELECT channel, kind, frequency_hz, level_db, damping_ratio FROM peaks WHERE run_id = ?"
+		" ORDER BY channel, frequency_hz",
+		"SELECT n, frequency_hz, damping_ratio, mpc FROM modes WHERE run_id = ? ORDER BY n",
+	};
+
+	(void)s;
+	for (size_t i = 0; i < sizeof(f) / sizeof(f[0]); i++) {
+		char conf[1024], file[1024], db[600], exe[512];
+		char *one[] = { exe, "--replay", file, "--config", conf, "--db", db, "--set",
+				"acquisition.decoders=1", NULL };
+		char *two[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+		size_t n1, n2, c1, c2;
+		float *a, *b;
+
+		snprintf(conf, sizeof(conf), "%s/%s.conf", FIXTURE_DIR, f[i].name);
+		snprintf(file, sizeof(file), "%s/%s", GEN_DIR, f[i].file);
+		snprintf(db, sizeof(db), "%s/split%zu.db", dir, i);
+		snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+		a = all_frames(conf, file, "1", 4096, &n1, &c1);
+		b = all_frames(conf, file, "2", 3001, &n2, &c2);
+		assert_int_equal(n1, n2);
+		assert_int_equal(c1, c2);
+		assert_true(n1 > 3 * (1 << 20) / (sizeof(float) * c1));	/* more than 3 chunks */
+		assert_memory_equal(a, b, sizeof(float) * n1 * c1);
+		free(a);
+		free(b);
+		assert_int_equal(h_run(one, NULL, NULL), 0);
+		assert_int_equal(h_run(two, NULL, NULL), 0);
+		assert_true(h_same_rows(db, same[0], 1, 2) >= 8);
+		for (size_t q = 1; q < sizeof(same) / sizeof(same[0]); q++)
+			assert_true(h_same_rows(db, same[q], 1, 2) > 0);
+	}
+}
+
+/* A FLAC cut short fails with the same message from one decoder or two, and stores nothing. */
+static void test_split_truncated(void **s)
+{
+	char conf[1024], file[600], db[600], exe[512], err1[600], err2[600], *e1, *e2;
+	char *one[] = { exe, "--replay", file, "--config", conf, "--db", db, "--set",
+			"acquisition.decoders=1", NULL };
+	char *two[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
+	FILE *in, *out;
+	long len;
+	static char buf[1 << 16];
+
+	(void)s;
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	snprintf(file, sizeof(file), "%s/cut.flac", dir);
+	snprintf(db, sizeof(db), "%s/cut.db", dir);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(err1, sizeof(err1), "%s/cut1.err", dir);
+	snprintf(err2, sizeof(err2), "%s/cut2.err", dir);
+	snprintf(buf, sizeof(buf), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	assert_non_null(in = fopen(buf, "rb"));
+	assert_non_null(out = fopen(file, "wb"));
+	fseek(in, 0, SEEK_END);
+	len = ftell(in) * 3 / 5;	/* in the middle of the third of five chunks */
+	fseek(in, 0, SEEK_SET);
+	while (len > 0) {
+		size_t n = fread(buf, 1, (size_t)(len < (long)sizeof(buf) ? len : (long)sizeof(buf)), in);
+
+		assert_true(n > 0);
+		fwrite(buf, 1, n, out);
+		len -= (long)n;
+	}
+	fclose(in);
+	fclose(out);
+	assert_true(h_run(one, NULL, err1) != 0);
+	assert_true(h_run(two, NULL, err2) != 0);
+	e1 = h_slurp(err1);
+	e2 = h_slurp(err2);
+	assert_non_null(strstr(e1, "cut.flac: truncated or unreadable at frame"));
+	assert_string_equal(e1, e2);
+	free(e1);
+	free(e2);
+	assert_false(h_exists(db) && h_sql_int(db, "SELECT count(*) FROM runs") > 0);
+}
+
 /* Mutated configuration text: loads, or fails with -EINVAL; never crashes. */
 static void test_config_fuzz(void **s)
 {
@@ -175,6 +307,8 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_formats_agree),
+		cmocka_unit_test(test_split_equals_single),
+		cmocka_unit_test(test_split_truncated),
 		cmocka_unit_test(test_config_fuzz),
 	};
 

@@ -23,7 +23,6 @@
 #define NCH 3
 #define RATE 51200.0
 
-static const char *dir;
 static int32_t counts[NCH][N];
 static float rec[NCH * N], back[NCH * N];
 static uint8_t blob[RECBLOB_HEADER + NCH * (RECBLOB_ENTRY + 4 * N)];
@@ -94,7 +93,7 @@ static long sndfile_flac_bytes(int ch)
 	FILE *f;
 	long len;
 
-	snprintf(path, sizeof(path), "%s/ch.flac", dir);
+	snprintf(path, sizeof(path), "%s/ch.flac", h_dir);
 	assert_non_null(sf = sf_open(path, SFM_WRITE, &si));
 	for (int i = 0; i < N; i++)
 		x[i] = counts[ch][i] * 256;	/* libsndfile's ints are 32-bit */
@@ -222,20 +221,6 @@ static void test_damage_refused(void **s)
 	recblob_destroy(NULL);
 }
 
-static int setup(void **state)
-{
-	(void)state;
-	dir = h_tmpdir();
-	return 0;
-}
-
-static int teardown(void **state)
-{
-	(void)state;
-	h_rmdir(dir);
-	return 0;
-}
-
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -245,5 +230,5 @@ int main(void)
 		cmocka_unit_test(test_damage_refused),
 	};
 
-	return cmocka_run_group_tests_name("recblob", tests, setup, teardown);
+	return cmocka_run_group_tests_name("recblob", tests, h_dir_setup, h_dir_teardown);
 }

@@ -3,15 +3,11 @@
  *
  *   bench BUILD_DIR
  *
- * Makes a 1-minute and a 10-minute 2-channel 51.2 kHz 24-bit FLAC with a
- * hit every 2 s (through genfix), then times a bare libsndfile decode of
- * each (bench_decode) and impactd --replay of each, interleaved seven times, keeping
- * the fastest, and reads the peak RSS of every child from wait4(2).
- * The replays that are timed against the target keep no raw records ([store]
- * keep_records = off): writing 78 MiB of records is timed apart and printed.
- * Targets: on the 10-minute file, replay <= 1.3 x the decode (the 1-minute
- * ratio is printed: there the fixed costs of a run weigh more); peak RSS
- * <= 32 MiB for both files, and the same for both.
+ * The replay (bench_replay.c): 1, 10 and 60-minute 2-channel FLACs and a
+ * 16-channel WAV, in the default configuration, into a new database and
+ * an existing one, each round against a bare single-thread decode.
+ * Targets: 10 and 60 minutes <= 1.0 x the decode, 16 channels <= 1.5 x,
+ * peak RSS <= 32 MiB throughout; bytes per hit reported.
  *
  * The live path (issue targets for the daemon): on 4 channels at 51.2 kHz
  * (hammer + 3 accelerometers, so the FRFs are computed too), the time from
@@ -52,65 +48,10 @@
 #include <sqlite3.h>
 
 #include "bench_fit.h"
+#include "bench_replay.h"
+#include "bench_util.h"
 
 extern char **environ;
-
-static double now(void)
-{
-	struct timespec t;
-
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-/* Run argv, stdout to /dev/null, stderr to err_path (NULL: inherited); exits on failure. */
-static double spawn_wait(char *const argv[], const char *err_path, struct rusage *ru)
-{
-	posix_spawn_file_actions_t fa;
-	double t0 = now(), t;
-	pid_t pid;
-	int st;
-
-	posix_spawn_file_actions_init(&fa);
-	posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-	if (err_path)
-		posix_spawn_file_actions_addopen(&fa, 2, err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-	if (posix_spawn(&pid, argv[0], &fa, NULL, argv, environ) != 0) {
-		fprintf(stderr, "bench: cannot run %s\n", argv[0]);
-		exit(1);
-	}
-	posix_spawn_file_actions_destroy(&fa);
-	while (wait4(pid, &st, 0, ru) < 0 && errno == EINTR)
-		;
-	t = now() - t0;
-	if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-		fprintf(stderr, "bench: %s failed%s%s\n", argv[0], err_path ? ": see " : "",
-			err_path ? err_path : "");
-		exit(1);
-	}
-	return t;
-}
-
-/* Run argv; returns wall seconds, *rss_kib the child's peak RSS. */
-static double run(char *const argv[], long *rss_kib)
-{
-	struct rusage ru;
-	double t = spawn_wait(argv, NULL, &ru);
-
-	*rss_kib = ru.ru_maxrss;
-	return t;
-}
-
-/* Run argv with stderr into err_path; returns wall seconds, *cpu_s user + system. */
-static double run_cpu(char *const argv[], const char *err_path, double *cpu_s)
-{
-	struct rusage ru;
-	double t = spawn_wait(argv, err_path, &ru);
-
-	*cpu_s = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
-		 (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
-	return t;
-}
 
 /* 4 channels at 51.2 kHz: hammer + 3 accelerometers; a hit every 2 s when hits */
 /* The per-hit latency impactd logged into err_path: *mean and *max [ms]; exits if absent. */
@@ -248,30 +189,6 @@ static int bench_live(const char *b, const char *dir)
 	return ok;
 }
 
-static void make_spec(const char *path, const char *out, double seconds)
-{
-	FILE *f = fopen(path, "w");
-	int n = 0;
-
-	if (f == NULL) {
-		perror(path);
-		exit(1);
-	}
-	fprintf(f, "[fixture]\noutput = %s\nformat = flac24\nsample_rate = 51200\n"
-		   "duration = %g\nrange_v = 5\nnoise_v = 0.0002\nseed = 5\n"
-		   "[channel radial]\nindex = 0\nsensitivity_mv_g = 10\n"
-		   "[channel axial]\nindex = 1\nsensitivity_mv_g = 10\n", out, seconds);
-	static const double fm[] = { 392, 1150, 1262, 1805, 2180, 2317, 2922, 3394, 3691, 4662 };
-	for (int m = 0; m < 10; m++)
-		fprintf(f, "[mode m%d]\nfrequency = %g\ndamping = 0.003\nradial = %g\naxial = %g\n", m,
-			fm[m], m % 2 ? 0.02 : 0.006, m % 2 ? 0.006 : 0.02);
-	for (double t = 1.0; t < seconds - 1.0; t += 2.0) {
-		n++;
-		fprintf(f, "[hit %d]\ntime = %g\nforce = %g\n", n, t, 1800.0 + 50.0 * (n % 8));
-	}
-	fclose(f);
-}
-
 /*
  * The store over 1000 runs: run 1 of db (a replay of the 1-minute file) is
  * copied 999 times in SQL, as other wheels and dates; then the band query
@@ -377,23 +294,6 @@ static int bench_store(const char *b, const char *db)
 	printf("bench: impactctl runs: %.1f ms; impactctl spectrum (16385 lines): %.1f ms\n",
 	       t_runs * 1e3, t_spec * 1e3);
 	return ok;
-}
-
-/* One integer from the database at path (-1 when none). */
-static long long sql_int(const char *path, const char *sql)
-{
-	sqlite3 *d;
-	sqlite3_stmt *q;
-	long long v = -1;
-
-	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
-	    sqlite3_prepare_v2(d, sql, -1, &q, NULL) == SQLITE_OK) {
-		if (sqlite3_step(q) == SQLITE_ROW)
-			v = sqlite3_column_int64(q, 0);
-		sqlite3_finalize(q);
-	}
-	sqlite3_close(d);
-	return v;
 }
 
 /* Start argv with its stdout into a pipe and stderr to err_path; *out: the pipe. */
@@ -794,80 +694,20 @@ static int bench_soak(const char *b, const char *dir)
 int main(int argc, char **argv)
 {
 	const char *b = argc > 1 ? argv[1] : "build";
-	static const struct { const char *name; double seconds; } files[] = {
-		{ "bench_1min.flac", 60 }, { "bench_10min.flac", 600 },
-	};
-	char dir[512], exe[512], dec[512], gen[512], conf[512], db[600];
-	long rss_replay[2] = { 0 }, rss, rss_rec = 0;
-	double t_dec[2], t_rep[2], t_rec = 1e30;
+	char dir[512], exe[512], conf[512];
+	long rss;
 	int ok = 1;
 
 	snprintf(dir, sizeof(dir), "%s/bench", b);
 	mkdir(dir, 0755);
 	snprintf(exe, sizeof(exe), "%s/impactd", b);
-	snprintf(dec, sizeof(dec), "%s/tools/bench_decode", b);
-	snprintf(gen, sizeof(gen), "%s/tools/genfix", b);
 	snprintf(conf, sizeof(conf), "fixtures/wheel_2acc_51k2.conf");
 
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "soak") == 0)
 		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "fit") == 0)
 		return bench_fit() ? 0 : 1;		/* the modal fit alone */
-	snprintf(db, sizeof(db), "%s/bench.db", dir);
-	unlink(db);
-	for (int i = 0; i < 2; i++) {
-		char spec[600], file[600];
-		struct stat sb;
-
-		snprintf(spec, sizeof(spec), "%s/%s.fix", dir, files[i].name);
-		snprintf(file, sizeof(file), "%s/%s", dir, files[i].name);
-		if (stat(file, &sb) != 0) {
-			char *g[] = { gen, "-o", dir, spec, NULL };
-
-			printf("bench: generating %s (%g s)...\n", file, files[i].seconds);
-			fflush(stdout);
-			make_spec(spec, files[i].name, files[i].seconds);
-			run(g, &rss);
-		}
-		t_dec[i] = t_rep[i] = 1e30;
-		for (int rep = 0; rep < 7; rep++) {
-			char *d[] = { dec, file, NULL };
-			char *r[] = { exe, "--replay", file, "--config", conf, "--db", db, "--set",
-				      "store.keep_records=off", NULL };
-			char *rk[] = { exe, "--replay", file, "--config", conf, "--db", db, NULL };
-			double t;
-
-			t = run(d, &rss);
-			if (t < t_dec[i])
-				t_dec[i] = t;
-			t = run(r, &rss);	/* into a database that grows, as in use */
-			if (t < t_rep[i])
-				t_rep[i] = t;
-			if (rss > rss_replay[i])
-				rss_replay[i] = rss;
-			if (i == 1 && rep < 3) {	/* the default: every hit's record kept too */
-				t = run(rk, &rss);
-				if (t < t_rec)
-					t_rec = t;
-				if (rss > rss_rec)
-					rss_rec = rss;
-			}
-		}
-		printf("bench: %-17s decode %7.3f s   replay %7.3f s   ratio %.3f%s   "
-		       "peak RSS %6.1f MiB (<= 32)\n", files[i].name, t_dec[i], t_rep[i],
-		       t_rep[i] / t_dec[i], i == 1 ? " (<= 1.3)" : " (fixed costs; not a target)",
-		       rss_replay[i] / 1024.0);
-		if (rss_replay[i] > 32 * 1024)
-			ok = 0;
-	}
-	printf("bench: bench_10min.flac  keeping its 300 raw records (78 MiB, the default): replay "
-	       "%.3f s, ratio %.3f, peak RSS %.1f MiB\n", t_rec, t_rec / t_dec[1], rss_rec / 1024.0);
-	/* the speed target is the 10-minute workload's; memory must not grow with length */
-	if (t_rep[1] > 1.3 * t_dec[1])
-		ok = 0;
-	printf("bench: peak RSS 10 min - 1 min: %+.1f MiB (flat: within 2 MiB)\n",
-	       (rss_replay[1] - rss_replay[0]) / 1024.0);
-	if (labs(rss_replay[1] - rss_replay[0]) > 2 * 1024)
+	if (!bench_replay(b, dir))
 		ok = 0;
 	/* the store: a fresh database holding one run of the 1-minute file, grown to 1000 */
 	{
@@ -875,7 +715,7 @@ int main(int argc, char **argv)
 		char *r[] = { exe, "--replay", file, "--config", conf, "--db", sdb, NULL };
 
 		snprintf(sdb, sizeof(sdb), "%s/store.db", dir);
-		snprintf(file, sizeof(file), "%s/%s", dir, files[0].name);
+		snprintf(file, sizeof(file), "%s/bench_1min.flac", dir);
 		unlink(sdb);
 		run(r, &rss);
 		if (!bench_store(b, sdb))
@@ -887,6 +727,7 @@ int main(int argc, char **argv)
 		ok = 0;
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "replay") == 0) {
 		printf("bench: BENCH_ONLY=replay: the live session and the soak not run\n");
+		printf("bench: %s\n", ok ? "these targets met" : "TARGET MISSED");
 		return ok ? 0 : 1;
 	}
 	if (!bench_session(b, dir))
