@@ -73,7 +73,7 @@ int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_
 }
 
 
-#define QC_CHUNK 2048	/* frames of the prediction error computed tap by tap at once */
+#define QC_BLOCK 16	/* frames of the prediction error held in registers across the taps */
 
 /* The prediction error e [n] of x under a, and its prefix energy cum [n + 1]. */
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
@@ -81,18 +81,37 @@ static void prediction_error(const float *restrict x, size_t n, const double *a,
 {
 	float af[QC_LPC_ORDER + 1];
 
-	/* loops ordered to vectorise */
 	for (size_t j = 0; j <= p; j++)
 		af[j] = (float)a[j];
-	/* in chunks that stay in the first-level cache across the taps */
-	for (size_t k0 = 0; k0 < n; k0 += QC_CHUNK) {
-		size_t k1 = k0 + QC_CHUNK < n ? k0 + QC_CHUNK : n;
+	/*
+	 * QC_BLOCK frames at a time, the taps in order (so every e[k] is summed
+	 * as x[k] + a1 x[k-1] + a2 x[k-2] ..., the same floats either way):
+	 * the sums stay in registers, only x is loaded per tap.
+	 */
+	for (size_t k0 = 0; k0 < n; k0 += QC_BLOCK) {
+		if (k0 >= p && k0 + QC_BLOCK <= n) {
+			float acc[QC_BLOCK];
 
-		for (size_t k = k0; k < k1; k++)
-			e[k] = x[k];
-		for (size_t j = 1; j <= p; j++)		/* before the record: at rest */
-			for (size_t k = k0 > j ? k0 : j; k < k1; k++)
-				e[k] += af[j] * x[k - j];
+			for (size_t i = 0; i < QC_BLOCK; i++)
+				acc[i] = x[k0 + i];
+			for (size_t j = 1; j <= p; j++) {
+				const float *xs = x + k0 - j;
+				float aj = af[j];
+
+				for (size_t i = 0; i < QC_BLOCK; i++)
+					acc[i] += aj * xs[i];
+			}
+			for (size_t i = 0; i < QC_BLOCK; i++)
+				e[k0 + i] = acc[i];
+			continue;
+		}
+		for (size_t k = k0; k < n && k < k0 + QC_BLOCK; k++) {	/* before the record: at rest */
+			float acc = x[k];
+
+			for (size_t j = 1; j <= p && j <= k; j++)
+				acc += af[j] * x[k - j];
+			e[k] = acc;
+		}
 	}
 	/* prefix energy of the error: any window's energy in O(1) */
 	cum[0] = 0;

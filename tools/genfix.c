@@ -27,7 +27,7 @@
 
 #define MAXM 32
 #define MAXH 4096
-#define MAXC 8
+#define MAXC 16
 
 struct gch {
 	char name[32];
