@@ -18,7 +18,7 @@
 #include <time.h>
 
 #define REPLAY_CHUNK 4096	/* frames per libsndfile read */
-#define REPLAY_SPLIT_BYTES (1 << 20)	/* converted frames in one split chunk */
+#define REPLAY_SPLIT_BYTES (1 << 19)	/* converted frames in one split chunk */
 
 struct replay_split;
 
@@ -62,7 +62,11 @@ sf_count_t replay_split_chunk(const struct replay *r);
  * (logged). Acquisition thread (drv_start).
  */
 int replay_split_create(struct replay_split **out, struct replay *r, int fd);
-/* The next frames in stream order, as replay_read returns them. Acquisition thread. */
+/*
+ * The next frames in stream order, as replay_read returns them; at the
+ * end the decoders are joined and their buffers freed (r->split NULL).
+ * Acquisition thread.
+ */
 ssize_t replay_split_read(struct replay *r, float *frames, size_t max_frames);
 /* Stop and join the decoders; NULL is a no-op. The thread that closes the driver. */
 void replay_split_destroy(struct replay_split *s);

@@ -2,7 +2,7 @@
  * drv_replay_split.c - a replay decoded on two threads (see drv_replay_int.h).
  *
  * The file is cut into chunks of REPLAY_SPLIT_BYTES of converted frames
- * (2.56 s of 2 channels at 51.2 kHz). Decoder 0 decodes chunks 0, 2, 4,
+ * (1.28 s of 2 channels at 51.2 kHz). Decoder 0 decodes chunks 0, 2, 4,
  * ... with the driver's own handle, decoder 1 chunks 1, 3, 5, ... with a
  * handle of its own on the same open file (a new description of it from
  * /proc/self/fd, so the two never share an offset). Each seeks to its
@@ -201,8 +201,11 @@ ssize_t replay_split_read(struct replay *r, float *frames, size_t max_frames)
 	struct chunk *c;
 	size_t n;
 
-	if (s->next >= s->nchunks)
+	if (s->next >= s->nchunks) {	/* all read: the memory goes before the run is stored */
+		replay_split_destroy(s);
+		r->split = NULL;
 		return -ENODATA;
+	}
 	c = &s->d[s->next % 2].c[(s->next / 2) % 2];
 	pthread_mutex_lock(&s->mu);
 	while (c->state != READY)

@@ -6,12 +6,12 @@
  * plot.c or reprocess.c.
  */
 #include "cli_query.h"
+#include "cli_reprocess.h"
 #include "cfg.h"
 #include "export.h"
 #include "history.h"
 #include "log.h"
 #include "plot.h"
-#include "reprocess.h"
 #include "store.h"
 
 #include <errno.h>
@@ -21,7 +21,7 @@
 
 enum {
 	OPT_WHEEL = 256, OPT_SINCE, OPT_UNTIL, OPT_SOURCE, OPT_CHANNEL, OPT_QUANTITY, OPT_BAND,
-	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_SET, OPT_STABILITY,
+	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_STABILITY,
 };
 
 #define O_WHEEL { "wheel", required_argument, NULL, OPT_WHEEL }
@@ -383,61 +383,11 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 	return cli_query(ctx, do_plot, &f);
 }
 
-/* ---- reprocess ------------------------------------------------------------- */
-
-/*
- * Analyse the stored records of run again, with the run's own configuration
- * and the overrides sets [nsets], and store a new run linked to it.
- */
-static int reprocess(const char *db, int64_t run, char *const *sets, size_t nsets,
-		     enum report_fmt fmt)
-{
-	static struct cfg parent_cfg, cfg;
-	static char text[16384];
-	struct store *st;
-	int64_t id = 0;
-	int rc;
-
-	if (store_open(&st, db, STORE_RW) < 0)
-		return 1;
-	rc = store_get_config(st, run, text, sizeof(text));
-	if (rc < 0 || cfg_load_text(&parent_cfg, text, "the run's configuration") < 0) {
-		store_close(st);
-		return 1;
-	}
-	cfg = parent_cfg;
-	for (size_t i = 0; i < nsets; i++)
-		if (cfg_set(&cfg, sets[i]) < 0) {
-			store_close(st);
-			return 2;
-		}
-	rc = reprocess_run(st, run, &cfg, &parent_cfg, &id);
-	if (rc == 0)
-		rc = report_summary(st, id, fmt == REPORT_JSON ? REPORT_JSON : REPORT_TABLE, stdout);
-	store_close(st);
-	return rc == -EINVAL ? 2 : rc < 0 ? 1 : 0;
-}
+/* ---- reprocess (cli_reprocess.c) ------------------------------------------- */
 
 static int cmd_reprocess(const struct cli_ctx *ctx, int argc, char **argv)
 {
-	static const struct option opts[] = {
-		{ "set", required_argument, NULL, OPT_SET }, CLI_OPT_JSON, { 0 }
-	};
-	char **sets = calloc((size_t)argc, sizeof(*sets));	/* at most one per argument */
-	size_t nsets = 0;
-	struct cli_args a;
-	int64_t run;
-	int opt, rc = 2;
-
-	if (sets == NULL)
-		return 1;
-	cli_args_init(&a, &cli_query_cmds[10], argc, argv);
-	while ((opt = cli_getopt(&a, "", opts)) > 0)
-		sets[nsets++] = optarg;
-	if (opt == 0 && one_run(&a, &run) == 0 && cli_need_db(ctx, a.cmd) == 0)
-		rc = reprocess(ctx->db, run, sets, nsets, a.fmt);
-	free(sets);
-	return rc;
+	return cli_reprocess(ctx, argc, argv, &cli_query_cmds[10]);
 }
 
 /* ---- import --------------------------------------------------------------- */
@@ -501,8 +451,9 @@ const struct cli_cmd cli_query_cmds[] = {
 	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg",
 	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "
 	  "stabilisation chart", cmd_plot },
-	{ "reprocess", "RUN [--set SECTION.KEY=VALUE]... [--json]",
-	  "analyse a run's stored records again, as a new run", cmd_reprocess },
+	{ "reprocess", "RUN | --wheel ID --all [--since DATE] [--set SECTION.KEY=VALUE]... "
+	  "[--quiet] [--json]", "analyse a run's stored records again, as a new run; --all: every "
+	  "original run of the wheel", cmd_reprocess },
 	{ "import", "FILE...", "copy the runs of a daemon's spill file into the store (again: "
 	  "nothing twice)", cmd_import },
 	{ NULL, NULL, NULL, NULL }

@@ -95,7 +95,7 @@ out:
 static int factor(const struct modal_data *d, int N, struct factored *F)
 {
 	size_t k2 = 2 * ((size_t)N + 1), rows = 2 * d->nf;
-	double *A = malloc(sizeof(double) * rows * k2), *tau = malloc(sizeof(double) * k2);
+	double *A = NULL, *tau = malloc(sizeof(double) * k2);	/* A: the QR fallback's, if needed */
 	int rc = 0;
 
 	F->k2 = k2;
@@ -105,7 +105,7 @@ static int factor(const struct modal_data *d, int N, struct factored *F)
 		rc = -EINVAL;
 		goto out;
 	}
-	if (!A || !tau || !F->R) {
+	if (!tau || !F->R) {
 		rc = -ENOMEM;
 		goto out;
 	}
@@ -124,6 +124,11 @@ static int factor(const struct modal_data *d, int N, struct factored *F)
 		}
 		if (rc != -EDOM)
 			goto out;
+		/* the Gram matrix was too ill-conditioned: the QR of [X Y] itself (2 nf x k2) */
+		if (A == NULL && (A = malloc(sizeof(double) * rows * k2)) == NULL) {
+			rc = -ENOMEM;
+			goto out;
+		}
 		rc = 0;
 		for (size_t f = 0; f < d->nf; f++) {	/* column-major: A[col * rows + row] */
 			double complex step = cexp(-I * 2 * M_PI * d->f_hz[f] * d->dt), wj = 1;

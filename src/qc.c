@@ -73,9 +73,17 @@ int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_
 }
 
 
-#define QC_BLOCK 16	/* frames of the prediction error held in registers across the taps */
+#define QC_BLOCK 64	/* frames of the prediction error held in registers across the taps */
 
-/* The prediction error e [n] of x under a, and its prefix energy cum [n + 1]. */
+/*
+ * The prediction error e [n] of x under a, and its prefix energy cum [n + 1].
+ * Built twice, for AVX2 and for any x86-64, chosen at load: the same
+ * single-precision multiplies and adds in the same order either way (no
+ * FMA: C11 does not contract), so the same floats, only wider.
+ */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
 			     float *restrict e, double *restrict cum)
 {

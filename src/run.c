@@ -24,7 +24,8 @@
 #include <string.h>
 #include <time.h>
 
-#define RUN_RING_BYTES (4u << 20)	/* 4 MiB: 10 s of 2 channels at 51.2 kS/s */
+#define RUN_RING_BYTES (4u << 20)	/* 4 MiB: 10 s of 2 channels at 51.2 kS/s (live) */
+#define RUN_FILE_RING_BYTES (1u << 20)	/* a file waits for room: 2.5 s of 2 channels */
 #define RUN_BATCH 65536			/* frames per ring read at most */
 #define RUN_OVERRIDE_WAIT_S 5		/* run_override waits this long for an answer */
 
@@ -121,10 +122,11 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 		goto fail;
 	ap = (struct run_acq_params){
 		.drv = r->drv, .nch = r->nch, .rec = r->rec,
-		.ring_frames = o->ring_frames ? o->ring_frames : RUN_RING_BYTES / (sizeof(float) * r->nch),
 		.live = o->realtime || strcmp(c->acq.driver, "replay") != 0,
 		.hash_fd = drv_get_fd(r->drv), .hash_path = c->acq.file,
 	};
+	ap.ring_frames = o->ring_frames ? o->ring_frames
+			 : (ap.live ? RUN_RING_BYTES : RUN_FILE_RING_BYTES) / (sizeof(float) * r->nch);
 	if ((rc = run_acq_create(&r->acq, &ap)) < 0)
 		goto fail;
 	*out = r;

@@ -5,7 +5,7 @@
  * (a decaying mode e^{-sigma t} seen through e^{-a t} peaks at 1/(sigma+a)
  * instead of 1/sigma: the ratio is sigma/(sigma+a)), and the window-corrected
  * damping ratios agree, as do the refitted modes. What the records were
- * cut with cannot change.
+ * cut with cannot change. --all does it for every original run of a wheel.
  */
 #include "harness.h"
 
@@ -149,6 +149,81 @@ static void test_window_closed_form(void **s)
 	assert_int_equal(checked, 10);
 }
 
+/* Occurrences of needle in text. */
+static int count(const char *text, const char *needle)
+{
+	int n = 0;
+
+	for (const char *p = text; (p = strstr(p, needle)) != NULL; p++)
+		n++;
+	return n;
+}
+
+/*
+ * --all: every original run of a wheel, each new run bit for bit its
+ * parent; a run without records is named and fails (exit 1) while the
+ * others are stored; the reprocessed runs are not taken again.
+ */
+static void test_all_of_a_wheel(void **s)
+{
+	char exe[512], file[1024], conf[1024], out[600], err[600], *text;
+	char *off[] = { exe, "--replay", file, "--config", conf, "--db", db, "--wheel", "W-A",
+			"--set", "store.keep_records=off", NULL };
+	char *all[] = { impactctl, "--db", db, "reprocess", "--wheel", "W-A", "--all", "--json", NULL };
+	long long first, bare, second, other;
+
+	(void)s;
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_hammer_25k6.conf", FIXTURE_DIR);
+	snprintf(out, sizeof(out), "%s/all.out", dir);
+	snprintf(err, sizeof(err), "%s/all.err", dir);
+	assert_int_equal(h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, "W-A"), 0);
+	first = h_sql_int(db, "SELECT max(id) FROM runs");
+	assert_int_equal(h_run(off, NULL, NULL), 0);
+	bare = first + 1;
+	assert_int_equal(h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, "W-A"), 0);
+	second = first + 2;
+	assert_int_equal(h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, "W-B"), 0);
+	other = first + 3;
+	assert_int_equal(h_run(all, out, err), 1);
+	text = h_slurp(err);
+	{
+		char want[64];
+
+		snprintf(want, sizeof(want), "run %lld: not reprocessed", bare);
+		assert_non_null(strstr(text, want));
+	}
+	free(text);
+	text = h_slurp(out);
+	{
+		char row[128];
+
+		snprintf(row, sizeof(row), "{\"parent\": %lld, \"run\": %lld, \"result\": \"stored\"}",
+			 first, other + 1);
+		assert_non_null(strstr(text, row));
+		snprintf(row, sizeof(row), "{\"parent\": %lld, \"run\": null, \"result\": \"failed\"}",
+			 bare);
+		assert_non_null(strstr(text, row));
+		snprintf(row, sizeof(row), "{\"parent\": %lld, \"run\": %lld, \"result\": \"stored\"}",
+			 second, other + 2);
+		assert_non_null(strstr(text, row));
+	}
+	free(text);
+	assert_true(h_same_rows(db, "SELECT channel, quantity, frequency_hz, magnitude, phase_deg,"
+				" coherence FROM spectrum_lines WHERE run_id = ? ORDER BY channel, quantity,"
+				" frequency_hz", first, other + 1) > 10000);
+	assert_true(h_same_rows(db, "SELECT idx, sample_index, status, reason FROM hits"
+				" WHERE run_id = ? ORDER BY idx", second, other + 2) > 0);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs WHERE wheel = 'W-B'"), 1);
+	/* again: the two originals with records, and the one without, not their children */
+	assert_int_equal(h_run(all, out, err), 1);
+	text = h_slurp(out);
+	assert_int_equal(count(text, "\"parent\": "), 3);
+	assert_int_equal(count(text, "\"stored\""), 2);
+	free(text);
+}
+
 static void test_reprocess_errors(void **s)
 {
 	char *norun[] = { impactctl, "--db", db, "reprocess", "99", NULL };
@@ -166,6 +241,7 @@ int main(void)
 		cmocka_unit_test(test_unchanged_is_bit_identical),
 		cmocka_unit_test(test_window_closed_form),
 		cmocka_unit_test(test_reprocess_errors),
+		cmocka_unit_test(test_all_of_a_wheel),
 	};
 
 	return cmocka_run_group_tests_name("reprocess", tests, setup, teardown);
