@@ -14,8 +14,9 @@
  *
  * Targets (issue 13): 10 and 60 minutes into a new database <= 1.0 x the
  * decode; 16 channels <= 1.5 x; peak RSS <= 32 MiB for every file, new
- * and existing database. Reported: the database's bytes per hit against
- * the record's share of the source FLAC.
+ * and existing database; 16 one-minute files with --jobs 2 in <= 0.6 x
+ * the time of one after another. Reported: the database's bytes per hit
+ * against the record's share of the source FLAC.
  */
 #include "bench_replay.h"
 #include "bench_util.h"
@@ -165,6 +166,48 @@ static int bench_file(const char *b, const char *dir, const struct file *f)
 	return ok;
 }
 
+/*
+ * An archive: 16 one-minute files one after another (--jobs 1) and two at
+ * a time (--jobs 2), alternately, three rounds. Target: <= 0.6 x.
+ */
+static int bench_jobs(const char *b, const char *dir)
+{
+	char exe[512], file[600], db[600], *argv[40];
+	double t1 = 1e30, t2 = 1e30;
+	long rss;
+	int n = 0;
+
+	snprintf(exe, sizeof(exe), "%s/impactd", b);
+	snprintf(file, sizeof(file), "%s/%s", dir, files[0].name);
+	snprintf(db, sizeof(db), "%s/jobs.db", dir);
+	argv[n++] = exe;
+	argv[n++] = "--replay";
+	for (int i = 0; i < 16; i++)
+		argv[n++] = file;
+	argv[n++] = "--db";
+	argv[n++] = db;
+	argv[n++] = "--quiet";
+	argv[n++] = "--jobs";
+	argv[n++] = "1";
+	argv[n] = NULL;
+	for (int round = 0; round < 3; round++) {
+		double t;
+
+		argv[n - 1] = "1";
+		unlink(db);
+		if ((t = run(argv, &rss)) < t1)
+			t1 = t;
+		argv[n - 1] = "2";
+		unlink(db);
+		if ((t = run(argv, &rss)) < t2)
+			t2 = t;
+	}
+	unlink(db);
+	printf("bench: 16 files of 1 min: one at a time %.2f s, --jobs 2 %.2f s: %.2f x (<= 0.6)%s\n",
+	       t1, t2, t2 / t1, t2 <= 0.6 * t1 ? "" : " MISSED");
+	return t2 <= 0.6 * t1;
+}
+
 int bench_replay(const char *b, const char *dir)
 {
 	char grown[600];
@@ -178,5 +221,7 @@ int bench_replay(const char *b, const char *dir)
 			ok = 0;
 		fflush(stdout);
 	}
+	if (!bench_jobs(b, dir))
+		ok = 0;
 	return ok;
 }
