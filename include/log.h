@@ -11,6 +11,10 @@
  * in a message (a newline in a wheel id, an escape) is written as '?', so
  * no text can forge a line of the log.
  *
+ * Each thread also keeps the last error or warning it logged
+ * (log_last_error), so a daemon can hand the very message to the client
+ * whose request failed, or who watches a device that was lost.
+ *
  * Threads: any thread may log; a signal handler may not (it only sets a
  * flag).
  */
@@ -18,6 +22,8 @@
 #define IMPACTD_LOG_H
 
 enum log_level { LOG_LVL_ERR = 3, LOG_LVL_WARN = 4, LOG_LVL_INFO = 6, LOG_LVL_DEBUG = 7 };
+
+#define LOG_ERROR_MAX 512	/* bytes of the last error kept per thread */
 
 /* Set the program name used as prefix (borrowed; must outlive logging). */
 void log_init(const char *progname);
@@ -28,5 +34,9 @@ void log_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_info(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_debug(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* Forget this thread's last error. */
+void log_clear_error(void);
+/* This thread's last error or warning since log_clear_error, without prefix; "" if none. */
+const char *log_last_error(void);
 
 #endif

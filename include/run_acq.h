@@ -38,12 +38,15 @@ struct run_acq_gap {
 };
 
 /* The stream as it goes, for status. */
+#define RUN_ACQ_WHY 512		/* bytes of a lost device's message (= LOG_ERROR_MAX) */
+
 struct run_acq_live {
 	bool device_lost;		/* the device is lost now, the driver reconnecting */
 	bool device_incompatible;	/* and what answers does not fit the configuration */
 	unsigned gaps;			/* discontinuities so far (a lost device, an overrun) */
 	unsigned overruns;		/* times the ring was full and frames were dropped */
 	uint64_t overrun_frames;	/* frames dropped */
+	char why[RUN_ACQ_WHY];		/* while lost: the driver's last error, else "" */
 };
 
 struct run_acq_params {

@@ -106,11 +106,15 @@ static void print_event(const char *line)
 	} else if (strcmp(ev, "discarded") == 0) {
 		puts("session discarded");
 	} else if (strcmp(ev, "device") == 0) {
+		char why[600];
+
 		ctlclient_field(line, "state", st, sizeof(st));
+		ctlclient_field(line, "message", why, sizeof(why));
 		puts(strcmp(st, "device_lost") == 0 ? "device lost: reconnecting (hits across the gap "
 		     "are rejected)" : strcmp(st, "device_incompatible") == 0 ? "device incompatible: "
-		     "it answers but does not fit the configuration (see the daemon's log); retrying"
-		     : "device back: armed");
+		     "it answers but does not fit the configuration; retrying" : "device back: armed");
+		if (why[0])
+			printf("  %s\n", why);
 	} else if (ev[0]) {
 		printf("session %s: %s\n", ev, ctlclient_field(line, "error", reason, sizeof(reason)));
 	}

@@ -250,9 +250,12 @@ static int session_start(struct daemon *d, const struct ctl_request *req, char *
 		.on_hit = session_on_hit, .on_hit_arg = ss, .record = ss->record[0] ? ss->record : NULL,
 		.overrides = true,
 	};
+	log_clear_error();
 	if ((rc = run_create(&ss->run, &ss->cfg, &ro)) < 0) {
-		snprintf(msg, len, "cannot start the acquisition%s (%s): see the daemon's log",
-			 ss->record[0] ? " or its recording" : "", strerror(-rc));
+		const char *why = log_last_error();
+
+		snprintf(msg, len, "cannot start the acquisition%s: %s", ss->record[0] ?
+			 " or its recording" : "", why[0] ? why : strerror(-rc));
 		return rc;
 	}
 	if (thread_start(&ss->thread, session_main, ss) < 0) {
@@ -273,14 +276,24 @@ static void session_events(struct daemon *d)
 {
 	struct session *ss = &d->ss;
 	struct run_acq_live live;
-	char line[512];
+	char line[1600];
 
 	run_get_live(ss->run, &live);
 	if (strcmp(device_state(&live), ss->device_state) != 0) {
+		FILE *f = fmemopen(line, sizeof(line), "w");
+
 		ss->device_state = device_state(&live);
-		snprintf(line, sizeof(line), "{\"v\":%d,\"event\":\"device\",\"state\":\"%s\","
-			 "\"gaps\":%u}", CTL_VERSION, ss->device_state, live.gaps);
-		ctlsock_broadcast(d->s, line);
+		if (f) {	/* a lost device's own message: the driver's, not "see the log" */
+			fprintf(f, "{\"v\":%d,\"event\":\"device\",\"state\":\"%s\",\"gaps\":%u",
+				CTL_VERSION, ss->device_state, live.gaps);
+			if (live.why[0]) {
+				fputs(",\"message\":", f);
+				json_str(f, live.why);
+			}
+			fputc('}', f);
+			if (fclose(f) == 0)
+				ctlsock_broadcast(d->s, line);
+		}
 		sd_notifyf(0, "STATUS=%s: wheel %s, %d/%d accepted", !live.device_lost ? "armed" :
 			   live.device_incompatible ? "device incompatible, retrying" :
 			   "device lost, reconnecting", ss->wheel, ss->accepted, ss->target);
@@ -416,7 +429,7 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 		       FILE *reply)
 {
 	struct daemon *d = arg;
-	char msg[256];
+	char msg[LOG_ERROR_MAX + 128];
 	int64_t id;
 
 	switch (req->cmd) {

@@ -12,6 +12,7 @@
 
 static const char *log_prog = "impactd";
 static enum log_level log_max = LOG_LVL_INFO;
+static _Thread_local char last_error[LOG_ERROR_MAX];	/* this thread's last error or warning */
 
 void log_init(const char *progname)
 {
@@ -35,14 +36,31 @@ static void log_emit(enum log_level lvl, const char *fmt, va_list ap)
 		n = snprintf(line, sizeof(line), "<%d>", (int)lvl);
 	n += snprintf(line + n, sizeof(line) - (size_t)n, "%s: %s", log_prog,
 		      lvl == LOG_LVL_ERR ? "error: " : lvl == LOG_LVL_WARN ? "warning: " : "");
-	if (n < (int)sizeof(line) - 1)
+	if (n < (int)sizeof(line) - 1) {
+		int start = n;
+
 		n += vsnprintf(line + n, sizeof(line) - (size_t)n, fmt, ap);
+		if (lvl <= LOG_LVL_WARN) {
+			snprintf(last_error, sizeof(last_error), "%s", line + start);
+			text_scrub(last_error, strlen(last_error));
+		}
+	}
 	if (n > (int)sizeof(line) - 2)
 		n = (int)sizeof(line) - 2;
 	text_scrub(line, (size_t)n);	/* one message, one line: nothing can forge another */
 	line[n++] = '\n';
 	if (write(STDERR_FILENO, line, (size_t)n) < 0)
 		return;	/* nowhere left to report it */
+}
+
+void log_clear_error(void)
+{
+	last_error[0] = '\0';
+}
+
+const char *log_last_error(void)
+{
+	return last_error;
 }
 
 #define LOG_FN(name, lvl)                          \

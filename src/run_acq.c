@@ -11,6 +11,7 @@
 #include "thread.h"
 
 #include <errno.h>
+#include <stdio.h>
 #include <pthread.h>
 #include <sched.h>
 #include <stdatomic.h>
@@ -55,6 +56,8 @@ struct run_acq {
 	unsigned conv_seen;		/* acquisition side: the driver's conversion changes seen */
 	uint64_t acq_frames;		/* acquisition side: frames committed */
 	atomic_bool lost;		/* the device is lost now */
+	pthread_mutex_t why_mu;
+	char why[RUN_ACQ_WHY];		/* while lost: the driver's last error (under why_mu) */
 	atomic_uint overruns;
 	atomic_uint_fast64_t overrun_frames;
 	struct run_acq_gap *gaps;	/* processing side: collected, in stream order */
@@ -154,6 +157,7 @@ int run_acq_create(struct run_acq **out, const struct run_acq_params *p)
 	atomic_init(&a->done, 0);
 	atomic_init(&a->status, 0);
 	atomic_init(&a->quit, 0);
+	pthread_mutex_init(&a->why_mu, NULL);
 	if (waiter_init(&a->data) < 0 || (waiter_init(&a->room) < 0 && (waiter_destroy(&a->data), 1))) {
 		free(a);
 		return -ENOMEM;
@@ -182,6 +186,7 @@ void run_acq_destroy(struct run_acq *a)
 		waiter_destroy(&a->data);
 		waiter_destroy(&a->room);
 	}
+	pthread_mutex_destroy(&a->why_mu);
 	free(a);
 }
 
@@ -237,6 +242,12 @@ static void *acq_main(void *arg)
 		if (got == -ENOTCONN) {		/* the driver reconnects; we keep asking */
 			if (!atomic_load(&a->lost))
 				begin_gap(a, gap_device_lost);
+			if (log_last_error()[0]) {	/* what the driver said, for the clients */
+				pthread_mutex_lock(&a->why_mu);
+				snprintf(a->why, sizeof(a->why), "%s", log_last_error());
+				pthread_mutex_unlock(&a->why_mu);
+				log_clear_error();
+			}
 			atomic_store(&a->lost, true);
 			continue;
 		}
@@ -249,6 +260,11 @@ static void *acq_main(void *arg)
 		}
 		if (got == 0)
 			continue;
+		if (atomic_load(&a->lost)) {
+			pthread_mutex_lock(&a->why_mu);
+			a->why[0] = '\0';
+			pthread_mutex_unlock(&a->why_mu);
+		}
 		atomic_store(&a->lost, false);
 		if (drv_get_conversion_changes(a->p.drv) != a->conv_seen) {	/* after a reconnection */
 			a->conv_seen = drv_get_conversion_changes(a->p.drv);
@@ -462,4 +478,7 @@ void run_acq_get_live(struct run_acq *a, struct run_acq_live *live)
 	live->gaps = atomic_load(&a->gaps_begun);
 	live->overruns = atomic_load(&a->overruns);
 	live->overrun_frames = atomic_load(&a->overrun_frames);
+	pthread_mutex_lock(&a->why_mu);
+	snprintf(live->why, sizeof(live->why), "%s", live->device_lost ? a->why : "");
+	pthread_mutex_unlock(&a->why_mu);
 }

@@ -124,7 +124,8 @@ static void test_daemon_lifecycle(void **state)
 	/* a session needs a source: replay without a file cannot start, and says so;
 	 * stop without a session is refused; usage errors stay in impactctl */
 	assert_int_equal(ctl(&out, &err, "start", "--wheel", "W-1"), 1);
-	assert_non_null(strstr(err, "cannot start the acquisition"));
+	assert_non_null(strstr(err, "cannot start the acquisition: driver 'replay': no file to replay"));
+	assert_null(strstr(err, "see the daemon's log"));
 	free(out), free(err);
 	assert_int_equal(ctl(&out, &err, "stop", NULL, NULL), 1);
 	assert_non_null(strstr(err, "no session is running"));

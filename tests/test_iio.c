@@ -10,6 +10,7 @@
 
 #include "cfg.h"
 #include "drv.h"
+#include "log.h"
 
 #include <errno.h>
 #include <signal.h>
@@ -210,12 +211,17 @@ static void test_rate_the_device_cannot_do(void **s)
 	(void)s;
 	make_cfg(&c, sim.port, 2, 48000);
 	h_stderr_begin();
+	log_clear_error();
 	rc = drv_open(&d, &c, false);
 	err = h_stderr_end();
 	assert_int_equal(rc, -EINVAL);
 	assert_null(d);
 	if (strstr(err, "48000") == NULL || strstr(err, "1652 12800 25600 51200") == NULL)
 		fail_msg("message '%s' lacks the rate asked for or the rates available", err);
+	/* the very message, for the client that asked for the session (daemon.c) */
+	assert_non_null(strstr(log_last_error(), "cannot sample at 48000 Hz"));
+	assert_non_null(strstr(log_last_error(), "it can do 1652 12800 25600 51200"));
+	assert_non_null(strstr(err, log_last_error()));
 	/* a device that is not there */
 	snprintf(c.acq.device, sizeof(c.acq.device), "ad7768-1");
 	c.acq.sample_rate = 51200;

@@ -294,6 +294,8 @@ static void test_session_equals_replay_and_recording(void **state)
 	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM hits WHERE run_id = 3"), 4);
 }
 
+static int lost_with_message;	/* device_lost events that carried the driver's own words */
+
 /* Poll status until the session is stored; whether device_lost was seen. */
 static bool watch_faults(int w, int *lost_events, int *back_events)
 {
@@ -303,8 +305,11 @@ static bool watch_faults(int w, int *lost_events, int *back_events)
 	for (int i = 0; i < 4000; i++) {
 		const char *l = h_next_line(w, buf, sizeof(buf), 20);
 
-		if (strstr(l, "\"event\":\"device\",\"state\":\"device_lost\""))
+		if (strstr(l, "\"event\":\"device\",\"state\":\"device_lost\"")) {
 			(*lost_events)++;
+			lost_with_message += strstr(l, "\"message\":\"iio: ") != NULL &&
+					     strstr(l, "device lost (") != NULL;
+		}
 		if (strstr(l, "\"event\":\"device\",\"state\":\"armed\""))
 			(*back_events)++;
 		if (strstr(l, "\"event\":\"stored\""))
@@ -333,6 +338,7 @@ static void test_faults(void **state)
 	close(w);
 	assert_int_equal(lost, 2);
 	assert_int_equal(back, 2);
+	assert_int_equal(lost_with_message, 2);	/* the clients read why, not only the log */
 	stop_daemon();
 	{
 		char *log = h_slurp(errlog);
