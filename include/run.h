@@ -111,15 +111,17 @@ int run_execute(struct run *r);
 int run_store(struct run *r, struct store *st);
 
 /*
- * The operator's verdict on the last hit of a running run_execute, from
- * another thread (opts.overrides): accept a rejected hit, or reject an
- * accepted one (its spectra are taken out exactly). Waits for the
+ * The operator's verdict on hit index (1-based; 0: the last) of a running
+ * run_execute, from another thread (opts.overrides): accept a rejected
+ * hit, or reject an accepted one (its spectra are taken out exactly; for a
+ * hit before the last, the averages are computed again from the kept
+ * records, verdict_override_hit). Waits for the
  * processing thread, at most 5 s; an answer always belongs to its own
  * request (each carries a sequence number). Returns the hit's index, or a negative
  * errno with msg [size: len] saying why (no hit yet, already so, a
  * truncated or data_gap record, the session ending).
  */
-int run_override(struct run *r, bool accept, char *msg, size_t len);
+int run_override(struct run *r, int index, bool accept, char *msg, size_t len);
 /* The live counters of a running run_execute (any thread). live: output. */
 void run_get_live(struct run *r, struct run_acq_live *live);
 /* How far it is: any thread, while run_execute runs or after. p: output. */

@@ -61,6 +61,11 @@ void run_save_destroy(struct run_save *s);
  * Returns its index (>= 0), -1 when records are not kept, or -EIO (logged).
  */
 long run_save_keep(struct run_save *s, const float *rec);
+/*
+ * Record idx, as run_save_keep returned it, back into rec [nch * block]
+ * (waits for the keeper). 0, -ENOENT (records not kept) or -EIO (logged).
+ */
+int run_save_get_record(struct run_save *s, long idx, float *rec);
 /* Keep a record already encoded (recblob.h: a stored run's, reprocessed), blob [len] copied. */
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len);
 

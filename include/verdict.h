@@ -8,7 +8,8 @@
  * to the averaged spectra (spec.h) it owns. It also serves an operator's
  * override of the last verdict, in both directions, exactly: the sums
  * before the last accepted record are kept (spec_mark), and so is a copy
- * of the last complete record. It does no I/O, no logging and no locking:
+ * of the last complete record; an earlier hit's override computes the
+ * averages again from the kept records (verdict_override_hit). It does no I/O, no logging and no locking:
  * it is pure, and one thread (the run's processing thread) calls it.
  *
  * Invariant: the averages hold exactly the records of the hits whose
@@ -95,6 +96,19 @@ int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kin
  * negative errno with msg [size: len] saying why not.
  */
 int verdict_override(struct verdict *v, bool accept, char *msg, size_t len);
+
+/* A hit's kept record back (the caller's index, verdict_add's record) into rec [nch * block]. */
+typedef int (*verdict_record_fn)(void *arg, long record, float *rec);
+/*
+ * The operator's verdict on any hit, by its 1-based index: as
+ * verdict_override (which it is, for the last hit). For an earlier hit the
+ * averages are computed again from the records of the hits then accepted,
+ * in hit order, read back through get: exactly what those verdicts would
+ * have given from the start. Needs every such record kept (-ENOTSUP
+ * otherwise). Returns the index, or a negative errno with msg saying why.
+ */
+int verdict_override_hit(struct verdict *v, int idx, bool accept, verdict_record_fn get, void *arg,
+			 char *msg, size_t len);
 
 /* Hits so far. */
 size_t verdict_get_count(const struct verdict *v);

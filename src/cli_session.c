@@ -181,6 +181,28 @@ static int simple(const struct cli_ctx *ctx, int argc, char **argv, const struct
 	return control(ctx, cmd->name, NULL, 0, a.fmt == REPORT_JSON);
 }
 
+/* accept N, reject N: any hit of the session, by its index. */
+static int by_index(const struct cli_ctx *ctx, int argc, char **argv, const struct cli_cmd *cmd)
+{
+	static const struct option opts[] = { CLI_OPT_JSON, { 0 } };
+	struct ctlclient_field f;
+	struct cli_args a;
+	char *end;
+	long idx;
+
+	cli_args_init(&a, cmd, argc, argv);
+	if (cli_getopt(&a, "", opts) != 0 || cli_positionals(&a, 1, "a hit's index") < 0)
+		return 2;
+	errno = 0;
+	idx = strtol(a.argv[a.next], &end, 10);
+	if (errno || end == a.argv[a.next] || *end || idx < 1 || idx > 1000000000) {
+		log_err("%s: '%s' is not a hit's index (1, 2, ...)", cmd->name, a.argv[a.next]);
+		return 2;
+	}
+	f = (struct ctlclient_field){ "index", NULL, idx };
+	return control(ctx, cmd->name, &f, 1, a.fmt == REPORT_JSON);
+}
+
 static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -249,6 +271,16 @@ SIMPLE(cmd_abort, 4)
 SIMPLE(cmd_accept_last, 5)
 SIMPLE(cmd_reject_last, 6)
 
+static int cmd_accept(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	return by_index(ctx, argc, argv, &cli_session_cmds[7]);
+}
+
+static int cmd_reject(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	return by_index(ctx, argc, argv, &cli_session_cmds[8]);
+}
+
 const struct cli_cmd cli_session_cmds[] = {
 	{ "start", "--wheel ID [--operator NAME] [--averages N] [--notes TEXT] [--json]",
 	  "start a measurement session (the reply is the daemon's JSON line)", cmd_start },
@@ -262,6 +294,10 @@ const struct cli_cmd cli_session_cmds[] = {
 	  cmd_accept_last },
 	{ "reject-last", "[--json]", "reject the last hit; its spectra are taken out exactly",
 	  cmd_reject_last },
+	{ "accept", "N [--json]", "accept hit N of the session (the averages computed again from "
+	  "the kept records)", cmd_accept },
+	{ "reject", "N [--json]", "reject hit N of the session (the averages computed again from "
+	  "the kept records)", cmd_reject },
 	{ NULL, NULL, NULL, NULL }
 };
 

@@ -17,6 +17,7 @@
 static const char *const cmd_names[] = {
 	[CTL_STATUS] = "status", [CTL_START] = "start", [CTL_STOP] = "stop", [CTL_ABORT] = "abort",
 	[CTL_WATCH] = "watch", [CTL_ACCEPT_LAST] = "accept-last", [CTL_REJECT_LAST] = "reject-last",
+	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject",
 };
 
 const char *ctl_cmd_name(enum ctl_cmd cmd)
@@ -212,7 +213,7 @@ static int want_string(struct cur *c, const char *key, const struct value *v, ch
 
 /* What the members said, besides req's fields. */
 struct seen {
-	bool v, cmd, wheel;
+	bool v, cmd, wheel, index;
 	char cmd_name[CTL_MAX_TEXT];
 };
 
@@ -241,6 +242,11 @@ static int take_member(struct cur *c, const char *key, struct value *v, struct c
 		if (v->type != V_NUMBER || v->num != floor(v->num) || v->num < 0 || v->num > 100000)
 			return fail(c, "\"averages\" must be a whole number from 0 to 100000");
 		req->averages = (int)v->num;
+	} else if (strcmp(key, "index") == 0) {
+		if (v->type != V_NUMBER || v->num != floor(v->num) || v->num < 1 || v->num > 1e9)
+			return fail(c, "\"index\" must be a hit's number, from 1");
+		req->index = (int)v->num;
+		seen->index = true;
 	}
 	/* other keys are ignored: newer clients may send more */
 	return rc;
@@ -323,6 +329,10 @@ int ctl_parse(const char *line, size_t len, struct ctl_request *req, char *err, 
 			req->cmd = (enum ctl_cmd)i;
 			if (req->cmd == CTL_START && !seen.wheel) {
 				snprintf(err, errlen, "start needs a \"wheel\"");
+				return -EINVAL;
+			}
+			if ((req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT) && !seen.index) {
+				snprintf(err, errlen, "%s needs the hit's \"index\"", cmd_names[i]);
 				return -EINVAL;
 			}
 			return 0;

@@ -481,15 +481,21 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 	}
 	case CTL_ACCEPT_LAST:
 	case CTL_REJECT_LAST:
+	case CTL_ACCEPT:
+	case CTL_REJECT: {
+		bool accept = req->cmd == CTL_ACCEPT_LAST || req->cmd == CTL_ACCEPT;
+		int index = req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT ? req->index : 0;
+
 		if (!d->ss.active || atomic_load(&d->ss.done)) {
 			snprintf(msg, sizeof(msg), "no session is running");
 			break;
 		}
-		if ((id = run_override(d->ss.run, req->cmd == CTL_ACCEPT_LAST, msg, sizeof(msg))) < 0)
+		if ((id = run_override(d->ss.run, index, accept, msg, sizeof(msg))) < 0)
 			break;
 		fprintf(reply, "{\"v\":%d,\"ok\":true,\"index\":%lld,\"status\":\"%s\"}", CTL_VERSION,
-			(long long)id, req->cmd == CTL_ACCEPT_LAST ? "accepted" : "rejected");
+			(long long)id, accept ? "accepted" : "rejected");
 		return;
+	}
 	default:
 		snprintf(msg, sizeof(msg), "%s: unknown command", ctl_cmd_name(req->cmd));
 		break;

@@ -44,6 +44,7 @@ struct override {
 	unsigned asked, answered;	/* sequence numbers */
 	unsigned withdrawn;		/* a request its caller stopped waiting for */
 	bool accept;			/* the request asked */
+	int index;			/* of the hit, 1-based; 0: the last */
 	int rc;				/* the answer to `answered` */
 	char msg[160];
 };
@@ -212,23 +213,31 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 /* ---- overrides (another thread asks, the processing thread answers) ------ */
 
 /* Processing thread: answer the pending request, if any. */
+/* verdict's way to a kept record (verdict_override_hit). */
+static int kept_record(void *arg, long record, float *rec)
+{
+	return run_save_get_record(arg, record, rec);
+}
+
 static void serve_override(struct run *r)
 {
 	char msg[sizeof(r->ov.msg)];
 	unsigned seq;
 	bool accept, withdrawn;
-	int rc;
+	int rc, idx;
 
 	if (atomic_exchange(&r->ov.req, 0) == 0)
 		return;
 	pthread_mutex_lock(&r->ov.mu);
 	seq = r->ov.asked;
 	accept = r->ov.accept;
+	idx = r->ov.index;
 	withdrawn = seq == r->ov.withdrawn;	/* nobody waits for it */
 	pthread_mutex_unlock(&r->ov.mu);
 	if (withdrawn)
 		return;
-	rc = verdict_override(r->v, accept, msg, sizeof(msg));
+	rc = idx == 0 ? verdict_override(r->v, accept, msg, sizeof(msg))
+	     : verdict_override_hit(r->v, idx, accept, kept_record, r->save, msg, sizeof(msg));
 	if (rc > 0) {
 		log_info("hit %d %s by the operator", rc, accept ? "accepted" : "rejected");
 		tell(r, rc, true);
@@ -256,7 +265,7 @@ static void overrides_open(struct run *r, bool on)
 	pthread_mutex_unlock(&r->ov.mu);
 }
 
-int run_override(struct run *r, bool accept, char *msg, size_t len)
+int run_override(struct run *r, int index, bool accept, char *msg, size_t len)
 {
 	struct timespec until;
 	unsigned seq;
@@ -276,6 +285,7 @@ int run_override(struct run *r, bool accept, char *msg, size_t len)
 	}
 	seq = ++r->ov.asked;
 	r->ov.accept = accept;
+	r->ov.index = index;
 	atomic_store(&r->ov.req, 1);
 	if (r->acq)
 		run_acq_wake(r->acq);	/* an armed, idle session answers now */

@@ -162,6 +162,17 @@ long run_save_keep(struct run_save *s, const float *rec)
 	return s->keep ? keep_put(s->keep, rec) : -1;
 }
 
+int run_save_get_record(struct run_save *s, long idx, float *rec)
+{
+	int rc;
+
+	if (s->keep == NULL)
+		return -ENOENT;
+	if ((rc = keep_flush(s->keep)) < 0)
+		return rc;
+	return keep_decode(s->keep, idx, rec);
+}
+
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len)
 {
 	return s->keep ? keep_put_blob(s->keep, blob, len) : -1;

@@ -28,6 +28,7 @@ struct verdict {
 	size_t n, cap;
 	int accepted, rejected;
 	float *last;			/* with overrides: the last complete record [nch * block] */
+	float *scratch;			/* with overrides: a record read back [nch * block] */
 };
 
 const char *verdict_name(enum verdict_kind k)
@@ -82,7 +83,8 @@ int verdict_create(struct verdict **out, const struct verdict_params *p)
 	work = p->spec.force_ch >= 0 ? 0 : qc_second_work_size(v->block, v->nch);
 	if ((v->hits = malloc(sizeof(*v->hits) * v->cap)) == NULL ||
 	    (work && (v->qc_work = malloc(sizeof(double) * work)) == NULL) ||
-	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL))
+	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL) ||
+	    (p->overrides && (v->scratch = malloc(sizeof(float) * rec)) == NULL))
 		goto fail;
 	/*
 	 * Fault the per-hit buffers in now, not at the first hit (it took 4 ms
@@ -109,6 +111,7 @@ void verdict_destroy(struct verdict *v)
 	free(v->qc_work);
 	free(v->hits);
 	free(v->last);
+	free(v->scratch);
 	free(v);
 }
 
@@ -186,10 +189,55 @@ int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kin
 	return (int)v->n;
 }
 
+/* Can hit idx (h) take this override? 0, or a negative errno with msg saying why not. */
+static int may_override(const struct verdict_hit *h, int idx, bool accept, char *msg, size_t len)
+{
+	if (accept == (h->kind == VERDICT_ACCEPTED)) {
+		if (accept)
+			snprintf(msg, len, "hit %d is already accepted", idx);
+		else
+			snprintf(msg, len, "hit %d is already rejected (%s)", idx, names[h->kind]);
+		return -EALREADY;
+	}
+	if (!accept)
+		return 0;
+	if (h->kind == VERDICT_TRUNCATED || h->kind == VERDICT_DATA_GAP) {
+		snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx, names[h->kind]);
+		return -EINVAL;
+	}
+	if (h->kind == VERDICT_CONVERSION_CHANGED) {
+		snprintf(msg, len, "hit %d came after the device's conversion changed: "
+			 "the session's recording cannot reproduce it", idx);
+		return -EINVAL;
+	}
+	if (h->kind == VERDICT_NOT_USED) {
+		snprintf(msg, len, "hit %d came after the target was reached", idx);
+		return -EINVAL;
+	}
+	return 0;
+}
+
+/* Set h's verdict and the counts; the averages are the caller's. */
+static void flip(struct verdict *v, struct verdict_hit *h, bool accept)
+{
+	if (accept) {
+		/* accepting an operator's reject undoes it: the automatic verdict again */
+		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : h->kind;
+		h->kind = VERDICT_ACCEPTED;
+		v->accepted++;
+		v->rejected--;
+	} else {
+		h->kind = h->overrode != VERDICT_NONE ? h->overrode : VERDICT_OPERATOR;
+		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : VERDICT_ACCEPTED;
+		v->accepted--;
+		v->rejected++;
+	}
+}
+
 int verdict_override(struct verdict *v, bool accept, char *msg, size_t len)
 {
 	struct verdict_hit *h;
-	int idx = (int)v->n;
+	int idx = (int)v->n, rc;
 
 	if (v->last == NULL) {
 		snprintf(msg, len, "this run takes no override");
@@ -200,44 +248,73 @@ int verdict_override(struct verdict *v, bool accept, char *msg, size_t len)
 		return -ENOENT;
 	}
 	h = &v->hits[v->n - 1];
-	if (accept == (h->kind == VERDICT_ACCEPTED)) {
-		if (accept)
-			snprintf(msg, len, "hit %d is already accepted", idx);
-		else
-			snprintf(msg, len, "hit %d is already rejected (%s)", idx, names[h->kind]);
-		return -EALREADY;
-	}
+	if ((rc = may_override(h, idx, accept, msg, len)) < 0)
+		return rc;
 	if (accept) {
-		if (h->kind == VERDICT_TRUNCATED || h->kind == VERDICT_DATA_GAP) {
-			snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx,
-				 names[h->kind]);
-			return -EINVAL;
-		}
-		if (h->kind == VERDICT_CONVERSION_CHANGED) {
-			snprintf(msg, len, "hit %d came after the device's conversion changed: "
-				 "the session's recording cannot reproduce it", idx);
-			return -EINVAL;
-		}
-		if (h->kind == VERDICT_NOT_USED) {
-			snprintf(msg, len, "hit %d came after the target was reached", idx);
-			return -EINVAL;
-		}
 		spec_mark(v->spec);
 		spec_add(v->spec, v->last);
-		/* accepting an operator's reject undoes it: the automatic verdict again */
-		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : h->kind;
-		h->kind = VERDICT_ACCEPTED;
-		v->accepted++;
-		v->rejected--;
-	} else {
-		if (spec_undo(v->spec) < 0) {	/* cannot happen: the last accept marked */
-			snprintf(msg, len, "hit %d: its spectra cannot be taken back", idx);
-			return -EIO;
+	} else if (spec_undo(v->spec) < 0) {	/* cannot happen: the last accept marked */
+		snprintf(msg, len, "hit %d: its spectra cannot be taken back", idx);
+		return -EIO;
+	}
+	flip(v, h, accept);
+	snprintf(msg, len, "hit %d %s", idx, accept ? "accepted" : "rejected");
+	return idx;
+}
+
+/*
+ * The averages again from nothing: every accepted hit's record, in hit
+ * order, the sums marked before the last hit's (as verdict_add leaves
+ * them). 0, or get's error.
+ */
+static int rebuild(struct verdict *v, verdict_record_fn get, void *arg)
+{
+	spec_reset(v->spec);
+	for (size_t i = 0; i < v->n; i++) {
+		const struct verdict_hit *h = &v->hits[i];
+		int rc;
+
+		if (h->kind != VERDICT_ACCEPTED)
+			continue;
+		if ((rc = get(arg, h->record, v->scratch)) < 0)
+			return rc;
+		if (i == v->n - 1)
+			spec_mark(v->spec);
+		spec_add(v->spec, v->scratch);
+	}
+	return 0;
+}
+
+int verdict_override_hit(struct verdict *v, int idx, bool accept, verdict_record_fn get, void *arg,
+			 char *msg, size_t len)
+{
+	struct verdict_hit *h, saved;
+	int rc, accepted = v->accepted, rejected = v->rejected;
+
+	if (v->last == NULL || idx == (int)v->n)	/* the last hit: exactly, without records */
+		return verdict_override(v, accept, msg, len);
+	if (idx < 1 || (size_t)idx > v->n) {
+		snprintf(msg, len, "no hit %d in this session (it has %zu)", idx, v->n);
+		return -ENOENT;
+	}
+	h = &v->hits[idx - 1];
+	if ((rc = may_override(h, idx, accept, msg, len)) < 0)
+		return rc;
+	for (size_t i = 0; i < v->n; i++)	/* the averages are rebuilt from the records */
+		if ((v->hits[i].kind == VERDICT_ACCEPTED || (int)i == idx - 1) && v->hits[i].record < 0) {
+			snprintf(msg, len, "hit %zu's record is not kept ([store] keep_records = off): "
+				 "only the last hit can be overridden", i + 1);
+			return -ENOTSUP;
 		}
-		h->kind = h->overrode != VERDICT_NONE ? h->overrode : VERDICT_OPERATOR;
-		h->overrode = h->overrode != VERDICT_NONE ? VERDICT_NONE : VERDICT_ACCEPTED;
-		v->accepted--;
-		v->rejected++;
+	saved = *h;
+	flip(v, h, accept);
+	if ((rc = rebuild(v, get, arg)) < 0) {
+		*h = saved;
+		v->accepted = accepted;
+		v->rejected = rejected;
+		snprintf(msg, len, "hit %d: its record could not be read back (%s)%s", idx, strerror(-rc),
+			 rebuild(v, get, arg) < 0 ? "; the averages may be wrong" : "");
+		return rc;
 	}
 	snprintf(msg, len, "hit %d %s", idx, accept ? "accepted" : "rejected");
 	return idx;

@@ -70,6 +70,17 @@ static void test_commands(void **s)
 	}
 	assert_string_equal(ctl_cmd_name(CTL_ACCEPT_LAST), "accept-last");
 	assert_string_equal(ctl_cmd_name((enum ctl_cmd)99), "?");
+	/* accept and reject name the hit */
+	assert_int_equal(parse("{\"v\":1,\"cmd\":\"reject\",\"index\":2}", &req, err, sizeof(err)), 0);
+	assert_int_equal(req.cmd, CTL_REJECT);
+	assert_int_equal(req.index, 2);
+	assert_int_equal(parse("{\"v\":1,\"cmd\":\"accept\",\"index\":17}", &req, err, sizeof(err)), 0);
+	assert_int_equal(req.cmd, CTL_ACCEPT);
+	assert_int_equal(req.index, 17);
+	expect_error("{\"v\":1,\"cmd\":\"accept\"}", "accept needs the hit's \"index\"");
+	expect_error("{\"v\":1,\"cmd\":\"reject\",\"index\":0}", "\"index\" must be a hit's number");
+	expect_error("{\"v\":1,\"cmd\":\"reject\",\"index\":1.5}", "\"index\" must be a hit's number");
+	expect_error("{\"v\":1,\"cmd\":\"reject\",\"index\":\"2\"}", "\"index\" must be a hit's number");
 }
 
 static void test_start_fields(void **s)

@@ -668,6 +668,68 @@ static void test_overrides(void **state)
 	}
 }
 
+/*
+ * Any hit by its index, while later hits come: hit 2 (accepted by QC)
+ * rejected and hit 3 (a double hit) accepted once hit 4 is in; the
+ * replies, the events and the refusals; the stored spectrum is the average
+ * of the records the verdicts select, bit for bit.
+ */
+static void test_overrides_by_index(void **state)
+{
+	char buf[2048], *r, *e;
+	int w, status, accepted[64], n = 0;
+
+	(void)state;
+	start_daemon();
+	w = watcher();
+	h_wait_line(w, "\"watching\":true", 5000);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-I", NULL }), 0);
+	free(r), free(e);
+	h_wait_line(w, "\"index\":4,\"time_s\":5.00", 30000);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "reject", "2", NULL }), 0);
+	assert_string_equal(r, "{\"v\":1,\"ok\":true,\"index\":2,\"status\":\"rejected\"}\n");
+	free(r), free(e);
+	assert_non_null(strstr(h_next_line(w, buf, sizeof(buf), 5000),
+			       "\"event\":\"override\",\"index\":2,\"status\":\"rejected\","
+			       "\"reason\":\"operator\",\"overrode\":\"accepted\""));
+	assert_int_equal(ctl(&r, &e, (char *[]){ "accept", "3", NULL }), 0);
+	assert_string_equal(r, "{\"v\":1,\"ok\":true,\"index\":3,\"status\":\"accepted\"}\n");
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "accept", "3", NULL }), 1);
+	assert_non_null(strstr(e, "hit 3 is already accepted"));
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "reject", "99", NULL }), 1);
+	assert_non_null(strstr(e, "no hit 99 in this session"));
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "reject", "two", NULL }), 2);
+	assert_non_null(strstr(e, "reject: 'two' is not a hit's index"));
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 0);
+	free(r), free(e);
+	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	close(w);
+	assert_int_equal(kill(pid, SIGTERM), 0);
+	assert_int_equal(waitpid(pid, &status, 0), pid);
+	pid = 0;
+	{
+		long long run = count("SELECT max(id) FROM runs WHERE wheel = 'W-I'");
+		char sql[512];
+
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld AND ("
+			 "(idx = 2 AND status = 'rejected' AND reason = 'operator' AND overrode = 'accepted') OR"
+			 "(idx = 3 AND status = 'accepted' AND overrode = 'double_hit'))", run);
+		assert_int_equal(count(sql), 2);
+		for (int i = 1; i < 64; i++) {
+			snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld AND idx = %d"
+				 " AND status = 'accepted'", run, i);
+			if (count(sql) == 1)
+				accepted[n++] = i;
+		}
+		assert_true(n >= 3 && accepted[0] == 1 && accepted[1] == 3);
+		spectrum_is_average_of(run, accepted, n);
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -675,6 +737,7 @@ int main(void)
 		cmocka_unit_test(test_store_trouble_at_the_end),
 		cmocka_unit_test(test_session_completes_like_replay),
 		cmocka_unit_test(test_overrides),
+		cmocka_unit_test(test_overrides_by_index),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);

@@ -241,6 +241,81 @@ static void test_verdict_overrides_are_exact(void **s)
 	verdict_destroy(v);
 }
 
+/* The records kept for verdict_override_hit: recs[record]. */
+static float (*kept)[NCH * N];
+
+static int get_kept(void *arg, long record, float *rec)
+{
+	(void)arg;
+	memcpy(rec, kept[record], sizeof(float) * NCH * N);
+	return 0;
+}
+
+/*
+ * Any hit by its index: rejecting hit 2 of 5 and accepting the double hit
+ * 3 give the averages a fresh spectrum of the records then accepted gives,
+ * bit for bit, in hit order (hit 1, 3, 4, 5, not the order of the
+ * overrides); the last hit is still taken out exactly after; a truncated
+ * hit, one past the end and a record not kept are refused with the reason.
+ */
+static void test_verdict_override_any_hit(void **s)
+{
+	static float recs[6][NCH * N];
+	struct verdict_params p;
+	struct verdict *v;
+	struct detect_hit dh;
+	char msg[160];
+
+	(void)s;
+	for (int i = 0; i < 5; i++)
+		make_record(recs[i], i == 2 ? 0.6 : 0, (size_t)(0.002 * fs), 0);
+	for (int i = 0; i < 5; i++)	/* the hits differ: scaled, so the sums' order shows */
+		for (size_t k = 0; k < NCH * N; k++)
+			recs[i][k] *= 1.0f - 0.05f * (float)i;
+	kept = recs;
+	params(&p, 0, true);
+	assert_int_equal(verdict_create(&v, &p), 0);
+	for (int i = 0; i < 5; i++) {
+		dh = hit(recs[i], 8000 * (uint64_t)(i + 1), false);
+		verdict_add(v, &dh, VERDICT_NONE, VERDICT_NONE, i);
+	}
+	assert_int_equal(verdict_get_hit(v, 2)->kind, VERDICT_DOUBLE_HIT);
+	assert_int_equal(verdict_get_accepted(v), 4);		/* 1, 2, 4, 5 */
+	assert_int_equal(verdict_override_hit(v, 2, false, get_kept, NULL, msg, sizeof(msg)), 2);
+	assert_string_equal(msg, "hit 2 rejected");
+	assert_same_averages(v, recs, (const bool[]){ true, false, false, true, true }, 5);
+	assert_int_equal(verdict_override_hit(v, 3, true, get_kept, NULL, msg, sizeof(msg)), 3);
+	assert_int_equal(verdict_get_hit(v, 2)->overrode, VERDICT_DOUBLE_HIT);
+	assert_int_equal(verdict_get_accepted(v), 4);
+	assert_int_equal(verdict_get_rejected(v), 1);
+	assert_same_averages(v, recs, (const bool[]){ true, false, true, true, true }, 5);
+	/* the last hit, through either call, still comes out exactly */
+	assert_int_equal(verdict_override_hit(v, 5, false, get_kept, NULL, msg, sizeof(msg)), 5);
+	assert_same_averages(v, recs, (const bool[]){ true, false, true, true, false }, 5);
+	assert_int_equal(verdict_override(v, true, msg, sizeof(msg)), 5);
+	assert_same_averages(v, recs, (const bool[]){ true, false, true, true, true }, 5);
+	/* and hit 2 back: the operator's reject undone, its automatic verdict again */
+	assert_int_equal(verdict_override_hit(v, 2, true, get_kept, NULL, msg, sizeof(msg)), 2);
+	assert_int_equal(verdict_get_hit(v, 1)->kind, VERDICT_ACCEPTED);
+	assert_int_equal(verdict_get_hit(v, 1)->overrode, VERDICT_NONE);
+	assert_same_averages(v, recs, (const bool[]){ true, true, true, true, true }, 5);
+
+	assert_int_equal(verdict_override_hit(v, 9, true, get_kept, NULL, msg, sizeof(msg)), -ENOENT);
+	assert_string_equal(msg, "no hit 9 in this session (it has 5)");
+	assert_int_equal(verdict_override_hit(v, 4, true, get_kept, NULL, msg, sizeof(msg)), -EALREADY);
+	dh = hit(NULL, 60000, true);
+	verdict_add(v, &dh, VERDICT_NONE, VERDICT_NONE, -1);
+	assert_int_equal(verdict_override_hit(v, 6, true, get_kept, NULL, msg, sizeof(msg)), -EINVAL);
+	assert_string_equal(msg, "hit 6 is truncated: its record is not one hit's data");
+	dh = hit(recs[1], 70000, false);
+	verdict_add(v, &dh, VERDICT_NONE, VERDICT_NONE, -1);	/* hit 7: its record not kept */
+	assert_int_equal(verdict_override_hit(v, 1, false, get_kept, NULL, msg, sizeof(msg)), -ENOTSUP);
+	assert_string_equal(msg, "hit 7's record is not kept ([store] keep_records = off): "
+			    "only the last hit can be overridden");
+	assert_int_equal(verdict_get_accepted(v), 6);
+	verdict_destroy(v);
+}
+
 static void test_verdict_without_overrides_refuses_them(void **s)
 {
 	static float rec[NCH * N];
@@ -266,6 +341,7 @@ int main(void)
 		cmocka_unit_test(test_verdict_judges_each_record),
 		cmocka_unit_test(test_verdict_target),
 		cmocka_unit_test(test_verdict_overrides_are_exact),
+		cmocka_unit_test(test_verdict_override_any_hit),
 		cmocka_unit_test(test_verdict_without_overrides_refuses_them),
 	};
 
