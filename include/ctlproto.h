@@ -23,7 +23,7 @@
 
 enum ctl_cmd {
 	CTL_STATUS, CTL_START, CTL_STOP, CTL_ABORT, CTL_WATCH, CTL_ACCEPT_LAST, CTL_REJECT_LAST,
-	CTL_ACCEPT, CTL_REJECT,
+	CTL_ACCEPT, CTL_REJECT, CTL_HIT,
 };
 
 struct ctl_request {
@@ -33,7 +33,7 @@ struct ctl_request {
 	char operator_[CTL_MAX_TEXT];	/* start: optional */
 	char notes[CTL_MAX_TEXT];	/* start: optional */
 	int averages;			/* start: 0 = the configuration's */
-	int index;			/* accept, reject: required, the hit's, 1-based */
+	int index;			/* accept, reject, hit: required, the hit's, 1-based */
 };
 
 /*

@@ -37,6 +37,7 @@
 struct cfg;
 struct store;
 struct run;
+struct view;
 
 /* One judged hit, as a session shows it (run_opts.on_hit). */
 struct run_hit_event {
@@ -122,6 +123,14 @@ int run_store(struct run *r, struct store *st);
  * truncated or data_gap record, the session ending).
  */
 int run_override(struct run *r, int index, bool accept, char *msg, size_t len);
+/*
+ * Hit index (1-based; 0: the last) of a running run_execute as a screen
+ * shows it (view.h): its record, its spectrum and the running average's,
+ * from another thread (opts.overrides), as run_override waits. Returns
+ * the index, or a negative errno with msg saying why (no such hit, no
+ * record: truncated or not kept).
+ */
+int run_view(struct run *r, int index, struct view *out, char *msg, size_t len);
 /* The live counters of a running run_execute (any thread). live: output. */
 void run_get_live(struct run *r, struct run_acq_live *live);
 /* How far it is: any thread, while run_execute runs or after. p: output. */

@@ -2,6 +2,7 @@
  * cli_session.c - the session commands (see cli_session.h).
  */
 #include "cli_session.h"
+#include "ctlsock.h"
 #include "ctlclient.h"
 #include "text.h"
 #include "log.h"
@@ -13,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define LINE_MAX_REPLY 65536
+#define LINE_MAX_REPLY (CTLSOCK_MAX_REPLY + 2)	/* a hit's view is the longest reply */
 
 enum { OPT_WHEEL = 256, OPT_OPERATOR, OPT_NOTES, OPT_AVERAGES };
 
@@ -281,6 +282,11 @@ static int cmd_reject(const struct cli_ctx *ctx, int argc, char **argv)
 	return by_index(ctx, argc, argv, &cli_session_cmds[8]);
 }
 
+static int cmd_hit(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	return by_index(ctx, argc, argv, &cli_session_cmds[9]);
+}
+
 const struct cli_cmd cli_session_cmds[] = {
 	{ "start", "--wheel ID [--operator NAME] [--averages N] [--notes TEXT] [--json]",
 	  "start a measurement session (the reply is the daemon's JSON line)", cmd_start },
@@ -298,6 +304,8 @@ const struct cli_cmd cli_session_cmds[] = {
 	  "the kept records)", cmd_accept },
 	{ "reject", "N [--json]", "reject hit N of the session (the averages computed again from "
 	  "the kept records)", cmd_reject },
+	{ "hit", "N", "hit N of the session for a screen, as the daemon's JSON line: every channel's "
+	  "signal (min and max per bucket), its spectrum and the running average's", cmd_hit },
 	{ NULL, NULL, NULL, NULL }
 };
 

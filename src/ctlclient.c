@@ -17,6 +17,8 @@
 struct ctlclient {
 	int fd;
 	char path[sizeof(((struct sockaddr_un *)0)->sun_path)];
+	char in[4096];			/* read ahead of the line being returned */
+	size_t have, used;
 };
 
 int ctlclient_open(struct ctlclient **out, const char *path)
@@ -92,12 +94,18 @@ int ctlclient_read(struct ctlclient *c, char *buf, size_t len)
 
 	for (;;) {
 		char ch;
-		ssize_t r = read(c->fd, &ch, 1);
 
-		if (r < 0 && errno == EINTR)
-			continue;
-		if (r <= 0)
-			return -EPIPE;
+		if (c->used == c->have) {
+			ssize_t r = read(c->fd, c->in, sizeof(c->in));
+
+			if (r < 0 && errno == EINTR)
+				continue;
+			if (r <= 0)
+				return -EPIPE;
+			c->have = (size_t)r;
+			c->used = 0;
+		}
+		ch = c->in[c->used++];
 		if (ch == '\n')
 			break;
 		if (n + 1 < len)

@@ -17,7 +17,7 @@
 static const char *const cmd_names[] = {
 	[CTL_STATUS] = "status", [CTL_START] = "start", [CTL_STOP] = "stop", [CTL_ABORT] = "abort",
 	[CTL_WATCH] = "watch", [CTL_ACCEPT_LAST] = "accept-last", [CTL_REJECT_LAST] = "reject-last",
-	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject",
+	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject", [CTL_HIT] = "hit",
 };
 
 const char *ctl_cmd_name(enum ctl_cmd cmd)
@@ -331,7 +331,8 @@ int ctl_parse(const char *line, size_t len, struct ctl_request *req, char *err, 
 				snprintf(err, errlen, "start needs a \"wheel\"");
 				return -EINVAL;
 			}
-			if ((req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT) && !seen.index) {
+			if ((req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT || req->cmd == CTL_HIT) &&
+			    !seen.index) {
 				snprintf(err, errlen, "%s needs the hit's \"index\"", cmd_names[i]);
 				return -EINVAL;
 			}

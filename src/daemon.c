@@ -15,6 +15,7 @@
 #include "log.h"
 #include "persist.h"
 #include "run.h"
+#include "view.h"
 #include "store.h"
 #include "thread.h"
 
@@ -494,6 +495,20 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 			break;
 		fprintf(reply, "{\"v\":%d,\"ok\":true,\"index\":%lld,\"status\":\"%s\"}", CTL_VERSION,
 			(long long)id, accept ? "accepted" : "rejected");
+		return;
+	}
+	case CTL_HIT: {
+		static struct view v;	/* 70 KB: the loop's own */
+
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if (run_view(d->ss.run, req->index, &v, msg, sizeof(msg)) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,", CTL_VERSION);
+		view_write_json(reply, &v);
+		fputc('}', reply);
 		return;
 	}
 	default:

@@ -79,9 +79,11 @@ int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_
  * The prediction error e [n] of x under a, and its prefix energy cum [n + 1].
  * Built twice, for AVX2 and for any x86-64, chosen at load: the same
  * single-precision multiplies and adds in the same order either way (no
- * FMA: C11 does not contract), so the same floats, only wider.
+ * FMA: C11 does not contract), so the same floats, only wider. Not under
+ * ThreadSanitizer: its runtime is not up yet when the loader runs the
+ * choice (an ifunc resolver), which then faults.
  */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
 __attribute__((target_clones("avx2", "default")))
 #endif
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,

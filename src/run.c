@@ -12,9 +12,12 @@
 #include "detect.h"
 #include "drv.h"
 #include "log.h"
+#include "quantity.h"
 #include "rec.h"
 #include "recblob.h"
 #include "run_save.h"
+#include "spec.h"
+#include "view.h"
 
 #include <errno.h>
 #include <math.h>
@@ -45,6 +48,7 @@ struct override {
 	unsigned withdrawn;		/* a request its caller stopped waiting for */
 	bool accept;			/* the request asked */
 	int index;			/* of the hit, 1-based; 0: the last */
+	struct view *view;		/* not NULL: show the hit there, no override */
 	int rc;				/* the answer to `answered` */
 	char msg[160];
 };
@@ -58,6 +62,10 @@ struct run {
 	struct verdict *v;
 	struct run_save *save;
 	struct rec *rec;		/* the session's raw recording, or NULL */
+	struct spec *one;		/* with overrides: one hit's spectrum, for run_view */
+	float *viewrec;			/* with overrides: its record [nch * block] */
+	double *amp_hit, *amp_avg;	/* with overrides: [nb] */
+	double full_scale[CFG_MAX_CHANNELS];	/* per channel, physical units */
 	struct override ov;
 	size_t nch, block;
 	double rate;
@@ -71,6 +79,21 @@ struct run {
 };
 
 /* ---- lifecycle --------------------------------------------------------- */
+
+/* What run_view needs, made once: a spectrum for one hit and its buffers. */
+static int view_buffers(struct run *r, const struct verdict_params *vp)
+{
+	size_t nb = r->block / 2 + 1;
+	int rc = spec_create(&r->one, &vp->spec);
+
+	if (rc < 0)
+		return rc;
+	if ((r->viewrec = malloc(sizeof(float) * r->nch * r->block)) == NULL ||
+	    (r->amp_hit = malloc(sizeof(double) * nb)) == NULL ||
+	    (r->amp_avg = malloc(sizeof(double) * nb)) == NULL)
+		return -ENOMEM;
+	return 0;
+}
 
 /* How the driver's counts became its values, into conv [nch]; NULL when it has none. */
 static const struct recblob_conv *counts(const struct drv *d, struct recblob_conv *conv)
@@ -116,8 +139,10 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	};
 	verdict_params_init(&vp, c, o->overrides);
 	vp.spec.rate = r->rate;
+	memcpy(r->full_scale, vp.full_scale, sizeof(r->full_scale));
 	if ((rc = detect_create(&r->det, &dp)) < 0 || (rc = verdict_create(&r->v, &vp)) < 0 ||
-	    (rc = run_save_create(&r->save, c, counts(r->drv, conv))) < 0)
+	    (rc = run_save_create(&r->save, c, counts(r->drv, conv))) < 0 ||
+	    (o->overrides && (rc = view_buffers(r, &vp)) < 0))
 		goto fail;
 	if (o->record && (rc = rec_open(&r->rec, o->record, c, r->drv, o->wheel)) < 0)
 		goto fail;
@@ -153,6 +178,10 @@ void run_destroy(struct run *r)
 	detect_destroy(r->det);
 	verdict_destroy(r->v);
 	run_save_destroy(r->save);
+	spec_destroy(r->one);
+	free(r->viewrec);
+	free(r->amp_hit);
+	free(r->amp_avg);
 	pthread_mutex_destroy(&r->ov.mu);
 	pthread_cond_destroy(&r->ov.cv);
 	free(r);
@@ -213,6 +242,48 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 /* ---- overrides (another thread asks, the processing thread answers) ------ */
 
 /* Processing thread: answer the pending request, if any. */
+/* Hit idx (0: the last) shown in *out: its record, its spectrum, the average's. */
+static int fill_view(struct run *r, int idx, struct view *out, char *msg, size_t len)
+{
+	const struct spec *avg = verdict_get_spec(r->v);
+	size_t n = verdict_get_count(r->v), nb = r->block / 2 + 1;
+	const struct verdict_hit *h;
+	int rc;
+
+	if (idx == 0)
+		idx = (int)n;
+	if (idx < 1 || (size_t)idx > n) {
+		snprintf(msg, len, n ? "no hit %d in this session (it has %zu)" : "no hit yet in this session",
+			 idx, n);
+		return -ENOENT;
+	}
+	h = verdict_get_hit(r->v, (size_t)idx - 1);
+	if (h->record < 0 || (rc = run_save_get_record(r->save, h->record, r->viewrec)) < 0) {
+		snprintf(msg, len, "hit %d has no record to show (%s)", idx,
+			 h->kind == VERDICT_TRUNCATED ? "truncated" : "records are not kept");
+		return -ENOENT;
+	}
+	spec_reset(r->one);
+	spec_add(r->one, r->viewrec);
+	*out = (struct view){
+		.index = idx, .verdict = verdict_name(h->kind), .time_s = h->time_s, .ratio = h->ratio,
+		.second_ms = h->second_ms, .rate = r->rate, .block = r->block,
+		.pre = (size_t)llround(r->cfg->trig.pretrigger * r->rate), .df = spec_get_df(r->one),
+		.fmax = r->cfg->an.fmax, .nch = r->nch,
+	};
+	for (size_t c = 0; c < r->nch; c++) {
+		bool force = (int)c == r->cfg->force_ch;
+
+		out->name[c] = r->cfg->ch[c].name;
+		out->unit[c] = quantity_get(force ? QUANTITY_FORCE : QUANTITY_ACCELERATION)->unit;
+		out->peak_fraction[c] = h->has_peak ? h->peak[c] / r->full_scale[c] : NAN;
+		spec_get_amplitude(r->one, c, r->amp_hit);
+		rc = spec_get_count(avg) > 0 ? spec_get_amplitude(avg, c, r->amp_avg) : -1;
+		view_fill(out, c, r->viewrec + c * r->block, r->amp_hit, rc < 0 ? NULL : r->amp_avg, nb);
+	}
+	return idx;
+}
+
 /* verdict's way to a kept record (verdict_override_hit). */
 static int kept_record(void *arg, long record, float *rec)
 {
@@ -222,6 +293,7 @@ static int kept_record(void *arg, long record, float *rec)
 static void serve_override(struct run *r)
 {
 	char msg[sizeof(r->ov.msg)];
+	struct view *view;
 	unsigned seq;
 	bool accept, withdrawn;
 	int rc, idx;
@@ -232,13 +304,18 @@ static void serve_override(struct run *r)
 	seq = r->ov.asked;
 	accept = r->ov.accept;
 	idx = r->ov.index;
+	view = r->ov.view;
 	withdrawn = seq == r->ov.withdrawn;	/* nobody waits for it */
 	pthread_mutex_unlock(&r->ov.mu);
 	if (withdrawn)
 		return;
-	rc = idx == 0 ? verdict_override(r->v, accept, msg, sizeof(msg))
-	     : verdict_override_hit(r->v, idx, accept, kept_record, r->save, msg, sizeof(msg));
-	if (rc > 0) {
+	if (view) {
+		rc = fill_view(r, idx, view, msg, sizeof(msg));
+	} else {
+		rc = idx == 0 ? verdict_override(r->v, accept, msg, sizeof(msg))
+		     : verdict_override_hit(r->v, idx, accept, kept_record, r->save, msg, sizeof(msg));
+	}
+	if (rc > 0 && !view) {
 		log_info("hit %d %s by the operator", rc, accept ? "accepted" : "rejected");
 		tell(r, rc, true);
 	}
@@ -265,7 +342,24 @@ static void overrides_open(struct run *r, bool on)
 	pthread_mutex_unlock(&r->ov.mu);
 }
 
+/* Ask the processing thread: an override, or (view) a hit to show. */
+static int ask(struct run *r, int index, bool accept, struct view *view, char *msg, size_t len);
+
 int run_override(struct run *r, int index, bool accept, char *msg, size_t len)
+{
+	return ask(r, index, accept, NULL, msg, len);
+}
+
+int run_view(struct run *r, int index, struct view *out, char *msg, size_t len)
+{
+	if (!r->opts.overrides) {
+		snprintf(msg, len, "this run shows no hit");
+		return -ENOTSUP;
+	}
+	return ask(r, index, false, out, msg, len);
+}
+
+static int ask(struct run *r, int index, bool accept, struct view *view, char *msg, size_t len)
 {
 	struct timespec until;
 	unsigned seq;
@@ -286,6 +380,7 @@ int run_override(struct run *r, int index, bool accept, char *msg, size_t len)
 	seq = ++r->ov.asked;
 	r->ov.accept = accept;
 	r->ov.index = index;
+	r->ov.view = view;
 	atomic_store(&r->ov.req, 1);
 	if (r->acq)
 		run_acq_wake(r->acq);	/* an armed, idle session answers now */

@@ -14,6 +14,7 @@
 #include "spec.h"
 
 #include <errno.h>
+#include <math.h>
 #include <signal.h>
 #include <sqlite3.h>
 #include <stdbool.h>
@@ -668,15 +669,81 @@ static void test_overrides(void **state)
 	}
 }
 
+/* The n numbers of the JSON array after key (a member name with its quote) in text, into x. */
+static void json_array(const char *text, const char *key, double *x, int n)
+{
+	const char *p = strstr(text, key);
+
+	assert_non_null(p);
+	p = strchr(p, '[');
+	assert_non_null(p);
+	for (int i = 0; i < n; i++) {
+		char *end;
+
+		x[i] = strtod(p + 1, &end);
+		assert_true(end > p + 1);
+		p = end;
+	}
+	assert_int_equal(*p, ']');
+}
+
+/*
+ * The screen's view of hit 3 (impactctl hit 3), against its stored record:
+ * each of the 256 buckets of 128 frames holds that stretch's minimum and
+ * maximum, on both channels, to the 5 digits printed.
+ */
+static void check_view(const char *view, long long run)
+{
+	static float rec[2 * 32768];
+	static double lo[256], hi[256];
+	char sql[256];
+	struct recblob *rb;
+	sqlite3 *d;
+	sqlite3_stmt *q;
+
+	assert_non_null(strstr(view, "\"ok\":true,\"index\":3,\"verdict\":\"accepted\","));
+	assert_non_null(strstr(view, "\"block\":32768,"));
+	assert_non_null(strstr(view, "\"points\":256,"));
+	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+	snprintf(sql, sizeof(sql), "SELECT data FROM hit_records WHERE run_id = %lld AND hit_idx = 3", run);
+	assert_int_equal(sqlite3_prepare_v2(d, sql, -1, &q, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+	assert_int_equal(recblob_create(&rb, 2, 32768, 51200), 0);
+	assert_int_equal(recblob_decode(rb, sqlite3_column_blob(q, 0), (size_t)sqlite3_column_bytes(q, 0),
+					rec), 0);
+	recblob_destroy(rb);
+	sqlite3_finalize(q);
+	sqlite3_close(d);
+	for (int ch = 0; ch < 2; ch++) {
+		const char *at = strstr(view, ch ? "\"name\":\"axial\"" : "\"name\":\"radial\"");
+
+		assert_non_null(at);
+		json_array(at, "\"min\":", lo, 256);
+		json_array(at, "\"max\":", hi, 256);
+		for (int b = 0; b < 256; b++) {
+			float mn = INFINITY, mx = -INFINITY;
+
+			for (int k = b * 128; k < (b + 1) * 128; k++) {
+				mn = fminf(mn, rec[ch * 32768 + k]);
+				mx = fmaxf(mx, rec[ch * 32768 + k]);
+			}
+			if (fabs(lo[b] - mn) > 1e-4 * fabs(mn) + 1e-30 || fabs(hi[b] - mx) > 1e-4 * fabs(mx) + 1e-30)
+				fail_msg("%s bucket %d: %g..%g shown, %g..%g stored", ch ? "axial" : "radial", b,
+					 lo[b], hi[b], mn, mx);
+		}
+	}
+}
+
 /*
  * Any hit by its index, while later hits come: hit 2 (accepted by QC)
  * rejected and hit 3 (a double hit) accepted once hit 4 is in; the
  * replies, the events and the refusals; the stored spectrum is the average
- * of the records the verdicts select, bit for bit.
+ * of the records the verdicts select, bit for bit; hit 3 as a screen
+ * shows it (impactctl hit 3) against its stored record.
  */
 static void test_overrides_by_index(void **state)
 {
-	char buf[2048], *r, *e;
+	char buf[2048], *r, *e, *view;
 	int w, status, accepted[64], n = 0;
 
 	(void)state;
@@ -704,6 +771,12 @@ static void test_overrides_by_index(void **state)
 	assert_int_equal(ctl(&r, &e, (char *[]){ "reject", "two", NULL }), 2);
 	assert_non_null(strstr(e, "reject: 'two' is not a hit's index"));
 	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "hit", "3", NULL }), 0);
+	view = r;
+	free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "hit", "99", NULL }), 1);
+	assert_non_null(strstr(e, "no hit 99 in this session"));
+	free(r), free(e);
 	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 0);
 	free(r), free(e);
 	h_wait_line(w, "\"event\":\"stored\"", 20000);
@@ -727,6 +800,8 @@ static void test_overrides_by_index(void **state)
 		}
 		assert_true(n >= 3 && accepted[0] == 1 && accepted[1] == 3);
 		spectrum_is_average_of(run, accepted, n);
+		check_view(view, run);
+		free(view);
 	}
 }
 
