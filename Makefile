@@ -162,7 +162,7 @@ check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
 
 # The threaded parts again under ThreadSanitizer, in their own tree.
-TSAN_TESTS = test_ring test_keep test_batch test_runstop test_iio test_daemon test_session test_live test_ctlsock
+TSAN_TESTS = test_ring test_keep test_level test_batch test_runstop test_iio test_daemon test_session test_live test_ctlsock
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check

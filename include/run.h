@@ -38,6 +38,7 @@ struct cfg;
 struct store;
 struct run;
 struct view;
+struct level_snapshot;
 
 /* One judged hit, as a session shows it (run_opts.on_hit). */
 struct run_hit_event {
@@ -133,6 +134,11 @@ int run_override(struct run *r, int index, bool accept, char *msg, size_t len);
 int run_view(struct run *r, int index, struct view *out, char *msg, size_t len);
 /* The live counters of a running run_execute (any thread). live: output. */
 void run_get_live(struct run *r, struct run_acq_live *live);
+/*
+ * The live level of every channel (level.h): the last second processed,
+ * any thread. 0, or -ENOTSUP for a run without opts.overrides (a replay).
+ */
+int run_get_level(struct run *r, struct level_snapshot *out);
 /* How far it is: any thread, while run_execute runs or after. p: output. */
 void run_get_progress(struct run *r, struct run_progress *p);
 /* Counts and the id of the stored run. res: output. */

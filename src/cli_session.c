@@ -271,6 +271,7 @@ SIMPLE(cmd_stop, 3)
 SIMPLE(cmd_abort, 4)
 SIMPLE(cmd_accept_last, 5)
 SIMPLE(cmd_reject_last, 6)
+SIMPLE(cmd_level, 10)
 
 static int cmd_accept(const struct cli_ctx *ctx, int argc, char **argv)
 {
@@ -306,6 +307,8 @@ const struct cli_cmd cli_session_cmds[] = {
 	  "the kept records)", cmd_reject },
 	{ "hit", "N", "hit N of the session for a screen, as the daemon's JSON line: every channel's "
 	  "signal (min and max per bucket), its spectrum and the running average's", cmd_hit },
+	{ "level", "", "the last second of every channel of the running session, as the daemon's "
+	  "JSON line: 100 buckets of min and max, its peak against full scale, the trigger", cmd_level },
 	{ NULL, NULL, NULL, NULL }
 };
 

@@ -17,7 +17,7 @@
 static const char *const cmd_names[] = {
 	[CTL_STATUS] = "status", [CTL_START] = "start", [CTL_STOP] = "stop", [CTL_ABORT] = "abort",
 	[CTL_WATCH] = "watch", [CTL_ACCEPT_LAST] = "accept-last", [CTL_REJECT_LAST] = "reject-last",
-	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject", [CTL_HIT] = "hit",
+	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject", [CTL_HIT] = "hit", [CTL_LEVEL] = "level",
 };
 
 const char *ctl_cmd_name(enum ctl_cmd cmd)

@@ -14,6 +14,7 @@
 #include "text.h"
 #include "log.h"
 #include "persist.h"
+#include "level.h"
 #include "run.h"
 #include "view.h"
 #include "store.h"
@@ -426,6 +427,34 @@ static void session_end(struct daemon *d)
 	sd_notify(0, "STATUS=idle: waiting for a session");
 }
 
+/* The level reply: the last second of every channel, its peak, the trigger. */
+static void reply_level(struct daemon *d, FILE *f)
+{
+	static struct level_snapshot ls;	/* 13 KB: the loop's own */
+	const struct cfg *c = &d->ss.cfg;
+
+	run_get_level(d->ss.run, &ls);
+	fprintf(f, "{\"v\":%d,\"ok\":true,\"seconds\":%.4g,\"points\":%zu,\"trigger\":{\"channel\":",
+		CTL_VERSION, ls.seconds, ls.n);
+	json_str(f, c->ch[c->trig.ch].name);
+	fprintf(f, ",\"level\":%.6g},\"channels\":[", c->trig.level);
+	for (size_t i = 0; i < ls.nch; i++) {
+		double full = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+
+		fputs(i ? ",{\"name\":" : "{\"name\":", f);
+		json_str(f, c->ch[i].name);
+		fprintf(f, ",\"peak\":%.6g,\"peak_fraction\":%.6g", ls.peak[i], ls.peak[i] / full);
+		for (int k = 0; k < 2; k++) {
+			fputs(k ? ",\"max\":[" : ",\"min\":[", f);
+			for (size_t b = 0; b < ls.n; b++)
+				fprintf(f, b ? ",%.5g" : "%.5g", (double)(k ? ls.hi[i][b] : ls.lo[i][b]));
+			fputc(']', f);
+		}
+		fputc('}', f);
+	}
+	fputs("]}", f);
+}
+
 static void on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
 		       FILE *reply)
 {
@@ -497,6 +526,13 @@ static void on_request(void *arg, struct ctlsock *s, int client, const struct ct
 			(long long)id, accept ? "accepted" : "rejected");
 		return;
 	}
+	case CTL_LEVEL:
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running: the levels are a session's");
+			break;
+		}
+		reply_level(d, reply);
+		return;
 	case CTL_HIT: {
 		static struct view v;	/* 70 KB: the loop's own */
 

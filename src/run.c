@@ -11,6 +11,7 @@
 #include "cfg.h"
 #include "detect.h"
 #include "drv.h"
+#include "level.h"
 #include "log.h"
 #include "quantity.h"
 #include "rec.h"
@@ -63,6 +64,7 @@ struct run {
 	struct run_save *save;
 	struct rec *rec;		/* the session's raw recording, or NULL */
 	struct spec *one;		/* with overrides: one hit's spectrum, for run_view */
+	struct level *level;		/* with overrides: the live level (run_get_level) */
 	float *viewrec;			/* with overrides: its record [nch * block] */
 	double *amp_hit, *amp_avg;	/* with overrides: [nb] */
 	double full_scale[CFG_MAX_CHANNELS];	/* per channel, physical units */
@@ -86,7 +88,7 @@ static int view_buffers(struct run *r, const struct verdict_params *vp)
 	size_t nb = r->block / 2 + 1;
 	int rc = spec_create(&r->one, &vp->spec);
 
-	if (rc < 0)
+	if (rc < 0 || (rc = level_create(&r->level, r->nch, r->rate)) < 0)
 		return rc;
 	if ((r->viewrec = malloc(sizeof(float) * r->nch * r->block)) == NULL ||
 	    (r->amp_hit = malloc(sizeof(double) * nb)) == NULL ||
@@ -179,6 +181,7 @@ void run_destroy(struct run *r)
 	verdict_destroy(r->v);
 	run_save_destroy(r->save);
 	spec_destroy(r->one);
+	level_destroy(r->level);
 	free(r->viewrec);
 	free(r->amp_hit);
 	free(r->amp_avg);
@@ -469,6 +472,8 @@ static int consume(struct run *r)
 			continue;
 		}
 		rc = feed(r, frames, (size_t)n, &fed);
+		if (r->level)
+			level_push(r->level, frames, fed);
 		r->frames += fed;
 		atomic_store_explicit(&r->done, r->frames, memory_order_relaxed);
 		run_acq_consume(r->acq, (size_t)n, fed);
@@ -543,6 +548,14 @@ int run_store(struct run *r, struct store *st)
 void run_get_live(struct run *r, struct run_acq_live *live)
 {
 	run_acq_get_live(r->acq, live);
+}
+
+int run_get_level(struct run *r, struct level_snapshot *out)
+{
+	if (r->level == NULL)
+		return -ENOTSUP;
+	level_get(r->level, out);
+	return 0;
 }
 
 void run_get_progress(struct run *r, struct run_progress *p)

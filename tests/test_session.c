@@ -735,6 +735,36 @@ static void check_view(const char *view, long long run)
 }
 
 /*
+ * The live level of a running session: the last second (100 buckets once a
+ * second has passed) of both channels, each bucket's minimum below its
+ * maximum, the peak the largest |x| of them and within full scale, and the
+ * trigger as configured.
+ */
+static void check_level(const char *text)
+{
+	static double lo[100], hi[100];
+
+	assert_non_null(strstr(text, "\"ok\":true,\"seconds\":1,\"points\":100,"));
+	assert_non_null(strstr(text, "\"trigger\":{\"channel\":\"radial\","));
+	for (int ch = 0; ch < 2; ch++) {
+		const char *at = strstr(text, ch ? "{\"name\":\"axial\"" : "{\"name\":\"radial\"");
+		double peak = 0, top, fraction;
+
+		assert_non_null(at);
+		json_array(at, "\"min\":", lo, 100);
+		json_array(at, "\"max\":", hi, 100);
+		for (int b = 0; b < 100; b++) {
+			assert_true(lo[b] <= hi[b]);
+			peak = fmax(peak, fmax(fabs(lo[b]), fabs(hi[b])));
+		}
+		top = strtod(strstr(at, "\"peak\":") + 7, NULL);
+		fraction = strtod(strstr(at, "\"peak_fraction\":") + 16, NULL);
+		assert_true(fabs(top - peak) <= 1e-4 * peak);	/* 5 digits printed */
+		assert_true(top > 0 && fraction > 0 && fraction <= 1);
+	}
+}
+
+/*
  * Any hit by its index, while later hits come: hit 2 (accepted by QC)
  * rejected and hit 3 (a double hit) accepted once hit 4 is in; the
  * replies, the events and the refusals; the stored spectrum is the average
@@ -776,6 +806,9 @@ static void test_overrides_by_index(void **state)
 	free(e);
 	assert_int_equal(ctl(&r, &e, (char *[]){ "hit", "99", NULL }), 1);
 	assert_non_null(strstr(e, "no hit 99 in this session"));
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "level", NULL }), 0);
+	check_level(r);
 	free(r), free(e);
 	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 0);
 	free(r), free(e);
