@@ -7,6 +7,7 @@
  * its own; stop, abort and the end join it, then store from the loop.
  */
 #include "daemon.h"
+#include "daemon_int.h"
 
 #include "cfg.h"
 #include "ctlsock.h"
@@ -14,9 +15,7 @@
 #include "text.h"
 #include "log.h"
 #include "persist.h"
-#include "level.h"
 #include "run.h"
-#include "view.h"
 #include "store.h"
 #include "thread.h"
 
@@ -34,50 +33,6 @@
 #include <time.h>
 #include <unistd.h>
 
-#define SESSION_QUEUE 64	/* hit events between two loop turns */
-
-/*
- * A measurement session: a run over the configured driver on its own
- * thread, which also keeps the run when the stream ends (persist.h), so
- * the loop never waits on the store. The thread writes counts and events
- * under mu; the loop reads them, broadcasts the events and ends the
- * session once the thread is done.
- */
-struct session {
-	bool active;
-	struct cfg cfg;			/* the configuration it started with */
-	struct run *run;
-	pthread_t thread;
-	atomic_int streamed;		/* run_execute returned: the run is being kept */
-	atomic_int done;		/* the thread is done: rc and kept are final */
-	int rc;				/* run_execute's, then persist_run's (1: spilled) */
-	bool discarded;			/* aborted before it was kept: nothing stored */
-	struct persist_result kept;	/* how the run was kept */
-	atomic_int finish, abort_;	/* set by the loop, read by the session thread */
-	atomic_int hurry;		/* the daemon is stopping: spill at the first failure */
-	int stop_client;		/* a stop's reply waits for the run to be kept; -1: none */
-	unsigned stop_serial;
-	pthread_mutex_t mu;
-	char wheel[CTL_MAX_TEXT], operator_[CTL_MAX_TEXT], notes[CTL_MAX_TEXT];
-	int target, accepted, rejected;
-	bool has_last;
-	struct run_hit_event last;
-	struct run_hit_event q[SESSION_QUEUE];
-	int qn, lost;
-	const char *device_state;	/* as the loop last saw it: armed, device_lost, ... */
-	char record[CFG_PATH_MAX];	/* the session's recording, "" = none */
-};
-
-struct daemon {
-	const struct daemon_opts *o;
-	struct cfg cfg;		/* the running configuration */
-	struct cfg next;	/* a reload is parsed here, then copied over cfg */
-	char socket[CFG_PATH_MAX];	/* the socket in use (a reload does not move it) */
-	struct ctlsock *s;
-	struct session ss;
-	int64_t last_run;	/* the last stored session's run id, 0 = none */
-};
-
 /* Load o->config (or the defaults) and the overrides into c. 0 or -EINVAL (logged). */
 static int load(const struct daemon_opts *o, struct cfg *c)
 {
@@ -88,60 +43,6 @@ static int load(const struct daemon_opts *o, struct cfg *c)
 	if (rc == 0 && o->socket)
 		rc = cfg_put_path(c->daemon.socket, sizeof(c->daemon.socket), o->socket, "--socket");
 	return rc < 0 ? -EINVAL : 0;
-}
-
-/* A session's device, as status and the device event name it. */
-static const char *device_state(const struct run_acq_live *live)
-{
-	return !live->device_lost ? "armed" : live->device_incompatible ? "device_incompatible"
-									: "device_lost";
-}
-
-static void reply_status(struct daemon *d, FILE *f)
-{
-	struct session *ss = &d->ss;
-	struct run_acq_live live = { 0 };
-
-	if (ss->active)
-		run_get_live(ss->run, &live);
-	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
-		!ss->active ? "idle" : atomic_load(&ss->streamed) ? "storing" :
-		device_state(&live));
-	pthread_mutex_lock(&ss->mu);
-	if (ss->active) {
-		fputs("{\"wheel\":", f);
-		json_str(f, ss->wheel);
-		fprintf(f, ",\"accepted\":%d,\"rejected\":%d,\"target\":%d}", ss->accepted,
-			ss->rejected, ss->target);
-	} else {
-		fputs("null", f);
-	}
-	fputs(",\"last_hit\":", f);
-	if (ss->has_last) {
-		fputs("{\"time_s\":", f);
-		json_num(f, ss->last.time_s);
-		fprintf(f, ",\"status\":\"%s\",\"reason\":",
-			ss->last.verdict == VERDICT_ACCEPTED ? "accepted" : "rejected");
-		json_str_or_null(f, ss->last.verdict == VERDICT_ACCEPTED ? NULL : verdict_name(ss->last.verdict));
-		fputc('}', f);
-	} else {
-		fputs("null", f);
-	}
-	pthread_mutex_unlock(&ss->mu);
-	fputs(",\"device\":{\"driver\":", f);
-	json_str(f, d->cfg.acq.driver);
-	fputs(",\"sample_rate\":", f);
-	json_num(f, d->cfg.acq.sample_rate);
-	fputs(",\"channels\":[", f);
-	for (size_t i = 0; i < d->cfg.nch; i++) {
-		fputs(i ? "," : "", f);
-		json_str(f, d->cfg.ch[i].name);
-	}
-	fprintf(f, "],\"overruns\":%u,\"overrun_frames\":%llu,\"gaps\":%u},\"last_run\":%lld,"
-		"\"config\":", live.overruns, (unsigned long long)live.overrun_frames, live.gaps,
-		(long long)d->last_run);
-	json_str(f, d->cfg.origin);
-	fputc('}', f);
 }
 
 /* the session thread's view of each verdict */
@@ -194,7 +95,7 @@ static int check_text(const struct ctl_request *req, char *msg, size_t len)
 }
 
 /* Start a session for req. 0, or -errno with msg [size: len] for the reply. */
-static int session_start(struct daemon *d, const struct ctl_request *req, char *msg, size_t len)
+int daemon_int_session_start(struct daemon *d, const struct ctl_request *req, char *msg, size_t len)
 {
 	struct session *ss = &d->ss;
 	struct run_opts ro;
@@ -281,10 +182,10 @@ static void session_events(struct daemon *d)
 	char line[1600];
 
 	run_get_live(ss->run, &live);
-	if (strcmp(device_state(&live), ss->device_state) != 0) {
+	if (strcmp(daemon_int_device_state(&live), ss->device_state) != 0) {
 		FILE *f = fmemopen(line, sizeof(line), "w");
 
-		ss->device_state = device_state(&live);
+		ss->device_state = daemon_int_device_state(&live);
 		if (f) {	/* a lost device's own message: the driver's, not "see the log" */
 			fprintf(f, "{\"v\":%d,\"event\":\"device\",\"state\":\"%s\",\"gaps\":%u",
 				CTL_VERSION, ss->device_state, live.gaps);
@@ -393,7 +294,7 @@ static void stop_reply(struct daemon *d, char *line, size_t len)
 }
 
 /* End the session, its thread done (or made to be): say how, and free it. */
-static void session_end(struct daemon *d)
+void daemon_int_session_end(struct daemon *d)
 {
 	struct session *ss = &d->ss;
 	struct run_result res = { 0 };
@@ -425,135 +326,6 @@ static void session_end(struct daemon *d)
 	ss->run = NULL;
 	ss->active = false;
 	sd_notify(0, "STATUS=idle: waiting for a session");
-}
-
-/* The level reply: the last second of every channel, its peak, the trigger. */
-static void reply_level(struct daemon *d, FILE *f)
-{
-	static struct level_snapshot ls;	/* 13 KB: the loop's own */
-	const struct cfg *c = &d->ss.cfg;
-
-	run_get_level(d->ss.run, &ls);
-	fprintf(f, "{\"v\":%d,\"ok\":true,\"seconds\":%.4g,\"points\":%zu,\"trigger\":{\"channel\":",
-		CTL_VERSION, ls.seconds, ls.n);
-	json_str(f, c->ch[c->trig.ch].name);
-	fprintf(f, ",\"level\":%.6g},\"channels\":[", c->trig.level);
-	for (size_t i = 0; i < ls.nch; i++) {
-		double full = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
-
-		fputs(i ? ",{\"name\":" : "{\"name\":", f);
-		json_str(f, c->ch[i].name);
-		fprintf(f, ",\"peak\":%.6g,\"peak_fraction\":%.6g", ls.peak[i], ls.peak[i] / full);
-		for (int k = 0; k < 2; k++) {
-			fputs(k ? ",\"max\":[" : ",\"min\":[", f);
-			for (size_t b = 0; b < ls.n; b++)
-				fprintf(f, b ? ",%.5g" : "%.5g", (double)(k ? ls.hi[i][b] : ls.lo[i][b]));
-			fputc(']', f);
-		}
-		fputc('}', f);
-	}
-	fputs("]}", f);
-}
-
-static void on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
-		       FILE *reply)
-{
-	struct daemon *d = arg;
-	char msg[LOG_ERROR_MAX + 128];
-	int64_t id;
-
-	switch (req->cmd) {
-	case CTL_STATUS:
-		reply_status(d, reply);
-		return;
-	case CTL_WATCH:
-		ctlsock_set_watch(s, client, true);
-		fprintf(reply, "{\"v\":%d,\"ok\":true,\"watching\":true}", CTL_VERSION);
-		return;
-	case CTL_START:
-		if (session_start(d, req, msg, sizeof(msg)) < 0)
-			break;
-		fprintf(reply, "{\"v\":%d,\"ok\":true,\"state\":\"armed\",\"wheel\":", CTL_VERSION);
-		json_str(reply, d->ss.wheel);
-		fprintf(reply, ",\"target\":%d}", d->ss.target);
-		return;
-	case CTL_STOP:
-		if (!d->ss.active) {
-			snprintf(msg, sizeof(msg), "no session is running");
-			break;
-		}
-		if (d->ss.stop_client >= 0) {
-			snprintf(msg, sizeof(msg), "the session is stopping already");
-			break;
-		}
-		/* the reply waits, off the loop, until the run is kept (session_end) */
-		atomic_store(&d->ss.finish, 1);
-		d->ss.stop_client = client;
-		d->ss.stop_serial = ctlsock_hold(s, client);
-		return;
-	case CTL_ABORT: {
-		bool discarded;
-
-		if (!d->ss.active) {
-			snprintf(msg, sizeof(msg), "no session is running");
-			break;
-		}
-		atomic_store(&d->ss.abort_, 1);
-		atomic_store(&d->ss.hurry, 1);	/* a store under way spills at its first failure */
-		session_end(d);		/* the thread stops at once: nothing is kept */
-		discarded = d->ss.discarded;
-		if (!discarded) {
-			snprintf(msg, sizeof(msg), "the session was being stored already: see its run");
-			break;
-		}
-		fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
-		return;
-	}
-	case CTL_ACCEPT_LAST:
-	case CTL_REJECT_LAST:
-	case CTL_ACCEPT:
-	case CTL_REJECT: {
-		bool accept = req->cmd == CTL_ACCEPT_LAST || req->cmd == CTL_ACCEPT;
-		int index = req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT ? req->index : 0;
-
-		if (!d->ss.active || atomic_load(&d->ss.done)) {
-			snprintf(msg, sizeof(msg), "no session is running");
-			break;
-		}
-		if ((id = run_override(d->ss.run, index, accept, msg, sizeof(msg))) < 0)
-			break;
-		fprintf(reply, "{\"v\":%d,\"ok\":true,\"index\":%lld,\"status\":\"%s\"}", CTL_VERSION,
-			(long long)id, accept ? "accepted" : "rejected");
-		return;
-	}
-	case CTL_LEVEL:
-		if (!d->ss.active || atomic_load(&d->ss.done)) {
-			snprintf(msg, sizeof(msg), "no session is running: the levels are a session's");
-			break;
-		}
-		reply_level(d, reply);
-		return;
-	case CTL_HIT: {
-		static struct view v;	/* 70 KB: the loop's own */
-
-		if (!d->ss.active || atomic_load(&d->ss.done)) {
-			snprintf(msg, sizeof(msg), "no session is running");
-			break;
-		}
-		if (run_view(d->ss.run, req->index, &v, msg, sizeof(msg)) < 0)
-			break;
-		fprintf(reply, "{\"v\":%d,\"ok\":true,", CTL_VERSION);
-		view_write_json(reply, &v);
-		fputc('}', reply);
-		return;
-	}
-	default:
-		snprintf(msg, sizeof(msg), "%s: unknown command", ctl_cmd_name(req->cmd));
-		break;
-	}
-	fprintf(reply, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);
-	json_str(reply, msg);
-	fputc('}', reply);
 }
 
 /* SIGHUP: a valid file replaces the running configuration; a bad one changes nothing */
@@ -596,7 +368,7 @@ int daemon_main(const struct daemon_opts *opts)
 	if (load(opts, &d.cfg) < 0)
 		return 2;
 	snprintf(d.socket, sizeof(d.socket), "%s", d.cfg.daemon.socket);
-	if (ctlsock_open(&s, d.socket, d.cfg.daemon.socket_group, on_request, &d) < 0)
+	if (ctlsock_open(&s, d.socket, d.cfg.daemon.socket_group, daemon_int_on_request, &d) < 0)
 		return 1;
 	d.s = s;
 	if (sd_watchdog_enabled(0, &wd_usec) <= 0)
@@ -615,7 +387,7 @@ int daemon_main(const struct daemon_opts *opts)
 		if (d.ss.active) {
 			session_events(&d);
 			if (atomic_load(&d.ss.done))	/* kept, or failed, or discarded */
-				session_end(&d);
+				daemon_int_session_end(&d);
 		}
 		if (opts->hup && atomic_exchange(opts->hup, 0))
 			reload(&d);
@@ -632,7 +404,7 @@ int daemon_main(const struct daemon_opts *opts)
 		else
 			atomic_store(&d.ss.abort_, 1);
 		atomic_store(&d.ss.hurry, 1);	/* a store that fails now spills at once */
-		session_end(&d);
+		daemon_int_session_end(&d);
 	}
 	ctlsock_close(s);
 	return 0;

@@ -1,0 +1,196 @@
+/*
+ * daemon_ctl.c - the control requests' replies (see daemon.h): status,
+ * start, stop, abort, watch, the overrides, hit and level, each through
+ * the session logic of daemon.c.
+ */
+#include "daemon_int.h"
+#include "json.h"
+#include "level.h"
+#include "log.h"
+#include "view.h"
+
+#include <errno.h>
+#include <string.h>
+
+const char *daemon_int_device_state(const struct run_acq_live *live)
+{
+	return !live->device_lost ? "armed" : live->device_incompatible ? "device_incompatible"
+									: "device_lost";
+}
+
+static void reply_status(struct daemon *d, FILE *f)
+{
+	struct session *ss = &d->ss;
+	struct run_acq_live live = { 0 };
+
+	if (ss->active)
+		run_get_live(ss->run, &live);
+	fprintf(f, "{\"v\":%d,\"ok\":true,\"state\":\"%s\",\"session\":", CTL_VERSION,
+		!ss->active ? "idle" : atomic_load(&ss->streamed) ? "storing" :
+		daemon_int_device_state(&live));
+	pthread_mutex_lock(&ss->mu);
+	if (ss->active) {
+		fputs("{\"wheel\":", f);
+		json_str(f, ss->wheel);
+		fprintf(f, ",\"accepted\":%d,\"rejected\":%d,\"target\":%d}", ss->accepted,
+			ss->rejected, ss->target);
+	} else {
+		fputs("null", f);
+	}
+	fputs(",\"last_hit\":", f);
+	if (ss->has_last) {
+		fputs("{\"time_s\":", f);
+		json_num(f, ss->last.time_s);
+		fprintf(f, ",\"status\":\"%s\",\"reason\":",
+			ss->last.verdict == VERDICT_ACCEPTED ? "accepted" : "rejected");
+		json_str_or_null(f, ss->last.verdict == VERDICT_ACCEPTED ? NULL : verdict_name(ss->last.verdict));
+		fputc('}', f);
+	} else {
+		fputs("null", f);
+	}
+	pthread_mutex_unlock(&ss->mu);
+	fputs(",\"device\":{\"driver\":", f);
+	json_str(f, d->cfg.acq.driver);
+	fputs(",\"sample_rate\":", f);
+	json_num(f, d->cfg.acq.sample_rate);
+	fputs(",\"channels\":[", f);
+	for (size_t i = 0; i < d->cfg.nch; i++) {
+		fputs(i ? "," : "", f);
+		json_str(f, d->cfg.ch[i].name);
+	}
+	fprintf(f, "],\"overruns\":%u,\"overrun_frames\":%llu,\"gaps\":%u},\"last_run\":%lld,"
+		"\"config\":", live.overruns, (unsigned long long)live.overrun_frames, live.gaps,
+		(long long)d->last_run);
+	json_str(f, d->cfg.origin);
+	fputc('}', f);
+}
+
+/* The level reply: the last second of every channel, its peak, the trigger. */
+static void reply_level(struct daemon *d, FILE *f)
+{
+	static struct level_snapshot ls;	/* 13 KB: the loop's own */
+	const struct cfg *c = &d->ss.cfg;
+
+	run_get_level(d->ss.run, &ls);
+	fprintf(f, "{\"v\":%d,\"ok\":true,\"seconds\":%.4g,\"points\":%zu,\"trigger\":{\"channel\":",
+		CTL_VERSION, ls.seconds, ls.n);
+	json_str(f, c->ch[c->trig.ch].name);
+	fprintf(f, ",\"level\":%.6g},\"channels\":[", c->trig.level);
+	for (size_t i = 0; i < ls.nch; i++) {
+		double full = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+
+		fputs(i ? ",{\"name\":" : "{\"name\":", f);
+		json_str(f, c->ch[i].name);
+		fprintf(f, ",\"peak\":%.6g,\"peak_fraction\":%.6g", ls.peak[i], ls.peak[i] / full);
+		for (int k = 0; k < 2; k++) {
+			fputs(k ? ",\"max\":[" : ",\"min\":[", f);
+			for (size_t b = 0; b < ls.n; b++)
+				fprintf(f, b ? ",%.5g" : "%.5g", (double)(k ? ls.hi[i][b] : ls.lo[i][b]));
+			fputc(']', f);
+		}
+		fputc('}', f);
+	}
+	fputs("]}", f);
+}
+
+void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
+			   FILE *reply)
+{
+	struct daemon *d = arg;
+	char msg[LOG_ERROR_MAX + 128];
+	int64_t id;
+
+	switch (req->cmd) {
+	case CTL_STATUS:
+		reply_status(d, reply);
+		return;
+	case CTL_WATCH:
+		ctlsock_set_watch(s, client, true);
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"watching\":true}", CTL_VERSION);
+		return;
+	case CTL_START:
+		if (daemon_int_session_start(d, req, msg, sizeof(msg)) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"state\":\"armed\",\"wheel\":", CTL_VERSION);
+		json_str(reply, d->ss.wheel);
+		fprintf(reply, ",\"target\":%d}", d->ss.target);
+		return;
+	case CTL_STOP:
+		if (!d->ss.active) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if (d->ss.stop_client >= 0) {
+			snprintf(msg, sizeof(msg), "the session is stopping already");
+			break;
+		}
+		/* the reply waits, off the loop, until the run is kept (session_end) */
+		atomic_store(&d->ss.finish, 1);
+		d->ss.stop_client = client;
+		d->ss.stop_serial = ctlsock_hold(s, client);
+		return;
+	case CTL_ABORT: {
+		bool discarded;
+
+		if (!d->ss.active) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		atomic_store(&d->ss.abort_, 1);
+		atomic_store(&d->ss.hurry, 1);	/* a store under way spills at its first failure */
+		daemon_int_session_end(d);		/* the thread stops at once: nothing is kept */
+		discarded = d->ss.discarded;
+		if (!discarded) {
+			snprintf(msg, sizeof(msg), "the session was being stored already: see its run");
+			break;
+		}
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"discarded\":true}", CTL_VERSION);
+		return;
+	}
+	case CTL_ACCEPT_LAST:
+	case CTL_REJECT_LAST:
+	case CTL_ACCEPT:
+	case CTL_REJECT: {
+		bool accept = req->cmd == CTL_ACCEPT_LAST || req->cmd == CTL_ACCEPT;
+		int index = req->cmd == CTL_ACCEPT || req->cmd == CTL_REJECT ? req->index : 0;
+
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if ((id = run_override(d->ss.run, index, accept, msg, sizeof(msg))) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,\"index\":%lld,\"status\":\"%s\"}", CTL_VERSION,
+			(long long)id, accept ? "accepted" : "rejected");
+		return;
+	}
+	case CTL_LEVEL:
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running: the levels are a session's");
+			break;
+		}
+		reply_level(d, reply);
+		return;
+	case CTL_HIT: {
+		static struct view v;	/* 70 KB: the loop's own */
+
+		if (!d->ss.active || atomic_load(&d->ss.done)) {
+			snprintf(msg, sizeof(msg), "no session is running");
+			break;
+		}
+		if (run_view(d->ss.run, req->index, &v, msg, sizeof(msg)) < 0)
+			break;
+		fprintf(reply, "{\"v\":%d,\"ok\":true,", CTL_VERSION);
+		view_write_json(reply, &v);
+		fputc('}', reply);
+		return;
+	}
+	default:
+		snprintf(msg, sizeof(msg), "%s: unknown command", ctl_cmd_name(req->cmd));
+		break;
+	}
+	fprintf(reply, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);
+	json_str(reply, msg);
+	fputc('}', reply);
+}
+
