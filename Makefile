@@ -47,10 +47,10 @@ endif
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
-           clang liblapacke-dev libopenblas0-serial libflac-dev \
+           clang liblapacke-dev libopenblas0-serial libflac-dev libmicrohttpd-dev \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
-PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac $(if $(filter 1,$(WITH_IIO)),libiio)
+PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac libmicrohttpd $(if $(filter 1,$(WITH_IIO)),libiio)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
@@ -67,7 +67,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
 DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/persist.c src/ctlsock.c src/ctlproto.c \
-               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c) $(wildcard drivers/*.c)
+               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c \
                src/model.c src/match.c src/reprocess.c)
 COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
@@ -162,7 +162,7 @@ check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
 
 # The threaded parts again under ThreadSanitizer, in their own tree.
-TSAN_TESTS = test_ring test_keep test_level test_batch test_runstop test_iio test_daemon test_session test_live test_ctlsock
+TSAN_TESTS = test_ring test_keep test_level test_batch test_web test_runstop test_iio test_daemon test_session test_live test_ctlsock
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check

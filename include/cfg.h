@@ -90,6 +90,8 @@ struct cfg {
 	struct {
 		char socket[CFG_PATH_MAX];	/* control socket path */
 		char socket_group[CFG_NAME_MAX];/* its group ("" = the daemon's) */
+		char http[64];			/* the page: "HOST:PORT", or "off" */
+		char www[CFG_PATH_MAX];		/* the page's files, "" = none installed */
 		int store_on_term;		/* SIGTERM mid-session: store it (1) or discard it (0) */
 		int record;			/* write each session's raw stream to record_dir */
 		char record_dir[CFG_PATH_MAX];

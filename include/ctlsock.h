@@ -29,6 +29,7 @@
 
 #include <stdbool.h>
 #include <stdio.h>
+#include <sys/types.h>
 
 #include "ctlproto.h"
 
@@ -87,6 +88,8 @@ void ctlsock_set_watch(struct ctlsock *s, int client, bool on);
  * the number reached; a client whose socket is full is dropped.
  */
 int ctlsock_broadcast(struct ctlsock *s, const char *line);
+/* The group the socket was given ([daemon] socket_group), or (gid_t)-1. */
+gid_t ctlsock_get_gid(const struct ctlsock *s);
 
 /* Send line (a JSON object, no newline) to one client. 0, or -ENOTCONN / -EPIPE. */
 int ctlsock_send(struct ctlsock *s, int client, const char *line);

@@ -71,6 +71,8 @@ static const struct key cfg_keys[] = {
 	NUM("wheel", "modes", K_INT, wheel.modes, 2, 200, false),
 	STR("daemon", "socket", daemon.socket),
 	STR("daemon", "socket_group", daemon.socket_group),
+	STR("daemon", "http", daemon.http),
+	STR("daemon", "www", daemon.www),
 	{ "daemon", "store_on_term", K_BOOL, OFF(daemon.store_on_term), 0, 0, 0, false },
 	{ "daemon", "record", K_BOOL, OFF(daemon.record), 0, 0, 0, false },
 	STR("daemon", "record_dir", daemon.record_dir),
@@ -141,6 +143,7 @@ int cfg_defaults(struct cfg *c)
 	wheel_defaults(&c->wheel);	/* model-notes.md section 1 */
 	snprintf(c->daemon.socket, sizeof(c->daemon.socket), "/run/impactd/impactd.sock");
 	c->daemon.store_on_term = 1;
+	snprintf(c->daemon.http, sizeof(c->daemon.http), "127.0.0.1:8080");
 	snprintf(c->daemon.record_dir, sizeof(c->daemon.record_dir), "/var/lib/impactd/recordings");
 	c->force_ch = -1;
 	return cfg_finish(c);

@@ -204,6 +204,39 @@ static int by_index(const struct cli_ctx *ctx, int argc, char **argv, const stru
 	return control(ctx, cmd->name, &f, 1, a.fmt == REPORT_JSON);
 }
 
+/* web: the page's address with the actions' token, from the file the daemon wrote. */
+static int cmd_web(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	static const struct option opts[] = { { 0 } };
+	char path[1100], url[256], token[80];
+	struct cli_args a;
+	FILE *f;
+
+	cli_args_init(&a, &cli_session_cmds[11], argc, argv);
+	if (cli_getopt(&a, "", opts) != 0 || cli_positionals(&a, 0, "") < 0)
+		return 2;
+	if (ctx->socket == NULL) {
+		log_err("web: --socket PATH is required (impactctl --socket PATH web)");
+		return 2;
+	}
+	snprintf(path, sizeof(path), "%s.web", ctx->socket);
+	if ((f = fopen(path, "r")) == NULL) {
+		log_err("%s: %s: the daemon serves no page ([daemon] http = off, or it is not running)",
+			path, strerror(errno));
+		return 1;
+	}
+	if (!fgets(url, sizeof(url), f) || !fgets(token, sizeof(token), f)) {
+		fclose(f);
+		log_err("%s: not the page's address and token", path);
+		return 1;
+	}
+	fclose(f);
+	url[strcspn(url, "\n")] = '\0';
+	token[strcspn(token, "\n")] = '\0';
+	printf("%s?token=%s\n", url, token);
+	return 0;
+}
+
 static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -309,6 +342,7 @@ const struct cli_cmd cli_session_cmds[] = {
 	  "signal (min and max per bucket), its spectrum and the running average's", cmd_hit },
 	{ "level", "", "the last second of every channel of the running session, as the daemon's "
 	  "JSON line: 100 buckets of min and max, its peak against full scale, the trigger", cmd_level },
+	{ "web", "", "the daemon's page: its address, with the token its actions need", cmd_web },
 	{ NULL, NULL, NULL, NULL }
 };
 

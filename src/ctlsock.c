@@ -44,6 +44,7 @@ struct ctlsock {
 	void *arg;
 	int nclients;
 	unsigned serial;		/* connections accepted so far */
+	gid_t gid;			/* the socket's group, or -1 */
 	struct client c[CTLSOCK_MAX_CLIENTS];
 };
 
@@ -329,6 +330,11 @@ int ctlsock_broadcast(struct ctlsock *s, const char *line)
 	return reached;
 }
 
+gid_t ctlsock_get_gid(const struct ctlsock *s)
+{
+	return s->gid;
+}
+
 int ctlsock_get_clients(const struct ctlsock *s)
 {
 	return s->nclients;
@@ -390,6 +396,7 @@ int ctlsock_open(struct ctlsock **out, const char *path, const char *group, ctls
 	if ((s = calloc(1, sizeof(*s))) == NULL)
 		return -ENOMEM;
 	s->fd = -1;
+	s->gid = gid;
 	s->fn = fn, s->arg = arg;
 	snprintf(s->path, sizeof(s->path), "%s", path);
 	for (int i = 0; i < CTLSOCK_MAX_CLIENTS; i++) {

@@ -18,9 +18,11 @@
 #include "run.h"
 #include "store.h"
 #include "thread.h"
+#include "web.h"
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
@@ -32,6 +34,13 @@
 #include <systemd/sd-daemon.h>
 #include <time.h>
 #include <unistd.h>
+
+/* One event line to the control socket's watchers and the page's streams. */
+static void broadcast(struct daemon *d, const char *line)
+{
+	ctlsock_broadcast(d->s, line);
+	web_broadcast(d->web, line);
+}
 
 /* Load o->config (or the defaults) and the overrides into c. 0 or -EINVAL (logged). */
 static int load(const struct daemon_opts *o, struct cfg *c)
@@ -195,7 +204,7 @@ static void session_events(struct daemon *d)
 			}
 			fputc('}', f);
 			if (fclose(f) == 0)
-				ctlsock_broadcast(d->s, line);
+				broadcast(d, line);
 		}
 		sd_notifyf(0, "STATUS=%s: wheel %s, %d/%d accepted", !live.device_lost ? "armed" :
 			   live.device_incompatible ? "device incompatible, retrying" :
@@ -224,7 +233,7 @@ static void session_events(struct daemon *d)
 		fputc('\0', f);
 		fclose(f);
 		line[sizeof(line) - 1] = '\0';
-		ctlsock_broadcast(d->s, line);
+		broadcast(d, line);
 	}
 	if (ss->qn)
 		sd_notifyf(0, "STATUS=armed: wheel %s, %d/%d accepted, %d rejected", ss->wheel,
@@ -316,7 +325,7 @@ void daemon_int_session_end(struct daemon *d)
 		log_err("session for wheel %s failed: %s; nothing stored", ss->wheel, strerror(-ss->rc));
 	}
 	end_event(ss, recorded, line, sizeof(line));
-	ctlsock_broadcast(d->s, line);
+	broadcast(d, line);
 	if (ss->stop_client >= 0) {
 		stop_reply(d, line, sizeof(line));
 		ctlsock_reply_held(d->s, ss->stop_client, ss->stop_serial, line);
@@ -347,6 +356,74 @@ static void reload(struct daemon *d)
 	sd_notify(0, "READY=1\nSTATUS=idle: waiting for a session");
 }
 
+/* A socket request under the daemon's lock: the page's requests take it too. */
+static void locked_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
+			   FILE *reply)
+{
+	struct daemon *d = arg;
+
+	pthread_mutex_lock(&d->big);
+	daemon_int_on_request(arg, s, client, req, reply);
+	pthread_mutex_unlock(&d->big);
+}
+
+/* A request from the page (web.h calls it under the lock). */
+static void web_request(void *arg, const struct ctl_request *req, FILE *reply)
+{
+	struct daemon *d = arg;
+
+	daemon_int_on_request(d, d->s, -1, req, reply);
+}
+
+/*
+ * [daemon] http: the page's server, and its address with the actions'
+ * token in SOCKET.web (mode 0640, the socket's group), which impactctl web
+ * prints. A server that cannot start is said, and the daemon goes on
+ * without it.
+ */
+static void web_start(struct daemon *d)
+{
+	struct web_params p = {
+		.listen = d->cfg.daemon.http, .www = d->cfg.daemon.www, .token = d->token,
+		.fn = web_request, .arg = d, .lock = &d->big,
+	};
+	char tmp[CFG_PATH_MAX + 16];
+	FILE *f;
+	int fd;
+
+	if (strcmp(d->cfg.daemon.http, "off") == 0 || web_make_token(d->token) < 0 ||
+	    web_open(&d->web, &p) < 0)
+		return;
+	snprintf(d->token_path, sizeof(d->token_path), "%s.web", d->socket);
+	snprintf(tmp, sizeof(tmp), "%s.tmp", d->token_path);
+	if ((fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640)) < 0 ||
+	    (f = fdopen(fd, "w")) == NULL) {
+		log_err("%s: %s: the page's token is not written", tmp, strerror(errno));
+		if (fd >= 0)
+			close(fd);
+		return;
+	}
+	if (fchown(fd, (uid_t)-1, ctlsock_get_gid(d->s)) != 0 && ctlsock_get_gid(d->s) != (gid_t)-1)
+		log_warn("%s: cannot give it the socket's group: %s", tmp, strerror(errno));
+	fprintf(f, "http://%.*s:%d/\n%s\n", (int)strcspn(d->cfg.daemon.http, ":"), d->cfg.daemon.http,
+		web_get_port(d->web), d->token);
+	if (fclose(f) != 0 || rename(tmp, d->token_path) != 0) {
+		log_err("%s: the page's token is not written", d->token_path);
+		unlink(tmp);
+		return;
+	}
+	log_info("serving the page on http://%.*s:%d/", (int)strcspn(d->cfg.daemon.http, ":"),
+		 d->cfg.daemon.http, web_get_port(d->web));
+}
+
+static void web_stop(struct daemon *d)
+{
+	web_close(d->web);
+	d->web = NULL;
+	if (d->token_path[0])
+		unlink(d->token_path);
+}
+
 static uint64_t now_us(void)
 {
 	struct timespec ts;
@@ -368,9 +445,11 @@ int daemon_main(const struct daemon_opts *opts)
 	if (load(opts, &d.cfg) < 0)
 		return 2;
 	snprintf(d.socket, sizeof(d.socket), "%s", d.cfg.daemon.socket);
-	if (ctlsock_open(&s, d.socket, d.cfg.daemon.socket_group, daemon_int_on_request, &d) < 0)
+	pthread_mutex_init(&d.big, NULL);
+	if (ctlsock_open(&s, d.socket, d.cfg.daemon.socket_group, locked_request, &d) < 0)
 		return 1;
 	d.s = s;
+	web_start(&d);
 	if (sd_watchdog_enabled(0, &wd_usec) <= 0)
 		wd_usec = 0;
 	log_info("listening on %s (%s, %zu channels at %.10g Hz)", d.socket, d.cfg.acq.driver,
@@ -379,11 +458,12 @@ int daemon_main(const struct daemon_opts *opts)
 		   (unsigned long)getpid());
 
 	while (!atomic_load(opts->term)) {
-		rc = ctlsock_poll(s, DAEMON_TICK_MS);
+		rc = ctlsock_poll(s, DAEMON_TICK_MS);	/* its handler takes the lock */
 		if (rc < 0 && rc != -EINTR) {
 			log_err("control socket: %s", strerror(-rc));
 			break;
 		}
+		pthread_mutex_lock(&d.big);
 		if (d.ss.active) {
 			session_events(&d);
 			if (atomic_load(&d.ss.done))	/* kept, or failed, or discarded */
@@ -391,6 +471,7 @@ int daemon_main(const struct daemon_opts *opts)
 		}
 		if (opts->hup && atomic_exchange(opts->hup, 0))
 			reload(&d);
+		pthread_mutex_unlock(&d.big);
 		if (wd_usec && now_us() - wd_last >= wd_usec / 2) {
 			sd_notify(0, "WATCHDOG=1");
 			wd_last = now_us();
@@ -398,6 +479,7 @@ int daemon_main(const struct daemon_opts *opts)
 	}
 	sd_notify(0, "STOPPING=1\nSTATUS=stopping");
 	log_info("stopping (signal)");
+	web_stop(&d);		/* no request from the page while the session ends */
 	if (d.ss.active) {	/* [daemon] store_on_term: keep what the session has, or not */
 		if (d.cfg.daemon.store_on_term)
 			atomic_store(&d.ss.finish, 1);
@@ -407,5 +489,6 @@ int daemon_main(const struct daemon_opts *opts)
 		daemon_int_session_end(&d);
 	}
 	ctlsock_close(s);
+	pthread_mutex_destroy(&d.big);
 	return 0;
 }

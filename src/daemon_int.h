@@ -16,6 +16,7 @@
 #include "daemon.h"
 #include "persist.h"
 #include "run.h"
+#include "web.h"
 
 #include <pthread.h>
 #include <stdatomic.h>
@@ -65,6 +66,10 @@ struct daemon {
 	struct ctlsock *s;
 	struct session ss;
 	int64_t last_run;	/* the last stored session's run id, 0 = none */
+	pthread_mutex_t big;	/* the loop's state: the loop, the socket and the page take it */
+	struct web *web;	/* the page's server, or NULL */
+	char token[WEB_TOKEN_HEX + 1];	/* its actions' token */
+	char token_path[CFG_PATH_MAX + 8];	/* where it is written for impactctl web, "" = none */
 };
 
 /* A session's device, as status and the device event name it. */
