@@ -66,7 +66,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # is impactd's; the query, model and plot side is impactctl's; both share
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
-DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/persist.c src/ctlsock.c src/ctlproto.c \
+DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/persist.c src/ctlsock.c \
                src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c \
                src/model.c src/match.c src/reprocess.c)

@@ -34,7 +34,18 @@ struct ctl_request {
 	char notes[CTL_MAX_TEXT];	/* start: optional */
 	int averages;			/* start: 0 = the configuration's */
 	int index;			/* accept, reject, hit: required, the hit's, 1-based */
+	/*
+	 * start: the session's own settings, as text ("" = the configuration's):
+	 * trigger.channel, trigger.level, trigger.pretrigger, analysis.window,
+	 * analysis.block, in that order (CTL_SETTINGS). A number may come as a
+	 * JSON number or a string.
+	 */
+	char setting[5][64];
 };
+
+#define CTL_SETTINGS 5
+/* The JSON key of start's setting i, and the configuration key it sets. */
+extern const char *const ctl_setting_key[CTL_SETTINGS], *const ctl_setting_cfg[CTL_SETTINGS];
 
 /*
  * Parse line [size: len] (no newline). req: output. Returns 0, or -EINVAL

@@ -16,7 +16,7 @@
 
 #define LINE_MAX_REPLY (CTLSOCK_MAX_REPLY + 2)	/* a hit's view is the longest reply */
 
-enum { OPT_WHEEL = 256, OPT_OPERATOR, OPT_NOTES, OPT_AVERAGES };
+enum { OPT_WHEEL = 256, OPT_OPERATOR, OPT_NOTES, OPT_AVERAGES, OPT_SETTING };
 
 /* status for people: one line for the state and the session, one for the last hit */
 static void print_status(const char *line)
@@ -244,10 +244,15 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 		{ "operator", required_argument, NULL, OPT_OPERATOR },
 		{ "notes", required_argument, NULL, OPT_NOTES },
 		{ "averages", required_argument, NULL, OPT_AVERAGES },
+		{ "trigger-channel", required_argument, NULL, OPT_SETTING + 0 },
+		{ "trigger-level", required_argument, NULL, OPT_SETTING + 1 },
+		{ "pretrigger", required_argument, NULL, OPT_SETTING + 2 },
+		{ "window", required_argument, NULL, OPT_SETTING + 3 },
+		{ "block", required_argument, NULL, OPT_SETTING + 4 },
 		CLI_OPT_JSON, { 0 }
 	};
-	const char *wheel = NULL, *oper = NULL, *notes = NULL;
-	struct ctlclient_field f[4];
+	const char *wheel = NULL, *oper = NULL, *notes = NULL, *set[CTL_SETTINGS] = { 0 };
+	struct ctlclient_field f[4 + CTL_SETTINGS];
 	struct cli_args a;
 	double avg = -1;
 	size_t n = 0;
@@ -259,6 +264,10 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 		case OPT_WHEEL: wheel = optarg; break;
 		case OPT_OPERATOR: oper = optarg; break;
 		case OPT_NOTES: notes = optarg; break;
+		case OPT_SETTING + 0: case OPT_SETTING + 1: case OPT_SETTING + 2:
+		case OPT_SETTING + 3: case OPT_SETTING + 4:
+			set[opt - OPT_SETTING] = optarg;	/* the daemon's configuration checks it */
+			break;
 		case OPT_AVERAGES:
 			if (cli_parse_num("--averages", optarg, &avg) < 0 || avg != floor(avg) ||
 			    avg < 0 || avg > 100000) {
@@ -292,6 +301,9 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 		f[n++] = (struct ctlclient_field){ "notes", notes, 0 };
 	if (avg >= 0)
 		f[n++] = (struct ctlclient_field){ "averages", NULL, (long)avg };
+	for (int i = 0; i < CTL_SETTINGS; i++)
+		if (set[i])
+			f[n++] = (struct ctlclient_field){ ctl_setting_key[i], set[i], 0 };
 	return control(ctx, "start", f, n, a.fmt == REPORT_JSON);
 }
 
@@ -322,8 +334,10 @@ static int cmd_hit(const struct cli_ctx *ctx, int argc, char **argv)
 }
 
 const struct cli_cmd cli_session_cmds[] = {
-	{ "start", "--wheel ID [--operator NAME] [--averages N] [--notes TEXT] [--json]",
-	  "start a measurement session (the reply is the daemon's JSON line)", cmd_start },
+	{ "start", "--wheel ID [--operator NAME] [--averages N] [--notes TEXT] [--trigger-channel NAME]"
+	  " [--trigger-level X] [--pretrigger S] [--window rect|exponential] [--block N] [--json]",
+	  "start a measurement session with these settings, stored with its run (the reply is the "
+	  "daemon's JSON line)", cmd_start },
 	{ "status", "[--json]", "the daemon's state, the session's progress and its last hit",
 	  cmd_status },
 	{ "watch", "[--json]", "a line per hit, override and device change, until the daemon closes",

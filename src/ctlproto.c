@@ -20,6 +20,13 @@ static const char *const cmd_names[] = {
 	[CTL_ACCEPT] = "accept", [CTL_REJECT] = "reject", [CTL_HIT] = "hit", [CTL_LEVEL] = "level",
 };
 
+const char *const ctl_setting_key[CTL_SETTINGS] = {
+	"trigger_channel", "trigger_level", "pretrigger", "window", "block",
+};
+const char *const ctl_setting_cfg[CTL_SETTINGS] = {
+	"trigger.channel", "trigger.level", "trigger.pretrigger", "analysis.window", "analysis.block",
+};
+
 const char *ctl_cmd_name(enum ctl_cmd cmd)
 {
 	return (unsigned)cmd < sizeof(cmd_names) / sizeof(cmd_names[0]) ? cmd_names[cmd] : "?";
@@ -247,6 +254,14 @@ static int take_member(struct cur *c, const char *key, struct value *v, struct c
 			return fail(c, "\"index\" must be a hit's number, from 1");
 		req->index = (int)v->num;
 		seen->index = true;
+	}
+	for (int i = 0; i < CTL_SETTINGS; i++) {
+		if (strcmp(key, ctl_setting_key[i]) != 0)
+			continue;
+		if (v->type == V_NUMBER)	/* the configuration parses it, and says what is wrong */
+			snprintf(req->setting[i], sizeof(req->setting[i]), "%.17g", v->num);
+		else
+			rc = want_string(c, key, v, req->setting[i], sizeof(req->setting[i]));
 	}
 	/* other keys are ignored: newer clients may send more */
 	return rc;

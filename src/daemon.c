@@ -127,6 +127,18 @@ int daemon_int_session_start(struct daemon *d, const struct ctl_request *req, ch
 	ss->cfg = d->cfg;
 	if (req->averages > 0)
 		ss->cfg.an.averages = req->averages;
+	for (int i = 0; i < CTL_SETTINGS; i++) {	/* the session's own, stored with its run */
+		char set[160];
+
+		if (req->setting[i][0] == '\0')
+			continue;
+		snprintf(set, sizeof(set), "%s=%s", ctl_setting_cfg[i], req->setting[i]);
+		log_clear_error();
+		if (cfg_set(&ss->cfg, set) < 0) {
+			snprintf(msg, len, "%s: %s", ctl_setting_key[i], log_last_error());
+			return -EINVAL;
+		}
+	}
 	snprintf(ss->wheel, sizeof(ss->wheel), "%s", req->wheel);
 	snprintf(ss->operator_, sizeof(ss->operator_), "%s", req->operator_);
 	snprintf(ss->notes, sizeof(ss->notes), "%s", req->notes);

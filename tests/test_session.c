@@ -838,6 +838,56 @@ static void test_overrides_by_index(void **state)
 	}
 }
 
+/*
+ * A session's own settings: a bad one is refused, naming it, and starts
+ * nothing; good ones are the stored run's configuration (impactctl show
+ * prints them), and the next session has the daemon's own again.
+ */
+static void test_session_settings(void **state)
+{
+	char *r, *e, id[24], exe[512], o[600], *text;
+	char *show[] = { exe, "--db", db, "show", id, NULL };
+	int w, status;
+	long long run;
+
+	(void)state;
+	start_daemon();
+	w = watcher();
+	h_wait_line(w, "\"watching\":true", 5000);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-SET", "--window", "hann", NULL }), 1);
+	assert_non_null(strstr(e, "window: "));
+	assert_non_null(strstr(e, "hann"));
+	free(r), free(e);
+	r = ask("status");
+	assert_non_null(strstr(r, "idle"));
+	free(r);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-SET", "--window", "rect",
+						  "--trigger-level", "30", "--pretrigger", "0.004", NULL }), 0);
+	free(r), free(e);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":1,", 30000);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 0);
+	free(r), free(e);
+	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	close(w);
+	assert_int_equal(kill(pid, SIGTERM), 0);
+	assert_int_equal(waitpid(pid, &status, 0), pid);
+	pid = 0;
+	run = count("SELECT max(id) FROM runs WHERE wheel = 'W-SET'");
+	assert_true(run > 0);
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-SET' AND config LIKE"
+			       " '%window = rect%' AND config LIKE '%level = 30%'"
+			       " AND config LIKE '%pretrigger = 0.004%'"), 1);
+	assert_int_equal(count("SELECT window = 'rect' FROM runs WHERE wheel = 'W-SET'"), 1);
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	snprintf(id, sizeof(id), "%lld", run);
+	snprintf(o, sizeof(o), "%s/show.out", dir);
+	assert_int_equal(h_run(show, o, NULL), 0);
+	text = h_slurp(o);
+	assert_non_null(strstr(text, "window = rect"));
+	assert_non_null(strstr(text, "level = 30"));
+	free(text);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -846,6 +896,7 @@ int main(void)
 		cmocka_unit_test(test_session_completes_like_replay),
 		cmocka_unit_test(test_overrides),
 		cmocka_unit_test(test_overrides_by_index),
+		cmocka_unit_test(test_session_settings),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);
