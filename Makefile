@@ -19,6 +19,8 @@ BINDIR     ?= $(PREFIX)/bin
 SBINDIR    ?= $(PREFIX)/sbin
 MANDIR     ?= $(PREFIX)/share/man
 DOCDIR     ?= $(PREFIX)/share/doc/impactd
+# the page's files: the daemon finds them from its own path, SBINDIR/../share
+WWWDIR      = $(PREFIX)/share/impactd/www
 SYSCONFDIR ?= /etc
 UNITDIR    ?= $(PREFIX)/lib/systemd/system
 SYSUSERSDIR ?= $(PREFIX)/lib/sysusers.d
@@ -47,7 +49,7 @@ endif
 DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-dev \
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
-           clang liblapacke-dev libopenblas0-serial libflac-dev libmicrohttpd-dev \
+           clang liblapacke-dev libopenblas0-serial libflac-dev libmicrohttpd-dev chromium \
            $(if $(filter 1,$(WITH_IIO)),libiio-dev)
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac libmicrohttpd $(if $(filter 1,$(WITH_IIO)),libiio)
@@ -156,6 +158,9 @@ demo: all $(B)/fixtures/.stamp
 	$(B)/impactctl --db $(B)/demo.db plot 1 --channel radial -o $(B)/demo.png
 	@echo "demo: the radial spectrum is plotted in $(B)/demo.png"
 
+demo-web: all $(B)/fixtures/.stamp
+	sh tools/demo-web.sh $(B)
+
 check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	@LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
 	TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
@@ -211,9 +216,10 @@ fuzz: fuzz-ctl fuzz-replay
 INSTALLED = $(SBINDIR)/impactd $(BINDIR)/impactctl $(MANDIR)/man8/impactd.8 \
             $(MANDIR)/man1/impactctl.1 $(DOCDIR)/impactd.conf $(DOCDIR)/schema.md \
             $(UNITDIR)/impactd.service $(SYSUSERSDIR)/impactd.conf \
-            $(UDEVRULESDIR)/60-impactd-iio.rules
+            $(UDEVRULESDIR)/60-impactd-iio.rules $(addprefix $(WWWDIR)/,$(notdir $(WWW_FILES)))
+WWW_FILES = $(wildcard www/*)
 install: all
-	install -d $(DESTDIR)$(SBINDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
+	install -d $(DESTDIR)$(SBINDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(WWWDIR) \
 	    $(DESTDIR)$(MANDIR)/man8 $(DESTDIR)$(DOCDIR) $(DESTDIR)$(UNITDIR) \
 	    $(DESTDIR)$(SYSUSERSDIR) $(DESTDIR)$(UDEVRULESDIR) $(DESTDIR)$(SYSCONFDIR)/impactd
 	install -m 0755 $(B)/impactd $(DESTDIR)$(SBINDIR)/impactd
@@ -221,6 +227,7 @@ install: all
 	install -m 0644 docs/impactd.8 $(DESTDIR)$(MANDIR)/man8/impactd.8
 	install -m 0644 docs/impactctl.1 $(DESTDIR)$(MANDIR)/man1/impactctl.1
 	install -m 0644 config/impactd.conf docs/schema.md $(DESTDIR)$(DOCDIR)/
+	install -m 0644 $(WWW_FILES) $(DESTDIR)$(WWWDIR)/
 	sed 's|@SBINDIR@|$(SBINDIR)|g' systemd/impactd.service.in > $(DESTDIR)$(UNITDIR)/impactd.service
 	chmod 0644 $(DESTDIR)$(UNITDIR)/impactd.service
 	install -m 0644 systemd/impactd.sysusers $(DESTDIR)$(SYSUSERSDIR)/impactd.conf
@@ -229,12 +236,12 @@ install: all
 	    install -m 0644 config/impactd.conf $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf
 uninstall:
 	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
-	-rmdir $(DESTDIR)$(DOCDIR) 2>/dev/null
+	-rmdir $(DESTDIR)$(DOCDIR) $(DESTDIR)$(WWWDIR) 2>/dev/null
 
 # every tree: build, and build-SANITIZERS for each configuration made
 clean:
 	rm -rf $(BASE) $(BASE)-*
 
 .SECONDARY:
-.PHONY: all deps demo check test bench qcmap fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
+.PHONY: all deps demo demo-web check test bench qcmap fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

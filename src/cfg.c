@@ -20,6 +20,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 enum key_type { K_STR, K_DBL, K_INT, K_SIZE, K_WIN, K_DRIVER, K_BOOL };
 
@@ -116,6 +117,31 @@ static void add_channel(struct cfg *c, const char *name, int index, enum cfg_cha
 	ch->sensitivity = sens;
 }
 
+/*
+ * Where make install puts the page: PREFIX/share/impactd/www, PREFIX being
+ * the directory above the program's own (PREFIX/sbin/impactd), so any
+ * PREFIX works. "" when the program's path is unknown.
+ */
+static void default_www(char *out, size_t len)
+{
+	char exe[CFG_PATH_MAX];
+	ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
+	char *slash;
+
+	out[0] = '\0';
+	if (n <= 0)
+		return;
+	exe[n] = '\0';
+	if ((slash = strrchr(exe, '/')) == NULL)
+		return;
+	*slash = '\0';			/* PREFIX/sbin */
+	if ((slash = strrchr(exe, '/')) == NULL)
+		return;
+	*slash = '\0';			/* PREFIX */
+	if ((size_t)snprintf(out, len, "%s/share/impactd/www", exe) >= len)
+		out[0] = '\0';
+}
+
 int cfg_defaults(struct cfg *c)
 {
 	memset(c, 0, sizeof(*c));
@@ -144,6 +170,7 @@ int cfg_defaults(struct cfg *c)
 	snprintf(c->daemon.socket, sizeof(c->daemon.socket), "/run/impactd/impactd.sock");
 	c->daemon.store_on_term = 1;
 	snprintf(c->daemon.http, sizeof(c->daemon.http), "127.0.0.1:8080");
+	default_www(c->daemon.www, sizeof(c->daemon.www));
 	snprintf(c->daemon.record_dir, sizeof(c->daemon.record_dir), "/var/lib/impactd/recordings");
 	c->force_ch = -1;
 	return cfg_finish(c);

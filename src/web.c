@@ -275,7 +275,7 @@ static enum MHD_Result file(struct web *w, struct MHD_Connection *c, const char 
 	if (name[0] == '.' || name[0] == '\0' || strspn(name, "abcdefghijklmnopqrstuvwxyz"
 	    "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-") != strlen(name))
 		return send_error(c, MHD_HTTP_NOT_FOUND, "no such file");
-	if (w->www[0] == '\0')
+	if (w->www[0] == '\0' || access(w->www, F_OK) != 0)
 		return send_error(c, MHD_HTTP_NOT_FOUND, "the page is not installed here; its API is "
 				  "under /api/");
 	snprintf(path, sizeof(path), "%s/%s", w->www, name);

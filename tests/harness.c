@@ -2,11 +2,17 @@
  * harness.c - shared helpers of the cmocka tests (see harness.h).
  */
 #include "harness.h"
+#include "cfg.h"
 #include "recblob.h"
+#include "spec.h"
 
 #include <errno.h>
+#include <stdbool.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <ini.h>
+#include <math.h>
 #include <sqlite3.h>
 #include <signal.h>
 #include <spawn.h>
@@ -259,6 +265,153 @@ static sqlite3 *open_ro(const char *path)
 	sqlite3_create_function(d, "record_floats", 1, SQLITE_UTF8 | SQLITE_DETERMINISTIC, NULL,
 				record_floats, NULL, NULL);
 	return d;
+}
+
+void h_spectrum_is_average_of(const char *db, const char *conf, long long run, const int *hits,
+			      int nhits)
+{
+	static struct cfg c;
+	struct spec *sp;
+	struct spec_params p;
+	float *rec = NULL;
+	double *amp = NULL;
+	struct recblob *rb = NULL;
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	size_t bins = 0, nb;
+
+	if (cfg_load(&c, conf) < 0)
+		fail_msg("%s: cannot load", conf);
+	nb = c.an.block / 2 + 1;
+	p = (struct spec_params){ .nfft = c.an.block, .rate = c.acq.sample_rate, .nch = c.nch,
+				  .force_ch = c.force_ch,
+				  .pre = (size_t)llround(c.trig.pretrigger * c.acq.sample_rate),
+				  .window = c.an.window == CFG_WIN_EXP ? SPEC_WIN_EXP : SPEC_WIN_RECT,
+				  .exp_end = c.an.exp_end, .force_window = c.an.force_window };
+	if (spec_create(&sp, &p) < 0 || recblob_create(&rb, c.nch, c.an.block, c.acq.sample_rate) < 0 ||
+	    (rec = malloc(sizeof(float) * c.nch * c.an.block)) == NULL ||
+	    (amp = malloc(sizeof(double) * nb)) == NULL)
+		fail_msg("h_spectrum_is_average_of: out of memory");
+	if (sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK ||
+	    sqlite3_prepare_v2(d, "SELECT data FROM hit_records WHERE run_id = ? AND hit_idx = ?", -1, &q,
+			       NULL) != SQLITE_OK)
+		fail_msg("%s: cannot read the records", db);
+	for (int i = 0; i < nhits; i++) {
+		sqlite3_bind_int64(q, 1, run);
+		sqlite3_bind_int(q, 2, hits[i]);
+		if (sqlite3_step(q) != SQLITE_ROW ||
+		    recblob_decode(rb, sqlite3_column_blob(q, 0), (size_t)sqlite3_column_bytes(q, 0), rec) < 0)
+			fail_msg("run %lld hit %d: no record", run, hits[i]);
+		sqlite3_reset(q);
+		spec_add(sp, rec);
+	}
+	recblob_destroy(rb);
+	sqlite3_finalize(q);
+	if (spec_get_amplitude(sp, 0, amp) < 0)
+		fail_msg("no average");
+	if (sqlite3_prepare_v2(d, "SELECT b.bin, b.magnitude FROM spectra s JOIN spectrum_bins b"
+			       " ON b.spectrum_id = s.id JOIN channels c ON c.run_id = s.run_id"
+			       " AND c.name = s.channel WHERE s.run_id = ? AND c.position = 0"
+			       " AND s.quantity IN ('acceleration_spectrum', 'force_spectrum')"
+			       " ORDER BY b.bin", -1, &q, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", db, sqlite3_errmsg(d));
+	sqlite3_bind_int64(q, 1, run);
+	while (sqlite3_step(q) == SQLITE_ROW) {
+		int k = sqlite3_column_int(q, 0);
+		double m = sqlite3_column_double(q, 1);
+
+		if (memcmp(&m, &amp[k], sizeof(m)) != 0)
+			fail_msg("bin %d: stored %.17g, average of the hits %.17g", k, m, amp[k]);
+		bins++;
+	}
+	if (bins != nb)
+		fail_msg("run %lld: %zu bins stored, %zu expected", run, bins, nb);
+	sqlite3_finalize(q);
+	sqlite3_close(d);
+	spec_destroy(sp);
+	free(rec);
+	free(amp);
+}
+
+static int http_connect(int port)
+{
+	struct sockaddr_in sa = { .sin_family = AF_INET, .sin_port = htons((uint16_t)port) };
+	int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+
+	inet_pton(AF_INET, "127.0.0.1", &sa.sin_addr);
+	assert_true(fd >= 0);
+	assert_int_equal(connect(fd, (struct sockaddr *)&sa, sizeof(sa)), 0);
+	return fd;
+}
+
+/* Is buf [n] a whole answer: its headers, and as much body as Content-Length says? */
+static bool http_whole(const char *buf, size_t n)
+{
+	const char *end = strstr(buf, "\r\n\r\n"), *cl = strcasestr(buf, "\r\nContent-Length: ");
+
+	(void)n;
+	return end && cl && cl < end && (size_t)(buf + n - (end + 4)) >= strtoul(cl + 18, NULL, 10);
+}
+
+int h_http_raw(int port, const char *raw, size_t len, char **answer)
+{
+	size_t n = 0, cap = 1 << 16;
+	char *buf = malloc(cap);
+	int fd = http_connect(port), code = 0;
+
+	assert_non_null(buf);
+	assert_true(write(fd, raw, len) == (ssize_t)len);
+	for (;;) {
+		struct pollfd p = { .fd = fd, .events = POLLIN };
+		ssize_t r;
+
+		assert_true(poll(&p, 1, 10000) == 1);
+		if ((r = read(fd, buf + n, cap - n - 1)) <= 0)
+			break;
+		n += (size_t)r;
+		buf[n] = '\0';
+		if (n + 1 == cap)
+			assert_non_null(buf = realloc(buf, cap *= 2));
+		if (http_whole(buf, n))
+			break;
+	}
+	close(fd);
+	buf[n] = '\0';
+	sscanf(buf, "HTTP/1.%*d %d", &code);
+	*answer = buf;
+	return code;
+}
+
+int h_http(int port, const char *method, const char *path, const char *tok, char **body)
+{
+	char req[1024], *all, *b;
+	int n = snprintf(req, sizeof(req), "%s %s HTTP/1.1\r\nHost: 127.0.0.1\r\n%s%s%sConnection: close\r\n\r\n",
+			 method, path, tok ? "X-Impactd-Token: " : "", tok ? tok : "", tok ? "\r\n" : "");
+	int code = h_http_raw(port, req, (size_t)n, &all);
+
+	b = strstr(all, "\r\n\r\n");
+	*body = strdup(b ? b + 4 : "");
+	free(all);
+	return code;
+}
+
+int h_web_address(const char *sock, char *url, size_t ulen, char *token, size_t tlen, int *port)
+{
+	char path[1100];
+	FILE *f;
+
+	snprintf(path, sizeof(path), "%s.web", sock);
+	for (int i = 0; i < 200 && !h_exists(path); i++)
+		usleep(50000);
+	if ((f = fopen(path, "r")) == NULL)
+		return -1;
+	if (!fgets(url, (int)ulen, f) || !fgets(token, (int)tlen, f)) {
+		fclose(f);
+		return -1;
+	}
+	fclose(f);
+	url[strcspn(url, "\n")] = token[strcspn(token, "\n")] = '\0';
+	return sscanf(url, "http://127.0.0.1:%d/", port) == 1 && strlen(token) == 32 ? 0 : -1;
 }
 
 const char *h_dir;

@@ -24,6 +24,28 @@
 /* Make a fresh temporary directory; returns its path (static storage per call slot). */
 const char *h_tmpdir(void);
 /*
+ * Run run of db, made with configuration conf: its averaged spectrum of
+ * the first channel equals, bit for bit, spec's average of the stored
+ * records of hits [nhits] (1-based, in this order); fails the test
+ * otherwise.
+ */
+void h_spectrum_is_average_of(const char *db, const char *conf, long long run, const int *hits,
+			      int nhits);
+/*
+ * HTTP on 127.0.0.1:port: raw [len] sent as it is, or method path (with
+ * the X-Impactd-Token header when tok), Connection: close. The answer is
+ * read until it is whole (its Content-Length) or closed: all of it into
+ * *answer, or its body into *body (malloc'ed). Returns the status code,
+ * 0 when none came.
+ */
+int h_http_raw(int port, const char *raw, size_t len, char **answer);
+int h_http(int port, const char *method, const char *path, const char *tok, char **body);
+/*
+ * The address and token a daemon on socket sock wrote to SOCK.web (waits
+ * up to 10 s for it): url [ulen], token [tlen], *port. 0 or -1.
+ */
+int h_web_address(const char *sock, char *url, size_t ulen, char *token, size_t tlen, int *port);
+/*
  * A group's scratch directory: h_dir_setup makes it (h_tmpdir) into h_dir,
  * h_dir_teardown removes it; pass them to cmocka_run_group_tests.
  */

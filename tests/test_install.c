@@ -24,6 +24,11 @@ static const struct { const char *path; mode_t mode; const char *source; } layou
 	{ "/opt/imp/lib/sysusers.d/impactd.conf", 0644, "systemd/impactd.sysusers" },
 	{ "/opt/imp/lib/udev/rules.d/60-impactd-iio.rules", 0644, "systemd/60-impactd-iio.rules" },
 	{ "/etc/impactd/impactd.conf", 0644, "config/impactd.conf" },
+	{ "/opt/imp/share/impactd/www/index.html", 0644, "www/index.html" },
+	{ "/opt/imp/share/impactd/www/app.js", 0644, "www/app.js" },
+	{ "/opt/imp/share/impactd/www/uPlot.iife.min.js", 0644, "www/uPlot.iife.min.js" },
+	{ "/opt/imp/share/impactd/www/uPlot.min.css", 0644, "www/uPlot.min.css" },
+	{ "/opt/imp/share/impactd/www/uPlot.LICENSE", 0644, "www/uPlot.LICENSE" },
 };
 #define NFILES (sizeof(layout) / sizeof(layout[0]))
 

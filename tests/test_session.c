@@ -490,62 +490,10 @@ static void test_session_completes_like_replay(void **state)
 				" WHERE run_id = ? ORDER BY n, channel", 1, 4) >= 20);
 }
 
-/*
- * The averaged radial spectrum of run `run` equals spec's average of the
- * stored records of hits in `hits` (computed here, in this order), bit for
- * bit: nothing of a hit the operator rejected is left in it.
- */
+/* The averaged radial spectrum of run equals the average of hits' stored records (harness.h). */
 static void spectrum_is_average_of(long long run, const int *hits, int nhits)
 {
-	static struct cfg c;
-	struct spec *sp;
-	struct spec_params p;
-	static float rec[2 * 32768];
-	static double amp[16385];
-	struct recblob *rb;
-	sqlite3 *d;
-	sqlite3_stmt *q;
-	int bins = 0;
-
-	assert_int_equal(cfg_load(&c, conf), 0);
-	p = (struct spec_params){ .nfft = c.an.block, .rate = c.acq.sample_rate, .nch = 2,
-				  .force_ch = -1, .pre = (size_t)llround(c.trig.pretrigger * c.acq.sample_rate),
-				  .window = SPEC_WIN_EXP, .exp_end = c.an.exp_end };
-	assert_int_equal(c.an.block, 32768);
-	assert_int_equal(spec_create(&sp, &p), 0);
-	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
-	assert_int_equal(sqlite3_prepare_v2(d, "SELECT data FROM hit_records WHERE run_id = ?"
-					    " AND hit_idx = ?", -1, &q, NULL), SQLITE_OK);
-	assert_int_equal(recblob_create(&rb, 2, 32768, c.acq.sample_rate), 0);
-	for (int i = 0; i < nhits; i++) {
-		sqlite3_bind_int64(q, 1, run);
-		sqlite3_bind_int(q, 2, hits[i]);
-		assert_int_equal(sqlite3_step(q), SQLITE_ROW);
-		assert_int_equal(recblob_decode(rb, sqlite3_column_blob(q, 0),
-						(size_t)sqlite3_column_bytes(q, 0), rec), 0);
-		sqlite3_reset(q);
-		spec_add(sp, rec);
-	}
-	recblob_destroy(rb);
-	sqlite3_finalize(q);
-	assert_int_equal(spec_get_amplitude(sp, 0, amp), 0);
-	assert_int_equal(sqlite3_prepare_v2(d, "SELECT b.bin, b.magnitude FROM spectra s JOIN spectrum_bins b"
-					    " ON b.spectrum_id = s.id WHERE s.run_id = ? AND s.channel = 'radial'"
-					    " AND s.quantity = 'acceleration_spectrum' ORDER BY b.bin", -1, &q, NULL),
-			 SQLITE_OK);
-	sqlite3_bind_int64(q, 1, run);
-	while (sqlite3_step(q) == SQLITE_ROW) {
-		int k = sqlite3_column_int(q, 0);
-		double m = sqlite3_column_double(q, 1);
-
-		if (memcmp(&m, &amp[k], sizeof(m)) != 0)
-			fail_msg("bin %d: stored %.17g, average of the hits %.17g", k, m, amp[k]);
-		bins++;
-	}
-	assert_int_equal(bins, 16385);
-	sqlite3_finalize(q);
-	sqlite3_close(d);
-	spec_destroy(sp);
+	h_spectrum_is_average_of(db, conf, run, hits, nhits);
 }
 
 /* reply of one request, first line */

@@ -35,57 +35,14 @@ static int http_connect(void)
 	return fd;
 }
 
-/* Is buf [n] a whole answer: its headers, and as much body as Content-Length says? */
-static bool whole(const char *buf, size_t n)
-{
-	const char *end = strstr(buf, "\r\n\r\n"), *cl = strcasestr(buf, "\r\nContent-Length: ");
-
-	(void)n;
-	return end && cl && cl < end && (size_t)(buf + n - (end + 4)) >= strtoul(cl + 18, NULL, 10);
-}
-
-/* Send raw, read the answer (until it is whole, or closed), into a malloc'ed string; its status code. */
 static int http_raw(const char *raw, size_t len, char **answer)
 {
-	size_t n = 0, cap = 1 << 16;
-	char *buf = malloc(cap);
-	int fd = http_connect(), code = 0;
-
-	assert_non_null(buf);
-	assert_true(write(fd, raw, len) == (ssize_t)len);
-	for (;;) {
-		struct pollfd p = { .fd = fd, .events = POLLIN };
-		ssize_t r;
-
-		assert_true(poll(&p, 1, 10000) == 1);
-		if ((r = read(fd, buf + n, cap - n - 1)) <= 0)
-			break;
-		n += (size_t)r;
-		buf[n] = '\0';
-		if (n + 1 == cap)
-			assert_non_null(buf = realloc(buf, cap *= 2));
-		if (whole(buf, n))
-			break;
-	}
-	close(fd);
-	buf[n] = '\0';
-	sscanf(buf, "HTTP/1.%*d %d", &code);
-	*answer = buf;
-	return code;
+	return h_http_raw(port, raw, len, answer);
 }
 
-/* method path [with the token header when tok]; the body into *body (malloc'ed); the code. */
 static int http(const char *method, const char *path, const char *tok, char **body)
 {
-	char req[1024], *all, *b;
-	int n = snprintf(req, sizeof(req), "%s %s HTTP/1.1\r\nHost: 127.0.0.1\r\n%s%s%sConnection: close\r\n\r\n",
-			 method, path, tok ? "X-Impactd-Token: " : "", tok ? tok : "", tok ? "\r\n" : "");
-	int code = http_raw(req, (size_t)n, &all);
-
-	b = strstr(all, "\r\n\r\n");
-	*body = strdup(b ? b + 4 : "");
-	free(all);
-	return code;
+	return h_http(port, method, path, tok, body);
 }
 
 static int ctl(char **out, char **err, char *const args[])
@@ -95,7 +52,7 @@ static int ctl(char **out, char **err, char *const args[])
 
 static int setup(void **state)
 {
-	char exe[512], path[700], line[300];
+	char exe[512];
 	char *argv[] = { exe, "--config", conf, "--socket", sock, NULL };
 	FILE *f;
 
@@ -112,19 +69,7 @@ static int setup(void **state)
 	fclose(f);
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
 	pid = h_spawn(argv, NULL, errlog, NULL);
-	snprintf(path, sizeof(path), "%s.web", sock);
-	for (int i = 0; i < 200 && !h_exists(path); i++)
-		usleep(50000);
-	if ((f = fopen(path, "r")) == NULL)
-		return -1;
-	if (!fgets(url, sizeof(url), f) || !fgets(token, sizeof(token), f))
-		return -1;
-	fclose(f);
-	url[strcspn(url, "\n")] = token[strcspn(token, "\n")] = '\0';
-	if (sscanf(url, "http://127.0.0.1:%d/", &port) != 1 || strlen(token) != 32)
-		return -1;
-	snprintf(line, sizeof(line), "%s", url);
-	return 0;
+	return h_web_address(sock, url, sizeof(url), token, sizeof(token), &port);
 }
 
 static int teardown(void **state)

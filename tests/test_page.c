@@ -1,0 +1,174 @@
+/*
+ * test_page.c - the live view in a real browser: the daemon plays a
+ * recording with a double hit (3) and an overload (5) as a session;
+ * headless Chromium loads the page (www/) from the daemon, and its
+ * rendered DOM holds every hit so far with the verdict the daemon gives
+ * it, both charts drawn, and the progress impactctl status prints. Then
+ * hit 2 is rejected and the double hit accepted through the HTTP API, and
+ * the stored run's spectrum is the average of the records those verdicts
+ * select, bit for bit.
+ */
+#include "harness.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+static char sock[600], conf[600], db[600], errlog[600], url[256], token[80];
+static int port, pid;
+
+static int http(const char *method, const char *path, const char *tok, char **body)
+{
+	return h_http(port, method, path, tok, body);
+}
+
+static int ctl(char **out, char **err, char *const args[])
+{
+	return h_impactctl(sock, h_dir, out, err, args);
+}
+
+static int setup(void **state)
+{
+	char exe[512], src[700], *text, *at;
+	char *argv[] = { exe, "--config", conf, "--socket", sock, NULL };
+	FILE *f;
+
+	h_dir_setup(state);
+	snprintf(sock, sizeof(sock), "%s/d.sock", h_dir);
+	snprintf(conf, sizeof(conf), "%s/d.conf", h_dir);
+	snprintf(db, sizeof(db), "%s/page.db", h_dir);
+	snprintf(errlog, sizeof(errlog), "%s/d.err", h_dir);
+	snprintf(src, sizeof(src), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	if ((text = h_slurp(src)) == NULL || (at = strstr(text, "[acquisition]\n")) == NULL ||
+	    (f = fopen(conf, "w")) == NULL)
+		return -1;
+	at += strlen("[acquisition]\n");
+	fprintf(f, "%.*sfile = %s/wheel_2acc_51k2.flac\n%s\n[daemon]\nhttp = 127.0.0.1:0\n"
+		"www = %s/www\n[store]\ndb = %s\n", (int)(at - text), text, GEN_DIR, at, SRC_DIR, db);
+	fclose(f);
+	free(text);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	pid = h_spawn(argv, NULL, errlog, NULL);
+	return h_web_address(sock, url, sizeof(url), token, sizeof(token), &port);
+}
+
+static int teardown(void **state)
+{
+	h_kill(pid);
+	return h_dir_teardown(state);
+}
+
+static int count(const char *text, const char *needle)
+{
+	int n = 0;
+
+	for (const char *p = text; (p = strstr(p, needle)) != NULL; p++)
+		n++;
+	return n;
+}
+
+/* The page as headless Chromium rendered it, after its scripts ran. */
+static char *render(void)
+{
+	char exe[64] = "/usr/bin/chromium", page[400], out[700], profile[700], err[700];
+	char *argv[] = { exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+			 profile, "--virtual-time-budget=10000", "--dump-dom", page, NULL };
+	char *dom;
+
+	snprintf(page, sizeof(page), "%s?token=%s&snapshot", url, token);	/* the state, once */
+	snprintf(profile, sizeof(profile), "--user-data-dir=%s/chromium", h_dir);
+	snprintf(out, sizeof(out), "%s/dom.html", h_dir);
+	snprintf(err, sizeof(err), "%s/chromium.err", h_dir);
+	assert_int_equal(h_run(argv, out, err), 0);
+	dom = h_slurp(out);
+	assert_non_null(dom);
+	return dom;
+}
+
+static void test_page_in_a_browser(void **s)
+{
+	char *out, *err, *dom, *body, want[160], *prog;
+	int w, rows, a, r, a2, r2, accepted[32], n = 0;
+	long long run;
+
+	(void)s;
+	if (!h_exists("/usr/bin/chromium"))
+		fail_msg("chromium is not installed: make deps installs it");
+	w = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
+	h_wait_line(w, "\"watching\":true", 5000);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-PAGE", NULL }), 0);
+	free(out), free(err);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":5,", 30000);	/* the overload is in */
+
+	dom = render();
+	rows = count(dom, "<tr class=\"hit");
+	assert_true(rows >= 5);
+	for (int i = 1; i <= rows; i++) {	/* each row says what the daemon says of its hit */
+		char key[64], verdict[40], *row, *v;
+
+		assert_int_equal(http("GET", (snprintf(key, sizeof(key), "/api/hit?index=%d", i), key),
+				      NULL, &body), 200);
+		assert_non_null(v = strstr(body, "\"verdict\":\""));
+		sscanf(v + 11, "%39[^\"]", verdict);
+		free(body);
+		snprintf(key, sizeof(key), "data-index=\"%d\"", i);
+		assert_non_null(row = strstr(dom, key));
+		snprintf(want, sizeof(want), "<td class=\"verdict\">%s</td>", verdict);
+		assert_non_null(strstr(row, want));
+		if (i == 3)
+			assert_string_equal(verdict, "double_hit");
+		if (i == 5)
+			assert_string_equal(verdict, "overload");
+	}
+	assert_true(count(dom, "class=\"uplot") >= 2);	/* the signal and the spectrum */
+	assert_true(count(dom, "<canvas") >= 2);
+	assert_non_null(strstr(dom, "% of full scale"));
+	/* the progress as impactctl status says it, for the hits the page had */
+	assert_non_null(prog = strstr(dom, "<span id=\"progress\">"));
+	assert_int_equal(sscanf(prog, "<span id=\"progress\">%d/all accepted, %d rejected", &a, &r), 2);
+	assert_int_equal(a + r, rows);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
+	assert_non_null(prog = strstr(out, "wheel W-PAGE, "));
+	assert_int_equal(sscanf(prog, "wheel W-PAGE, %d/all accepted, %d rejected", &a2, &r2), 2);
+	assert_true(a2 + r2 >= a + r && a2 >= a);
+	free(out), free(err);
+	free(dom);
+
+	/* through the HTTP API: reject hit 2, accept the double hit */
+	assert_int_equal(http("POST", "/api/reject?index=2", token, &body), 200);
+	assert_non_null(strstr(body, "\"index\":2,\"status\":\"rejected\""));
+	free(body);
+	assert_int_equal(http("POST", "/api/accept?index=3", token, &body), 200);
+	free(body);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "stop", NULL }), 0);
+	free(out), free(err);
+	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	close(w);
+	run = h_sql_int(db, "SELECT max(id) FROM runs WHERE wheel = 'W-PAGE'");
+	assert_true(run > 0);
+	for (int i = 1; i < 32; i++) {
+		char sql[160];
+
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM hits WHERE run_id = %lld AND idx = %d"
+			 " AND status = 'accepted'", run, i);
+		if (h_sql_int(db, sql) == 1)
+			accepted[n++] = i;
+	}
+	assert_true(n >= 3 && accepted[0] == 1 && accepted[1] == 3);
+	h_spectrum_is_average_of(db, conf, run, accepted, n);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_page_in_a_browser),
+	};
+
+	signal(SIGPIPE, SIG_IGN);
+	return cmocka_run_group_tests_name("page", tests, setup, teardown);
+}

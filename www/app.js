@@ -1,0 +1,153 @@
+// app.js - impactd's live view (see index.html).
+//
+// The state comes from GET /api/status, each hit from GET /api/hit?index=N,
+// and what happens from the event stream /api/events (the lines impactctl
+// watch gets): a hit adds a row and is shown, an override updates its row,
+// a stored or discarded session updates the header. Nothing polls. The
+// actions (accept, reject) send the token the page's address carries
+// (impactctl web prints it). With ?snapshot the page shows the state once
+// and follows nothing (a screenshot, a report, a headless browser).
+"use strict";
+
+const query = new URLSearchParams(location.search);
+const token = query.get("token");
+const snapshot = query.has("snapshot");	// render the state once, do not follow the events
+const $ = (id) => document.getElementById(id);
+const colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+		 "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
+let shown = 0;			// the hit on screen
+let rows = 0;			// hits in the list
+let charts = [];
+
+async function api(path, post) {
+	const opts = post ? { method: "POST", headers: token ? { "X-Impactd-Token": token } : {} } : {};
+	const r = await fetch("/api/" + path, opts);
+	const j = await r.json();
+	if (!j.ok)
+		throw new Error(j.error || r.statusText);
+	return j;
+}
+
+function say(e) {
+	$("error").textContent = e ? String(e.message || e) : "";
+}
+
+// The header, as impactctl status prints it; the rows of hits not listed yet.
+async function status() {
+	const s = await api("status");
+	$("state").textContent = s.state;
+	$("device").textContent = s.device.driver + ": " + s.device.channels.join(", ") + " at " +
+		s.device.sample_rate + " Hz";
+	if (!s.session) {
+		$("session").textContent = "no session";
+		$("progress").textContent = s.last_run ? "last stored run " + s.last_run : "";
+		return;
+	}
+	$("session").textContent = "wheel " + s.session.wheel;
+	$("progress").textContent = s.session.accepted + "/" +
+		(s.session.target ? s.session.target : "all") + " accepted, " + s.session.rejected +
+		" rejected";
+	for (let i = rows + 1; i <= s.session.accepted + s.session.rejected; i++)
+		await row(i);
+}
+
+// Hit i's row: its time and verdict; a click shows it.
+async function row(i) {
+	const h = await api("hit?index=" + i);
+	let tr = document.querySelector('tr.hit[data-index="' + i + '"]');
+
+	if (!tr) {
+		tr = document.createElement("tr");
+		tr.className = "hit";
+		tr.dataset.index = i;
+		tr.innerHTML = "<td></td><td></td><td class=\"verdict\"></td>";
+		tr.onclick = () => show(i).catch(say);
+		$("hits").appendChild(tr);
+		rows = Math.max(rows, i);
+	}
+	tr.cells[0].textContent = i;
+	tr.cells[1].textContent = h.time_s.toFixed(3);
+	tr.cells[2].textContent = h.verdict;
+	tr.classList.toggle("rejected", h.verdict !== "accepted");
+	return h;
+}
+
+function chart(el, title, x, series, xlabel, ylabel, log) {
+	const opts = {
+		title: title, width: Math.max(400, el.clientWidth || 800), height: 260,
+		scales: { x: { time: false }, y: log ? { distr: 3 } : {} },
+		axes: [{ label: xlabel }, { label: ylabel }],
+		series: [{}].concat(series.map((s) => ({ label: s.label, stroke: s.colour,
+						       dash: s.dash, width: 1 }))),
+	};
+	charts.push(new uPlot(opts, [x].concat(series.map((s) => s.data)), el));
+}
+
+// Hit i on screen: every channel's envelope, its spectrum over the average, its peaks.
+async function show(i) {
+	const h = await row(i);
+	const n = h.points, dt = h.block / h.rate / n, t0 = h.pretrigger / h.rate;
+	const t = [], f = [], sig = [], spec = [];
+	const pos = (v) => (v > 0 ? v : null);
+
+	charts.forEach((c) => c.destroy());
+	charts = [];
+	shown = i;
+	document.querySelectorAll("tr.hit").forEach((tr) =>
+		tr.classList.toggle("selected", Number(tr.dataset.index) === i));
+	$("detail").textContent = "hit " + i + " at " + h.time_s.toFixed(3) + " s: " + h.verdict +
+		(h.second_hit_ms !== null ? "; second impact " + h.second_hit_ms.toFixed(2) +
+		 " ms after, ratio " + h.double_hit_ratio.toFixed(3) : "");
+	for (let b = 0; b < n; b++) {
+		t.push(1e3 * ((b + 0.5) * dt - t0));
+		f.push((b + 0.5) * h.fmax / n);
+	}
+	$("peaks").innerHTML = "";
+	h.channels.forEach((c, k) => {
+		const colour = colours[k % colours.length], p = document.createElement("div");
+		const frac = c.peak_fraction === null ? 0 : c.peak_fraction;
+
+		sig.push({ label: c.name + " min", colour: colour, data: c.min });
+		sig.push({ label: c.name + " max", colour: colour, data: c.max });
+		spec.push({ label: c.name, colour: colour, data: c.spectrum.map(pos) });
+		spec.push({ label: c.name + " average", colour: colour, dash: [4, 4],
+			    data: c.average.map(pos) });
+		p.className = "peak";
+		p.innerHTML = c.name + " <span class=\"bar" + (frac >= 0.99 ? " over" : "") +
+			"\" style=\"width:" + (100 * Math.min(frac, 1)).toFixed(0) + "px\"></span> " +
+			(100 * frac).toFixed(1) + " % of full scale";
+		$("peaks").appendChild(p);
+	});
+	chart($("signal"), "signal (min and max of each bucket)", t, sig, "ms from the trigger", "", false);
+	chart($("spectrum"), "spectrum and running average", f, spec, "Hz",
+	      h.channels.length ? h.channels[0].unit : "", true);
+	$("accept").disabled = h.verdict === "accepted" || !token;
+	$("reject").disabled = h.verdict !== "accepted" || !token;
+}
+
+async function act(what) {
+	say(null);
+	await api(what + "?index=" + shown, true);
+	await show(shown);
+	await status();
+}
+
+function listen() {
+	const es = new EventSource("/api/events");
+
+	es.onmessage = (m) => {
+		const ev = JSON.parse(m.data);
+
+		if (ev.event === "hit")
+			status().then(() => show(ev.index)).catch(say);
+		else if (ev.event === "override")
+			row(ev.index).then(() => (ev.index === shown ? show(shown) : null))
+				.then(status).catch(say);
+		else
+			status().catch(say);
+	};
+}
+
+$("accept").onclick = () => act("accept").catch(say);
+$("reject").onclick = () => act("reject").catch(say);
+status().then(() => (rows ? show(rows) : null)).catch(say).finally(() => (snapshot ? null : listen()));
