@@ -8,8 +8,8 @@
 #   make bench      replay speed and memory against a bare libsndfile decode
 #   make qcmap      the detection map of second impacts, into docs/qc-map.md
 #   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
-#   make fuzz       libFuzzer on the control protocol parser and on the replay path
-#                   (fuzz-ctl, fuzz-replay), FUZZ_SECONDS (60) each
+#   make fuzz       libFuzzer on the control protocol parser and the replay path
+#                   (fuzz-ctl, fuzz-replay), FUZZ_SECONDS (60) each; fuzz-web: the HTTP path
 #
 # User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
 # never drops the warnings or the pkg-config flags.
@@ -182,9 +182,11 @@ qcmap: $(B)/tools/qcmap
 bench: all $(TOOLS) $(B)/fixtures/.stamp
 	$(B)/tools/bench $(B)
 
-# libFuzzer (clang, from make deps): the control protocol's parser, and the
-# whole replay path over mutated recordings. Seeds in tests/ctl-seeds and
-# small WAVs made here; what the fuzzers find accumulates in $(B)/fuzz.
+# libFuzzer (clang, from make deps): the control protocol's parser, the
+# whole replay path over mutated recordings, and the HTTP request path (the
+# server of web.h in process, one connection per input). Seeds in
+# tests/ctl-seeds, tests/web-seeds and small WAVs made here; what the
+# fuzzers find accumulates in $(B)/fuzz.
 FUZZ_SECONDS ?= 60
 FUZZ_CC      ?= clang
 FUZZ_FLAGS    = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -std=c11 -g -O1 \
@@ -195,6 +197,10 @@ $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.d
 $(B)/fuzz/fuzz_replay: tools/fuzz_replay.c $(COMMON_SRC) $(DAEMON_SRC) $(B)/gen/version.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(shell $(PKG_CONFIG) --cflags $(PKGS)) -o $@ $^ $(ALL_LDLIBS)
+$(B)/fuzz/fuzz_web: tools/fuzz_web.c src/web.c src/log.c src/text.c src/ctlproto.c | $(B)/.deps-ok
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror $(shell $(PKG_CONFIG) --cflags libmicrohttpd) \
+	    -o $@ $^ $(shell $(PKG_CONFIG) --libs libmicrohttpd) -lpthread
 $(B)/fuzz/replay-seeds/.stamp: tests/replay-seeds.py
 	@mkdir -p $(@D)
 	python3 tests/replay-seeds.py $(@D)
@@ -207,6 +213,12 @@ fuzz-replay: $(B)/fuzz/fuzz_replay $(B)/fuzz/replay-seeds/.stamp
 	@mkdir -p $(B)/fuzz/replay-corpus
 	$(B)/fuzz/fuzz_replay -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -timeout=10 \
 	    -print_final_stats=1 $(B)/fuzz/replay-corpus $(B)/fuzz/replay-seeds
+fuzz-web: $(B)/fuzz/fuzz_web
+	@mkdir -p $(B)/fuzz/web-corpus
+	$(B)/fuzz/fuzz_web -max_total_time=$(FUZZ_SECONDS) -max_len=40000 -timeout=20 \
+	    -print_final_stats=1 $(B)/fuzz/web-corpus tests/web-seeds
+# fuzz-web is not in fuzz yet: it still finds a good request left without an
+# answer or a close for 10 s after a burst of event streams (issue 14).
 fuzz: fuzz-ctl fuzz-replay
 
 # --- install --------------------------------------------------------------
@@ -243,5 +255,5 @@ clean:
 	rm -rf $(BASE) $(BASE)-*
 
 .SECONDARY:
-.PHONY: all deps demo demo-web check test bench qcmap fuzz fuzz-ctl fuzz-replay install uninstall fixtures clean FORCE
+.PHONY: all deps demo demo-web check test bench qcmap fuzz fuzz-ctl fuzz-replay fuzz-web install uninstall fixtures clean FORCE
 -include $(shell find $(B) -name '*.d' 2>/dev/null)

@@ -4,7 +4,9 @@
  *
  * The events are a ring of the last WEB_EVENTS lines with a running count;
  * each stream keeps the count of the next line it sends, and one that fell
- * more than the ring behind skips to the oldest line kept.
+ * more than the ring behind skips to the oldest line kept. A waiting
+ * stream looks each second whether its reader has closed the connection,
+ * and ends then, so a page that went away frees its slot at once.
  */
 #include "web.h"
 #include "log.h"
@@ -13,17 +15,19 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <microhttpd.h>
+#include <poll.h>
 #include <stdarg.h>
 #include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/random.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
 #define WEB_LINE 2048			/* bytes of one event line kept */
-#define WEB_KEEPALIVE_S 15		/* an idle stream gets a comment this often */
+#define WEB_KEEPALIVE_S 5		/* an idle stream gets a comment this often: a closed one is found */
 
 struct web {
 	struct MHD_Daemon *mhd;
@@ -41,6 +45,7 @@ struct web {
 /* One event stream's state. */
 struct stream {
 	struct web *w;
+	int fd;				/* its socket, to see the reader leave */
 	unsigned long next;
 	char out[WEB_LINE + 16];
 	size_t len, off;
@@ -55,7 +60,7 @@ static void mhd_log(void *arg, const char *fmt, va_list ap)
 	(void)arg;
 	vsnprintf(msg, sizeof(msg), fmt, ap);
 	msg[strcspn(msg, "\n")] = '\0';
-	log_warn("web: %s", msg);
+	log_debug("web: %s", msg);	/* a page that leaves, a bad request: not the operator's concern */
 }
 
 static enum MHD_Result send_text(struct MHD_Connection *c, unsigned code, const char *type,
@@ -178,6 +183,18 @@ static enum MHD_Result api(struct web *w, struct MHD_Connection *c, const char *
 
 /* ---- the event streams --------------------------------------------------- */
 
+/* Has the peer of socket fd closed it? (A reader never sends on an event stream.) */
+static bool gone(int fd)
+{
+	struct pollfd p = { .fd = fd, .events = POLLIN | POLLRDHUP };
+	char c;
+
+	if (fd < 0 || poll(&p, 1, 0) != 1)
+		return false;
+	return (p.revents & (POLLRDHUP | POLLHUP | POLLERR)) ||
+	       recv(fd, &c, 1, MSG_PEEK | MSG_DONTWAIT) == 0;
+}
+
 static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 {
 	struct stream *st = arg;
@@ -186,14 +203,20 @@ static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 
 	(void)pos;
 	if (st->off == st->len) {
-		struct timespec until;
-		int rc = 0;
+		time_t until = time(NULL) + WEB_KEEPALIVE_S;
 
-		clock_gettime(CLOCK_REALTIME, &until);
-		until.tv_sec += WEB_KEEPALIVE_S;
 		pthread_mutex_lock(&w->mu);
-		while (st->next == w->head && !w->closing && rc == 0)
-			rc = pthread_cond_timedwait(&w->cv, &w->mu, &until);
+		while (st->next == w->head && !w->closing && time(NULL) < until) {
+			struct timespec slice;
+
+			clock_gettime(CLOCK_REALTIME, &slice);
+			slice.tv_sec += 1;	/* each second: has the reader gone? */
+			pthread_cond_timedwait(&w->cv, &w->mu, &slice);
+			if (st->next == w->head && gone(st->fd)) {
+				pthread_mutex_unlock(&w->mu);
+				return MHD_CONTENT_READER_END_OF_STREAM;	/* its slot is free again */
+			}
+		}
 		if (w->closing) {
 			pthread_mutex_unlock(&w->mu);
 			return MHD_CONTENT_READER_END_OF_STREAM;
@@ -230,6 +253,12 @@ static enum MHD_Result events(struct web *w, struct MHD_Connection *c)
 	if (st == NULL)
 		return send_error(c, MHD_HTTP_INTERNAL_SERVER_ERROR, "out of memory");
 	st->w = w;
+	{
+		const union MHD_ConnectionInfo *ci =
+			MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+
+		st->fd = ci ? ci->connect_fd : -1;
+	}
 	pthread_mutex_lock(&w->mu);
 	st->next = w->head;		/* from now on */
 	pthread_mutex_unlock(&w->mu);
