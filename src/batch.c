@@ -51,8 +51,8 @@ struct batch {
 	int store_rc;			/* the store's open failed: every run fails */
 };
 
-/* The shared store, opened by the first run that needs it. NULL when it cannot be. */
-static struct store *store_get(struct batch *b)
+/* The shared store, opened by the first run that needs it. NULL, with *rc, when it cannot be. */
+static struct store *store_get(struct batch *b, int *rc)
 {
 	struct store *st;
 
@@ -60,6 +60,7 @@ static struct store *store_get(struct batch *b)
 	if (b->st == NULL && b->store_rc == 0)
 		b->store_rc = store_open(&b->st, b->cfg->store.db, STORE_RW);
 	st = b->st;
+	*rc = b->store_rc;
 	pthread_mutex_unlock(&b->store_lock);
 	return st;
 }
@@ -73,24 +74,28 @@ static void one(struct batch *b, struct job *j, struct cfg *c)
 	};
 	struct store *st;
 	struct run *run = NULL;
+	int rc;
 
 	*c = *b->cfg;
-	if ((j->rc = cfg_put_path(c->acq.file, sizeof(c->acq.file), j->file, "a file to replay")) == 0 &&
-	    (j->rc = run_create(&run, c, &ro)) == 0) {
+	if ((rc = cfg_put_path(c->acq.file, sizeof(c->acq.file), j->file, "a file to replay")) == 0 &&
+	    (rc = run_create(&run, c, &ro)) == 0) {
 		pthread_mutex_lock(&b->mu);
 		j->run = run;
 		pthread_mutex_unlock(&b->mu);
-		if ((j->rc = run_execute(run)) == 0)
-			j->rc = (st = store_get(b)) ? run_store(run, st) : b->store_rc;
+		if ((rc = run_execute(run)) == 0)
+			rc = (st = store_get(b, &rc)) ? run_store(run, st) : rc;
 		pthread_mutex_lock(&b->mu);
 		run_get_result(run, &j->res);
 		j->run = NULL;
 		pthread_mutex_unlock(&b->mu);
 		run_destroy(run);
 	}
-	if (b->o->nfiles == 1 || j->rc == -EINTR)
+	pthread_mutex_lock(&b->mu);	/* the progress line reads it */
+	j->rc = rc;
+	pthread_mutex_unlock(&b->mu);
+	if (b->o->nfiles == 1 || rc == -EINTR)
 		return;		/* finish() says it */
-	if (j->rc < 0)
+	if (rc < 0)
 		log_err("%s: run not stored", j->file);
 	else
 		log_info("%s: run %lld stored, %d hits, %d accepted", j->file,
@@ -113,9 +118,9 @@ static void *worker(void *arg)
 			break;
 		if (c)
 			one(b, j, c);
-		else
-			j->rc = -ENOMEM;
 		pthread_mutex_lock(&b->mu);
+		if (c == NULL)
+			j->rc = -ENOMEM;
 		b->finished++;
 		pthread_mutex_unlock(&b->mu);
 	}
