@@ -333,7 +333,7 @@ void h_spectrum_is_average_of(const char *db, const char *conf, long long run, c
 	free(amp);
 }
 
-static int http_connect(int port)
+int h_http_connect(int port)
 {
 	struct sockaddr_in sa = { .sin_family = AF_INET, .sin_port = htons((uint16_t)port) };
 	int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
@@ -357,7 +357,7 @@ int h_http_raw(int port, const char *raw, size_t len, char **answer)
 {
 	size_t n = 0, cap = 1 << 16;
 	char *buf = malloc(cap);
-	int fd = http_connect(port), code = 0;
+	int fd = h_http_connect(port), code = 0;
 
 	assert_non_null(buf);
 	assert_true(write(fd, raw, len) == (ssize_t)len);

@@ -38,6 +38,8 @@ void h_spectrum_is_average_of(const char *db, const char *conf, long long run, c
  * *answer, or its body into *body (malloc'ed). Returns the status code,
  * 0 when none came.
  */
+/* A connection to 127.0.0.1:port (fails the test when refused). */
+int h_http_connect(int port);
 int h_http_raw(int port, const char *raw, size_t len, char **answer);
 int h_http(int port, const char *method, const char *path, const char *tok, char **body);
 /*

@@ -24,17 +24,6 @@
 static char sock[600], conf[600], errlog[600], url[256], token[80];
 static int port, pid;
 
-static int http_connect(void)
-{
-	struct sockaddr_in sa = { .sin_family = AF_INET, .sin_port = htons((uint16_t)port) };
-	int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-
-	inet_pton(AF_INET, "127.0.0.1", &sa.sin_addr);
-	assert_true(fd >= 0);
-	assert_int_equal(connect(fd, (struct sockaddr *)&sa, sizeof(sa)), 0);
-	return fd;
-}
-
 static int http_raw(const char *raw, size_t len, char **answer)
 {
 	return h_http_raw(port, raw, len, answer);
@@ -154,7 +143,7 @@ static void test_bad_requests_do_no_harm(void **s)
 	memcpy(big + n + 65536, "\r\n\r\n", 5);
 	assert_true(http_raw(big, strlen(big), &answer) >= 400);
 	free(answer);
-	slow = http_connect();		/* half a request line, then nothing */
+	slow = h_http_connect(port);		/* half a request line, then nothing */
 	assert_true(write(slow, "GET /api/sta", 12) == 12);
 	assert_int_equal(http("GET", "/api/status", NULL, &body), 200);
 	free(body);
@@ -166,7 +155,7 @@ static void test_event_stream(void **s)
 {
 	char req[256], buf[8192], *out, *err, *body;
 	size_t n = 0;
-	int fd = http_connect(), hits = 0;
+	int fd = h_http_connect(port), hits = 0;
 	time_t until = time(NULL) + 30;
 
 	(void)s;

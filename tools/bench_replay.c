@@ -100,7 +100,7 @@ static void ensure(const char *b, const char *dir, const struct file *f, char *p
 /* One file's rounds; 1 when its targets are met. */
 static int bench_file(const char *b, const char *dir, const struct file *f)
 {
-	char exe[512], dec[512], file[600], conf[600], fresh[600], grown[600], sql[128];
+	char exe[512], dec[512], file[600], conf[600], fresh[600], grown[600];
 	char *d[] = { dec, file, NULL };
 	char *r_new[] = { exe, "--replay", file, "--db", fresh, "--config", conf, NULL };
 	char *r_old[] = { exe, "--replay", file, "--db", grown, "--config", conf, NULL };
@@ -148,7 +148,6 @@ static int bench_file(const char *b, const char *dir, const struct file *f)
 	blob = sql_int(fresh, "SELECT sum(length(data)) FROM hit_records");
 	frames = sql_int(fresh, "SELECT frames FROM runs");
 	db_bytes = file_bytes(fresh);
-	snprintf(sql, sizeof(sql), "SELECT block FROM runs");
 	printf("bench: %-17s decode %6.3f s | new db: ratio %.3f [%.3f-%.3f]%s | existing db: "
 	       "ratio %.3f | peak RSS decode %.1f, new %.1f, existing %.1f MiB (<= 32)\n",
 	       f->name, best_dec, m_new, lo_new, hi_new, f->target > 0 ? (m_new <= f->target ? " (met)"
@@ -159,7 +158,7 @@ static int bench_file(const char *b, const char *dir, const struct file *f)
 		printf("bench: %-17s %lld hits: database %.1f KiB per hit, record blob %.1f KiB, the "
 		       "source FLAC's %.1f KiB for a record's frames\n", "", hits,
 		       db_bytes / 1024.0 / (double)hits, blob / 1024.0 / (double)hits,
-		       file_bytes(file) / (double)frames * (double)sql_int(fresh, sql) / 1024.0);
+		       file_bytes(file) / (double)frames * (double)sql_int(fresh, "SELECT block FROM runs") / 1024.0);
 	if ((f->target > 0 && m_new > f->target) || rss_new > 32 * 1024 || rss_old > 32 * 1024)
 		ok = 0;
 	unlink(fresh);
