@@ -68,7 +68,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # is impactd's; the query, model and plot side is impactctl's; both share
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
-DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/persist.c src/ctlsock.c \
+DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
                src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c \
                src/model.c src/match.c src/reprocess.c)
@@ -91,7 +91,7 @@ $(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
-$(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/bench_replay.o $(B)/tools/bench_util.o \
+$(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/bench_page.o $(B)/tools/bench_replay.o $(B)/tools/bench_util.o \
 		   $(B)/tools/synth.o
 $(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o: ALL_CPPFLAGS += -Itools
 
@@ -197,7 +197,7 @@ $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.d
 $(B)/fuzz/fuzz_replay: tools/fuzz_replay.c $(COMMON_SRC) $(DAEMON_SRC) $(B)/gen/version.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(shell $(PKG_CONFIG) --cflags $(PKGS)) -o $@ $^ $(ALL_LDLIBS)
-$(B)/fuzz/fuzz_web: tools/fuzz_web.c src/web.c src/log.c src/text.c src/ctlproto.c | $(B)/.deps-ok
+$(B)/fuzz/fuzz_web: tools/fuzz_web.c src/web.c src/log.c src/text.c src/ctlproto.c src/json.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror $(shell $(PKG_CONFIG) --cflags libmicrohttpd) \
 	    -o $@ $^ $(shell $(PKG_CONFIG) --libs libmicrohttpd) -lpthread

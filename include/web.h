@@ -4,12 +4,17 @@
  * as Server-Sent Events.
  *
  * Routes: GET /api/status, /api/level, /api/hit?index=N (reading: open on
- * the bound address); POST /api/accept?index=N, /api/reject?index=N
- * (actions: the token in an "X-Impactd-Token" header, else 403); GET
- * /api/events (text/event-stream: one "data:" line per event, the lines
- * impactctl watch gets); GET / and /FILE: the page's static files, from
- * a directory. Each request becomes a control request (ctlproto.h) that
- * the daemon's own handler answers, under the daemon's lock: there is one
+ * the bound address); POST /api/accept?index=N, /api/reject?index=N,
+ * /api/start?wheel=W&... (start's fields and settings, named as on the
+ * socket), /api/stop, /api/abort (actions: the token in an
+ * "X-Impactd-Token" header, else 403); GET /api/events
+ * (text/event-stream: one "data:" line per event, the lines impactctl
+ * watch gets); GET /api/level/events (text/event-stream: the level
+ * reply, 10 a second, while the reader stays); GET / and /FILE: the
+ * page's static files, from
+ * a directory. Each request becomes a control request line, parsed by
+ * ctl_parse (ctlproto.h) as the socket's are, that the daemon's own
+ * handler answers, under the daemon's lock: there is one
  * implementation of every command. Requests are bounded (headers, no
  * bodies, connections, a time limit); a malformed one gets 400.
  *

@@ -146,8 +146,13 @@ static int control(const struct cli_ctx *ctx, const char *cmd, const struct ctlc
 		ctlclient_close(c);
 		return rc == -E2BIG ? 2 : 1;
 	}
-	if (!ctlclient_ok(line)) {
-		log_err("%s", line);
+	if (!ctlclient_ok(line)) {	/* the daemon's message; the reply itself with --json */
+		char why[LOG_ERROR_MAX + 256];
+
+		if (json)
+			puts(line);
+		else
+			log_err("%s: %s", cmd, ctlclient_field(line, "error", why, sizeof(why)));
 		ctlclient_close(c);
 		return 1;
 	}
@@ -166,6 +171,10 @@ static int control(const struct cli_ctx *ctx, const char *cmd, const struct ctlc
 		fflush(stdout);
 	}
 	ctlclient_close(c);
+	if (watch) {		/* it only ends when the daemon does */
+		log_err("watch: %s: the daemon went away (stopped, or restarted)", ctx->socket);
+		return 1;
+	}
 	return 0;
 }
 

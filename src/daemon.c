@@ -14,6 +14,7 @@
 #include "json.h"
 #include "text.h"
 #include "log.h"
+#include "monitor.h"
 #include "persist.h"
 #include "run.h"
 #include "store.h"
@@ -174,6 +175,7 @@ int daemon_int_session_start(struct daemon *d, const struct ctl_request *req, ch
 		.on_hit = session_on_hit, .on_hit_arg = ss, .record = ss->record[0] ? ss->record : NULL,
 		.overrides = true,
 	};
+	daemon_int_monitor_stop(d);	/* the session opens the device */
 	log_clear_error();
 	if ((rc = run_create(&ss->run, &ss->cfg, &ro)) < 0) {
 		const char *why = log_last_error();
@@ -363,6 +365,7 @@ static void reload(struct daemon *d)
 	if (strcmp(d->next.daemon.socket, d->socket) != 0)
 		log_warn("%s: [daemon] socket changed to %s: it takes effect at the next start",
 			 name, d->next.daemon.socket);
+	daemon_int_monitor_stop(d);	/* the next ask opens the device as configured now */
 	d->cfg = d->next;
 	log_info("%s: configuration reloaded", name);
 	sd_notify(0, "READY=1\nSTATUS=idle: waiting for a session");
@@ -436,12 +439,20 @@ static void web_stop(struct daemon *d)
 		unlink(d->token_path);
 }
 
-static uint64_t now_us(void)
+uint64_t daemon_int_now_us(void)
 {
 	struct timespec ts;
 
 	clock_gettime(CLOCK_MONOTONIC, &ts);
 	return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+void daemon_int_monitor_stop(struct daemon *d)
+{
+	if (d->mon)
+		log_debug("idle level: the device is let go");
+	monitor_stop(d->mon);
+	d->mon = NULL;
 }
 
 int daemon_main(const struct daemon_opts *opts)
@@ -481,17 +492,20 @@ int daemon_main(const struct daemon_opts *opts)
 			if (atomic_load(&d.ss.done))	/* kept, or failed, or discarded */
 				daemon_int_session_end(&d);
 		}
+		if (d.mon && daemon_int_now_us() - d.mon_asked_us > DAEMON_MONITOR_IDLE_US)
+			daemon_int_monitor_stop(&d);	/* nobody looks at the idle level */
 		if (opts->hup && atomic_exchange(opts->hup, 0))
 			reload(&d);
 		pthread_mutex_unlock(&d.big);
-		if (wd_usec && now_us() - wd_last >= wd_usec / 2) {
+		if (wd_usec && daemon_int_now_us() - wd_last >= wd_usec / 2) {
 			sd_notify(0, "WATCHDOG=1");
-			wd_last = now_us();
+			wd_last = daemon_int_now_us();
 		}
 	}
 	sd_notify(0, "STOPPING=1\nSTATUS=stopping");
 	log_info("stopping (signal)");
 	web_stop(&d);		/* no request from the page while the session ends */
+	daemon_int_monitor_stop(&d);
 	if (d.ss.active) {	/* [daemon] store_on_term: keep what the session has, or not */
 		if (d.cfg.daemon.store_on_term)
 			atomic_store(&d.ss.finish, 1);

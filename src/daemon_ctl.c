@@ -6,6 +6,7 @@
 #include "daemon_int.h"
 #include "json.h"
 #include "level.h"
+#include "monitor.h"
 #include "log.h"
 #include "view.h"
 
@@ -65,32 +66,74 @@ static void reply_status(struct daemon *d, FILE *f)
 	fputc('}', f);
 }
 
-/* The level reply: the last second of every channel, its peak, the trigger. */
-static void reply_level(struct daemon *d, FILE *f)
+/* The level reply: the last second of every channel, its peak, the trigger; its source. */
+static void reply_level(FILE *f, const struct cfg *c, const struct level_snapshot *ls,
+			const char *source)
 {
-	static struct level_snapshot ls;	/* 13 KB: the loop's own */
-	const struct cfg *c = &d->ss.cfg;
-
-	run_get_level(d->ss.run, &ls);
-	fprintf(f, "{\"v\":%d,\"ok\":true,\"seconds\":%.4g,\"points\":%zu,\"trigger\":{\"channel\":",
-		CTL_VERSION, ls.seconds, ls.n);
+	fprintf(f, "{\"v\":%d,\"ok\":true,\"source\":\"%s\",\"seconds\":%.4g,\"points\":%zu,"
+		"\"trigger\":{\"channel\":", CTL_VERSION, source, ls->seconds, ls->n);
 	json_str(f, c->ch[c->trig.ch].name);
 	fprintf(f, ",\"level\":%.6g},\"channels\":[", c->trig.level);
-	for (size_t i = 0; i < ls.nch; i++) {
+	for (size_t i = 0; i < ls->nch; i++) {
 		double full = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
 
 		fputs(i ? ",{\"name\":" : "{\"name\":", f);
 		json_str(f, c->ch[i].name);
-		fprintf(f, ",\"peak\":%.6g,\"peak_fraction\":%.6g", ls.peak[i], ls.peak[i] / full);
+		fprintf(f, ",\"unit\":\"%s\",\"full_scale\":%.6g,\"peak\":%.6g,\"peak_fraction\":%.6g",
+			cfg_channel_unit(&c->ch[i]), full, ls->peak[i], ls->peak[i] / full);
 		for (int k = 0; k < 2; k++) {
 			fputs(k ? ",\"max\":[" : ",\"min\":[", f);
-			for (size_t b = 0; b < ls.n; b++)
-				fprintf(f, b ? ",%.5g" : "%.5g", (double)(k ? ls.hi[i][b] : ls.lo[i][b]));
+			for (size_t b = 0; b < ls->n; b++)
+				fprintf(f, b ? ",%.5g" : "%.5g", (double)(k ? ls->hi[i][b] : ls->lo[i][b]));
 			fputc(']', f);
 		}
 		fputc('}', f);
 	}
 	fputs("]}", f);
+}
+
+/*
+ * The level: the session's while one runs, else the idle level, its device
+ * opened at the first ask and let go DAEMON_MONITOR_IDLE_US after the
+ * last. 0, or -1 with msg [len] saying why there is none.
+ */
+static int level(struct daemon *d, FILE *f, char *msg, size_t len)
+{
+	static struct level_snapshot ls;	/* 13 KB: the loop's own */
+
+	if (d->ss.active && !atomic_load(&d->ss.done)) {
+		run_get_level(d->ss.run, &ls);
+		reply_level(f, &d->ss.cfg, &ls, "session");
+		return 0;
+	}
+	if (d->ss.active) {
+		snprintf(msg, len, "the session is being stored: the level is back after it");
+		return -1;
+	}
+	if (d->mon == NULL && d->mon_failed_us &&
+	    daemon_int_now_us() - d->mon_failed_us < DAEMON_MONITOR_RETRY_US) {
+		snprintf(msg, len, "%s", d->mon_why);	/* not retried at every ask: logged once */
+		return -1;
+	}
+	if (d->mon == NULL) {
+		log_clear_error();
+		if (monitor_start(&d->mon, &d->cfg) < 0) {
+			snprintf(d->mon_why, sizeof(d->mon_why), "the idle level cannot open the device: %s",
+				 log_last_error());
+			snprintf(msg, len, "%s", d->mon_why);
+			d->mon_failed_us = daemon_int_now_us();
+			return -1;
+		}
+		d->mon_failed_us = 0;
+		log_debug("idle level: the device is read for the level");
+	}
+	d->mon_asked_us = daemon_int_now_us();
+	if (monitor_get_level(d->mon, &ls, msg, len) < 0) {
+		daemon_int_monitor_stop(d);	/* the next ask tries again */
+		return -1;
+	}
+	reply_level(f, &d->cfg, &ls, "idle");
+	return 0;
 }
 
 void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
@@ -120,12 +163,16 @@ void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struc
 			snprintf(msg, sizeof(msg), "no session is running");
 			break;
 		}
-		if (d->ss.stop_client >= 0) {
+		if (d->ss.stop_client >= 0 || atomic_load(&d->ss.finish)) {
 			snprintf(msg, sizeof(msg), "the session is stopping already");
 			break;
 		}
-		/* the reply waits, off the loop, until the run is kept (session_end) */
 		atomic_store(&d->ss.finish, 1);
+		if (client < 0) {	/* the page: the stored event tells it the run */
+			fprintf(reply, "{\"v\":%d,\"ok\":true,\"state\":\"stopping\"}", CTL_VERSION);
+			return;
+		}
+		/* the reply waits, off the loop, until the run is kept (session_end) */
 		d->ss.stop_client = client;
 		d->ss.stop_serial = ctlsock_hold(s, client);
 		return;
@@ -165,11 +212,8 @@ void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struc
 		return;
 	}
 	case CTL_LEVEL:
-		if (!d->ss.active || atomic_load(&d->ss.done)) {
-			snprintf(msg, sizeof(msg), "no session is running: the levels are a session's");
+		if (level(d, reply, msg, sizeof(msg)) < 0)
 			break;
-		}
-		reply_level(d, reply);
 		return;
 	case CTL_HIT: {
 		static struct view v;	/* 70 KB: the loop's own */

@@ -14,6 +14,7 @@
 #include "ctlproto.h"
 #include "ctlsock.h"
 #include "daemon.h"
+#include "log.h"
 #include "persist.h"
 #include "run.h"
 #include "web.h"
@@ -25,6 +26,8 @@
 #include <stdio.h>
 
 #define SESSION_QUEUE 64	/* hit events between two loop turns */
+#define DAEMON_MONITOR_IDLE_US 3000000u	/* the idle level's device is let go this long after the last ask */
+#define DAEMON_MONITOR_RETRY_US 2000000u	/* a device that failed to open is tried again after this */
 
 /*
  * A measurement session: a run over the configured driver on its own
@@ -70,8 +73,18 @@ struct daemon {
 	struct web *web;	/* the page's server, or NULL */
 	char token[WEB_TOKEN_HEX + 1];	/* its actions' token */
 	char token_path[CFG_PATH_MAX + 8];	/* where it is written for impactctl web, "" = none */
+	struct monitor *mon;	/* the idle level, while someone asks for it, or NULL */
+	uint64_t mon_asked_us;	/* when the level was last asked for (monotonic) */
+	uint64_t mon_failed_us;	/* when the idle level last failed to open (0: it did not) */
+	char mon_why[LOG_ERROR_MAX + 64];	/* why: said again, not retried, for a while */
 };
 
+struct monitor;
+
+/* Monotonic microseconds. */
+uint64_t daemon_int_now_us(void);
+/* Stop the idle level and let its device go (before a session opens it, at a reload, at the end). */
+void daemon_int_monitor_stop(struct daemon *d);
 /* A session's device, as status and the device event name it. */
 const char *daemon_int_device_state(const struct run_acq_live *live);
 /* Start a session as req asks. 0, or a negative errno with msg [len] saying why. */

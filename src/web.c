@@ -5,10 +5,12 @@
  * The events are a ring of the last WEB_EVENTS lines with a running count;
  * each stream keeps the count of the next line it sends, and one that fell
  * more than the ring behind skips to the oldest line kept. A waiting
- * stream looks each second whether its reader has closed the connection,
- * and ends then, so a page that went away frees its slot at once.
+ * stream looks every WEB_SLICE_MS whether its reader has closed the
+ * connection, and ends then, so a page that went away frees its slot at
+ * once.
  */
 #include "web.h"
+#include "json.h"
 #include "log.h"
 
 #include <arpa/inet.h>
@@ -27,7 +29,9 @@
 #include <unistd.h>
 
 #define WEB_LINE 2048			/* bytes of one event line kept */
-#define WEB_KEEPALIVE_S 5		/* an idle stream gets a comment this often: a closed one is found */
+#define WEB_KEEPALIVE_S 5		/* an idle stream gets a comment this often */
+#define WEB_SLICE_MS 100		/* a waiting stream looks this often whether its reader left */
+#define WEB_LEVEL_MS 100		/* a level stream's period: 10 snapshots a second */
 
 struct web {
 	struct MHD_Daemon *mhd;
@@ -42,13 +46,16 @@ struct web {
 	bool closing;
 };
 
-/* One event stream's state. */
+/* One event stream's state: of the events, or of the level. */
 struct stream {
 	struct web *w;
 	int fd;				/* its socket, to see the reader leave */
 	unsigned long next;
 	char out[WEB_LINE + 16];
 	size_t len, off;
+	bool level;			/* a level stream: a snapshot each WEB_LEVEL_MS */
+	char *snap;			/* its last snapshot's event, out's place (malloc) */
+	size_t sent;			/* snapshots sent */
 };
 
 static int body_marker, head_marker;
@@ -79,30 +86,25 @@ static enum MHD_Result send_text(struct MHD_Connection *c, unsigned code, const 
 	return rc;
 }
 
-/* {"v":1,"ok":false,"error":"why"} with code; why holds no quote or control character. */
+/* {"v":1,"ok":false,"error":"why"} with code. */
 static enum MHD_Result send_error(struct MHD_Connection *c, unsigned code, const char *why)
 {
-	char buf[512];
-	int n = snprintf(buf, sizeof(buf), "{\"v\":%d,\"ok\":false,\"error\":\"%s\"}\n", CTL_VERSION, why);
+	char buf[1024];
+	FILE *f = fmemopen(buf, sizeof(buf), "w");
+	long n;
 
-	return send_text(c, code, "application/json", buf, (size_t)n);
+	if (f == NULL)
+		return MHD_NO;
+	fprintf(f, "{\"v\":%d,\"ok\":false,\"error\":", CTL_VERSION);
+	json_str(f, why);
+	fputs("}\n", f);
+	n = ftell(f);
+	fclose(f);
+	return n > 0 && n < (long)sizeof(buf) ? send_text(c, code, "application/json", buf, (size_t)n)
+	       : MHD_NO;
 }
 
 /* ---- the API ------------------------------------------------------------- */
-
-/* The "index" argument: 1 .. 1e9, or 0 when absent or not a number. */
-static int query_index(struct MHD_Connection *c)
-{
-	const char *s = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, "index");
-	char *end;
-	long v;
-
-	if (s == NULL || *s == '\0')
-		return 0;
-	errno = 0;
-	v = strtol(s, &end, 10);
-	return errno || *end || v < 1 || v > 1000000000 ? 0 : (int)v;
-}
 
 /* Does the request carry the token? Compared in constant time. */
 static bool has_token(const struct web *w, struct MHD_Connection *c)
@@ -117,37 +119,81 @@ static bool has_token(const struct web *w, struct MHD_Connection *c)
 	return diff == 0;
 }
 
-/* What /api/NAME asks, into req; the HTTP error when it is not a request. */
-static unsigned api_request(struct web *w, struct MHD_Connection *c, const char *method,
-			    const char *name, struct ctl_request *req, const char **why)
-{
-	static const struct { const char *name; enum ctl_cmd cmd; bool post, index; } routes[] = {
-		{ "status", CTL_STATUS, false, false }, { "level", CTL_LEVEL, false, false },
-		{ "hit", CTL_HIT, false, true }, { "accept", CTL_ACCEPT, true, true },
-		{ "reject", CTL_REJECT, true, true },
-	};
+/* start's arguments, as the control socket names them; a number is sent as one */
+static const char *const start_args[] = {
+	"wheel", "operator", "notes", "averages", "trigger_channel", "trigger_level", "pretrigger",
+	"window", "block", NULL,
+};
+static const char *const index_args[] = { "index", NULL };
+static const char *const no_args[] = { NULL };
 
-	memset(req, 0, sizeof(*req));
-	req->version = CTL_VERSION;
+/* The control request line for cmd with the query's args (those of names) into line [len]. */
+static int request_line(struct MHD_Connection *c, const char *cmd, const char *const *names,
+			char *line, size_t len)
+{
+	FILE *f = fmemopen(line, len, "w");
+	int bad;
+
+	if (f == NULL)
+		return -ENOMEM;
+	fprintf(f, "{\"v\":%d,\"cmd\":\"%s\"", CTL_VERSION, cmd);
+	for (size_t i = 0; names[i]; i++) {
+		const char *v = MHD_lookup_connection_value(c, MHD_GET_ARGUMENT_KIND, names[i]);
+		size_t n = v ? strlen(v) : 0;
+
+		if (v == NULL || n == 0)
+			continue;	/* absent: the configuration's, or the parser says it is needed */
+		fprintf(f, ",\"%s\":", names[i]);
+		if ((strcmp(names[i], "index") == 0 || strcmp(names[i], "averages") == 0) && n < 10 &&
+		    strspn(v, "0123456789") == n)
+			fputs(v, f);
+		else
+			json_str(f, v);
+	}
+	fputc('}', f);
+	fputc('\0', f);
+	bad = ferror(f) || ftell(f) >= (long)len;
+	fclose(f);
+	return bad ? -E2BIG : 0;
+}
+
+/*
+ * What /api/NAME asks, parsed as the control socket parses a request (the
+ * same checks, the same messages), into req; the HTTP error when it is not
+ * a request, with why [len].
+ */
+static unsigned api_request(struct web *w, struct MHD_Connection *c, const char *method,
+			    const char *name, struct ctl_request *req, char *why, size_t len)
+{
+	static const struct { const char *name; bool post; const char *const *args; } routes[] = {
+		{ "status", false, no_args }, { "level", false, no_args }, { "hit", false, index_args },
+		{ "accept", true, index_args }, { "reject", true, index_args },
+		{ "start", true, start_args }, { "stop", true, no_args }, { "abort", true, no_args },
+	};
+	char line[CTL_MAX_LINE + 1];
+
 	for (size_t i = 0; i < sizeof(routes) / sizeof(routes[0]); i++) {
 		if (strcmp(name, routes[i].name) != 0)
 			continue;
 		if (strcmp(method, routes[i].post ? "POST" : "GET") != 0) {
-			*why = routes[i].post ? "an action is a POST" : "a reading is a GET";
+			snprintf(why, len, "%s", routes[i].post ? "an action is a POST" : "a reading is a GET");
 			return MHD_HTTP_METHOD_NOT_ALLOWED;
 		}
 		if (routes[i].post && !has_token(w, c)) {
-			*why = "an action needs the token (impactctl web prints the page's address with it)";
+			snprintf(why, len, "an action needs the token (impactctl web prints the page's "
+				 "address with it)");
 			return MHD_HTTP_FORBIDDEN;
 		}
-		req->cmd = routes[i].cmd;
-		if (routes[i].index && (req->index = query_index(c)) == 0) {
-			*why = "index must be a hit's number, from 1";
-			return MHD_HTTP_BAD_REQUEST;
+		if (request_line(c, name, routes[i].args, line, sizeof(line)) < 0) {
+			snprintf(why, len, "the request is longer than %d bytes", CTL_MAX_LINE);
+			return MHD_HTTP_URI_TOO_LONG;
 		}
+		if (ctl_parse(line, strlen(line), req, why, len) < 0)
+			return MHD_HTTP_BAD_REQUEST;
 		return 0;
 	}
-	*why = "no such API (status, level, hit, accept, reject, events)";
+	snprintf(why, len, "no such API (status, level, level/events, hit, events; POST accept, reject, "
+		 "start, stop, abort)");
 	return MHD_HTTP_NOT_FOUND;
 }
 
@@ -155,8 +201,8 @@ static enum MHD_Result api(struct web *w, struct MHD_Connection *c, const char *
 			   const char *name)
 {
 	struct ctl_request req;
-	const char *why = NULL;
-	unsigned code = api_request(w, c, method, name, &req, &why);
+	char why[256];
+	unsigned code = api_request(w, c, method, name, &req, why, sizeof(why));
 	char *buf = NULL;
 	size_t len = 0;
 	enum MHD_Result rc;
@@ -195,6 +241,26 @@ static bool gone(int fd)
 	       recv(fd, &c, 1, MSG_PEEK | MSG_DONTWAIT) == 0;
 }
 
+/* ms from now on CLOCK_REALTIME (w->cv's clock), into t. */
+static void deadline(struct timespec *t, long ms)
+{
+	clock_gettime(CLOCK_REALTIME, t);
+	t->tv_nsec += ms * 1000000L;
+	if (t->tv_nsec >= 1000000000L) {
+		t->tv_sec++;
+		t->tv_nsec -= 1000000000L;
+	}
+}
+
+/* Wait on w->cv (w->mu held) for a new event, or WEB_SLICE_MS: then look whether the reader left. */
+static void wait_slice(struct web *w)
+{
+	struct timespec t;
+
+	deadline(&t, WEB_SLICE_MS);
+	pthread_cond_timedwait(&w->cv, &w->mu, &t);
+}
+
 static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 {
 	struct stream *st = arg;
@@ -207,15 +273,11 @@ static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 
 		pthread_mutex_lock(&w->mu);
 		while (st->next == w->head && !w->closing && time(NULL) < until) {
-			struct timespec slice;
-
-			clock_gettime(CLOCK_REALTIME, &slice);
-			slice.tv_sec += 1;	/* each second: has the reader gone? */
-			pthread_cond_timedwait(&w->cv, &w->mu, &slice);
-			if (st->next == w->head && gone(st->fd)) {
+			if (gone(st->fd)) {
 				pthread_mutex_unlock(&w->mu);
 				return MHD_CONTENT_READER_END_OF_STREAM;	/* its slot is free again */
 			}
+			wait_slice(w);
 		}
 		if (w->closing) {
 			pthread_mutex_unlock(&w->mu);
@@ -239,12 +301,79 @@ static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 	return (ssize_t)n;
 }
 
-static void stream_free(void *arg)
+/* Sleep until `until` (CLOCK_REALTIME), w->closing or the reader leaving. false: end the stream. */
+static bool level_wait(struct stream *st, const struct timespec *until)
 {
-	free(arg);
+	struct web *w = st->w;
+	bool go_on = true;
+
+	pthread_mutex_lock(&w->mu);
+	for (;;) {
+		struct timespec now;
+
+		if (w->closing || gone(st->fd)) {
+			go_on = false;
+			break;
+		}
+		clock_gettime(CLOCK_REALTIME, &now);
+		if (now.tv_sec > until->tv_sec || (now.tv_sec == until->tv_sec &&
+						   now.tv_nsec >= until->tv_nsec))
+			break;
+		pthread_cond_timedwait(&w->cv, &w->mu, until);	/* an event wakes it early: on */
+	}
+	pthread_mutex_unlock(&w->mu);
+	return go_on;
 }
 
-static enum MHD_Result events(struct web *w, struct MHD_Connection *c)
+/* A level stream: the daemon's level reply as one event each WEB_LEVEL_MS. */
+static ssize_t level_read(void *arg, uint64_t pos, char *buf, size_t max)
+{
+	struct stream *st = arg;
+	struct web *w = st->w;
+	size_t n;
+
+	(void)pos;
+	if (st->off == st->len) {
+		struct ctl_request req = { .version = CTL_VERSION, .cmd = CTL_LEVEL };
+		struct timespec until;
+		size_t len = 0;
+		char *ev = NULL;
+		FILE *f;
+
+		deadline(&until, WEB_LEVEL_MS);
+		if ((st->sent && !level_wait(st, &until)) || (f = open_memstream(&ev, &len)) == NULL)
+			return MHD_CONTENT_READER_END_OF_STREAM;
+		fputs("data: ", f);
+		pthread_mutex_lock(w->p.lock);
+		w->p.fn(w->p.arg, &req, f);
+		pthread_mutex_unlock(w->p.lock);
+		fputs("\n\n", f);
+		if (fclose(f) != 0 || ev == NULL) {
+			free(ev);
+			return MHD_CONTENT_READER_END_WITH_ERROR;
+		}
+		free(st->snap);
+		st->snap = ev;
+		st->len = len;
+		st->off = 0;
+		st->sent++;
+	}
+	n = st->len - st->off < max ? st->len - st->off : max;
+	memcpy(buf, st->snap + st->off, n);
+	st->off += n;
+	return (ssize_t)n;
+}
+
+static void stream_free(void *arg)
+{
+	struct stream *st = arg;
+
+	free(st->snap);
+	free(st);
+}
+
+/* GET /api/events (level false) or /api/level/events (level true): a stream of events. */
+static enum MHD_Result events(struct web *w, struct MHD_Connection *c, bool level)
 {
 	struct stream *st = calloc(1, sizeof(*st));
 	struct MHD_Response *r;
@@ -253,6 +382,7 @@ static enum MHD_Result events(struct web *w, struct MHD_Connection *c)
 	if (st == NULL)
 		return send_error(c, MHD_HTTP_INTERNAL_SERVER_ERROR, "out of memory");
 	st->w = w;
+	st->level = level;
 	{
 		const union MHD_ConnectionInfo *ci =
 			MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
@@ -262,8 +392,8 @@ static enum MHD_Result events(struct web *w, struct MHD_Connection *c)
 	pthread_mutex_lock(&w->mu);
 	st->next = w->head;		/* from now on */
 	pthread_mutex_unlock(&w->mu);
-	if ((r = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 4096, stream_read, st,
-						   stream_free)) == NULL) {
+	if ((r = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 16384, level ? level_read
+						   : stream_read, st, stream_free)) == NULL) {
 		free(st);
 		return MHD_NO;
 	}
@@ -343,8 +473,8 @@ static enum MHD_Result handle(void *arg, struct MHD_Connection *c, const char *u
 	}
 	if (*state == &body_marker)
 		return send_error(c, MHD_HTTP_CONTENT_TOO_LARGE, "a request has no body");
-	if (strcmp(url, "/api/events") == 0)
-		return strcmp(method, "GET") == 0 ? events(w, c)
+	if (strcmp(url, "/api/events") == 0 || strcmp(url, "/api/level/events") == 0)
+		return strcmp(method, "GET") == 0 ? events(w, c, url[5] == 'l')
 		       : send_error(c, MHD_HTTP_METHOD_NOT_ALLOWED, "a reading is a GET");
 	if (strncmp(url, "/api/", 5) == 0)
 		return api(w, c, method, url + 5);

@@ -2,7 +2,8 @@
  * test_page.c - the live view in a real browser: the daemon plays a
  * recording with a double hit (3) and an overload (5) as a session;
  * headless Chromium loads the page (www/) from the daemon, and its
- * rendered DOM holds every hit so far with the verdict the daemon gives
+ * rendered DOM holds, idle, the device's live level, and then, in a
+ * session started through the page's API with its own settings, every hit so far with the verdict the daemon gives
  * it, both charts drawn, and the progress impactctl status prints. Then
  * hit 2 is rejected and the double hit accepted through the HTTP API, and
  * the stored run's spectrum is the average of the records those verdicts
@@ -13,6 +14,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -90,6 +92,46 @@ static char *render(void)
 	return dom;
 }
 
+/*
+ * Idle, the page shows the device's live level: once the daemon reads it
+ * (impactctl level has a full second), the page drew the scope with the
+ * whole second of both channels, their peaks against full scale, and
+ * offers the configuration's channels for the trigger.
+ */
+static void idle_page(void)
+{
+	char *out, *err, *dom, *at;
+	bool full = false;
+
+	for (int i = 0; i < 60 && !full; i++) {
+		assert_int_equal(ctl(&out, &err, (char *[]){ "level", NULL }), 0);
+		full = strstr(out, "\"source\":\"idle\"") && strstr(out, "\"points\":100,");
+		free(out), free(err);
+		if (!full)
+			usleep(50000);
+	}
+	assert_true(full);
+	dom = render();
+	assert_non_null(at = strstr(dom, "<section id=\"level\""));
+	assert_non_null(strstr(at, "data-source=\"idle\""));
+	assert_non_null(strstr(at, "data-points=\"100\""));
+	assert_non_null(strstr(at, "class=\"uplot"));
+	assert_non_null(strstr(dom, "level, last second (idle)"));
+	assert_non_null(strstr(dom, "trigger level (radial)"));
+	for (int k = 0; k < 2; k++) {
+		char key[64];
+
+		snprintf(key, sizeof(key), "data-channel=\"%s\">%s", k ? "axial" : "radial",
+			 k ? "axial" : "radial");
+		assert_non_null(at = strstr(dom, key));
+		assert_non_null(strstr(at, "% of full scale"));
+		snprintf(key, sizeof(key), "<option value=\"%s\">", k ? "axial" : "radial");
+		assert_non_null(strstr(dom, key));
+	}
+	assert_non_null(strstr(dom, "<span id=\"session\">no session</span>"));
+	free(dom);
+}
+
 static void test_page_in_a_browser(void **s)
 {
 	char *out, *err, *dom, *body, want[160], *prog;
@@ -101,8 +143,22 @@ static void test_page_in_a_browser(void **s)
 		fail_msg("chromium is not installed: make deps installs it");
 	w = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
 	h_wait_line(w, "\"watching\":true", 5000);
-	assert_int_equal(ctl(&out, &err, (char *[]){ "start", "--wheel", "W-PAGE", NULL }), 0);
-	free(out), free(err);
+	idle_page();
+	/* the page's start: the wheel, the operator, a setting; refusals carry the daemon's words */
+	assert_int_equal(http("POST", "/api/start?wheel=W-PAGE&operator=ann&averages=40", NULL, &body), 403);
+	free(body);
+	assert_int_equal(http("POST", "/api/start?operator=ann", token, &body), 400);
+	assert_non_null(strstr(body, "start needs a \\\"wheel\\\""));
+	free(body);
+	assert_int_equal(http("POST", "/api/start?wheel=W-PAGE&window=hann", token, &body), 409);
+	assert_non_null(strstr(body, "window: "));
+	free(body);
+	assert_int_equal(http("POST", "/api/start?wheel=W-PAGE&operator=ann&averages=40", token, &body), 200);
+	assert_non_null(strstr(body, "\"ok\":true,\"state\":\"armed\",\"wheel\":\"W-PAGE\",\"target\":40"));
+	free(body);
+	assert_int_equal(http("POST", "/api/start?wheel=W-OTHER", token, &body), 409);
+	assert_non_null(strstr(body, "a session for wheel W-PAGE is running"));
+	free(body);
 	h_wait_line(w, "\"event\":\"hit\",\"index\":5,", 30000);	/* the overload is in */
 
 	dom = render();
@@ -130,11 +186,11 @@ static void test_page_in_a_browser(void **s)
 	assert_non_null(strstr(dom, "% of full scale"));
 	/* the progress as impactctl status says it, for the hits the page had */
 	assert_non_null(prog = strstr(dom, "<span id=\"progress\">"));
-	assert_int_equal(sscanf(prog, "<span id=\"progress\">%d/all accepted, %d rejected", &a, &r), 2);
+	assert_int_equal(sscanf(prog, "<span id=\"progress\">%d/40 accepted, %d rejected", &a, &r), 2);
 	assert_int_equal(a + r, rows);
 	assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
 	assert_non_null(prog = strstr(out, "wheel W-PAGE, "));
-	assert_int_equal(sscanf(prog, "wheel W-PAGE, %d/all accepted, %d rejected", &a2, &r2), 2);
+	assert_int_equal(sscanf(prog, "wheel W-PAGE, %d/40 accepted, %d rejected", &a2, &r2), 2);
 	assert_true(a2 + r2 >= a + r && a2 >= a);
 	free(out), free(err);
 	free(dom);
@@ -145,11 +201,12 @@ static void test_page_in_a_browser(void **s)
 	free(body);
 	assert_int_equal(http("POST", "/api/accept?index=3", token, &body), 200);
 	free(body);
-	assert_int_equal(ctl(&out, &err, (char *[]){ "stop", NULL }), 0);
-	free(out), free(err);
+	assert_int_equal(http("POST", "/api/stop", token, &body), 200);
+	assert_non_null(strstr(body, "\"state\":\"stopping\""));
+	free(body);
 	h_wait_line(w, "\"event\":\"stored\"", 20000);
 	close(w);
-	run = h_sql_int(db, "SELECT max(id) FROM runs WHERE wheel = 'W-PAGE'");
+	run = h_sql_int(db, "SELECT max(id) FROM runs WHERE wheel = 'W-PAGE' AND operator = 'ann'");
 	assert_true(run > 0);
 	for (int i = 1; i < 32; i++) {
 		char sql[160];

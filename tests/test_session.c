@@ -427,14 +427,19 @@ static void test_session_completes_like_replay(void **state)
 	assert_true(WIFEXITED(status));
 	assert_int_equal(WEXITSTATUS(status), 0);
 	close(w);
-	/* impactctl watch, for people: it ends with the daemon */
+	/* impactctl watch, for people: it ends with the daemon, and says so (exit 1) */
 	{
 		char o[600], *text;
 
 		assert_int_equal(waitpid(wpid, &status, 0), wpid);
 		wpid = 0;
 		assert_true(WIFEXITED(status));
-		assert_int_equal(WEXITSTATUS(status), 0);
+		assert_int_equal(WEXITSTATUS(status), 1);
+		snprintf(o, sizeof(o), "%s/watch.err", dir);
+		text = h_slurp(o);
+		if (!strstr(text, "watch: ") || !strstr(text, "the daemon went away"))
+			fail_msg("watch.err: %s", text);
+		free(text);
 		snprintf(o, sizeof(o), "%s/watch.out", dir);
 		text = h_slurp(o);
 		assert_true(strncmp(text, "watching ", 9) == 0);
@@ -692,7 +697,7 @@ static void check_level(const char *text)
 {
 	static double lo[100], hi[100];
 
-	assert_non_null(strstr(text, "\"ok\":true,\"seconds\":1,\"points\":100,"));
+	assert_non_null(strstr(text, "\"ok\":true,\"source\":\"session\",\"seconds\":1,\"points\":100,"));
 	assert_non_null(strstr(text, "\"trigger\":{\"channel\":\"radial\","));
 	for (int ch = 0; ch < 2; ch++) {
 		const char *at = strstr(text, ch ? "{\"name\":\"axial\"" : "{\"name\":\"radial\"");

@@ -9,6 +9,7 @@
 #include "harness.h"
 
 #include <arpa/inet.h>
+#include <math.h>
 #include <stdbool.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -20,6 +21,7 @@
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
+#include <sndfile.h>
 
 static char sock[600], conf[600], errlog[600], url[256], token[80];
 static int port, pid;
@@ -193,6 +195,95 @@ static void test_event_stream(void **s)
 	free(out), free(err);
 }
 
+/* n numbers of the JSON array after key (at or after from) into v; the count read. */
+static size_t json_array(const char *from, const char *key, double *v, size_t n)
+{
+	const char *q = strstr(from, key);
+	size_t k = 0;
+	char *end;
+
+	if (q == NULL)
+		return 0;
+	for (q += strlen(key); k < n && *q != ']'; q = end + (*end == ',')) {
+		v[k] = strtod(q, &end);
+		if (end == q)
+			break;
+		k++;
+	}
+	return k;
+}
+
+/*
+ * While idle the level is pushed 10 times a second, and it is the
+ * recording itself: its 100 buckets are the minimum and maximum of 100
+ * consecutive 10 ms slices of the file, as libsndfile reads it and the
+ * configuration scales it (range 5 V, 10 mV/g).
+ */
+static void test_idle_level(void **s)
+{
+	char req[128], *buf = malloc(1 << 20), path[600];
+	size_t n = 0, frames;
+	int fd = h_http_connect(port), events = 0;
+	struct timespec t0, t;
+	double lo[100], hi[100], scale = 5.0 / (10e-3 / 9.80665);
+	const char *last = "";
+	float *x;
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	bool found = false;
+
+	(void)s;
+	assert_non_null(buf);
+	snprintf(req, sizeof(req), "GET /api/level/events HTTP/1.1\r\nHost: x\r\n\r\n");
+	assert_true(write(fd, req, strlen(req)) == (ssize_t)strlen(req));
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	do {			/* 2.5 s of the stream */
+		struct pollfd p = { .fd = fd, .events = POLLIN };
+		ssize_t r;
+
+		if (poll(&p, 1, 100) == 1 && (r = read(fd, buf + n, (1 << 20) - n - 1)) > 0)
+			n += (size_t)r;
+		clock_gettime(CLOCK_MONOTONIC, &t);
+	} while (t.tv_sec - t0.tv_sec + 1e-9 * (double)(t.tv_nsec - t0.tv_nsec) < 2.5);
+	close(fd);
+	buf[n] = '\0';
+	assert_non_null(strstr(buf, "Content-Type: text/event-stream"));
+	for (const char *q = buf; (q = strstr(q, "data: {\"v\":1,\"ok\":true,\"source\":\"idle\"")); q++)
+		events++, last = q;
+	if (events < 13)	/* >= 5 a second, with the device's opening */
+		fail_msg("%d level events in 2.5 s: %.300s", events, buf);
+	assert_non_null(strstr(last, "\"points\":100,"));
+	assert_non_null(strstr(last, "\"trigger\":{\"channel\":\"radial\",\"level\":20}"));
+	assert_int_equal(json_array(last, "\"min\":[", lo, 100), 100);
+	assert_int_equal(json_array(last, "\"max\":[", hi, 100), 100);
+
+	snprintf(path, sizeof(path), "%s/wheel_wear_0.flac", GEN_DIR);
+	assert_non_null(sf = sf_open(path, SFM_READ, &info));
+	frames = (size_t)info.frames;
+	assert_non_null(x = malloc(frames * 2 * sizeof(float)));
+	assert_int_equal(sf_readf_float(sf, x, info.frames), info.frames);
+	sf_close(sf);
+	/* the buckets of 256 frames (25.6 kHz / 100) start at a multiple of 256, the file looping */
+	for (size_t o = 0; o < frames && !found; o += 256) {
+		found = true;
+		for (size_t b = 0; b < 100 && found; b++) {
+			double mn = 1e30, mx = -1e30;
+
+			for (size_t k = 0; k < 256; k++) {
+				double v = scale * x[2 * ((o + 256 * b + k) % frames)];
+
+				mn = v < mn ? v : mn;
+				mx = v > mx ? v : mx;
+			}
+			found = fabs(mn - lo[b]) <= 1e-4 * fabs(mn) + 1e-3 &&
+				fabs(mx - hi[b]) <= 1e-4 * fabs(mx) + 1e-3;
+		}
+	}
+	free(x);
+	free(buf);
+	assert_true(found);
+}
+
 /* A second daemon on the same port: it says so, and serves its socket all the same. */
 static void test_taken_port(void **s)
 {
@@ -228,6 +319,7 @@ int main(void)
 		cmocka_unit_test(test_readings_and_address),
 		cmocka_unit_test(test_actions_need_the_token),
 		cmocka_unit_test(test_bad_requests_do_no_harm),
+		cmocka_unit_test(test_idle_level),
 		cmocka_unit_test(test_event_stream),
 		cmocka_unit_test(test_taken_port),
 	};

@@ -48,6 +48,7 @@
 #include <sqlite3.h>
 
 #include "bench_fit.h"
+#include "bench_page.h"
 #include "bench_replay.h"
 #include "bench_util.h"
 
@@ -360,8 +361,12 @@ static pid_t start_daemon(const char *exe, const char *conf, const char *sock, c
 	return pid;
 }
 
-/* The 10-minute live session; returns 1 when no sample was lost. */
-static int bench_session(const char *b, const char *dir)
+/*
+ * The 10-minute live session, with a page's client connected or not;
+ * returns 1 when no sample was lost, the verdicts kept their latency, and
+ * the page got every hit.
+ */
+static int bench_session(const char *b, const char *dir, int page)
 {
 	char flac[600], counts[600], conf[600], iconf[600], db[600], sock[600], err[600], serr[600];
 	char py[600], exe[512], port[32] = "", buf[4096], line[512];
@@ -373,6 +378,7 @@ static int bench_session(const char *b, const char *dir)
 	pid_t sim, daemon;
 	FILE *f, *in, *out;
 	struct rusage ru;
+	struct bench_page_counts pc = { 0 };
 	double t0, wall, cpu;
 	int st;
 
@@ -421,15 +427,20 @@ static int bench_session(const char *b, const char *dir)
 	}
 	if (in == NULL || out == NULL)
 		exit(1);
-	fprintf(out, "[store]\ndb = %s\n", db);
+	fprintf(out, "[store]\ndb = %s\n[daemon]\nhttp = 127.0.0.1:0\n", db);	/* any free port */
 	fclose(in);
 	fclose(out);
 	daemon = start_daemon(exe, iconf, sock, err);
-	printf("bench: live session over iio, 4 ch 51.2 kHz paced in real time, %.0f s...\n", seconds);
+	printf("bench: live session over iio, 4 ch 51.2 kHz paced in real time, %.0f s, %s...\n",
+	       seconds, page ? "a page connected (events, level, every hit's view)" : "no page");
 	fflush(stdout);
 	ctl(b, sock, (char *[]){ "start", "--wheel", "BENCH", "--averages", "0", NULL }, buf, sizeof(buf));
 	if (strstr(buf, "\"ok\":true") == NULL) {
 		fprintf(stderr, "bench: the session did not start: %s (see %s)\n", buf, err);
+		exit(1);
+	}
+	if (page && bench_page_start(sock) < 0) {
+		fprintf(stderr, "bench: the page's client cannot connect (see %s)\n", err);
 		exit(1);
 	}
 	t0 = now();
@@ -445,6 +456,8 @@ static int bench_session(const char *b, const char *dir)
 	}
 	wall = now() - t0;	/* the stream's time: stop then stores the run */
 	ctl(b, sock, (char *[]){ "stop", NULL }, buf, sizeof(buf));
+	if (page)
+		bench_page_stop(&pc);
 	kill(daemon, SIGTERM);
 	while (wait4(daemon, &st, 0, &ru) < 0 && errno == EINTR)
 		;
@@ -464,7 +477,18 @@ static int bench_session(const char *b, const char *dir)
 	if (frames < 0 || gaps != 0 || worst_overruns || lost_seen || hits < expect ||
 	    (double)frames < 51200.0 * (wall - 0.5))
 		ok = 0;
-	printf("bench: no sample lost in the live session: %s\n", ok ? "yes" : "NO");
+	if (page) {	/* every hit reached it, and its view was read; the level at 10 a second */
+		long long all = sql_int(db, "SELECT count(*) FROM hits");
+
+		printf("bench: the page got %ld events, %ld hits of %lld, %ld views (%.1f KiB each), "
+		       "%ld level snapshots (%.1f a second)\n", pc.events, pc.hits, all, pc.views,
+		       pc.views ? (double)pc.view_bytes / (double)pc.views / 1024 : 0.0, pc.levels,
+		       (double)pc.levels / wall);
+		if (pc.hits != all || pc.views != pc.hits || (double)pc.levels < 5 * (wall - 1))
+			ok = 0;
+	}
+	printf("bench: no sample lost in the live session%s: %s\n", page ? " with the page" : "",
+	       ok ? "yes" : "NO");
 	{	/* the session's own latency: with the copies that verdict overrides need */
 		double m, x;
 
@@ -707,6 +731,8 @@ int main(int argc, char **argv)
 		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "fit") == 0)
 		return bench_fit() ? 0 : 1;		/* the modal fit alone */
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "session") == 0)	/* the live path */
+		return bench_live(b, dir) && bench_session(b, dir, 0) && bench_session(b, dir, 1) ? 0 : 1;
 	if (!bench_replay(b, dir))
 		ok = 0;
 	/* the store: a fresh database holding one run of the 1-minute file, grown to 1000 */
@@ -730,7 +756,7 @@ int main(int argc, char **argv)
 		printf("bench: %s\n", ok ? "these targets met" : "TARGET MISSED");
 		return ok ? 0 : 1;
 	}
-	if (!bench_session(b, dir))
+	if (!bench_session(b, dir, 0) || !bench_session(b, dir, 1))
 		ok = 0;
 	if (!bench_soak(b, dir))
 		ok = 0;

@@ -7,12 +7,14 @@
  * write side then shut, and the answer read until the server closes (or,
  * for the event stream, which stays open by design, until its headers).
  * What must hold: no crash, no sanitizer report, an answer or a close
- * within 10 s (a slot held by a closed event stream is freed by its next
- * keepalive, 5 s), and the server still taking a good request after.
+ * within 10 s (a closed event stream frees its slot within 0.1 s), and the
+ * server still taking a good request after. (A wait interrupted by
+ * libFuzzer's own timeout alarm is resumed: it is not the server's.)
  */
 #include "web.h"
 
 #include <arpa/inet.h>
+#include <errno.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <pthread.h>
@@ -52,14 +54,18 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 	return 0;
 }
 
-/* Send data [size] on a fresh connection, shut the write side, read until closed. */
-static void exchange(const uint8_t *data, size_t size)
+/*
+ * Send data [size] on a fresh connection, shut the write side, read until
+ * closed; the answer's first bytes into head [4096].
+ */
+static void exchange(const uint8_t *data, size_t size, char *head)
 {
 	struct sockaddr_in sa = { .sin_family = AF_INET, .sin_port = htons((uint16_t)port) };
 	int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
 	char buf[4096];
 	size_t got = 0;
-	char head[4096];
+
+	head[0] = '\0';
 
 	inet_pton(AF_INET, "127.0.0.1", &sa.sin_addr);
 	if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof(sa)) != 0)
@@ -74,14 +80,16 @@ static void exchange(const uint8_t *data, size_t size)
 	shutdown(fd, SHUT_WR);
 	for (;;) {
 		struct pollfd pf = { .fd = fd, .events = POLLIN };
-
 		ssize_t n;
+		int rc;
 
-		if (poll(&pf, 1, 10000) != 1)
-			abort();	/* neither an answer nor a close */
+		while ((rc = poll(&pf, 1, 10000)) < 0 && errno == EINTR)
+			;	/* libFuzzer's timeout alarm, not the server */
+		if (rc != 1)
+			abort();	/* neither an answer nor a close in 10 s */
 		if ((n = read(fd, buf, sizeof(buf))) <= 0)
 			break;
-		if (got + (size_t)n < sizeof(head)) {
+		if (got + (size_t)n < 4096) {
 			memcpy(head + got, buf, (size_t)n);
 			got += (size_t)n;
 			head[got] = '\0';
@@ -96,7 +104,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
 	static const char good[] = "GET /api/status HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
 
-	exchange(data, size);
-	exchange((const uint8_t *)good, sizeof(good) - 1);	/* and the server still answers */
+	char head[4096];
+
+	exchange(data, size, head);
+	exchange((const uint8_t *)good, sizeof(good) - 1, head);	/* and the server still answers */
+	if (strncmp(head, "HTTP/1.1 200 ", 13) != 0)
+		abort();
 	return 0;
 }

@@ -3,10 +3,13 @@
 // The state comes from GET /api/status, each hit from GET /api/hit?index=N,
 // and what happens from the event stream /api/events (the lines impactctl
 // watch gets): a hit adds a row and is shown, an override updates its row,
-// a stored or discarded session updates the header. Nothing polls. The
-// actions (accept, reject) send the token the page's address carries
-// (impactctl web prints it). With ?snapshot the page shows the state once
-// and follows nothing (a screenshot, a report, a headless browser).
+// a stored or discarded session updates the header. The level of every
+// channel (the session's, or the idle device's) comes 10 times a second
+// from /api/level/events. Nothing polls. The actions (start with the
+// session's settings, stop, abort, accept, reject) send the token the
+// page's address carries (impactctl web prints it). With ?snapshot the
+// page shows the state once and follows nothing (a screenshot, a report,
+// a headless browser).
 "use strict";
 
 const query = new URLSearchParams(location.search);
@@ -18,8 +21,11 @@ const colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b
 let shown = 0;			// the hit on screen
 let rows = 0;			// hits in the list
 let charts = [];
+let scope = null;		// the level's chart, kept: each snapshot only replaces its data
+let scopeKey = "";
 
 async function api(path, post) {
+	// an action's answer is JSON too: a refusal (409) carries the daemon's message
 	const opts = post ? { method: "POST", headers: token ? { "X-Impactd-Token": token } : {} } : {};
 	const r = await fetch("/api/" + path, opts);
 	const j = await r.json();
@@ -38,6 +44,10 @@ async function status() {
 	$("state").textContent = s.state;
 	$("device").textContent = s.device.driver + ": " + s.device.channels.join(", ") + " at " +
 		s.device.sample_rate + " Hz";
+	if ($("trigger_channel").options.length === 1)
+		s.device.channels.forEach((c) => $("trigger_channel").add(new Option(c, c)));
+	$("start").disabled = !token || !!s.session;
+	$("stop").disabled = $("abort").disabled = !token || !s.session;
 	if (!s.session) {
 		$("session").textContent = "no session";
 		$("progress").textContent = s.last_run ? "last stored run " + s.last_run : "";
@@ -148,6 +158,85 @@ function listen() {
 	};
 }
 
+// The level: each channel's last second (min and max per bucket), its peak,
+// and the trigger level on the trigger channel, to set the trigger against.
+function level(l) {
+	const n = l.points, dt = n ? l.seconds / n : 0, t = [], data = [], series = [];
+	const key = l.channels.map((c) => c.name).join(",") + "/" + n;
+
+	for (let b = 0; b < n; b++)
+		t.push((b + 1 - n) * dt);
+	$("levels").innerHTML = "";
+	l.channels.forEach((c, k) => {
+		const colour = colours[k % colours.length], p = document.createElement("span");
+
+		series.push({ label: c.name + " min", stroke: colour, width: 1 });
+		series.push({ label: c.name + " max", stroke: colour, width: 1 });
+		data.push(c.min, c.max);
+		p.className = "peak";
+		p.dataset.channel = c.name;
+		p.innerHTML = c.name + " <span class=\"bar" + (c.peak_fraction >= 0.99 ? " over" : "") +
+			"\" style=\"width:" + (100 * Math.min(c.peak_fraction, 1)).toFixed(0) + "px\"></span> peak " +
+			c.peak.toPrecision(4) + " " + c.unit + ", " + (100 * c.peak_fraction).toFixed(1) +
+			" % of full scale";
+		$("levels").appendChild(p);
+	});
+	series.push({ label: "trigger level (" + l.trigger.channel + ")", stroke: "#000", dash: [6, 4],
+		      width: 1 });
+	data.push(t.map(() => l.trigger.level));
+	$("level").dataset.source = l.source;
+	$("level").dataset.points = n;
+	if (!$("trigger_level").value)
+		$("trigger_level").placeholder = String(l.trigger.level);
+	if (scope && scopeKey === key) {
+		scope.setData([t].concat(data));
+		return;
+	}
+	if (scope)
+		scope.destroy();
+	scopeKey = key;
+	scope = new uPlot({
+		title: "level, last second (" + l.source + ")", height: 200,
+		width: Math.max(400, $("scope").clientWidth || 800),
+		scales: { x: { time: false } }, axes: [{ label: "s" }, { label: l.channels.length ?
+									 l.channels[0].unit : "" }],
+		series: [{}].concat(series),
+	}, [t].concat(data), $("scope"));
+}
+
+function followLevel() {
+	const es = new EventSource("/api/level/events");
+
+	es.onmessage = (m) => {
+		const l = JSON.parse(m.data);
+
+		if (l.ok)
+			level(l);
+		else
+			$("levels").textContent = l.error;
+	};
+}
+
+// start's query: the wheel and every setting given; an empty field is the configuration's.
+function startQuery() {
+	const keys = ["wheel", "operator", "notes", "trigger_channel", "trigger_level", "pretrigger",
+		      "window", "block", "averages"];
+
+	return keys.filter((k) => $(k).value.trim() !== "")
+		.map((k) => k + "=" + encodeURIComponent($(k).value.trim())).join("&");
+}
+
+async function control(what) {
+	say(null);
+	await api(what === "start" ? "start?" + startQuery() : what, true);
+	await status();
+}
+
+["start", "stop", "abort"].forEach((w) => ($(w).onclick = () => control(w).catch(say)));
 $("accept").onclick = () => act("accept").catch(say);
 $("reject").onclick = () => act("reject").catch(say);
 status().then(() => (rows ? show(rows) : null)).catch(say).finally(() => (snapshot ? null : listen()));
+if (snapshot)
+	api("level").then(level).catch((e) => ($("levels").textContent = String(e.message || e)));
+else
+	followLevel();
