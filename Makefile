@@ -8,8 +8,8 @@
 #   make bench      replay speed and memory against a bare libsndfile decode
 #   make qcmap      the detection map of second impacts, into docs/qc-map.md
 #   make install    binaries, man pages, example configuration (DESTDIR, PREFIX)
-#   make fuzz       libFuzzer on the control protocol parser and the replay path
-#                   (fuzz-ctl, fuzz-replay), FUZZ_SECONDS (60) each; fuzz-web: the HTTP path
+#   make fuzz       libFuzzer on the control protocol parser, the replay path and
+#                   the HTTP path (fuzz-ctl, fuzz-replay, fuzz-web), FUZZ_SECONDS (60) each
 #
 # User knobs (CFLAGS, CPPFLAGS, LDFLAGS) are appended last, so `make CFLAGS=-O0`
 # never drops the warnings or the pkg-config flags.
@@ -68,7 +68,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # is impactd's; the query, model and plot side is impactctl's; both share
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
-DAEMON_SRC = $(wildcard src/run.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
+DAEMON_SRC = $(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
                src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c \
                src/model.c src/match.c src/reprocess.c)
@@ -217,9 +217,7 @@ fuzz-web: $(B)/fuzz/fuzz_web
 	@mkdir -p $(B)/fuzz/web-corpus
 	$(B)/fuzz/fuzz_web -max_total_time=$(FUZZ_SECONDS) -max_len=40000 -timeout=20 \
 	    -print_final_stats=1 $(B)/fuzz/web-corpus tests/web-seeds
-# fuzz-web is not in fuzz yet: it still finds a good request left without an
-# answer or a close for 10 s after a burst of event streams (issue 14).
-fuzz: fuzz-ctl fuzz-replay
+fuzz: fuzz-ctl fuzz-replay fuzz-web
 
 # --- install --------------------------------------------------------------
 # DESTDIR stages the tree for a package; nothing outside it is touched.

@@ -34,7 +34,7 @@
 #include "ctlproto.h"
 
 #define CTLSOCK_MAX_CLIENTS 16
-#define CTLSOCK_MAX_REPLY (256 * 1024)	/* bytes of one reply line: a hit of 16 channels (view.h) */
+#define CTLSOCK_MAX_REPLY (512 * 1024)	/* bytes of one reply line: a hit of 16 channels with a hammer (view.h) */
 #define CTLSOCK_LINE_MS 15000	/* a client that is not watching sends a whole line within this,
 				 * after it connects or after its last line, or is dropped */
 #define CTLSOCK_GRACE_MS 1000	/* when every slot is taken, a client that has owed a line this

@@ -34,7 +34,8 @@ struct store_run {
 	int64_t id;			/* set by store_begin_run / read back */
 	int64_t parent_id;		/* 0 = none */
 	char wheel[128];
-	char started_at[32];		/* ISO 8601 UTC, set by store_begin_run when empty */
+	char started_at[32];		/* ISO 8601 UTC: the measurement's start; store_begin_run: now when empty */
+	char stored_at[32];		/* ISO 8601 UTC: when it was stored, set by store_begin_run */
 	char source[1024];		/* file replayed, or device URI */
 	char source_sha256[65];		/* hex, "" if unknown */
 	double sample_rate;		/* [Hz] */

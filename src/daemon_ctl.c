@@ -216,7 +216,7 @@ void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struc
 			break;
 		return;
 	case CTL_HIT: {
-		static struct view v;	/* 70 KB: the loop's own */
+		static struct view v;	/* 120 KB: the loop's own */
 
 		if (!d->ss.active || atomic_load(&d->ss.done)) {
 			snprintf(msg, sizeof(msg), "no session is running");

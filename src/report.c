@@ -233,6 +233,7 @@ static const struct report_col run_cols[] = {
 	{ "id", REPORT_INT, "%4lld", NULL, NULL, 0 },
 	{ "wheel", REPORT_STR, "%-12s", NULL, NULL, 0 },
 	{ "started_at", REPORT_STR, "%-20s", NULL, "started (UTC)", 0 },
+	{ "stored_at", REPORT_STR, "%-20s", NULL, "stored (UTC)", 0 },
 	{ "sample_rate", REPORT_NUM, "%9g", NULL, "rate [Hz]", 0 },
 	{ "block", REPORT_INT, "%6lld", NULL, NULL, 0 },
 	{ "window", REPORT_STR, "%-11s", NULL, NULL, 0 },
@@ -260,7 +261,7 @@ static void run_vals(const struct store_run *r, struct report_val *v)
 {
 	struct report_val x[] = {
 		REPORT_INTV(r->id), REPORT_STRV(r->wheel), REPORT_STRV(r->started_at),
-		REPORT_NUMV(r->sample_rate), REPORT_INTV(r->block), REPORT_STRV(r->window),
+		REPORT_STRV(r->stored_at), REPORT_NUMV(r->sample_rate), REPORT_INTV(r->block), REPORT_STRV(r->window),
 		REPORT_INTV(r->accepted), REPORT_INTV(r->rejected), REPORT_STRV(r->source),
 		REPORT_STRV(or_null(r->source_sha256)), REPORT_INTV(r->frames),
 		REPORT_NUMV(r->exp_decay), REPORT_INTV(r->averages_target),
@@ -506,7 +507,8 @@ static int show_table(struct store *st, const struct store_run *r, const struct 
 
 	fprintf(out, "run %lld\n", (long long)r->id);
 	field(out, "wheel", r->wheel[0] ? r->wheel : "-");
-	field(out, "started", r->started_at);
+	field(out, "started", r->started_at);	/* the measurement */
+	field(out, "stored", r->stored_at);
 	field(out, "source", r->source);
 	field(out, "sha256", r->source_sha256[0] ? r->source_sha256 : "-");
 	field(out, "program", r->program_version);

@@ -151,7 +151,8 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 	    (rc = rejudge(st, parent, &ph, v, save, &rd)) < 0)
 		goto out;
 	{	/* the same measurement, analysed again */
-		struct run_save_meta m = {
+		struct run_save_meta m = {	/* its wheel, operator, notes and start; its own stored_at */
+			.wheel = pr.wheel, .operator_ = pr.operator_, .notes = pr.notes,
 			.source = pr.source, .source_sha256 = pr.source_sha256,
 			.started_at = pr.started_at, .parent_id = pr.id,
 			.sample_rate = c->acq.sample_rate, .frames = (uint64_t)pr.frames,

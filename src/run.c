@@ -8,6 +8,7 @@
  *   run_store   4. finish the recording, then the results as rows (run_save.h)
  */
 #include "run.h"
+#include "run_int.h"
 #include "cfg.h"
 #include "detect.h"
 #include "drv.h"
@@ -18,7 +19,6 @@
 #include "recblob.h"
 #include "run_save.h"
 #include "spec.h"
-#include "view.h"
 
 #include <errno.h>
 #include <math.h>
@@ -31,71 +31,8 @@
 #define RUN_RING_BYTES (4u << 20)	/* 4 MiB: 10 s of 2 channels at 51.2 kS/s (live) */
 #define RUN_FILE_RING_BYTES (1u << 20)	/* a file waits for room: 2.5 s of 2 channels */
 #define RUN_BATCH 65536			/* frames per ring read at most */
-#define RUN_OVERRIDE_WAIT_S 5		/* run_override waits this long for an answer */
-
-/*
- * An operator's override, asked on another thread and served by the
- * processing thread between batches. Each request takes the next sequence
- * number; the answer names the number it answers, so a late answer never
- * reaches the next request.
- */
-struct override {
-	pthread_mutex_t mu;
-	pthread_cond_t cv;
-	atomic_int req;			/* 1: a request waits (accept says which): the processing side's cue */
-	/* under mu */
-	bool open;			/* run_execute is processing */
-	unsigned asked, answered;	/* sequence numbers */
-	unsigned withdrawn;		/* a request its caller stopped waiting for */
-	bool accept;			/* the request asked */
-	int index;			/* of the hit, 1-based; 0: the last */
-	struct view *view;		/* not NULL: show the hit there, no override */
-	int rc;				/* the answer to `answered` */
-	char msg[160];
-};
-
-struct run {
-	const struct cfg *cfg;
-	struct run_opts opts;
-	struct drv *drv;
-	struct run_acq *acq;
-	struct detect *det;
-	struct verdict *v;
-	struct run_save *save;
-	struct rec *rec;		/* the session's raw recording, or NULL */
-	struct spec *one;		/* with overrides: one hit's spectrum, for run_view */
-	struct level *level;		/* with overrides: the live level (run_get_level) */
-	float *viewrec;			/* with overrides: its record [nch * block] */
-	double *amp_hit, *amp_avg;	/* with overrides: [nb] */
-	double full_scale[CFG_MAX_CHANNELS];	/* per channel, physical units */
-	struct override ov;
-	size_t nch, block;
-	double rate;
-	double hit_ms_sum, hit_ms_max;	/* verdict + averages, per judged hit */
-	int timed;
-	int64_t run_id;
-	uint64_t frames;
-	atomic_uint_fast64_t done;	/* = frames, for run_get_progress */
-	atomic_int judged;		/* hits judged, for run_get_progress */
-	char recorded[CFG_PATH_MAX];	/* the recording stored with the run, "" = none */
-};
 
 /* ---- lifecycle --------------------------------------------------------- */
-
-/* What run_view needs, made once: a spectrum for one hit and its buffers. */
-static int view_buffers(struct run *r, const struct verdict_params *vp)
-{
-	size_t nb = r->block / 2 + 1;
-	int rc = spec_create(&r->one, &vp->spec);
-
-	if (rc < 0 || (rc = level_create(&r->level, r->nch, r->rate)) < 0)
-		return rc;
-	if ((r->viewrec = malloc(sizeof(float) * r->nch * r->block)) == NULL ||
-	    (r->amp_hit = malloc(sizeof(double) * nb)) == NULL ||
-	    (r->amp_avg = malloc(sizeof(double) * nb)) == NULL)
-		return -ENOMEM;
-	return 0;
-}
 
 /* How the driver's counts became its values, into conv [nch]; NULL when it has none. */
 static const struct recblob_conv *counts(const struct drv *d, struct recblob_conv *conv)
@@ -144,7 +81,7 @@ int run_create(struct run **out, const struct cfg *c, const struct run_opts *o)
 	memcpy(r->full_scale, vp.full_scale, sizeof(r->full_scale));
 	if ((rc = detect_create(&r->det, &dp)) < 0 || (rc = verdict_create(&r->v, &vp)) < 0 ||
 	    (rc = run_save_create(&r->save, c, counts(r->drv, conv))) < 0 ||
-	    (o->overrides && (rc = view_buffers(r, &vp)) < 0))
+	    (o->overrides && (rc = run_int_view_buffers(r, &vp)) < 0))
 		goto fail;
 	if (o->record && (rc = rec_open(&r->rec, o->record, c, r->drv, o->wheel)) < 0)
 		goto fail;
@@ -180,11 +117,7 @@ void run_destroy(struct run *r)
 	detect_destroy(r->det);
 	verdict_destroy(r->v);
 	run_save_destroy(r->save);
-	spec_destroy(r->one);
-	level_destroy(r->level);
-	free(r->viewrec);
-	free(r->amp_hit);
-	free(r->amp_avg);
+	run_int_view_free(r);
 	pthread_mutex_destroy(&r->ov.mu);
 	pthread_cond_destroy(&r->ov.cv);
 	free(r);
@@ -200,7 +133,7 @@ static double mono_ms(void)
 	return 1e3 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
 }
 
-static void tell(struct run *r, int idx, bool override)
+void run_int_tell(struct run *r, int idx, bool override)
 {
 	const struct verdict_hit *h = verdict_get_hit(r->v, (size_t)idx - 1);
 	struct run_hit_event ev = {
@@ -238,169 +171,8 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 			  "judged in %.2f ms)", idx, h->time_s, verdict_name(h->kind), h->ratio,
 			  h->second_ms, h->score, ms);
 	}
-	tell(r, idx, false);
+	run_int_tell(r, idx, false);
 	return 0;
-}
-
-/* ---- overrides (another thread asks, the processing thread answers) ------ */
-
-/* Processing thread: answer the pending request, if any. */
-/* Hit idx (0: the last) shown in *out: its record, its spectrum, the average's. */
-static int fill_view(struct run *r, int idx, struct view *out, char *msg, size_t len)
-{
-	const struct spec *avg = verdict_get_spec(r->v);
-	size_t n = verdict_get_count(r->v), nb = r->block / 2 + 1;
-	const struct verdict_hit *h;
-	int rc;
-
-	if (idx == 0)
-		idx = (int)n;
-	if (idx < 1 || (size_t)idx > n) {
-		snprintf(msg, len, n ? "no hit %d in this session (it has %zu)" : "no hit yet in this session",
-			 idx, n);
-		return -ENOENT;
-	}
-	h = verdict_get_hit(r->v, (size_t)idx - 1);
-	if (h->record < 0 || (rc = run_save_get_record(r->save, h->record, r->viewrec)) < 0) {
-		snprintf(msg, len, "hit %d has no record to show (%s)", idx,
-			 h->kind == VERDICT_TRUNCATED ? "truncated" : "records are not kept");
-		return -ENOENT;
-	}
-	spec_reset(r->one);
-	spec_add(r->one, r->viewrec);
-	*out = (struct view){
-		.index = idx, .verdict = verdict_name(h->kind), .time_s = h->time_s, .ratio = h->ratio,
-		.second_ms = h->second_ms, .rate = r->rate, .block = r->block,
-		.pre = (size_t)llround(r->cfg->trig.pretrigger * r->rate), .df = spec_get_df(r->one),
-		.fmax = r->cfg->an.fmax, .nch = r->nch,
-	};
-	for (size_t c = 0; c < r->nch; c++) {
-		bool force = (int)c == r->cfg->force_ch;
-
-		out->name[c] = r->cfg->ch[c].name;
-		out->unit[c] = quantity_get(force ? QUANTITY_FORCE : QUANTITY_ACCELERATION)->unit;
-		out->peak_fraction[c] = h->has_peak ? h->peak[c] / r->full_scale[c] : NAN;
-		spec_get_amplitude(r->one, c, r->amp_hit);
-		rc = spec_get_count(avg) > 0 ? spec_get_amplitude(avg, c, r->amp_avg) : -1;
-		view_fill(out, c, r->viewrec + c * r->block, r->amp_hit, rc < 0 ? NULL : r->amp_avg, nb);
-	}
-	return idx;
-}
-
-/* verdict's way to a kept record (verdict_override_hit). */
-static int kept_record(void *arg, long record, float *rec)
-{
-	return run_save_get_record(arg, record, rec);
-}
-
-static void serve_override(struct run *r)
-{
-	char msg[sizeof(r->ov.msg)];
-	struct view *view;
-	unsigned seq;
-	bool accept, withdrawn;
-	int rc, idx;
-
-	if (atomic_exchange(&r->ov.req, 0) == 0)
-		return;
-	pthread_mutex_lock(&r->ov.mu);
-	seq = r->ov.asked;
-	accept = r->ov.accept;
-	idx = r->ov.index;
-	view = r->ov.view;
-	withdrawn = seq == r->ov.withdrawn;	/* nobody waits for it */
-	pthread_mutex_unlock(&r->ov.mu);
-	if (withdrawn)
-		return;
-	if (view) {
-		rc = fill_view(r, idx, view, msg, sizeof(msg));
-	} else {
-		rc = idx == 0 ? verdict_override(r->v, accept, msg, sizeof(msg))
-		     : verdict_override_hit(r->v, idx, accept, kept_record, r->save, msg, sizeof(msg));
-	}
-	if (rc > 0 && !view) {
-		log_info("hit %d %s by the operator", rc, accept ? "accepted" : "rejected");
-		tell(r, rc, true);
-	}
-	pthread_mutex_lock(&r->ov.mu);
-	r->ov.rc = rc;
-	memcpy(r->ov.msg, msg, sizeof(msg));
-	r->ov.answered = seq;
-	pthread_cond_broadcast(&r->ov.cv);
-	pthread_mutex_unlock(&r->ov.mu);
-}
-
-/* The processing loop starts (on) or ends (off): a request left unanswered is refused. */
-static void overrides_open(struct run *r, bool on)
-{
-	pthread_mutex_lock(&r->ov.mu);
-	r->ov.open = on;
-	if (!on && r->ov.answered != r->ov.asked) {
-		atomic_store(&r->ov.req, 0);
-		r->ov.rc = -ECANCELED;
-		snprintf(r->ov.msg, sizeof(r->ov.msg), "the session is ending");
-		r->ov.answered = r->ov.asked;
-		pthread_cond_broadcast(&r->ov.cv);
-	}
-	pthread_mutex_unlock(&r->ov.mu);
-}
-
-/* Ask the processing thread: an override, or (view) a hit to show. */
-static int ask(struct run *r, int index, bool accept, struct view *view, char *msg, size_t len);
-
-int run_override(struct run *r, int index, bool accept, char *msg, size_t len)
-{
-	return ask(r, index, accept, NULL, msg, len);
-}
-
-int run_view(struct run *r, int index, struct view *out, char *msg, size_t len)
-{
-	if (!r->opts.overrides) {
-		snprintf(msg, len, "this run shows no hit");
-		return -ENOTSUP;
-	}
-	return ask(r, index, false, out, msg, len);
-}
-
-static int ask(struct run *r, int index, bool accept, struct view *view, char *msg, size_t len)
-{
-	struct timespec until;
-	unsigned seq;
-	int rc = 0;
-
-	if (!r->opts.overrides) {
-		snprintf(msg, len, "this run takes no override");
-		return -ENOTSUP;
-	}
-	clock_gettime(CLOCK_REALTIME, &until);
-	until.tv_sec += RUN_OVERRIDE_WAIT_S;
-	pthread_mutex_lock(&r->ov.mu);
-	if (!r->ov.open) {
-		pthread_mutex_unlock(&r->ov.mu);
-		snprintf(msg, len, "the session is ending");
-		return -ECANCELED;
-	}
-	seq = ++r->ov.asked;
-	r->ov.accept = accept;
-	r->ov.index = index;
-	r->ov.view = view;
-	atomic_store(&r->ov.req, 1);
-	if (r->acq)
-		run_acq_wake(r->acq);	/* an armed, idle session answers now */
-	while (r->ov.answered != seq && rc == 0)
-		rc = pthread_cond_timedwait(&r->ov.cv, &r->ov.mu, &until);
-	if (r->ov.answered == seq) {
-		rc = r->ov.rc;
-		snprintf(msg, len, "%s", r->ov.msg);
-	} else {
-		/* withdrawn: not served if not begun; a late answer names seq, awaited by none */
-		r->ov.withdrawn = seq;
-		atomic_store(&r->ov.req, 0);
-		rc = -ETIMEDOUT;
-		snprintf(msg, len, "the session did not answer");
-	}
-	pthread_mutex_unlock(&r->ov.mu);
-	return rc;
 }
 
 /* ---- the stream --------------------------------------------------------- */
@@ -457,7 +229,7 @@ static int consume(struct run *r)
 		if (n < 0)
 			return (int)n;
 		if (atomic_load_explicit(&r->ov.req, memory_order_relaxed)) {
-			serve_override(r);
+			run_int_serve_override(r);
 			if (at_target(r))	/* an accept that reached it */
 				return 0;
 		}
@@ -482,7 +254,7 @@ static int consume(struct run *r)
 	}
 }
 
-/* run_execute's work, between overrides_open(on) and (off). */
+/* run_execute's work, between run_int_overrides_open(on) and (off). */
 static int stream(struct run *r)
 {
 	int rc;
@@ -510,11 +282,15 @@ static int stream(struct run *r)
 
 int run_execute(struct run *r)
 {
+	time_t now = time(NULL);
+	struct tm tm;
 	int rc;
 
-	overrides_open(r, true);
+	gmtime_r(&now, &tm);	/* the measurement's start, stored with it */
+	strftime(r->started_at, sizeof(r->started_at), "%Y-%m-%dT%H:%M:%SZ", &tm);
+	run_int_overrides_open(r, true);
 	rc = stream(r);
-	overrides_open(r, false);
+	run_int_overrides_open(r, false);
 	return rc;
 }
 
@@ -524,7 +300,7 @@ int run_store(struct run *r, struct store *st)
 		.wheel = r->opts.wheel, .operator_ = r->opts.operator_, .notes = r->opts.notes,
 		.source = drv_get_source(r->drv), .source_sha256 = run_acq_get_sha256(r->acq),
 		.sample_rate = r->rate, .frames = r->frames, .recording = r->recorded,
-		.lock = r->opts.store_lock,
+		.lock = r->opts.store_lock, .started_at = r->started_at,
 	};
 	int rc;
 

@@ -201,10 +201,33 @@ static const char schema_v9[] =
 	"DROP TABLE hit_records;"
 	"ALTER TABLE hit_records_v9 RENAME TO hit_records;";
 
+/*
+ * Version 10: a run says when it was stored as well as when its
+ * measurement started (before, started_at was when it was stored: older
+ * runs keep that time in both); and the changes made to a run after it
+ * was stored (impactctl annotate), each with the value it replaced.
+ */
+static const char schema_v10[] =
+	"ALTER TABLE runs ADD COLUMN stored_at TEXT;"
+	"UPDATE runs SET stored_at = started_at;"
+	"CREATE INDEX runs_stored ON runs(stored_at, id);"
+	"CREATE TABLE run_edits ("
+	" run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,"
+	" at TEXT NOT NULL,"
+	" field TEXT NOT NULL CHECK (field IN ('wheel', 'notes')),"
+	" old_value TEXT,"
+	" new_value TEXT) STRICT;"
+	"CREATE INDEX run_edits_run ON run_edits(run_id, at);"
+	"DROP VIEW run_summary;"
+	"CREATE VIEW run_summary AS"
+	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected,"
+	" stored_at FROM runs;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
 							       schema_v4, schema_v5, schema_v6,
-							       schema_v7, schema_v8, schema_v9 };
+							       schema_v7, schema_v8, schema_v9,
+							       schema_v10 };
 
 const char *schema_migration(int from)
 {

@@ -26,7 +26,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
 		      " sample_rate, block, frames, window, exp_decay_per_s, force_window_s,"
 		      " averages_target, accepted, rejected, config, program_version, operator, notes,"
-		      " recording) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?)",
+		      " recording, stored_at) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?,?)",
 	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
 	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?,?,?,?)",
@@ -54,11 +54,11 @@ static const char *const sql[Q_COUNT] = {
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
-		 "ifnull(notes, ''), ifnull(recording, '')"
+		 "ifnull(notes, ''), ifnull(recording, ''), ifnull(stored_at, started_at)"
 	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs"
 		      " WHERE (?1 IS NULL OR wheel = ?1) AND (?2 IS NULL OR started_at >= ?2)"
 		      " AND (?3 IS NULL OR started_at <= ?3) AND (?4 IS NULL OR instr(source, ?4) > 0)"
-		      " ORDER BY started_at, id",
+		      " ORDER BY stored_at, id",
 	[Q_RUN_ONE] = "SELECT " RUN_COLS " FROM runs WHERE id = ?",
 	[Q_RUN_CFG] = "SELECT config FROM runs WHERE id = ?",
 	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
@@ -352,12 +352,14 @@ int store_begin_run(struct store *st, struct store_run *r)
 
 	if (st->mode != STORE_RW || st->in_run)
 		return -EINVAL;
-	if (r->started_at[0] == '\0') {
+	{
 		time_t now = time(NULL);
 		struct tm tm;
 
 		gmtime_r(&now, &tm);
-		strftime(r->started_at, sizeof(r->started_at), "%Y-%m-%dT%H:%M:%SZ", &tm);
+		strftime(r->stored_at, sizeof(r->stored_at), "%Y-%m-%dT%H:%M:%SZ", &tm);
+		if (r->started_at[0] == '\0')
+			snprintf(r->started_at, sizeof(r->started_at), "%s", r->stored_at);
 	}
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
@@ -384,6 +386,7 @@ int store_begin_run(struct store *st, struct store_run *r)
 		sqlite3_bind_text(q, 16, r->notes, -1, SQLITE_STATIC);
 	if (r->recording[0])
 		sqlite3_bind_text(q, 17, r->recording, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 18, r->stored_at, -1, SQLITE_STATIC);
 	if ((rc = store_int_step_done(st, q, "cannot store the run")) < 0) {
 		store_abort_run(st);
 		return rc;

@@ -6,13 +6,19 @@
 
 #include <math.h>
 
-void view_fill(struct view *v, size_t ch, const float *rec, const double *hit, const double *avg,
-	       size_t nb)
+/* Lines shown: up to fmax, at most nb. */
+static size_t top_line(const struct view *v, size_t nb)
 {
 	size_t top = v->df > 0 ? (size_t)floor(v->fmax / v->df) + 1 : nb;
 
-	if (top > nb)
-		top = nb;
+	return top > nb ? nb : top;
+}
+
+void view_fill(struct view *v, size_t ch, const float *rec, const double *hit, const double *avg,
+	       size_t nb)
+{
+	size_t top = top_line(v, nb);
+
 	for (size_t b = 0; b < VIEW_POINTS; b++) {
 		size_t k0 = b * v->block / VIEW_POINTS, k1 = (b + 1) * v->block / VIEW_POINTS;
 		size_t f0 = b * top / VIEW_POINTS, f1 = (b + 1) * top / VIEW_POINTS;
@@ -36,6 +42,40 @@ void view_fill(struct view *v, size_t ch, const float *rec, const double *hit, c
 		v->hit[ch][b] = h;
 		v->avg[ch][b] = a;
 	}
+}
+
+void view_fill_frf(struct view *v, size_t ch, const double *h1, const double *coh, size_t nb)
+{
+	size_t top = top_line(v, nb);
+
+	v->frf = 1;
+	for (size_t b = 0; b < VIEW_POINTS; b++) {
+		size_t f0 = b * top / VIEW_POINTS, f1 = (b + 1) * top / VIEW_POINTS;
+		float h = NAN, g = NAN;
+
+		if (f1 == f0 && f0 < top)
+			f1 = f0 + 1;
+		for (size_t f = f0; f < f1 && f < top; f++) {	/* its largest |H1|, its worst coherence */
+			h = isnan(h) || h1[f] > h ? (float)h1[f] : h;
+			g = isnan(g) || coh[f] < g ? (float)coh[f] : g;
+		}
+		v->h1[ch][b] = h;
+		v->coh[ch][b] = g;
+	}
+}
+
+void view_fill_band(struct view *v, const double *a, size_t nb)
+{
+	size_t top = top_line(v, nb), at = 1;
+
+	v->band_hz = NAN;
+	for (size_t k = 1; k < top; k++)	/* the top, above DC */
+		at = a[k] > a[at] ? k : at;
+	for (size_t k = at + 1; k < top; k++)
+		if (a[k] < a[at] * pow(10.0, -10.0 / 20)) {
+			v->band_hz = (double)k * v->df;
+			return;
+		}
 }
 
 static void array(FILE *out, const char *key, const float *x)
@@ -74,7 +114,29 @@ void view_write_json(FILE *out, const struct view *v)
 		array(out, "max", v->hi[c]);
 		array(out, "spectrum", v->hit[c]);
 		array(out, "average", v->avg[c]);
-		fputc('}', out);
+		if (v->frf) {
+			array(out, "h1", v->h1[c]);
+			array(out, "coherence", v->coh[c]);
+		}
+		fputs(",\"peaks\":[", out);
+		for (size_t i = 0; i < v->npeaks[c]; i++) {
+			const struct view_peak *p = &v->peak[c][i];
+
+			fprintf(out, "%s{\"kind\":\"%s\",\"frequency_hz\":%.2f,\"level_db\":%.1f,"
+				"\"damping_ratio\":", i ? "," : "", p->antiresonance ? "antiresonance" : "peak",
+				p->frequency, p->level_db);
+			json_num(out, p->damping);
+			fputc('}', out);
+		}
+		fputs("]}", out);
 	}
+	fputs("],\"force_channel\":", out);
+	json_str_or_null(out, v->force_ch >= 0 ? v->name[v->force_ch] : NULL);
+	fputs(",\"usable_band_hz\":", out);
+	json_num(out, v->band_hz);
+	fputs(",\"predictions\":[", out);
+	for (size_t i = 0; i < v->npred; i++)
+		fprintf(out, "%s{\"direction\":\"%s\",\"n\":%d,\"frequency_hz\":%.2f}", i ? "," : "",
+			v->pred[i].axial ? "axial" : "radial", v->pred[i].n, v->pred[i].frequency);
 	fputc(']', out);
 }

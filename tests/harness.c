@@ -395,6 +395,49 @@ int h_http(int port, const char *method, const char *path, const char *tok, char
 	return code;
 }
 
+int h_page_daemon(struct h_daemon *d, const char *name, const char *file)
+{
+	char exe[512], src[700], *text, *at;
+	char *argv[] = { exe, "--config", d->conf, "--socket", d->sock, NULL };
+	FILE *f;
+
+	snprintf(d->sock, sizeof(d->sock), "%s/d.sock", h_dir);
+	snprintf(d->conf, sizeof(d->conf), "%s/d.conf", h_dir);
+	snprintf(d->db, sizeof(d->db), "%s/d.db", h_dir);
+	snprintf(d->errlog, sizeof(d->errlog), "%s/d.err", h_dir);
+	snprintf(src, sizeof(src), "%s/%s.conf", FIXTURE_DIR, name);
+	if ((text = h_slurp(src)) == NULL || (at = strstr(text, "[acquisition]\n")) == NULL ||
+	    (f = fopen(d->conf, "w")) == NULL)
+		return -1;
+	at += strlen("[acquisition]\n");
+	fprintf(f, "%.*sfile = %s/%s\n%s\n[daemon]\nhttp = 127.0.0.1:0\nwww = %s/www\n[store]\ndb = %s\n",
+		(int)(at - text), text, GEN_DIR, file, at, SRC_DIR, d->db);
+	fclose(f);
+	free(text);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	d->pid = h_spawn(argv, NULL, d->errlog, NULL);
+	return h_web_address(d->sock, d->url, sizeof(d->url), d->token, sizeof(d->token), &d->port);
+}
+
+char *h_browser_dom(const char *url)
+{
+	char exe[64] = "/usr/bin/chromium", page[600], out[700], profile[700], err[700];
+	char *argv[] = { exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+			 profile, "--virtual-time-budget=10000", "--dump-dom", page, NULL };
+	char *dom;
+
+	if (!h_exists(exe))
+		fail_msg("chromium is not installed: make deps installs it");
+	snprintf(page, sizeof(page), "%s", url);
+	snprintf(profile, sizeof(profile), "--user-data-dir=%s/chromium", h_dir);
+	snprintf(out, sizeof(out), "%s/dom.html", h_dir);
+	snprintf(err, sizeof(err), "%s/chromium.err", h_dir);
+	assert_int_equal(h_run(argv, out, err), 0);
+	dom = h_slurp(out);
+	assert_non_null(dom);
+	return dom;
+}
+
 int h_web_address(const char *sock, char *url, size_t ulen, char *token, size_t tlen, int *port)
 {
 	char path[1100];

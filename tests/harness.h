@@ -47,6 +47,24 @@ int h_http(int port, const char *method, const char *path, const char *tok, char
  * up to 10 s for it): url [ulen], token [tlen], *port. 0 or -1.
  */
 int h_web_address(const char *sock, char *url, size_t ulen, char *token, size_t tlen, int *port);
+/* A daemon serving its page over a fixture's recording (h_page_daemon). */
+struct h_daemon {
+	char sock[600], conf[600], db[600], errlog[600];	/* in h_dir */
+	char url[256], token[80];	/* the page's address and its actions' token */
+	int port, pid;
+};
+/*
+ * Start impactd on fixtures/NAME.conf replaying GEN_DIR/FILE, serving the
+ * page (www/ of the source tree) on a free loopback port, its store in
+ * h_dir. 0 when its page's address is known, else -1.
+ */
+int h_page_daemon(struct h_daemon *d, const char *name, const char *file);
+/*
+ * The page at url as headless Chromium rendered it after its scripts ran
+ * (--dump-dom, its profile in h_dir; fails the test without Chromium).
+ * Returns the DOM, malloc'd.
+ */
+char *h_browser_dom(const char *url);
 /*
  * A group's scratch directory: h_dir_setup makes it (h_tmpdir) into h_dir,
  * h_dir_teardown removes it; pass them to cmocka_run_group_tests.

@@ -21,7 +21,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-static char sock[600], conf[600], db[600], errlog[600], url[256], token[80];
+static struct h_daemon dm;
+static char sock[600], conf[600], db[600], url[256], token[80];
 static int port, pid;
 
 static int http(const char *method, const char *path, const char *tok, char **body)
@@ -36,27 +37,15 @@ static int ctl(char **out, char **err, char *const args[])
 
 static int setup(void **state)
 {
-	char exe[512], src[700], *text, *at;
-	char *argv[] = { exe, "--config", conf, "--socket", sock, NULL };
-	FILE *f;
+	int rc;
 
 	h_dir_setup(state);
-	snprintf(sock, sizeof(sock), "%s/d.sock", h_dir);
-	snprintf(conf, sizeof(conf), "%s/d.conf", h_dir);
-	snprintf(db, sizeof(db), "%s/page.db", h_dir);
-	snprintf(errlog, sizeof(errlog), "%s/d.err", h_dir);
-	snprintf(src, sizeof(src), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
-	if ((text = h_slurp(src)) == NULL || (at = strstr(text, "[acquisition]\n")) == NULL ||
-	    (f = fopen(conf, "w")) == NULL)
-		return -1;
-	at += strlen("[acquisition]\n");
-	fprintf(f, "%.*sfile = %s/wheel_2acc_51k2.flac\n%s\n[daemon]\nhttp = 127.0.0.1:0\n"
-		"www = %s/www\n[store]\ndb = %s\n", (int)(at - text), text, GEN_DIR, at, SRC_DIR, db);
-	fclose(f);
-	free(text);
-	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
-	pid = h_spawn(argv, NULL, errlog, NULL);
-	return h_web_address(sock, url, sizeof(url), token, sizeof(token), &port);
+	rc = h_page_daemon(&dm, "wheel_2acc_51k2", "wheel_2acc_51k2.flac");
+	memcpy(sock, dm.sock, sizeof(sock)), memcpy(conf, dm.conf, sizeof(conf));
+	memcpy(db, dm.db, sizeof(db)), memcpy(url, dm.url, sizeof(url));
+	memcpy(token, dm.token, sizeof(token));
+	port = dm.port, pid = dm.pid;
+	return rc;
 }
 
 static int teardown(void **state)
@@ -74,22 +63,13 @@ static int count(const char *text, const char *needle)
 	return n;
 }
 
-/* The page as headless Chromium rendered it, after its scripts ran. */
+/* The page as headless Chromium rendered it: the state, once. */
 static char *render(void)
 {
-	char exe[64] = "/usr/bin/chromium", page[400], out[700], profile[700], err[700];
-	char *argv[] = { exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-			 profile, "--virtual-time-budget=10000", "--dump-dom", page, NULL };
-	char *dom;
+	char page[400];
 
-	snprintf(page, sizeof(page), "%s?token=%s&snapshot", url, token);	/* the state, once */
-	snprintf(profile, sizeof(profile), "--user-data-dir=%s/chromium", h_dir);
-	snprintf(out, sizeof(out), "%s/dom.html", h_dir);
-	snprintf(err, sizeof(err), "%s/chromium.err", h_dir);
-	assert_int_equal(h_run(argv, out, err), 0);
-	dom = h_slurp(out);
-	assert_non_null(dom);
-	return dom;
+	snprintf(page, sizeof(page), "%s?token=%s&snapshot", url, token);
+	return h_browser_dom(page);
 }
 
 /*
@@ -117,7 +97,7 @@ static void idle_page(void)
 	assert_non_null(strstr(at, "data-points=\"100\""));
 	assert_non_null(strstr(at, "class=\"uplot"));
 	assert_non_null(strstr(dom, "level, last second (idle)"));
-	assert_non_null(strstr(dom, "trigger level (radial)"));
+	assert_non_null(strstr(dom, "trigger level (radial, 20 m/s^2)"));
 	for (int k = 0; k < 2; k++) {
 		char key[64];
 
@@ -139,8 +119,6 @@ static void test_page_in_a_browser(void **s)
 	long long run;
 
 	(void)s;
-	if (!h_exists("/usr/bin/chromium"))
-		fail_msg("chromium is not installed: make deps installs it");
 	w = h_ctl_connect(sock, "{\"v\":1,\"cmd\":\"watch\"}\n");
 	h_wait_line(w, "\"watching\":true", 5000);
 	idle_page();

@@ -6,6 +6,7 @@
  * instead of 1/sigma: the ratio is sigma/(sigma+a)), and the window-corrected
  * damping ratios agree, as do the refitted modes. What the records were
  * cut with cannot change. --all does it for every original run of a wheel.
+ * A reprocessed run keeps its parent's identity and gets its own time.
  */
 #include "harness.h"
 
@@ -235,6 +236,54 @@ static void test_reprocess_errors(void **s)
 	assert_int_equal(h_run(norun, NULL, NULL), 1);
 }
 
+/*
+ * A reprocessed run keeps its parent's wheel, operator, notes and
+ * measurement start, and gets its own stored time: "newest last" lists it
+ * after a run measured later but stored before it.
+ */
+static void test_keeps_identity_gets_own_time(void **s)
+{
+	char a[24], c[24], out[700], *text, *pa, *pb, *pc;
+	char *re[] = { impactctl, "--db", db, "reprocess", a, NULL };
+	char *runs[] = { impactctl, "--db", db, "runs", "--wheel", "W-ID", "--json", NULL };
+	char sql[300];
+	long long ra, rb, rc;
+
+	(void)s;
+	assert_int_equal(h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, "W-ID"), 0);
+	ra = h_sql_int(db, "SELECT max(id) FROM runs");
+	snprintf(sql, sizeof(sql), "UPDATE runs SET operator = 'ann', notes = 'axle 2, left',"
+		 " started_at = '2026-01-05T08:00:00Z', stored_at = '2026-01-05T08:01:00Z' WHERE id = %lld", ra);
+	{	/* as a session of the operator's, measured in January, would have stored it */
+		sqlite3 *d;
+
+		assert_int_equal(sqlite3_open(db, &d), SQLITE_OK);
+		assert_int_equal(sqlite3_exec(d, sql, NULL, NULL, NULL), SQLITE_OK);
+		sqlite3_close(d);
+	}
+	assert_int_equal(h_replay("wheel_hammer_25k6", "wheel_hammer_25k6.wav", db, "W-ID"), 0);
+	rb = h_sql_int(db, "SELECT max(id) FROM runs");
+	snprintf(a, sizeof(a), "%lld", ra);
+	assert_int_equal(h_run(re, NULL, NULL), 0);
+	rc = h_sql_int(db, "SELECT max(id) FROM runs");
+	snprintf(sql, sizeof(sql), "SELECT count(*) FROM runs c JOIN runs p ON p.id = c.parent_run_id"
+		 " WHERE c.id = %lld AND c.wheel = 'W-ID' AND c.operator = 'ann' AND c.notes = 'axle 2, left'"
+		 " AND c.started_at = '2026-01-05T08:00:00Z' AND c.stored_at > p.stored_at"
+		 " AND c.stored_at >= (SELECT stored_at FROM runs WHERE id = %lld)", rc, rb);
+	assert_int_equal(h_sql_int(db, sql), 1);
+	snprintf(out, sizeof(out), "%s/runs.json", dir);
+	assert_int_equal(h_run(runs, out, NULL), 0);
+	text = h_slurp(out);
+	snprintf(c, sizeof(c), "\"id\": %lld,", ra);
+	assert_non_null(pa = strstr(text, c));
+	snprintf(c, sizeof(c), "\"id\": %lld,", rb);
+	assert_non_null(pb = strstr(text, c));
+	snprintf(c, sizeof(c), "\"id\": %lld,", rc);
+	assert_non_null(pc = strstr(text, c));
+	assert_true(pa < pb && pb < pc);	/* in the order they were stored */
+	free(text);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -242,6 +291,7 @@ int main(void)
 		cmocka_unit_test(test_window_closed_form),
 		cmocka_unit_test(test_reprocess_errors),
 		cmocka_unit_test(test_all_of_a_wheel),
+		cmocka_unit_test(test_keeps_identity_gets_own_time),
 	};
 
 	return cmocka_run_group_tests_name("reprocess", tests, setup, teardown);

@@ -796,12 +796,22 @@ static void test_overrides_by_index(void **state)
  * nothing; good ones are the stored run's configuration (impactctl show
  * prints them), and the next session has the daemon's own again.
  */
+/* t as the store writes a time: ISO 8601 UTC, into s [32]. */
+static void utc(time_t t, char *s)
+{
+	struct tm tm;
+
+	gmtime_r(&t, &tm);
+	strftime(s, 32, "%Y-%m-%dT%H:%M:%SZ", &tm);
+}
+
 static void test_session_settings(void **state)
 {
 	char *r, *e, id[24], exe[512], o[600], *text;
 	char *show[] = { exe, "--db", db, "show", id, NULL };
 	int w, status;
 	long long run;
+	time_t t0, t1;
 
 	(void)state;
 	start_daemon();
@@ -814,13 +824,15 @@ static void test_session_settings(void **state)
 	r = ask("status");
 	assert_non_null(strstr(r, "idle"));
 	free(r);
+	t0 = time(NULL);
 	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-SET", "--window", "rect",
 						  "--trigger-level", "30", "--pretrigger", "0.004", NULL }), 0);
 	free(r), free(e);
-	h_wait_line(w, "\"event\":\"hit\",\"index\":1,", 30000);
+	h_wait_line(w, "\"event\":\"hit\",\"index\":2,", 30000);	/* 2 s and more later */
 	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 0);
 	free(r), free(e);
 	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	t1 = time(NULL);
 	close(w);
 	assert_int_equal(kill(pid, SIGTERM), 0);
 	assert_int_equal(waitpid(pid, &status, 0), pid);
@@ -838,6 +850,21 @@ static void test_session_settings(void **state)
 	text = h_slurp(o);
 	assert_non_null(strstr(text, "window = rect"));
 	assert_non_null(strstr(text, "level = 30"));
+	/* started when the session did, stored when it was: both shown */
+	{
+		char lo[32], hi[32], sql[300];
+
+		utc(t0 - 1, lo), utc(t0 + 1, hi);
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM runs WHERE id = %lld AND started_at BETWEEN"
+			 " '%s' AND '%s'", run, lo, hi);
+		assert_int_equal(count(sql), 1);
+		utc(t1 - 2, lo), utc(t1 + 1, hi);
+		snprintf(sql, sizeof(sql), "SELECT count(*) FROM runs WHERE id = %lld AND stored_at BETWEEN"
+			 " '%s' AND '%s' AND stored_at > started_at", run, lo, hi);
+		assert_int_equal(count(sql), 1);
+		assert_non_null(strstr(text, "\n  started    "));
+		assert_non_null(strstr(text, "\n  stored     "));
+	}
 	free(text);
 }
 

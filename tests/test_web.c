@@ -187,6 +187,27 @@ static void test_event_stream(void **s)
 	assert_int_equal(http("GET", "/api/hit?index=1", NULL, &body), 200);
 	assert_non_null(strstr(body, "\"ok\":true,\"index\":1,\"verdict\":"));
 	assert_non_null(strstr(body, "\"channels\":[{\"name\":\"radial\""));
+	/* no hammer: no FRF, no band; the average's peaks at the fixture's modes */
+	assert_null(strstr(body, "\"h1\":"));
+	assert_non_null(strstr(body, "\"usable_band_hz\":null"));
+	{
+		struct h_fix fx;
+		const char *radial = strstr(body, "{\"name\":\"radial\""), *axial = strstr(body, "{\"name\":\"axial\"");
+
+		h_fix_load(&fx, "wheel_wear_0");
+		for (int m = 0; m < fx.nm; m++) {
+			bool found = false;
+
+			if (!fx.m[m].visible[0])
+				continue;
+			static const char key[] = "\"kind\":\"peak\",\"frequency_hz\":";
+
+			for (const char *q = radial; (q = strstr(q, key)) && q < axial; q++)
+				found |= fabs(strtod(q + strlen(key), NULL) - fx.m[m].f) < 0.005 * fx.m[m].f;
+			if (!found)
+				fail_msg("no radial peak of the average at %s, %.1f Hz", fx.m[m].id, fx.m[m].f);
+		}
+	}
 	free(body);
 	assert_int_equal(http("GET", "/api/level", NULL, &body), 200);
 	assert_non_null(strstr(body, "\"trigger\":{\"channel\":\"radial\""));

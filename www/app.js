@@ -82,26 +82,68 @@ async function row(i) {
 	return h;
 }
 
-function chart(el, title, x, series, xlabel, ylabel, log) {
+// A chart in el. marks: vertical lines [{ x, colour, dash }] drawn over the plot (the
+// model's frequencies, the usable band); a series with points: true is drawn as markers.
+function chart(el, title, x, series, xlabel, ylabel, log, marks) {
 	const opts = {
 		title: title, width: Math.max(400, el.clientWidth || 800), height: 260,
 		scales: { x: { time: false }, y: log ? { distr: 3 } : {} },
 		axes: [{ label: xlabel }, { label: ylabel }],
-		series: [{}].concat(series.map((s) => ({ label: s.label, stroke: s.colour,
-						       dash: s.dash, width: 1 }))),
+		series: [{}].concat(series.map((s) => (s.points ?
+			{ label: s.label, stroke: s.colour, width: 0, points: { show: true, size: 7, fill: s.colour } } :
+			{ label: s.label, stroke: s.colour, dash: s.dash, width: 1 }))),
+		hooks: { draw: [(u) => (marks || []).forEach((m) => {
+			const px = u.valToPos(m.x, "x", true), ctx = u.ctx;
+
+			ctx.save();
+			ctx.strokeStyle = m.colour;
+			ctx.setLineDash(m.dash || []);
+			ctx.beginPath();
+			ctx.moveTo(px, u.bbox.top);
+			ctx.lineTo(px, u.bbox.top + u.bbox.height);
+			ctx.stroke();
+			ctx.restore();
+		})] },
 	};
-	charts.push(new uPlot(opts, [x].concat(series.map((s) => s.data)), el));
+	const el2 = document.createElement("div");
+
+	el.appendChild(el2);
+	charts.push(new uPlot(opts, [x].concat(series.map((s) => s.data)), el2));
 }
 
-// Hit i on screen: every channel's envelope, its spectrum over the average, its peaks.
+// The markers of a channel's peaks (or antiresonances) on curve y [n buckets up to fmax].
+function markers(peaks, kind, y, n, fmax) {
+	const m = y.map(() => null);
+
+	peaks.filter((p) => p.kind === kind).forEach((p) => {
+		const b = Math.min(n - 1, Math.floor(p.frequency_hz / fmax * n));
+
+		m[b] = y[b];
+	});
+	return m;
+}
+
+// The model's frequencies as dashed lines: radial dark, axial grey.
+function predictionMarks(h) {
+	return h.predictions.filter((p) => p.frequency_hz <= h.fmax).map((p) =>
+		({ x: p.frequency_hz, colour: p.direction === "axial" ? "#999" : "#444", dash: [2, 3] }));
+}
+
+// Hit i on screen: every channel's envelope, its spectrum over the average with the
+// average's peaks and the model's frequencies; with a hammer the H1, the coherence and
+// the force spectrum with its usable band.
 async function show(i) {
 	const h = await row(i);
 	const n = h.points, dt = h.block / h.rate / n, t0 = h.pretrigger / h.rate;
-	const t = [], f = [], sig = [], spec = [];
+	const t = [], f = [], sig = [], spec = [], frf = [], coh = [], force = [];
 	const pos = (v) => (v > 0 ? v : null);
+	const hammer = h.force_channel !== null;
+	const band = h.usable_band_hz;
+	let list = [];
 
 	charts.forEach((c) => c.destroy());
 	charts = [];
+	["signal", "spectrum", "frf", "coherence", "force"].forEach((id) => ($(id).innerHTML = ""));
 	shown = i;
 	document.querySelectorAll("tr.hit").forEach((tr) =>
 		tr.classList.toggle("selected", Number(tr.dataset.index) === i));
@@ -116,21 +158,50 @@ async function show(i) {
 	h.channels.forEach((c, k) => {
 		const colour = colours[k % colours.length], p = document.createElement("div");
 		const frac = c.peak_fraction === null ? 0 : c.peak_fraction;
+		const isForce = c.name === h.force_channel;
+		const avg = c.average.map(pos), to = isForce ? force : spec;
 
 		sig.push({ label: c.name + " min", colour: colour, data: c.min });
 		sig.push({ label: c.name + " max", colour: colour, data: c.max });
-		spec.push({ label: c.name, colour: colour, data: c.spectrum.map(pos) });
-		spec.push({ label: c.name + " average", colour: colour, dash: [4, 4],
-			    data: c.average.map(pos) });
+		to.push({ label: c.name, colour: colour, data: c.spectrum.map(pos) });
+		to.push({ label: c.name + " average", colour: colour, dash: [4, 4], data: avg });
+		if (!isForce && hammer) {
+			const mag = c.h1.map(pos);
+
+			frf.push({ label: c.name + " |H1|", colour: colour, data: mag });
+			frf.push({ label: c.name + " peaks", colour: colour, points: true,
+				   data: markers(c.peaks, "peak", mag, n, h.fmax) });
+			coh.push({ label: c.name, colour: colour, data: c.coherence });
+		} else if (!isForce && c.peaks.length) {
+			spec.push({ label: c.name + " peaks", colour: colour, points: true,
+				    data: markers(c.peaks, "peak", avg, n, h.fmax) });
+		}
+		list = list.concat(c.peaks.filter((q) => q.kind === "peak").map((q) =>
+			c.name + " " + q.frequency_hz.toFixed(2) + " Hz" +
+			(q.damping_ratio !== null ? " (\u03b6 " + (100 * q.damping_ratio).toFixed(2) + " %)" : "") +
+			(band !== null && q.frequency_hz > band ? " beyond the usable band" : "")));
 		p.className = "peak";
 		p.innerHTML = c.name + " <span class=\"bar" + (frac >= 0.99 ? " over" : "") +
 			"\" style=\"width:" + (100 * Math.min(frac, 1)).toFixed(0) + "px\"></span> " +
 			(100 * frac).toFixed(1) + " % of full scale";
 		$("peaks").appendChild(p);
 	});
+	const marks = predictionMarks(h);
+	const bandMark = band !== null ? [{ x: band, colour: "#c33", dash: [6, 3] }] : [];
+
 	chart($("signal"), "signal (min and max of each bucket)", t, sig, "ms from the trigger", "", false);
-	chart($("spectrum"), "spectrum and running average", f, spec, "Hz",
-	      h.channels.length ? h.channels[0].unit : "", true);
+	chart($("spectrum"), "spectrum and running average" + (hammer ? "" :
+	      ", its peaks, the model's frequencies (dashed)"), f, spec, "Hz",
+	      spec.length ? h.channels.find((c) => c.name !== h.force_channel).unit : "", true,
+	      hammer ? [] : marks);
+	if (hammer) {
+		chart($("frf"), "H1 of the running average, its peaks, the model's frequencies (dashed)",
+		      f, frf, "Hz", "(m/s²)/N", true, marks.concat(bandMark));
+		chart($("coherence"), "coherence", f, coh, "Hz", "", false, bandMark);
+		chart($("force"), "force spectrum: usable band " + (band !== null ? "to " + band.toFixed(0) +
+		      " Hz (10 dB down)" : "beyond fmax"), f, force, "Hz", "N/Hz", true, bandMark);
+	}
+	$("average-peaks").textContent = list.length ? "peaks of the average: " + list.join("; ") : "";
 	$("accept").disabled = h.verdict === "accepted" || !token;
 	$("reject").disabled = h.verdict !== "accepted" || !token;
 }
@@ -170,9 +241,11 @@ function level(l) {
 	l.channels.forEach((c, k) => {
 		const colour = colours[k % colours.length], p = document.createElement("span");
 
-		series.push({ label: c.name + " min", stroke: colour, width: 1 });
-		series.push({ label: c.name + " max", stroke: colour, width: 1 });
-		data.push(c.min, c.max);
+		const pct = (v) => 100 * v / c.full_scale;	/* every channel on one scale */
+
+		series.push({ label: c.name + " min", stroke: colour, width: 1, points: { show: false } });
+		series.push({ label: c.name + " max", stroke: colour, width: 1, points: { show: false } });
+		data.push(c.min.map(pct), c.max.map(pct));
 		p.className = "peak";
 		p.dataset.channel = c.name;
 		p.innerHTML = c.name + " <span class=\"bar" + (c.peak_fraction >= 0.99 ? " over" : "") +
@@ -181,9 +254,12 @@ function level(l) {
 			" % of full scale";
 		$("levels").appendChild(p);
 	});
-	series.push({ label: "trigger level (" + l.trigger.channel + ")", stroke: "#000", dash: [6, 4],
-		      width: 1 });
-	data.push(t.map(() => l.trigger.level));
+	const trig = l.channels.find((c) => c.name === l.trigger.channel);
+
+	series.push({ label: "trigger level (" + l.trigger.channel + ", " + l.trigger.level + " " +
+		      (trig ? trig.unit : "") + ")", stroke: "#000", dash: [6, 4], width: 1,
+		      points: { show: false } });
+	data.push(t.map(() => (trig ? 100 * l.trigger.level / trig.full_scale : null)));
 	$("level").dataset.source = l.source;
 	$("level").dataset.points = n;
 	if (!$("trigger_level").value)
@@ -198,8 +274,7 @@ function level(l) {
 	scope = new uPlot({
 		title: "level, last second (" + l.source + ")", height: 200,
 		width: Math.max(400, $("scope").clientWidth || 800),
-		scales: { x: { time: false } }, axes: [{ label: "s" }, { label: l.channels.length ?
-									 l.channels[0].unit : "" }],
+		scales: { x: { time: false } }, axes: [{ label: "s" }, { label: "% of full scale" }],
 		series: [{}].concat(series),
 	}, [t].concat(data), $("scope"));
 }
