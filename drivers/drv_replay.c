@@ -30,6 +30,35 @@
 #include <fcntl.h>
 #include <time.h>
 
+/* Does a configured channel (of nch) read file column k? */
+static bool used(const struct replay *r, size_t nch, size_t k)
+{
+	for (size_t i = 0; i < nch; i++)
+		if ((size_t)r->col[i] == k)
+			return true;
+	return false;
+}
+
+/*
+ * The file's columns no channel reads: said, by number, since a hammer's
+ * column analysed as nothing (or a channel left out) changes the result.
+ */
+static void unused_columns(const struct replay *r, const struct cfg *c)
+{
+	char list[256] = "";
+	size_t n = 0, len = 0;
+
+	for (size_t k = 0; k < r->nfile; k++)
+		if (!used(r, c->nch, k) && len < sizeof(list) - 16) {
+			len += (size_t)snprintf(list + len, sizeof(list) - len, "%s%zu", n ? ", " : "", k);
+			n++;
+		}
+	if (n)
+		log_warn("%s: %zu of its %zu columns (index %s) %s in no [channel] section: not "
+			 "analysed (a hammer's column needs a [channel] with sensitivity_mv_n)",
+			 c->acq.file, n, r->nfile, list, n == 1 ? "is" : "are");
+}
+
 /*
  * The file column of each configured channel: [channel] index, or, in an
  * impactd recording, the recorded channel of the same name, whose count
@@ -73,6 +102,10 @@ static int map_channels(struct replay *r, const struct cfg *c)
 			r->vpc[i] = ri.ch[k].vpc;
 			r->offset[i] = ri.ch[k].offset;
 		}
+		for (size_t k = 0; k < ri.nch; k++)
+			if (!used(r, c->nch, k))
+				log_warn("%s: recorded channel '%s' (column %zu) is not in the configuration:"
+					 " not analysed", c->acq.file, ri.ch[k].name, k);
 		return 0;
 	}
 	for (size_t i = 0; i < c->nch; i++) {
@@ -88,6 +121,7 @@ static int map_channels(struct replay *r, const struct cfg *c)
 					c->ch[i].name, maxcol, maxcol + 1);
 		return -EINVAL;
 	}
+	unused_columns(r, c);
 	return 0;
 }
 

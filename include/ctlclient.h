@@ -15,11 +15,12 @@
 
 struct ctlclient;
 
-/* One field of a request: a string, or a whole number when str is NULL. */
+/* One field of a request: a string, or when str is NULL a whole number (boolean: true/false). */
 struct ctlclient_field {
 	const char *key;
 	const char *str;
 	long num;
+	int boolean;			/* num as true (non-zero) or false */
 };
 
 /*

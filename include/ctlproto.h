@@ -34,6 +34,7 @@ struct ctl_request {
 	char notes[CTL_MAX_TEXT];	/* start: optional */
 	int averages;			/* start: 0 = the configuration's */
 	int index;			/* accept, reject, hit: required, the hit's, 1-based */
+	int force;			/* stop: store the session even without an accepted hit */
 	/*
 	 * start: the session's own settings, as text ("" = the configuration's):
 	 * trigger.channel, trigger.level, trigger.pretrigger, analysis.window,

@@ -85,6 +85,12 @@ void report_text(FILE *out, const char *fmt, const char *s);
 /* Each returns 0, -ENOENT (no such run/channel/quantity: logged), or <0. */
 int report_runs(struct store *st, const struct store_filter *f, enum report_fmt fmt, FILE *out);
 int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
+/*
+ * The changes made to a run after it was stored (impactctl annotate),
+ * oldest first, each table line after indent (NULL: none). Returns their
+ * count or <0.
+ */
+int report_edits(struct store *st, int64_t run, enum report_fmt fmt, const char *indent, FILE *out);
 int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out);
 /*
  * A run's fitted modes (src/report_modes.c). Table and CSV: one row per

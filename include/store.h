@@ -78,6 +78,8 @@ struct store_hit {
 	const double *peak;		/* [nch] max |x| per channel, physical units; NULL if truncated */
 };
 
+#define STORE_MAX_HIT_CHANNELS 16	/* = CFG_MAX_CHANNELS */
+
 struct store_peak {
 	const char *channel;
 	bool antiresonance;
@@ -227,7 +229,7 @@ struct store_filter {
 };
 
 /*
- * Runs in the order they were started (then by id), filtered by f (NULL:
+ * Runs in the order they were stored (then by id), filtered by f (NULL:
  * all). Returns 0, the callback's non-zero value, or <0.
  */
 int store_foreach_run(struct store *st, const struct store_filter *f, store_run_cb cb, void *ctx);
@@ -237,7 +239,7 @@ int store_get_run(struct store *st, int64_t id, struct store_run *r);
 int store_get_config(struct store *st, int64_t id, char *buf, size_t len);
 /* Channels of a run, in order; returns the count (<= max) or <0. */
 int store_get_channels(struct store *st, int64_t run, struct store_channel *out, size_t max);
-/* Hits of a run (peak is NULL in the callback). */
+/* Hits of a run, each with its channels' peaks (NULL: none stored, a truncated hit). */
 int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx);
 /* Peaks of a run, by channel then frequency; channel NULL = all. */
 int store_foreach_peak(struct store *st, int64_t run, const char *channel, store_peak_cb cb,
@@ -255,6 +257,31 @@ int store_foreach_mode_fit(struct store *st, int64_t run, store_mode_fit_cb cb, 
 int store_foreach_pole(struct store *st, int64_t run, store_pole_cb cb, void *ctx);
 /* The spectra of a run (channel, quantity, unit, bin spacing), by channel. */
 int store_foreach_spectrum(struct store *st, int64_t run, store_spectrum_cb cb, void *ctx);
+/* ---- changes to stored runs (store_edit.c) ---- */
+
+#define STORE_MAX_CHILDREN 32	/* reprocessed runs named in a refused delete */
+
+/*
+ * Delete run id and everything of it, in one transaction. Refused while
+ * runs reprocessed from it exist: -EEXIST, their ids in children [<=
+ * STORE_MAX_CHILDREN], *nchildren their count. -ENOENT (logged) without
+ * the run. 0 when deleted.
+ */
+int store_delete_run(struct store *st, int64_t id, int64_t *children, size_t *nchildren);
+/*
+ * Set run id's field ("wheel" or "notes") to value (notes "": none), the
+ * value it replaces kept in run_edits, in one transaction. 0, -ENOENT
+ * (logged), -EINVAL for another field.
+ */
+int store_annotate_run(struct store *st, int64_t id, const char *field, const char *value);
+/* One change of a stored run: when, which field, from what to what ("" = none). */
+struct store_edit {
+	char at[32], field[16], old_value[256], new_value[256];
+};
+typedef int (*store_edit_cb)(void *ctx, const struct store_edit *e);
+/* The changes of a run, oldest first. */
+int store_foreach_edit(struct store *st, int64_t run, store_edit_cb cb, void *ctx);
+
 /* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */
 int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity);
 

@@ -62,6 +62,7 @@ struct verdict_params {
 	struct spec_params spec;	/* the averaged spectra (spec.h); nch, nfft = block */
 	int trig_ch;			/* the channel the double-hit test reads without force */
 	double full_scale[CFG_MAX_CHANNELS];	/* per channel, physical units */
+	const char *name[CFG_MAX_CHANNELS];	/* per channel, for messages (borrowed) */
 	int target;			/* accepted hits wanted; 0 = every one */
 	bool overrides;			/* keep what verdict_override needs */
 };

@@ -209,7 +209,7 @@ static int by_index(const struct cli_ctx *ctx, int argc, char **argv, const stru
 		log_err("%s: '%s' is not a hit's index (1, 2, ...)", cmd->name, a.argv[a.next]);
 		return 2;
 	}
-	f = (struct ctlclient_field){ "index", NULL, idx };
+	f = (struct ctlclient_field){ "index", NULL, idx, 0 };
 	return control(ctx, cmd->name, &f, 1, a.fmt == REPORT_JSON);
 }
 
@@ -303,16 +303,16 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 				return 2;
 			}
 	}
-	f[n++] = (struct ctlclient_field){ "wheel", wheel, 0 };
+	f[n++] = (struct ctlclient_field){ "wheel", wheel, 0, 0 };
 	if (oper)
-		f[n++] = (struct ctlclient_field){ "operator", oper, 0 };
+		f[n++] = (struct ctlclient_field){ "operator", oper, 0, 0 };
 	if (notes)
-		f[n++] = (struct ctlclient_field){ "notes", notes, 0 };
+		f[n++] = (struct ctlclient_field){ "notes", notes, 0, 0 };
 	if (avg >= 0)
-		f[n++] = (struct ctlclient_field){ "averages", NULL, (long)avg };
+		f[n++] = (struct ctlclient_field){ "averages", NULL, (long)avg, 0 };
 	for (int i = 0; i < CTL_SETTINGS; i++)
 		if (set[i])
-			f[n++] = (struct ctlclient_field){ ctl_setting_key[i], set[i], 0 };
+			f[n++] = (struct ctlclient_field){ ctl_setting_key[i], set[i], 0, 0 };
 	return control(ctx, "start", f, n, a.fmt == REPORT_JSON);
 }
 
@@ -321,11 +321,27 @@ static int cmd_start(const struct cli_ctx *ctx, int argc, char **argv)
 	{ return simple(ctx, argc, argv, &cli_session_cmds[i]); }
 SIMPLE(cmd_status, 1)
 SIMPLE(cmd_watch, 2)
-SIMPLE(cmd_stop, 3)
 SIMPLE(cmd_abort, 4)
 SIMPLE(cmd_accept_last, 5)
 SIMPLE(cmd_reject_last, 6)
 SIMPLE(cmd_level, 10)
+
+/* stop [--force]: without an accepted hit, only --force stores the session. */
+static int cmd_stop(const struct cli_ctx *ctx, int argc, char **argv)
+{
+	static const struct option opts[] = { { "force", no_argument, NULL, 'f' }, CLI_OPT_JSON, { 0 } };
+	struct ctlclient_field f = { "force", NULL, 1, 1 };
+	struct cli_args a;
+	bool force = false;
+	int opt;
+
+	cli_args_init(&a, &cli_session_cmds[3], argc, argv);
+	while ((opt = cli_getopt(&a, "", opts)) > 0)
+		force |= opt == 'f';
+	if (opt < 0 || cli_positionals(&a, 0, "") < 0)
+		return 2;
+	return control(ctx, "stop", force ? &f : NULL, force ? 1 : 0, a.fmt == REPORT_JSON);
+}
 
 static int cmd_accept(const struct cli_ctx *ctx, int argc, char **argv)
 {
@@ -351,7 +367,8 @@ const struct cli_cmd cli_session_cmds[] = {
 	  cmd_status },
 	{ "watch", "[--json]", "a line per hit, override and device change, until the daemon closes",
 	  cmd_watch },
-	{ "stop", "[--json]", "end the session now and store it", cmd_stop },
+	{ "stop", "[--force] [--json]", "end the session now and store it (one without an accepted hit "
+	  "only with --force: abort discards it)", cmd_stop },
 	{ "abort", "[--json]", "end the session now and discard it", cmd_abort },
 	{ "accept-last", "[--json]", "accept the last hit (not a truncated or data_gap record)",
 	  cmd_accept_last },

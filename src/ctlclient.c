@@ -71,6 +71,8 @@ int ctlclient_send(struct ctlclient *c, const char *cmd, const struct ctlclient_
 		fputc(':', f);
 		if (fl[i].str)
 			json_str(f, fl[i].str);
+		else if (fl[i].boolean)
+			fputs(fl[i].num ? "true" : "false", f);
 		else
 			fprintf(f, "%ld", fl[i].num);
 	}

@@ -218,6 +218,16 @@ static int want_string(struct cur *c, const char *key, const struct value *v, ch
 	return 0;
 }
 
+/* x as the fewest digits that read back as x (0.004, not 0.0040000000000000001). */
+static void shortest(char *out, size_t len, double x)
+{
+	for (int prec = 1; prec <= 17; prec++) {
+		snprintf(out, len, "%.*g", prec, x);
+		if (strtod(out, NULL) == x)
+			return;
+	}
+}
+
 /* What the members said, besides req's fields. */
 struct seen {
 	bool v, cmd, wheel, index;
@@ -249,6 +259,10 @@ static int take_member(struct cur *c, const char *key, struct value *v, struct c
 		if (v->type != V_NUMBER || v->num != floor(v->num) || v->num < 0 || v->num > 100000)
 			return fail(c, "\"averages\" must be a whole number from 0 to 100000");
 		req->averages = (int)v->num;
+	} else if (strcmp(key, "force") == 0) {
+		if (v->type != V_BOOL)
+			return fail(c, "\"force\" must be true or false");
+		req->force = v->b;
 	} else if (strcmp(key, "index") == 0) {
 		if (v->type != V_NUMBER || v->num != floor(v->num) || v->num < 1 || v->num > 1e9)
 			return fail(c, "\"index\" must be a hit's number, from 1");
@@ -259,7 +273,7 @@ static int take_member(struct cur *c, const char *key, struct value *v, struct c
 		if (strcmp(key, ctl_setting_key[i]) != 0)
 			continue;
 		if (v->type == V_NUMBER)	/* the configuration parses it, and says what is wrong */
-			snprintf(req->setting[i], sizeof(req->setting[i]), "%.17g", v->num);
+			shortest(req->setting[i], sizeof(req->setting[i]), v->num);
 		else
 			rc = want_string(c, key, v, req->setting[i], sizeof(req->setting[i]));
 	}

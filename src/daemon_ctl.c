@@ -136,6 +136,17 @@ static int level(struct daemon *d, FILE *f, char *msg, size_t len)
 	return 0;
 }
 
+/* The session's accepted hits so far (the session thread counts them). */
+static int session_accepted(struct daemon *d)
+{
+	int n;
+
+	pthread_mutex_lock(&d->ss.mu);
+	n = d->ss.accepted;
+	pthread_mutex_unlock(&d->ss.mu);
+	return n;
+}
+
 void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struct ctl_request *req,
 			   FILE *reply)
 {
@@ -165,6 +176,11 @@ void daemon_int_on_request(void *arg, struct ctlsock *s, int client, const struc
 		}
 		if (d->ss.stop_client >= 0 || atomic_load(&d->ss.finish)) {
 			snprintf(msg, sizeof(msg), "the session is stopping already");
+			break;
+		}
+		if (!req->force && session_accepted(d) == 0) {	/* an empty run helps nobody */
+			snprintf(msg, sizeof(msg), "the session has no accepted hit: nothing is stored "
+				 "(stop --force stores it empty; abort discards it)");
 			break;
 		}
 		atomic_store(&d->ss.finish, 1);

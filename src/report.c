@@ -293,47 +293,6 @@ int report_runs(struct store *st, const struct store_filter *f, enum report_fmt 
 	return rc;
 }
 
-/* ---- impacts --------------------------------------------------------- */
-
-static const struct report_col hit_cols[] = {
-	{ "index", REPORT_INT, "%5lld", NULL, "hit", 0 },
-	{ "sample_index", REPORT_INT, "%10lld", NULL, "frame", 0 },
-	{ "time_s", REPORT_NUM, "%10.4f", "%.6f", "time [s]", 0 },
-	{ "status", REPORT_STR, "%-8s", NULL, NULL, 0 },
-	{ "reason", REPORT_STR, "%-10s", NULL, NULL, 0 },
-	{ "double_hit_ratio", REPORT_NUM, "%-.3f", "%.4f", "2nd-hit ratio", 0 },
-	{ "second_hit_ms", REPORT_NUM, "%7.2f", "%.3f", "2nd at [ms]", 0 },
-	{ "double_hit_score", REPORT_NUM, "%6.2f", "%.3f", "score", 0 },
-	{ "overrode", REPORT_STR, "  (the operator's; automatic: %s)", NULL, NULL, REPORT_NOTE },
-};
-
-static int hit_row(void *arg, const struct store_hit *h)
-{
-	struct report_val v[] = {
-		REPORT_INTV(h->index), REPORT_INTV(h->sample_index), REPORT_NUMV(h->time_s),
-		REPORT_STRV(h->accepted ? "accepted" : "rejected"), REPORT_STRV(h->reason),
-		REPORT_NUMV(h->double_hit_ratio), REPORT_NUMV(h->second_hit_ms),
-		REPORT_NUMV(h->double_hit_score), REPORT_STRV(h->overrode),
-	};
-
-	report_row(arg, v);
-	return 0;
-}
-
-int report_impacts(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
-{
-	struct report_rows r;
-	struct store_run sr;
-	int rc;
-
-	if ((rc = store_get_run(st, run, &sr)) < 0)
-		return rc;
-	report_rows_begin(&r, out, fmt, hit_cols, REPORT_N(hit_cols));
-	rc = store_foreach_hit(st, run, hit_row, &r);
-	report_rows_end(&r, "no hits");
-	return rc;
-}
-
 /* ---- peaks ----------------------------------------------------------- */
 
 static const struct report_col peak_cols[] = {
@@ -486,6 +445,9 @@ static int show_json(struct store *st, const struct store_run *r, const struct s
 	fputs(",\n\"impacts\": ", out);
 	if ((rc = report_impacts(st, r->id, REPORT_JSON, out)) < 0)
 		return rc;
+	fputs(",\n\"edits\": ", out);
+	if ((rc = report_edits(st, r->id, REPORT_JSON, NULL, out)) < 0)
+		return rc;
 	fputs(",\n\"config\": ", out);
 	json_str(out, cfgtext);
 	fputs("}\n", out);
@@ -499,11 +461,18 @@ static void field(FILE *out, const char *label, const char *value)
 	report_text(out, "%s\n", value);
 }
 
+static int count_edit(void *arg, const struct store_edit *e)
+{
+	(void)e;
+	++*(int *)arg;
+	return 0;
+}
+
 static int show_table(struct store *st, const struct store_run *r, const struct store_channel *ch,
 		      int n, const char *cfgtext, FILE *out)
 {
 	char line[160];
-	int rc;
+	int rc, nedits = 0;
 
 	fprintf(out, "run %lld\n", (long long)r->id);
 	field(out, "wheel", r->wheel[0] ? r->wheel : "-");
@@ -520,6 +489,13 @@ static int show_table(struct store *st, const struct store_run *r, const struct 
 		fprintf(out, "  %-10s run %lld\n", "parent", (long long)r->parent_id);
 	if (r->recording[0])
 		field(out, "recording", r->recording);
+	if ((rc = store_foreach_edit(st, r->id, count_edit, &nedits)) < 0)
+		return rc;
+	if (nedits) {		/* what was changed after it was stored, the old values kept */
+		fputs("  changed:\n", out);
+		if ((rc = report_edits(st, r->id, REPORT_TABLE, "    ", out)) < 0)
+			return rc;
+	}
 	if ((rc = store_get_gap_count(st, r->id)) < 0)
 		return rc;
 	if (rc > 0)

@@ -64,8 +64,10 @@ static const char *const sql[Q_COUNT] = {
 	[Q_CHAN_SEL] = "SELECT position, name, file_index, kind = 'force', sensitivity,"
 		       " noise_floor FROM channels WHERE run_id = ? ORDER BY position",
 	[Q_HIT_SEL] = "SELECT idx, sample_index, time_s, status = 'accepted', reason,"
-		      " double_hit_ratio, overrode, second_hit_ms, double_hit_score FROM hits"
-		      " WHERE run_id = ? ORDER BY idx",
+		      " double_hit_ratio, overrode, second_hit_ms, double_hit_score,"
+		      " (SELECT group_concat(printf('%.17g', peak), ' ') FROM (SELECT peak FROM hit_channels c"
+		      "  WHERE c.run_id = h.run_id AND c.hit_idx = h.idx ORDER BY position))"
+		      " FROM hits h WHERE run_id = ? ORDER BY idx",
 	[Q_PEAK_SEL] = "SELECT p.channel, p.kind = 'antiresonance', p.frequency_hz, p.level_db,"
 		       " p.damping_ratio, p.coherence, p.prominence_db FROM peaks p JOIN channels c"
 		       " ON c.run_id = p.run_id AND c.name = p.channel"

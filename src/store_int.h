@@ -3,7 +3,8 @@
  * includes (SQLite's own sqliteInt.h pattern): the store object, its
  * prepared statements, and the one translation of SQLite's codes.
  *
- * store.c opens, migrates and writes; store_read.c reads; store_modes.c
+ * store.c opens, migrates and writes; store_read.c reads; store_edit.c
+ * deletes and annotates runs; store_modes.c
  * writes and reads the fitted modes; store_records.c writes and reads the
  * hits' records, and migrates float32 ones; store_import.c copies spill
  * files.

@@ -9,6 +9,7 @@
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* ---- reading ---------------------------------------------------------- */
@@ -159,6 +160,7 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 	sqlite3_stmt *q = st->q[Q_HIT_SEL];
 	int rc, stop = 0;
 	char reason[32], overrode[32];
+	double peak[STORE_MAX_HIT_CHANNELS];
 
 	sqlite3_bind_int64(q, 1, run);
 	while (!stop && (rc = sqlite3_step(q)) == SQLITE_ROW) {
@@ -175,6 +177,19 @@ int store_foreach_hit(struct store *st, int64_t run, store_hit_cb cb, void *ctx)
 		h.overrode = sqlite3_column_type(q, 6) == SQLITE_NULL ? NULL : overrode;
 		h.second_hit_ms = store_int_real_col(q, 7);
 		h.double_hit_score = store_int_real_col(q, 8);
+		if (sqlite3_column_type(q, 9) != SQLITE_NULL) {	/* each channel's, in order */
+			const char *t = (const char *)sqlite3_column_text(q, 9);
+			char *end;
+
+			while (h.nch < STORE_MAX_HIT_CHANNELS && *t) {
+				peak[h.nch] = strtod(t, &end);
+				if (end == t)
+					break;
+				h.nch++;
+				t = end;
+			}
+			h.peak = h.nch ? peak : NULL;
+		}
 		stop = cb(ctx, &h);
 	}
 	return store_int_read_end(st, q, rc, stop);

@@ -54,8 +54,10 @@ void verdict_params_init(struct verdict_params *p, const struct cfg *c, bool ove
 		.exp_end = c->an.exp_end, .force_window = c->force_ch >= 0 ? c->an.force_window : 0,
 	};
 	p->trig_ch = c->trig.ch;
-	for (size_t i = 0; i < c->nch; i++)	/* PCM full scale, or range_v of a float file */
+	for (size_t i = 0; i < c->nch; i++) {	/* PCM full scale, or range_v of a float file */
 		p->full_scale[i] = c->acq.range_v * cfg_channel_units_per_volt(&c->ch[i]);
+		p->name[i] = c->ch[i].name;
+	}
 	p->target = c->an.averages;
 	p->overrides = overrides;
 }
@@ -190,7 +192,8 @@ int verdict_add(struct verdict *v, const struct detect_hit *dh, enum verdict_kin
 }
 
 /* Can hit idx (h) take this override? 0, or a negative errno with msg saying why not. */
-static int may_override(const struct verdict_hit *h, int idx, bool accept, char *msg, size_t len)
+static int may_override(const struct verdict *v, const struct verdict_hit *h, int idx, bool accept,
+			char *msg, size_t len)
 {
 	if (accept == (h->kind == VERDICT_ACCEPTED)) {
 		if (accept)
@@ -203,6 +206,17 @@ static int may_override(const struct verdict_hit *h, int idx, bool accept, char 
 		return 0;
 	if (h->kind == VERDICT_TRUNCATED || h->kind == VERDICT_DATA_GAP) {
 		snprintf(msg, len, "hit %d is %s: its record is not one hit's data", idx, names[h->kind]);
+		return -EINVAL;
+	}
+	if (h->kind == VERDICT_OVERLOAD) {	/* name the channel nearest its full scale */
+		size_t top = 0;
+
+		for (size_t c = 1; c < v->nch; c++)
+			if (h->peak[c] / v->p.full_scale[c] > h->peak[top] / v->p.full_scale[top])
+				top = c;
+		snprintf(msg, len, "hit %d is clipped: %s at %.1f %% of full scale (a clipped record "
+			 "distorts its whole spectrum): not accepted", idx,
+			 v->p.name[top] ? v->p.name[top] : "a channel", 100 * h->peak[top] / v->p.full_scale[top]);
 		return -EINVAL;
 	}
 	if (h->kind == VERDICT_CONVERSION_CHANGED) {
@@ -248,7 +262,7 @@ int verdict_override(struct verdict *v, bool accept, char *msg, size_t len)
 		return -ENOENT;
 	}
 	h = &v->hits[v->n - 1];
-	if ((rc = may_override(h, idx, accept, msg, len)) < 0)
+	if ((rc = may_override(v, h, idx, accept, msg, len)) < 0)
 		return rc;
 	if (accept) {
 		spec_mark(v->spec);
@@ -298,7 +312,7 @@ int verdict_override_hit(struct verdict *v, int idx, bool accept, verdict_record
 		return -ENOENT;
 	}
 	h = &v->hits[idx - 1];
-	if ((rc = may_override(h, idx, accept, msg, len)) < 0)
+	if ((rc = may_override(v, h, idx, accept, msg, len)) < 0)
 		return rc;
 	for (size_t i = 0; i < v->n; i++)	/* the averages are rebuilt from the records */
 		if ((v->hits[i].kind == VERDICT_ACCEPTED || (int)i == idx - 1) && v->hits[i].record < 0) {

@@ -125,6 +125,7 @@ static const char *const start_args[] = {
 	"window", "block", NULL,
 };
 static const char *const index_args[] = { "index", NULL };
+static const char *const stop_args[] = { "force", NULL };
 static const char *const no_args[] = { NULL };
 
 /* The control request line for cmd with the query's args (those of names) into line [len]. */
@@ -144,8 +145,9 @@ static int request_line(struct MHD_Connection *c, const char *cmd, const char *c
 		if (v == NULL || n == 0)
 			continue;	/* absent: the configuration's, or the parser says it is needed */
 		fprintf(f, ",\"%s\":", names[i]);
-		if ((strcmp(names[i], "index") == 0 || strcmp(names[i], "averages") == 0) && n < 10 &&
-		    strspn(v, "0123456789") == n)
+		if (((strcmp(names[i], "index") == 0 || strcmp(names[i], "averages") == 0) && n < 10 &&
+		     strspn(v, "0123456789") == n) ||
+		    (strcmp(names[i], "force") == 0 && (strcmp(v, "true") == 0 || strcmp(v, "false") == 0)))
 			fputs(v, f);
 		else
 			json_str(f, v);
@@ -168,7 +170,7 @@ static unsigned api_request(struct web *w, struct MHD_Connection *c, const char 
 	static const struct { const char *name; bool post; const char *const *args; } routes[] = {
 		{ "status", false, no_args }, { "level", false, no_args }, { "hit", false, index_args },
 		{ "accept", true, index_args }, { "reject", true, index_args },
-		{ "start", true, start_args }, { "stop", true, no_args }, { "abort", true, no_args },
+		{ "start", true, start_args }, { "stop", true, stop_args }, { "abort", true, no_args },
 	};
 	char line[CTL_MAX_LINE + 1];
 

@@ -9,6 +9,7 @@
 #include "harness.h"
 
 #include <sndfile.h>
+#include <math.h>
 #include <sqlite3.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -385,6 +386,99 @@ static void test_bad_content(void **state)
 	snprintf(path, sizeof(path), "%s/nan.wav", c->dir);
 	write_wav(path, 2, 100000, 51200, 70000);
 	expect_bad(c, path, NULL, 1, "frame 70000", "NaN");
+}
+
+/*
+ * A hammer recording replayed with a configuration of its two
+ * accelerometers only: stored (exit 0), and the hammer's column named as
+ * not analysed, with what would read it.
+ */
+static void test_unused_columns_said(void **state)
+{
+	struct ctx *c = *state;
+	char file[600], conf[600], db[600], err[600], *text;
+	char *argv[] = { impactd, "--replay", file, "--config", conf, "--db", db, NULL };
+	FILE *f;
+
+	snprintf(file, sizeof(file), "%s/wheel_hammer_25k6.wav", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/two.conf", c->dir);
+	snprintf(db, sizeof(db), "%s/two.db", c->dir);
+	snprintf(err, sizeof(err), "%s/two.err", c->dir);
+	assert_non_null(f = fopen(conf, "w"));
+	fputs("[acquisition]\nsample_rate = 25600\n[channel radial]\nindex = 1\nsensitivity_mv_g = 10\n"
+	      "[channel axial]\nindex = 2\nsensitivity_mv_g = 10\n[trigger]\nlevel = 20\n", f);
+	fclose(f);
+	assert_int_equal(h_run(argv, NULL, err), 0);
+	text = h_slurp(err);
+	if (!strstr(text, "wheel_hammer_25k6.wav: 1 of its 3 columns (index 0) is in no [channel] section:"
+		    " not analysed (a hammer's column needs a [channel] with sensitivity_mv_n)"))
+		fail_msg("stderr: %s", text);
+	free(text);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs"), 1);
+	unlink(db);
+}
+
+/*
+ * impactctl impacts: each channel's peak in percent of its full scale is
+ * the largest |sample| of the hit's record in the file itself (a 24-bit
+ * file's full scale is the configuration's range_v), so the overload
+ * shows at 100 % on the channel that clipped.
+ */
+static void test_impacts_peaks(void **state)
+{
+	struct ctx *c = *state;
+	char file[600], conf[600], db[600], out[600], *text, *line;
+	char *argv[] = { impactd, "--replay", file, "--config", conf, "--db", db, NULL };
+	char *imp[] = { impactctl, "--db", db, "impacts", "1", "--csv", NULL };
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	float *x;
+	int rows = 0, clipped = 0;
+
+	snprintf(file, sizeof(file), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	snprintf(db, sizeof(db), "%s/peaks.db", c->dir);
+	snprintf(out, sizeof(out), "%s/impacts.csv", c->dir);
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	assert_int_equal(h_run(imp, out, NULL), 0);
+	assert_non_null(sf = sf_open(file, SFM_READ, &info));
+	assert_non_null(x = malloc(sizeof(float) * 2 * (size_t)info.frames));
+	assert_int_equal(sf_readf_float(sf, x, info.frames), info.frames);
+	sf_close(sf);
+	text = h_slurp(out);
+	assert_non_null(strstr(text, ",peak_percent_fs_radial,peak_percent_fs_axial,"));
+	for (line = strchr(text, '\n') + 1; *line; line = strchr(line, '\n') + 1) {
+		const char *f[12] = { line };
+		long long frame;
+		double got[2];
+		int n = 1;
+
+		for (const char *p = line; *p && *p != '\n' && n < 12; p++)	/* no field is quoted */
+			if (*p == ',')
+				f[n++] = p + 1;
+		assert_int_equal(n, 11);
+		if (strncmp(f[4], "truncated,", 10) == 0)
+			continue;
+		frame = atoll(f[1]);
+		got[0] = atof(f[8]);
+		got[1] = atof(f[9]);
+		for (int ch = 0; ch < 2; ch++) {	/* the record: 5 ms before the trigger, 32768 frames */
+			double m = 0;
+
+			for (long long k = frame - 256; k < frame - 256 + 32768 && k < info.frames; k++)
+				m = fabs(x[2 * k + ch]) > m ? fabs(x[2 * k + ch]) : m;
+			if (fabs(100 * m - got[ch]) > 0.002)
+				fail_msg("frame %lld channel %d: %.3f %% FS, the file says %.4f", frame, ch,
+					 got[ch], 100 * m);
+			clipped += got[ch] >= 99.9;
+		}
+		rows++;
+	}
+	assert_true(rows >= 8);
+	assert_true(clipped >= 1);	/* the fixture's overload */
+	free(text);
+	free(x);
+	unlink(db);
 }
 
 static void test_bad_configuration(void **state)
@@ -805,6 +899,8 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_bad_recordings),
 		cmocka_unit_test(test_bad_content),
+		cmocka_unit_test(test_unused_columns_said),
+		cmocka_unit_test(test_impacts_peaks),
 		cmocka_unit_test(test_bad_configuration),
 		cmocka_unit_test(test_bad_configuration_files),
 		cmocka_unit_test(test_failures_leave_no_files),

@@ -188,10 +188,63 @@ static void test_install_layout(void **s)
 	h_rmdir(tmp);
 }
 
+/*
+ * The man page and the program agree: every command impactctl help lists
+ * is described, and each item of a list is tagged on one line (a .TP tag
+ * is the next line only: a tag spread over lines puts its options in the
+ * description).
+ */
+static void test_man_page_commands(void **s)
+{
+	char path[700], out[700], exe[512], *man, *help;
+	char *argv[] = { exe, "help", NULL };
+	int tags = 0, named = 0;
+
+	(void)s;
+	snprintf(path, sizeof(path), "%s/docs/impactctl.1", SRC_DIR);
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	snprintf(out, sizeof(out), "%s/help.txt", h_tmpdir());
+	assert_non_null(man = h_slurp(path));
+	assert_int_equal(h_run(argv, out, NULL), 0);
+	assert_non_null(help = h_slurp(out));
+	for (const char *p = man; (p = strstr(p, "\n.TP\n")) != NULL; p += 4) {
+		const char *tag = p + 5, *next = strchr(tag, '\n') + 1;
+
+		tags++;
+		if (strncmp(next, ".RB [", 5) == 0 || strncmp(next, ".IR ", 4) == 0 ||
+		    strncmp(next, ".BR [", 5) == 0 || strncmp(next, ".RI ", 4) == 0)
+			fail_msg("a tag spread over lines: %.*s%.*s", (int)(next - tag), tag,
+				 (int)strcspn(next, "\n"), next);
+	}
+	for (const char *l = help; (l = strstr(l, "\n  ")) != NULL; l += 3) {
+		char word[32], name[64], pat[3][80];
+		size_t n = 0;
+
+		if (sscanf(l + 3, "%31[a-z-]", word) != 1)
+			continue;
+		for (const char *w = word; *w; w++) {	/* troff's hyphen is \- */
+			if (*w == '-')
+				name[n++] = '\\';
+			name[n++] = *w;
+		}
+		name[n] = '\0';
+		snprintf(pat[0], sizeof(pat[0]), "\\fB%s", name);
+		snprintf(pat[1], sizeof(pat[1]), ".B %s", name);
+		snprintf(pat[2], sizeof(pat[2]), ".BI %s ", name);
+		if (!strstr(man, pat[0]) && !strstr(man, pat[1]) && !strstr(man, pat[2]))
+			fail_msg("impactctl %s is not in the man page", name);
+		named++;
+	}
+	assert_true(tags > 15 && named > 25);
+	free(man);
+	free(help);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_install_layout),
+		cmocka_unit_test(test_man_page_commands),
 	};
 
 	return cmocka_run_group_tests(tests, NULL, NULL);

@@ -173,6 +173,14 @@ static void test_page_in_a_browser(void **s)
 	free(out), free(err);
 	free(dom);
 
+	/* the overload cannot be accepted: the refusal names the clipped channel */
+	assert_int_equal(http("POST", "/api/accept?index=5", token, &body), 409);
+	if (!strstr(body, "hit 5 is clipped: ") || !strstr(body, "% of full scale"))
+		fail_msg("accept 5: %s", body);
+	free(body);
+	assert_int_equal(ctl(&out, &err, (char *[]){ "accept", "5", NULL }), 1);
+	assert_non_null(strstr(err, "accept: hit 5 is clipped: "));
+	free(out), free(err);
 	/* through the HTTP API: reject hit 2, accept the double hit */
 	assert_int_equal(http("POST", "/api/reject?index=2", token, &body), 200);
 	assert_non_null(strstr(body, "\"index\":2,\"status\":\"rejected\""));

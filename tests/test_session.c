@@ -824,6 +824,24 @@ static void test_session_settings(void **state)
 	r = ask("status");
 	assert_non_null(strstr(r, "idle"));
 	free(r);
+	/* a stop before any accepted hit stores nothing, and says so; --force stores it empty */
+	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-EMPTY", "--trigger-level",
+						  "1e6", NULL }), 0);
+	free(r), free(e);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", NULL }), 1);
+	if (!strstr(e, "stop: the session has no accepted hit: nothing is stored (stop --force"
+		    " stores it empty; abort discards it)"))
+		fail_msg("stop: %s", e);
+	free(r), free(e);
+	r = ask("status");
+	assert_non_null(strstr(r, "armed"));	/* the session goes on */
+	free(r);
+	assert_int_equal(ctl(&r, &e, (char *[]){ "stop", "--force", NULL }), 0);
+	assert_non_null(strstr(r, "\"run_id\":"));
+	free(r), free(e);
+	h_wait_line(w, "\"event\":\"stored\"", 20000);
+	assert_int_equal(count("SELECT count(*) FROM runs WHERE wheel = 'W-EMPTY' AND accepted = 0"), 1);
+
 	t0 = time(NULL);
 	assert_int_equal(ctl(&r, &e, (char *[]){ "start", "--wheel", "W-SET", "--window", "rect",
 						  "--trigger-level", "30", "--pretrigger", "0.004", NULL }), 0);
