@@ -71,12 +71,13 @@ int cli_need_db(const struct cli_ctx *ctx, const struct cli_cmd *cmd);
 int cli_parse_run(const char *s, int64_t *out);
 int cli_parse_num(const char *opt, const char *s, double *v);
 int cli_parse_tolerance(const char *s, double *tol);	/* a percentage in (0, 100) */
+int cli_parse_limit(const char *opt, const char *s, double *pct);	/* a percentage >= 0 */
 int cli_parse_band(const char *s, double *lo, double *hi);	/* LO:HI, 0 <= LO < HI [Hz] */
 int cli_parse_date(const char *opt, const char *s, int end_of_day, char *out, size_t len);
 int cli_parse_quantity(const char *s);	/* a stored quantity's name (quantity.h) */
 
 struct store;
-/* A query's work on the open store: 0 or a negative errno (logged). */
+/* A query's work on the open store: 0, a negative errno (logged), or > 0: a check failed (logged). */
 typedef int (*cli_query_fn)(struct store *st, const void *arg);
 /*
  * Open ctx->db read-only, run fn with arg, close, flush stdout. Returns

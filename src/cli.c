@@ -117,6 +117,15 @@ int cli_parse_tolerance(const char *s, double *tol)
 	return 0;
 }
 
+int cli_parse_limit(const char *opt, const char *s, double *pct)
+{
+	if (cli_parse_num(opt, s, pct) < 0 || !(*pct >= 0 && *pct <= 1000)) {
+		log_err("%s %s: must be a percentage from 0 to 1000", opt, s);
+		return -1;
+	}
+	return 0;
+}
+
 int cli_parse_band(const char *s, double *lo, double *hi)
 {
 	const char *p = s;
@@ -191,5 +200,5 @@ int cli_query(const struct cli_ctx *ctx, cli_query_fn fn, const void *arg)
 		log_err("cannot write the output");
 		return 1;
 	}
-	return rc < 0 ? 1 : 0;
+	return rc != 0 ? 1 : 0;	/* a failure, or (> 0) what a check found */
 }

@@ -6,6 +6,7 @@
  * plot.c or reprocess.c.
  */
 #include "cli_query.h"
+#include "check.h"
 #include "cli_reprocess.h"
 #include "cfg.h"
 #include "export.h"
@@ -21,7 +22,8 @@
 
 enum {
 	OPT_WHEEL = 256, OPT_SINCE, OPT_UNTIL, OPT_SOURCE, OPT_CHANNEL, OPT_QUANTITY, OPT_BAND,
-	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_STABILITY,
+	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_STABILITY, OPT_MAX_SHIFT, OPT_MAX_DAMPING,
+	OPT_JUNIT,
 };
 
 #define O_WHEEL { "wheel", required_argument, NULL, OPT_WHEEL }
@@ -218,13 +220,27 @@ struct history_args {
 	const char *wheel, *channel;
 	double near, tol;
 	enum report_fmt fmt;
+	struct check_limits lim;	/* diff: NaN = not checked */
+	const char *junit;		/* diff: the JUnit report's path, or NULL */
 };
 
+/* diff, and with limits (or a JUnit report) the check of b against a: 1 when a mode moved too much. */
 static int do_diff(struct store *st, const void *arg)
 {
+	static struct check_result res;
 	const struct history_args *h = arg;
+	char name[64];
+	int rc = history_diff(st, h->a, h->b, h->tol / 100, h->fmt, stdout);
 
-	return history_diff(st, h->a, h->b, h->tol / 100, h->fmt, stdout);
+	if (rc < 0 || (isnan(h->lim.max_shift) && isnan(h->lim.max_damping) && h->junit == NULL))
+		return rc;
+	if ((rc = check_against_run(st, h->a, h->b, &h->lim, &res)) < 0)
+		return rc;
+	check_log_failures(&res);
+	snprintf(name, sizeof(name), "impactctl diff %lld %lld", (long long)h->a, (long long)h->b);
+	if (h->junit && (rc = check_write_junit(h->junit, name, &res)) < 0)
+		return rc;
+	return res.failed ? 1 : 0;
 }
 
 static int do_trend(struct store *st, const void *arg)
@@ -236,15 +252,26 @@ static int do_trend(struct store *st, const void *arg)
 
 static int cmd_diff(const struct cli_ctx *ctx, int argc, char **argv)
 {
-	static const struct option opts[] = { O_TOLERANCE, CLI_OPT_JSON, CLI_OPT_CSV, { 0 } };
-	struct history_args h = { .tol = 5 };
+	static const struct option opts[] = {
+		O_TOLERANCE, { "max-shift", required_argument, NULL, OPT_MAX_SHIFT },
+		{ "max-damping-change", required_argument, NULL, OPT_MAX_DAMPING },
+		{ "junit", required_argument, NULL, OPT_JUNIT }, CLI_OPT_JSON, CLI_OPT_CSV, { 0 }
+	};
+	struct history_args h = { .tol = 5, .lim = { .max_shift = NAN, .max_damping = NAN } };
 	struct cli_args a;
 	int opt;
 
 	cli_args_init(&a, &cli_query_cmds[6], argc, argv);
-	while ((opt = cli_getopt(&a, "", opts)) > 0)
-		if (opt == OPT_TOLERANCE && cli_parse_tolerance(optarg, &h.tol) < 0)
+	while ((opt = cli_getopt(&a, "", opts)) > 0) {
+		if ((opt == OPT_TOLERANCE && cli_parse_tolerance(optarg, &h.tol) < 0) ||
+		    (opt == OPT_MAX_SHIFT && cli_parse_limit("--max-shift", optarg, &h.lim.max_shift) < 0) ||
+		    (opt == OPT_MAX_DAMPING && cli_parse_limit("--max-damping-change", optarg,
+							       &h.lim.max_damping) < 0))
 			return 2;
+		if (opt == OPT_JUNIT)
+			h.junit = optarg;
+	}
+	h.lim.tol = h.tol / 100;
 	if (opt < 0 || cli_positionals(&a, 2, "two run ids") < 0 ||
 	    cli_parse_run(argv[a.next], &h.a) < 0 || cli_parse_run(argv[a.next + 1], &h.b) < 0 ||
 	    cli_need_db(ctx, a.cmd) < 0)
@@ -442,8 +469,9 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "channel", cmd_modes },
 	{ "spectrum", "RUN --channel NAME [--quantity Q] [--band LO:HI] [--csv|--json]",
 	  "one stored spectrum, line by line (CSV unless --json)", cmd_spectrum },
-	{ "diff", "RUN_A RUN_B [--tolerance PCT] [--json|--csv]",
-	  "each peak's shift between two runs, Hz and %", cmd_diff },
+	{ "diff", "RUN_A RUN_B [--tolerance PCT] [--max-shift PCT] [--max-damping-change PCT] "
+	  "[--junit FILE] [--json|--csv]", "each peak's shift between two runs, Hz and %; with a "
+	  "limit, exit 1 naming each mode that moved more", cmd_diff },
 	{ "trend", "--wheel ID [--channel NAME] [--near HZ] [--tolerance PCT] [--json|--csv]",
 	  "one wheel's modes over its runs", cmd_trend },
 	{ "export", "RUN --format uff58|uff55|csv|json -o FILE", "a run's spectra (uff55: its modes) for other tools",

@@ -9,6 +9,7 @@
  * said no), 2 for bad usage.
  */
 #include "cli.h"
+#include "cli_check.h"
 #include "cli_edit.h"
 #include "cli_model.h"
 #include "cli_query.h"
@@ -20,7 +21,7 @@
 #include <stdio.h>
 #include <string.h>
 
-static const struct cli_cmd *const tables[] = { cli_query_cmds, cli_edit_cmds, cli_model_cmds,
+static const struct cli_cmd *const tables[] = { cli_query_cmds, cli_check_cmds, cli_edit_cmds, cli_model_cmds,
 						 cli_session_cmds };
 
 static const struct cli_cmd *find(const char *name)

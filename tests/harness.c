@@ -99,10 +99,12 @@ int h_spawn(char *const argv[], const char *out_path, const char *err_path, cons
 	return (int)pid;
 }
 
-int h_impactctl(const char *sock, const char *dir, char **out, char **err, char *const args[])
+/* impactctl OPT WHERE ARGS...: as h_impactctl. */
+static int impactctl_at(const char *opt, const char *where, const char *dir, char **out, char **err,
+			char *const args[])
 {
 	char exe[512], o[512], e[512];
-	char *argv[16] = { exe, "--socket", (char *)sock };
+	char *argv[16] = { exe, (char *)opt, (char *)where };
 	int n = 3, rc;
 
 	for (; args[n - 3] && n < 15; n++)
@@ -116,6 +118,16 @@ int h_impactctl(const char *sock, const char *dir, char **out, char **err, char 
 	if (err)
 		*err = h_slurp(e);
 	return rc;
+}
+
+int h_impactctl(const char *sock, const char *dir, char **out, char **err, char *const args[])
+{
+	return impactctl_at("--socket", sock, dir, out, err, args);
+}
+
+int h_impactctl_db(const char *db, const char *dir, char **out, char **err, char *const args[])
+{
+	return impactctl_at("--db", db, dir, out, err, args);
 }
 
 int h_ctl_connect(const char *path, const char *req)

@@ -126,6 +126,8 @@ const char *h_stderr_end(void);
  * malloc'ed. Returns its exit status.
  */
 int h_impactctl(const char *sock, const char *dir, char **out, char **err, char *const args[]);
+/* The same with --db db (the store) for --socket. */
+int h_impactctl_db(const char *db, const char *dir, char **out, char **err, char *const args[]);
 /* Connect to the daemon's socket at path and send req (one JSON line); returns the fd. */
 int h_ctl_connect(const char *path, const char *req);
 /* The next line from fd within timeout_ms, newline removed, in buf [size: len]; "" on timeout. */

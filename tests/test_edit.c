@@ -38,18 +38,7 @@ static int teardown(void **state)
 /* impactctl --db db ARGS...: the exit status, stdout and stderr (malloc'd). */
 static int ctl(char **out, char **err, char *const args[])
 {
-	char o[700], e[700], *argv[16] = { impactctl, "--db", db };
-	int n = 3, rc;
-
-	while (*args && n < 15)
-		argv[n++] = *args++;
-	argv[n] = NULL;
-	snprintf(o, sizeof(o), "%s/out", dir);
-	snprintf(e, sizeof(e), "%s/err", dir);
-	rc = h_run(argv, o, e);
-	*out = h_slurp(o);
-	*err = h_slurp(e);
-	return rc;
+	return h_impactctl_db(db, dir, out, err, args);
 }
 
 /* Rows naming run id, over every table with a run_id (or id, for runs) column. */
