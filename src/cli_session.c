@@ -380,8 +380,9 @@ const struct cli_cmd cli_session_cmds[] = {
 	  "the kept records)", cmd_reject },
 	{ "hit", "N", "hit N of the session for a screen, as the daemon's JSON line: every channel's "
 	  "signal (min and max per bucket), its spectrum and the running average's", cmd_hit },
-	{ "level", "", "the last second of every channel of the running session, as the daemon's "
-	  "JSON line: 100 buckets of min and max, its peak against full scale, the trigger", cmd_level },
+	{ "level", "", "the last second of every channel (the session's, or idle the device's), as "
+	  "the daemon's JSON line: 100 buckets of min and max, its peak against full scale, the "
+	  "trigger", cmd_level },
 	{ "web", "", "the daemon's page: its address, with the token its actions need", cmd_web },
 	{ NULL, NULL, NULL, NULL }
 };

@@ -38,7 +38,14 @@ int ctlclient_open(struct ctlclient **out, const char *path)
 	if ((c->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0)) < 0 ||
 	    connect(c->fd, (struct sockaddr *)&sa, sizeof(sa)) < 0) {
 		err = errno;
-		log_err("%s: %s (is impactd running?)", path, strerror(err));
+		if (err == EACCES || err == EPERM)	/* it runs: the socket is not ours to use */
+			log_err("%s: permission denied: the socket belongs to impactd's group (its "
+				"[daemon] socket_group); join that group, or ask with its rights", path);
+		else if (err == ENOENT || err == ECONNREFUSED)
+			log_err("%s: %s: no daemon listens there (is impactd running, with this "
+				"[daemon] socket?)", path, strerror(err));
+		else
+			log_err("%s: %s", path, strerror(err));
 		ctlclient_close(c);
 		return -err;
 	}

@@ -13,6 +13,7 @@
 #include <complex.h>
 #include <errno.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -200,6 +201,7 @@ struct cmp {
 	int np;
 	double f[2][MODEL_MAX];		/* measured peaks: [0] radial channel, [1] axial */
 	double zeta[2][MODEL_MAX];
+	double level[2][MODEL_MAX];	/* the peaks' levels [dB], to tell whose mode it is */
 	int nf[2];
 	int have[2];			/* the run has a channel of that name */
 	const char *chan;		/* peak iterator: the channel collected */
@@ -211,6 +213,7 @@ struct cmp {
 };
 
 #define CMP_SHAPE 0.3	/* a mode is a direction's candidate with this much shape on its channel */
+#define CMP_SAME 0.003	/* peaks this close (relative) on both channels are one mode */
 
 static int take_mode(void *arg, const struct store_fit_mode *m)
 {
@@ -229,12 +232,16 @@ static int take_mode(void *arg, const struct store_fit_mode *m)
 	return 0;
 }
 
-/* Direction d's candidates from the modes: those with CMP_SHAPE of shape on its channel. */
+/*
+ * Direction d's candidates from the modes: those with CMP_SHAPE of shape on
+ * its channel, and more there than on the other (a radial mode seen on the
+ * axial channel is not an axial candidate).
+ */
 static void mode_candidates(struct cmp *c, int d)
 {
 	c->nf[d] = 0;
 	for (int i = 0; i < c->nm; i++)
-		if (c->mag[i][d] >= CMP_SHAPE) {
+		if (c->mag[i][d] >= CMP_SHAPE && c->mag[i][d] >= c->mag[i][1 - d]) {
 			c->mi[d][c->nf[d]] = i;
 			c->f[d][c->nf[d]] = c->mf[i];
 			c->zeta[d][c->nf[d]++] = c->mz[i];
@@ -258,9 +265,39 @@ static int take_peak(void *arg, const struct store_peak *p)
 
 	if (!p->antiresonance && c->nf[d] < MODEL_MAX) {
 		c->f[d][c->nf[d]] = p->frequency_hz;
+		c->level[d][c->nf[d]] = p->level_db;
 		c->zeta[d][c->nf[d]++] = p->damping_ratio;
 	}
 	return 0;
+}
+
+/*
+ * A mode shows on both channels: its peak counts only for the direction
+ * whose channel shows it more (a radial mode on the axial channel is no
+ * axial candidate). Peaks CMP_SAME apart on both channels are one mode.
+ */
+static void keep_dominant_peaks(struct cmp *c)
+{
+	static double f[2][MODEL_MAX], z[2][MODEL_MAX];
+	int n[2] = { 0, 0 };
+
+	for (int d = 0; d < 2; d++)
+		for (int i = 0; i < c->nf[d]; i++) {
+			bool other = false;
+
+			for (int k = 0; k < c->nf[1 - d] && !other; k++)
+				other = fabs(c->f[1 - d][k] - c->f[d][i]) <= CMP_SAME * c->f[d][i] &&
+					c->level[1 - d][k] > c->level[d][i];
+			if (!other) {
+				f[d][n[d]] = c->f[d][i];
+				z[d][n[d]++] = c->zeta[d][i];
+			}
+		}
+	for (int d = 0; d < 2; d++) {
+		memcpy(c->f[d], f[d], sizeof(double) * (size_t)n[d]);
+		memcpy(c->zeta[d], z[d], sizeof(double) * (size_t)n[d]);
+		c->nf[d] = n[d];
+	}
 }
 
 struct band_acc {
@@ -477,7 +514,7 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 		   cfg_load_text(&cfg, text, "the run's configuration") == 0;
 	if ((rc = store_foreach_mode(st, run, take_mode, &c)) < 0)
 		return rc;
-	for (int d = 0; d < 2; d++) {
+	for (int d = 0; d < 2; d++) {	/* each direction's candidates */
 		for (int i = 0; i < nch; i++)
 			c.have[d] |= strcmp(ch[i].name, dir_names[d]) == 0;
 		c.dir = d;
@@ -485,6 +522,10 @@ int model_compare(struct store *st, int64_t run, double tol, enum report_fmt fmt
 			mode_candidates(&c, d);
 		else if (c.have[d] && (rc = store_foreach_peak(st, run, dir_names[d], take_peak, &c)) < 0)
 			return rc;
+	}
+	if (c.nm == 0)
+		keep_dominant_peaks(&c);
+	for (int d = 0; d < 2; d++) {
 		if ((rc = pair_direction(&c, d, tol, &pr[d])) < 0)
 			return rc;
 		bands[d].nb = 0;

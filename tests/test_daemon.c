@@ -11,6 +11,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <grp.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -209,6 +210,32 @@ static void test_daemon_lifecycle(void **state)
 	assert_non_null(strstr(out, "\"channels\":[\"radial\",\"axial\"]"));
 	free(out), free(err);
 
+	/* someone outside the socket's group is told so, not that the daemon is not running */
+	if (geteuid() == 0) {
+		char exe[512], errpath[700], *text;
+		int cst, fd;
+		pid_t c;
+
+		snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+		snprintf(errpath, sizeof(errpath), "%s/nobody.err", dir);
+		assert_true((fd = open(errpath, O_WRONLY | O_CREAT | O_TRUNC, 0644)) >= 0);
+		if ((c = fork()) == 0) {
+			dup2(fd, 2);
+			if (setgroups(0, NULL) != 0 || setgid(65534) != 0 || setuid(65534) != 0)
+				_exit(126);
+			execl(exe, exe, "--socket", sock, "status", (char *)NULL);
+			_exit(127);
+		}
+		close(fd);
+		assert_int_equal(waitpid(c, &cst, 0), c);
+		assert_true(WIFEXITED(cst));
+		assert_int_equal(WEXITSTATUS(cst), 1);
+		text = h_slurp(errpath);
+		if (!strstr(text, ": permission denied: the socket belongs to impactd's group"))
+			fail_msg("as nobody: %s", text);
+		free(text);
+	}
+
 	/* SIGTERM: STOPPING, exit 0, the socket removed */
 	assert_int_equal(kill(pid, SIGTERM), 0);
 	assert_non_null(strstr(notification(buf, sizeof(buf), 5000), "STOPPING=1"));
@@ -218,7 +245,7 @@ static void test_daemon_lifecycle(void **state)
 	assert_int_equal(WEXITSTATUS(status), 0);
 	assert_false(h_exists(sock));
 	assert_int_equal(ctl(&out, &err, "status", NULL, NULL), 1);	/* nobody there */
-	assert_non_null(strstr(err, "is impactd running?"));
+	assert_non_null(strstr(err, "no daemon listens there (is impactd running"));
 	free(out), free(err);
 }
 

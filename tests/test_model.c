@@ -351,6 +351,46 @@ static void test_compare_receptance_closed_form(void **s)
 	free(t);
 }
 
+/*
+ * A radial mode at 1190 Hz that also shows, half as strong, on the axial
+ * channel (fixtures/wheel_cross_dir.fix) sits 3.5 % above the axial n = 3
+ * bending prediction, which has no mode: with the 5 % tolerance, compare
+ * leaves that prediction unmatched and lists the mode as unexplained on
+ * the radial channel, whether it compares fitted modes or peaks; every
+ * fixture mode still matches its own prediction.
+ */
+static void test_compare_keeps_directions(void **s)
+{
+	char run[] = "1", db[600], *t;
+
+	(void)s;
+	snprintf(db, sizeof(db), "%s/cross.db", dir);
+	assert_int_equal(h_replay("wheel_cross_dir", "wheel_cross_dir.flac", db, "W-X"), 0);
+	for (int pass = 0; pass < 2; pass++) {
+		if (pass == 1) {	/* the same run without its fitted modes: its peaks */
+			sqlite3 *d;
+
+			assert_int_equal(sqlite3_open(db, &d), SQLITE_OK);
+			assert_int_equal(sqlite3_exec(d, "PRAGMA foreign_keys = ON; DELETE FROM modes",
+						      NULL, NULL, NULL), SQLITE_OK);
+			sqlite3_close(d);
+		}
+		t = ctl(0, "--db", db, "compare", run, "--json", NULL, NULL);
+		assert_int_equal(jcount(t, pass ? "json_each(?) WHERE key = 'measured' AND value = 'peaks'"
+					: "json_each(?) WHERE key = 'measured' AND value = 'modes'"), 1);
+		assert_int_equal(jcount(t, "json_each(?, '$.modes') WHERE json_extract(value, '$.direction')"
+				 " = 'axial' AND json_extract(value, '$.n') = 3 AND json_extract(value,"
+				 " '$.model') = 'bending' AND json_extract(value, '$.matched') = 0"), 1);
+		assert_int_equal(jcount(t, "json_each(?, '$.unexplained') WHERE json_extract(value,"
+				 " '$.channel') = 'radial' AND abs(json_extract(value, '$.frequency_hz') - 1190)"
+				 " < 2"), 1);
+		/* the fixture's own modes: each matched within 0.2 % */
+		assert_int_equal(jcount(t, "json_each(?, '$.modes') WHERE json_extract(value, '$.matched') = 1"
+				 " AND abs(json_extract(value, '$.deviation_percent')) < 0.2"), 6);
+		free(t);
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -359,6 +399,7 @@ int main(void)
 		cmocka_unit_test(test_compare_offsets),
 		cmocka_unit_test(test_predictions_frozen),
 		cmocka_unit_test(test_compare_receptance_closed_form),
+		cmocka_unit_test(test_compare_keeps_directions),
 	};
 
 	return cmocka_run_group_tests_name("model", tests, setup, teardown);
