@@ -191,9 +191,9 @@ FUZZ_SECONDS ?= 60
 FUZZ_CC      ?= clang
 FUZZ_FLAGS    = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -std=c11 -g -O1 \
                 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-$(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c include/ctlproto.h | $(B)/.deps-ok
+$(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c src/text.c include/ctlproto.h | $(B)/.deps-ok
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror -o $@ tools/fuzz_ctl.c src/ctlproto.c
+	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror -o $@ tools/fuzz_ctl.c src/ctlproto.c src/text.c -lm
 $(B)/fuzz/fuzz_replay: tools/fuzz_replay.c $(COMMON_SRC) $(DAEMON_SRC) $(B)/gen/version.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(shell $(PKG_CONFIG) --cflags $(PKGS)) -o $@ $^ $(ALL_LDLIBS)

@@ -32,5 +32,10 @@ void text_scrub(char *s, size_t n);
 
 /* The length of the valid UTF-8 sequence that starts at s (1 to 4), or 0 if none does. */
 size_t text_utf8_len(const unsigned char *s);
+/*
+ * x as the fewest significant digits that read back as x exactly, into
+ * out [len]: 0.004, not 0.0040000000000000001 (%.17g). Returns out.
+ */
+const char *text_number(char *out, size_t len, double x);
 
 #endif

@@ -1,8 +1,9 @@
 /*
  * wheel.h - the ring model of a railway wheel tread (radial and axial).
  *
- * The model of ../shared/reference/wheel-vibration-paper.md with the
- * completions of model-notes.md: natural frequencies of the tread as a ring
+ * The model of the reference paper, "On the structural vibration of the
+ * railway wheel" (reference/wheel-vibration-paper.md), with the completions
+ * of its model notes (reference/model-notes.md): natural frequencies of the tread as a ring
  * on an elastic web (eq. 13), the first mode coupled with the hub (eqs.
  * 14-16), the radial receptance of the tread alone and with the hub (eq. 17,
  * with its mass line's sign corrected), the axial natural frequencies (the

@@ -10,6 +10,7 @@
 #include "cfg_int.h"
 #include "cfgfile.h"
 #include "log.h"
+#include "text.h"
 
 #include <errno.h>
 #include <ini.h>
@@ -496,6 +497,7 @@ int cfg_format(const struct cfg *c, char *buf, size_t len)
 {
 	size_t n = 0;
 	const char *sec = "";
+	char num[32];		/* a number as written: the fewest digits that read back */
 
 #define OUT(...) do { \
 		int w_ = snprintf(buf + n, n < len ? len - n : 0, __VA_ARGS__); \
@@ -510,9 +512,10 @@ int cfg_format(const struct cfg *c, char *buf, size_t len)
 		if (strcmp(sec, k->sec) != 0) {
 			if (strcmp(k->sec, "trigger") == 0) {	/* channels go after [acquisition] */
 				for (size_t j = 0; j < c->nch; j++)
-					OUT("\n[channel %s]\nindex = %d\nsensitivity_mv_%c = %.17g\n",
+					OUT("\n[channel %s]\nindex = %d\nsensitivity_mv_%c = %s\n",
 					    c->ch[j].name, c->ch[j].index,
-					    c->ch[j].kind == CFG_CHAN_FORCE ? 'n' : 'g', c->ch[j].sensitivity);
+					    c->ch[j].kind == CFG_CHAN_FORCE ? 'n' : 'g',
+					    text_number(num, sizeof(num), c->ch[j].sensitivity));
 			}
 			sec = k->sec;
 			OUT("%s[%s]\n", n ? "\n" : "", sec);
@@ -532,7 +535,7 @@ int cfg_format(const struct cfg *c, char *buf, size_t len)
 			OUT("%s = %s\n", k->name, *(const int *)field ? "on" : "off");
 			break;
 		case K_DBL:
-			OUT("%s = %.17g\n", k->name, *(const double *)field);
+			OUT("%s = %s\n", k->name, text_number(num, sizeof(num), *(const double *)field));
 			break;
 		case K_INT:
 			OUT("%s = %d\n", k->name, *(const int *)field);

@@ -38,7 +38,7 @@ static void print_status(const char *line)
 	if (ctlclient_field(line, "time_s", t, sizeof(t))[0]) {
 		ctlclient_field(line, "status", st, sizeof(st));
 		ctlclient_field(line, "reason", reason, sizeof(reason));
-		printf("last hit at %s s: %s%s%s%s\n", t, st, strcmp(reason, "null") ? " (" : "",
+		printf("last hit at %.4f s: %s%s%s%s\n", atof(t), st, strcmp(reason, "null") ? " (" : "",
 		       strcmp(reason, "null") ? reason : "", strcmp(reason, "null") ? ")" : "");
 	}
 	ctlclient_field(line, "gaps", t, sizeof(t));
@@ -88,7 +88,7 @@ static void print_event(const char *line)
 	if (strcmp(ev, "hit") == 0) {
 		ctlclient_field(line, "time_s", t, sizeof(t));
 		ctlclient_field(line, "reason", reason, sizeof(reason));
-		printf("hit %s at %.3f s: %s%s", idx, atof(t), st, paren(reason, p, sizeof(p)));
+		printf("hit %s at %.4f s: %s%s", idx, atof(t), st, paren(reason, p, sizeof(p)));
 		print_progress(line);
 	} else if (strcmp(ev, "override") == 0) {
 		ctlclient_field(line, "overrode", reason, sizeof(reason));

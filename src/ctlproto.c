@@ -5,6 +5,7 @@
  * a cursor over [p, end), every read bounds-checked against end.
  */
 #include "ctlproto.h"
+#include "text.h"
 
 #include <errno.h>
 #include <math.h>
@@ -218,16 +219,6 @@ static int want_string(struct cur *c, const char *key, const struct value *v, ch
 	return 0;
 }
 
-/* x as the fewest digits that read back as x (0.004, not 0.0040000000000000001). */
-static void shortest(char *out, size_t len, double x)
-{
-	for (int prec = 1; prec <= 17; prec++) {
-		snprintf(out, len, "%.*g", prec, x);
-		if (strtod(out, NULL) == x)
-			return;
-	}
-}
-
 /* What the members said, besides req's fields. */
 struct seen {
 	bool v, cmd, wheel, index;
@@ -273,7 +264,7 @@ static int take_member(struct cur *c, const char *key, struct value *v, struct c
 		if (strcmp(key, ctl_setting_key[i]) != 0)
 			continue;
 		if (v->type == V_NUMBER)	/* the configuration parses it, and says what is wrong */
-			shortest(req->setting[i], sizeof(req->setting[i]), v->num);
+			text_number(req->setting[i], sizeof(req->setting[i]), v->num);
 		else
 			rc = want_string(c, key, v, req->setting[i], sizeof(req->setting[i]));
 	}

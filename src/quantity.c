@@ -11,8 +11,8 @@
 
 static const struct quantity table[QUANTITY_COUNT] = {
 	{ QUANTITY_ACCELERATION, "acceleration_spectrum", "(m/s^2)/Hz", false, 12, UFF_ACCELERATION,
-	  "Acceleration", "m/s^2", "acceleration spectrum" },
-	{ QUANTITY_FORCE, "force_spectrum", "N/Hz", false, 12, UFF_FORCE, "Force", "N",
+	  "Acceleration", "m/s^2/Hz", "acceleration spectrum" },	/* the stored unit, per Hz */
+	{ QUANTITY_FORCE, "force_spectrum", "N/Hz", false, 12, UFF_FORCE, "Force", "N/Hz",
 	  "force spectrum" },
 	{ QUANTITY_ACCELERANCE_H1, "accelerance_h1", "(m/s^2)/N", true, 4, UFF_ACCELERATION,
 	  "Acceleration", "m/s^2", "accelerance H1" },

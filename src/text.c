@@ -4,7 +4,9 @@
 #include "text.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 int text_is_control(unsigned char c)
@@ -68,4 +70,25 @@ int text_check(const char *s, size_t max, char *why, size_t len)
 		i += k;
 	}
 	return 0;
+}
+
+const char *text_number(char *out, size_t len, double x)
+{
+	char b[32];
+	size_t n;
+
+	if (x == floor(x) && fabs(x) < 1e15)	/* 51200, not 5.12e+04 */
+		snprintf(b, sizeof(b), "%.0f", x);
+	else
+		for (int prec = 1; prec <= 17; prec++) {	/* the digits it has, no more */
+			snprintf(b, sizeof(b), "%.*g", prec, x);
+			if (strtod(b, NULL) == x)
+				break;
+		}
+	if (len == 0)
+		return out;
+	n = strlen(b) < len ? strlen(b) : len - 1;
+	memcpy(out, b, n);
+	out[n] = '\0';
+	return out;
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """fake_iiod.py - a loopback IIO device that speaks libiio 0.24's iiod protocol.
 
-    fake_iiod.py --channels N --data FILE [--format le|be] [--rates LIST]
+    fake_iiod.py --channels N --data FILE | --wav FILE.wav [--format le|be] [--rates LIST]
                  [--scale MV] [--realtime] [--loop] [--drop-at FRAME [--down SECS]]
                  [--stall-at FRAME --stall-for SECS] [--silent-down]
                  [--scale-after MV] [--channels-after N]
@@ -12,7 +12,10 @@ on its first line of output. FILE holds the samples: interleaved little-
 endian int32 values of 24 bits, N per frame; they are streamed in order
 through READBUF, in the scan format le:s24/32>>0 (or be:s24/32>>8 with
 --format be), and after the last frame the device sends nothing more (a
-stalled device). sampling_frequency rounds a write to the nearest rate of
+stalled device). --wav reads a PCM WAV instead (16, 24 or 32 bits, any
+channel count; its full scale is the device's, 2^23 counts = 5 V at the
+default --scale), so a recording can be played as a device: --channels
+then defaults to the file's. sampling_frequency rounds a write to the nearest rate of
 --rates and reads back what it chose. Written from the protocol description
 (legacy ASCII iiod protocol); it binds 127.0.0.1 only.
 
@@ -30,6 +33,7 @@ many channels (a device that no longer fits).
 """
 import argparse
 import socket
+import wave
 import struct
 import sys
 import threading
@@ -214,10 +218,26 @@ def serve(conn, dev):
         conn.close()
 
 
+def wav_counts(path):
+    """A PCM WAV as the device's counts: (channels, interleaved le int32 bytes)."""
+    with wave.open(path, "rb") as w:
+        nch, width, frames = w.getnchannels(), w.getsampwidth(), w.readframes(w.getnframes())
+    if width not in (2, 3, 4):
+        sys.exit("%s: %d-byte samples: a 16, 24 or 32-bit PCM WAV is needed" % (path, width))
+    out = bytearray()
+    for k in range(0, len(frames), width):
+        v = int.from_bytes(frames[k:k + width], "little", signed=True)
+        v = v << 8 if width == 2 else v >> 8 if width == 4 else v
+        out += struct.pack("<i", v)
+    return nch, bytes(out)
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--channels", type=int, required=True)
-    ap.add_argument("--data", required=True)
+    ap.add_argument("--channels", type=int)
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data")
+    src.add_argument("--wav")
     ap.add_argument("--format", choices=["le", "be"], default="le")
     ap.add_argument("--rates", default="1652 12800 25600 51200")
     ap.add_argument("--scale", default=SCALE)
@@ -231,8 +251,16 @@ def main():
     ap.add_argument("--scale-after")
     ap.add_argument("--channels-after", type=int)
     a = ap.parse_args()
-    with open(a.data, "rb") as fh:
-        data = fh.read()
+    if a.wav:
+        nch, data = wav_counts(a.wav)
+        a.channels = a.channels or nch
+        if a.channels != nch:
+            sys.exit("%s: has %d channels, not %d" % (a.wav, nch, a.channels))
+    else:
+        if a.channels is None:
+            sys.exit("--channels N is needed with --data")
+        with open(a.data, "rb") as fh:
+            data = fh.read()
     dev = Device(a.channels, data, a.format, [int(r) for r in a.rates.split()], a)
     port, srv = 0, None
     while True:

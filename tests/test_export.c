@@ -243,6 +243,9 @@ static void test_uff58_round_trip(void **s)
 			assert_int_equal(d->ord_type, 4);		/* real double */
 			assert_int_equal(d->spec[1], strcmp(d->rsp_name, "force") == 0 ? 13 : 12);
 			assert_int_equal(d->spec[2], 0);
+			/* the stored quantity's unit: an amplitude per Hz */
+			assert_string_equal(d->units[1], strcmp(d->rsp_name, "force") == 0 ? "N/Hz"
+					    : "m/s^2/Hz");
 		} else {
 			assert_int_equal(d->func, 6);			/* coherence */
 			assert_int_equal(d->ord_type, 4);

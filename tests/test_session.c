@@ -378,7 +378,7 @@ static void test_session_completes_like_replay(void **state)
 				if (hits == 2) {	/* status mid-session shows the progress */
 					assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
 					assert_string_equal(out, "armed: wheel W-S, 2/3 accepted, 0 rejected\n"
-							    "last hit at 2.000019531 s: accepted\n");
+							    "last hit at 2.0000 s: accepted\n");
 					free(out), free(err);
 					assert_int_equal(ctl(&out, &err, (char *[]){ "status", "--json", NULL }), 0);
 					assert_non_null(strstr(out, "\"state\":\"armed\",\"session\":{\"wheel\":"
@@ -399,7 +399,7 @@ static void test_session_completes_like_replay(void **state)
 	assert_non_null(strstr(out, "\"last_run\":1"));
 	free(out), free(err);
 	assert_int_equal(ctl(&out, &err, (char *[]){ "status", NULL }), 0);
-	assert_string_equal(out, "idle; last stored run 1\nlast hit at 5.000019531 s: accepted\n");
+	assert_string_equal(out, "idle; last stored run 1\nlast hit at 5.0000 s: accepted\n");
 	free(out), free(err);
 
 	/* stop mid-session: stored, its id in the reply */
@@ -443,10 +443,10 @@ static void test_session_completes_like_replay(void **state)
 		snprintf(o, sizeof(o), "%s/watch.out", dir);
 		text = h_slurp(o);
 		assert_true(strncmp(text, "watching ", 9) == 0);
-		if (!strstr(text, "hit 1 at 0.500 s: accepted; 1/3 accepted [######..............]\n"
-			    "hit 2 at 2.000 s: accepted; 2/3 accepted [#############.......]\n"
-			    "hit 3 at 3.500 s: rejected (double_hit); 2/3 accepted [#############.......]\n"
-			    "hit 4 at 5.000 s: accepted; 3/3 accepted [####################]\n"
+		if (!strstr(text, "hit 1 at 0.5000 s: accepted; 1/3 accepted [######..............]\n"
+			    "hit 2 at 2.0000 s: accepted; 2/3 accepted [#############.......]\n"
+			    "hit 3 at 3.5000 s: rejected (double_hit); 2/3 accepted [#############.......]\n"
+			    "hit 4 at 5.0000 s: accepted; 3/3 accepted [####################]\n"
 			    "session stored as run 1\n"))
 			fail_msg("impactctl watch printed:\n%s", text);
 		assert_non_null(strstr(text, "session stored as run 2\n"));

@@ -11,6 +11,7 @@
 #include "text.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -104,6 +105,30 @@ static void test_log_lines_cannot_be_forged(void **s)
 	assert_null(strchr(err, '\n') == err + strlen(err) - 1 ? NULL : "two lines");
 }
 
+/* A number as written: the fewest digits that read back as it, for values of every size. */
+static void test_numbers_as_written(void **s)
+{
+	static const struct { double x; const char *want; } t[] = {
+		{ 0.004, "0.004" }, { 10, "10" }, { 51200, "51200" }, { 0.1 + 0.2, "0.30000000000000004" },
+		{ 1e-7, "1e-07" }, { -2.5, "-2.5" }, { 1.0 / 3, "0.3333333333333333" },
+	};
+	char b[32];
+	unsigned r = 12345;
+
+	(void)s;
+	for (size_t i = 0; i < sizeof(t) / sizeof(t[0]); i++)
+		assert_string_equal(text_number(b, sizeof(b), t[i].x), t[i].want);
+	for (int i = 0; i < 10000; i++) {	/* any double reads back exactly, in at most 17 digits */
+		double x;
+
+		r = r * 1103515245u + 12345u;
+		x = ldexp((double)(r >> 8) / (1 << 24), (int)(r % 60) - 30) * ((r & 1) ? -1 : 1);
+		text_number(b, sizeof(b), x);
+		assert_true(strtod(b, NULL) == x);
+	}
+	assert_string_equal(text_number(b, 4, 0.30000000000000004), "0.3");	/* cut to its room */
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -111,6 +136,7 @@ int main(void)
 		cmocka_unit_test(test_utf8_lengths),
 		cmocka_unit_test(test_json_strings),
 		cmocka_unit_test(test_log_lines_cannot_be_forged),
+		cmocka_unit_test(test_numbers_as_written),
 	};
 
 	return cmocka_run_group_tests_name("text", tests, NULL, NULL);

@@ -76,7 +76,7 @@ async function row(i) {
 		rows = Math.max(rows, i);
 	}
 	tr.cells[0].textContent = i;
-	tr.cells[1].textContent = h.time_s.toFixed(3);
+	tr.cells[1].textContent = h.time_s.toFixed(4);
 	tr.cells[2].textContent = h.verdict;
 	tr.classList.toggle("rejected", h.verdict !== "accepted");
 	return h;
@@ -147,7 +147,7 @@ async function show(i) {
 	shown = i;
 	document.querySelectorAll("tr.hit").forEach((tr) =>
 		tr.classList.toggle("selected", Number(tr.dataset.index) === i));
-	$("detail").textContent = "hit " + i + " at " + h.time_s.toFixed(3) + " s: " + h.verdict +
+	$("detail").textContent = "hit " + i + " at " + h.time_s.toFixed(4) + " s: " + h.verdict +
 		(h.second_hit_ms !== null ? "; second impact " + h.second_hit_ms.toFixed(2) +
 		 " ms after, ratio " + h.double_hit_ratio.toFixed(3) : "");
 	for (let b = 0; b < n; b++) {
