@@ -2,7 +2,7 @@
 """fake_iiod.py - a loopback IIO device that speaks libiio 0.24's iiod protocol.
 
     fake_iiod.py --channels N --data FILE | --wav FILE.wav [--format le|be] [--rates LIST]
-                 [--scale MV] [--realtime] [--loop] [--drop-at FRAME [--down SECS]]
+                 [--scale MV] [--realtime] [--loop] [--rewind] [--drop-at FRAME [--down SECS]]
                  [--stall-at FRAME --stall-for SECS] [--silent-down]
                  [--scale-after MV] [--channels-after N]
 
@@ -21,7 +21,9 @@ then defaults to the file's. sampling_frequency rounds a write to the nearest ra
 
 --realtime paces the stream at the sample rate, as a device does (after an
 outage it goes on from the frame it had reached); --loop starts the data
-again after its last frame, for as long as it is read. Faults, each once:
+again after its last frame, for as long as it is read; --rewind starts it
+again at each buffer opened (each session, or the idle level, sees the
+recording from its start: a rehearsal, not a device). Faults, each once:
 --drop-at closes the connection in the middle of the buffer that holds that
 frame (whose frames are lost), then refuses connections for --down seconds,
 as a restarting iiod does; --stall-at stops answering, in the buffer that
@@ -67,6 +69,7 @@ class Device:
         self.scale = a.scale
         self.realtime = a.realtime
         self.loop = a.loop
+        self.rewind = a.rewind            # each OPEN plays the data from its start
         self.drop_at, self.down = a.drop_at, a.down
         self.stall_at, self.stall_for = a.stall_at, a.stall_for
         self.next_due = None          # realtime: when the next buffer is due
@@ -187,6 +190,10 @@ def serve(conn, dev):
                     dev.rate = min(dev.rates, key=lambda r: abs(r - want))
                 reply("%d\n" % n)
             elif cmd == "OPEN":
+                if dev.rewind:
+                    with dev.lock:
+                        dev.pos = 0
+                        dev.next_due = None
                 reply("0\n")
             elif cmd == "READBUF":
                 n = int(words[2])
@@ -243,6 +250,7 @@ def main():
     ap.add_argument("--scale", default=SCALE)
     ap.add_argument("--realtime", action="store_true")
     ap.add_argument("--loop", action="store_true")
+    ap.add_argument("--rewind", action="store_true")
     ap.add_argument("--drop-at", type=int)
     ap.add_argument("--down", type=float, default=0.0)
     ap.add_argument("--stall-at", type=int)

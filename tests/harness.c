@@ -15,6 +15,7 @@
 #include <math.h>
 #include <sqlite3.h>
 #include <signal.h>
+#include <sndfile.h>
 #include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -407,9 +408,10 @@ int h_http(int port, const char *method, const char *path, const char *tok, char
 	return code;
 }
 
-int h_page_daemon(struct h_daemon *d, const char *name, const char *file)
+/* The page's daemon on fixtures/NAME.conf, its source file FILE or (port > 0) the simulator. */
+static int page_daemon(struct h_daemon *d, const char *name, const char *file, int port)
 {
-	char exe[512], src[700], *text, *at;
+	char exe[512], src[700], source[700], *text, *at;
 	char *argv[] = { exe, "--config", d->conf, "--socket", d->sock, NULL };
 	FILE *f;
 
@@ -418,17 +420,55 @@ int h_page_daemon(struct h_daemon *d, const char *name, const char *file)
 	snprintf(d->db, sizeof(d->db), "%s/d.db", h_dir);
 	snprintf(d->errlog, sizeof(d->errlog), "%s/d.err", h_dir);
 	snprintf(src, sizeof(src), "%s/%s.conf", FIXTURE_DIR, name);
+	if (port > 0)
+		snprintf(source, sizeof(source), "driver = iio\nuri = ip:127.0.0.1:%d\ndevice = cf_axi_adc\n",
+			 port);
+	else
+		snprintf(source, sizeof(source), "file = %s/%s\n", GEN_DIR, file);
 	if ((text = h_slurp(src)) == NULL || (at = strstr(text, "[acquisition]\n")) == NULL ||
 	    (f = fopen(d->conf, "w")) == NULL)
 		return -1;
 	at += strlen("[acquisition]\n");
-	fprintf(f, "%.*sfile = %s/%s\n%s\n[daemon]\nhttp = 127.0.0.1:0\nwww = %s/www\n[store]\ndb = %s\n",
-		(int)(at - text), text, GEN_DIR, file, at, SRC_DIR, d->db);
+	fprintf(f, "%.*s%s%s\n[daemon]\nhttp = 127.0.0.1:0\nwww = %s/www\n[store]\ndb = %s\n",
+		(int)(at - text), text, source, at, SRC_DIR, d->db);
 	fclose(f);
 	free(text);
 	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
 	d->pid = h_spawn(argv, NULL, d->errlog, NULL);
 	return h_web_address(d->sock, d->url, sizeof(d->url), d->token, sizeof(d->token), &d->port);
+}
+
+int h_page_daemon(struct h_daemon *d, const char *name, const char *file)
+{
+	return page_daemon(d, name, file, 0);
+}
+
+int h_page_daemon_iio(struct h_daemon *d, const char *name, int port)
+{
+	return page_daemon(d, name, NULL, port);
+}
+
+void h_fixture_counts(const char *file, int nch, const char *out_path)
+{
+	char path[1024];
+	SF_INFO info = { 0 };
+	SNDFILE *sf;
+	FILE *out;
+	int32_t buf[16 * 1024];
+	sf_count_t n;
+
+	snprintf(path, sizeof(path), "%s/%s", GEN_DIR, file);
+	assert_non_null(sf = sf_open(path, SFM_READ, &info));
+	assert_int_equal(info.channels, nch);
+	assert_int_equal(info.format & SF_FORMAT_SUBMASK, SF_FORMAT_PCM_24);
+	assert_non_null(out = fopen(out_path, "wb"));
+	while ((n = sf_readf_int(sf, buf, 1024)) > 0) {
+		for (sf_count_t k = 0; k < nch * n; k++)
+			buf[k] >>= 8;		/* libsndfile gives 24-bit samples << 8 */
+		assert_int_equal(fwrite(buf, sizeof(int32_t), (size_t)(nch * n), out), (size_t)(nch * n));
+	}
+	fclose(out);
+	sf_close(sf);
 }
 
 char *h_browser_dom(const char *url)

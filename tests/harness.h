@@ -60,6 +60,17 @@ struct h_daemon {
  */
 int h_page_daemon(struct h_daemon *d, const char *name, const char *file);
 /*
+ * The same over the loopback iiod simulator at port (tests/fake_iiod.py):
+ * the fixture's configuration on the iio driver, its device cf_axi_adc.
+ */
+int h_page_daemon_iio(struct h_daemon *d, const char *name, int port);
+/*
+ * A 24-bit fixture file (GEN_DIR/FILE) as the counts a device streams:
+ * interleaved int32 of 24-bit values, into out_path, for h_sim_start. nch:
+ * the channels it must have.
+ */
+void h_fixture_counts(const char *file, int nch, const char *out_path);
+/*
  * The page at url as headless Chromium rendered it after its scripts ran
  * (--dump-dom, its profile in h_dir; fails the test without Chromium).
  * Returns the DOM, malloc'd.

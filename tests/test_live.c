@@ -45,27 +45,7 @@ static int daemon_pid, sim_pid;
 /* The fixture's counts, as the device streams them: interleaved int32, 24-bit values. */
 static void write_counts(void)
 {
-	char path[1024];
-	SF_INFO info = { 0 };
-	SNDFILE *sf;
-	FILE *out;
-	int32_t buf[2 * 1024];
-	sf_count_t n;
-
-	snprintf(path, sizeof(path), "%s/%s.flac", GEN_DIR, FIX);
-	sf = sf_open(path, SFM_READ, &info);
-	assert_non_null(sf);
-	assert_int_equal(info.channels, 2);
-	assert_int_equal(info.format & SF_FORMAT_SUBMASK, SF_FORMAT_PCM_24);
-	out = fopen(counts, "wb");
-	assert_non_null(out);
-	while ((n = sf_readf_int(sf, buf, 1024)) > 0) {
-		for (sf_count_t k = 0; k < 2 * n; k++)
-			buf[k] >>= 8;		/* libsndfile gives 24-bit samples << 8 */
-		assert_int_equal(fwrite(buf, sizeof(int32_t), (size_t)(2 * n), out), (size_t)(2 * n));
-	}
-	fclose(out);
-	sf_close(sf);
+	h_fixture_counts(FIX ".flac", 2, counts);
 }
 
 /* The fixture's configuration on the iio driver at port, into path. */

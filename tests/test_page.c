@@ -1,10 +1,11 @@
 /*
- * test_page.c - the live view in a real browser: the daemon plays a
- * recording with a double hit (3) and an overload (5) as a session;
- * headless Chromium loads the page (www/) from the daemon, and its
- * rendered DOM holds, idle, the device's live level, and then, in a
- * session started through the page's API with its own settings, every hit so far with the verdict the daemon gives
- * it, both charts drawn, and the progress impactctl status prints. Then
+ * test_page.c - the live view in a real browser: the daemon reads the
+ * loopback iiod simulator playing a recording with a double hit (3) and an
+ * overload (5) as a device; headless Chromium loads the page (www/) from
+ * the daemon, and its rendered DOM holds, idle, the device's live level,
+ * and then, in a session started through the page's API with its own
+ * settings, every hit so far with the verdict the daemon gives it, both
+ * charts drawn, and the progress impactctl status prints. Then
  * hit 2 is rejected and the double hit accepted through the HTTP API, and
  * the stored run's spectrum is the average of the records those verdicts
  * select, bit for bit.
@@ -35,12 +36,19 @@ static int ctl(char **out, char **err, char *const args[])
 	return h_impactctl(sock, h_dir, out, err, args);
 }
 
+static int sim_pid;
+
+/* The fixture played by the loopback iiod simulator, from its start at each buffer opened. */
 static int setup(void **state)
 {
-	int rc;
+	char counts[700];
+	int rc, sport;
 
 	h_dir_setup(state);
-	rc = h_page_daemon(&dm, "wheel_2acc_51k2", "wheel_2acc_51k2.flac");
+	snprintf(counts, sizeof(counts), "%s/counts.bin", h_dir);
+	h_fixture_counts("wheel_2acc_51k2.flac", 2, counts);
+	sim_pid = h_sim_start(counts, 2, (char *[]){ "--realtime", "--rewind", NULL }, &sport);
+	rc = h_page_daemon_iio(&dm, "wheel_2acc_51k2", sport);
 	memcpy(sock, dm.sock, sizeof(sock)), memcpy(conf, dm.conf, sizeof(conf));
 	memcpy(db, dm.db, sizeof(db)), memcpy(url, dm.url, sizeof(url));
 	memcpy(token, dm.token, sizeof(token));
@@ -51,6 +59,7 @@ static int setup(void **state)
 static int teardown(void **state)
 {
 	h_kill(pid);
+	h_sim_stop(sim_pid);
 	return h_dir_teardown(state);
 }
 
