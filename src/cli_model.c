@@ -171,7 +171,7 @@ static int cmd_compare(const struct cli_ctx *ctx, int argc, char **argv)
 
 const struct cli_cmd cli_model_cmds[] = {
 	{ "model", "[--config F] [--receptance radial|axial [--theta DEG] [--band LO:HI] "
-	  "[--step HZ]] [--sweep KEY=LO:HI:STEP] [--plot FILE.png|.svg] [--json|--csv]",
+	  "[--step HZ]] [--sweep KEY=LO:HI:STEP] [--plot FILE.png|.svg|.pdf] [--json|--csv]",
 	  "the wheel model's natural frequencies, receptance (paper Figs. 8, 11) or a sweep "
 	  "(Figs. 5, 6)", cmd_model },
 	{ "compare", "RUN [--tolerance PCT] [--json|--csv]",

@@ -402,7 +402,7 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 	if (opt < 0 || one_run(&a, &f.run) < 0)
 		return 2;
 	if (f.output == NULL) {
-		log_err("plot: -o FILE.png or FILE.svg is required");
+		log_err("plot: -o FILE.png, FILE.svg or FILE.pdf is required");
 		return 2;
 	}
 	if (cli_need_db(ctx, a.cmd) < 0)
@@ -476,7 +476,7 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "one wheel's modes over its runs", cmd_trend },
 	{ "export", "RUN --format uff58|uff55|csv|json -o FILE", "a run's spectra (uff55: its modes) for other tools",
 	  cmd_export },
-	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg",
+	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg|.pdf",
 	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "
 	  "stabilisation chart", cmd_plot },
 	{ "reprocess", "RUN | --wheel ID --all [--since DATE] [--set SECTION.KEY=VALUE]... "

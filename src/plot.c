@@ -8,6 +8,7 @@
 #include "log.h"
 #include "modal.h"
 #include "outfile.h"
+#include "quantity.h"
 #include "report.h"
 #include "store.h"
 
@@ -89,22 +90,24 @@ static int ends_with(const char *s, const char *suffix)
 /*
  * Check that path can be written (PLplot ends the process on a file it
  * cannot open) and start PLplot on a temporary file beside it (outfile.h).
- * Returns 0, -EINVAL (not .png/.svg) or a negative errno.
+ * Returns 0, -EINVAL (not .png/.svg/.pdf) or a negative errno.
  */
 static int plot_begin(const char *path, struct outfile *o)
 {
-	const char *dev;
+	static const struct { const char *ext, *dev; } kinds[] = {
+		{ ".png", "pngcairo" }, { ".svg", "svgcairo" }, { ".pdf", "pdfcairo" },
+	};
+	const char *dev = NULL, *ext = NULL;
 	int rc;
 
-	if (ends_with(path, ".png"))
-		dev = "pngcairo";
-	else if (ends_with(path, ".svg"))
-		dev = "svgcairo";
-	else {
-		log_err("%s: the plot's file name must end in .png or .svg", path);
+	for (size_t i = 0; i < sizeof(kinds) / sizeof(kinds[0]); i++)
+		if (ends_with(path, kinds[i].ext))
+			dev = kinds[i].dev, ext = kinds[i].ext;
+	if (dev == NULL) {
+		log_err("%s: the plot's file name must end in .png, .svg or .pdf", path);
 		return -EINVAL;
 	}
-	if ((rc = outfile_open(o, path, strcmp(dev, "pngcairo") == 0 ? ".png" : ".svg")) < 0)
+	if ((rc = outfile_open(o, path, ext)) < 0)
 		return rc;
 	outfile_release(o);	/* PLplot opens it by name */
 	plsdev(dev);
@@ -320,9 +323,20 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 	}
 	plcol0(1);
 	plschr(0, 0.8);
-	plmtex("t", 0.5, 1.0, 1.0, fg->has_chart ? "o new, f frequency, d damping, s stable; red: modes"
-				   : fg->has_pred ? "x peak, triangle antiresonance, dashed: model"
-						  : "x peak, triangle antiresonance");
+	if (fg->has_chart) {
+		plmtex("t", 1.2, 1.0, 1.0, "o new, f frequency, d damping, s stable; red: modes");
+	} else {	/* the key names only the marks drawn, above the frame, clear of it */
+		char key[96] = "";
+		int peaks = 0, antis = 0;
+
+		for (int i = 0; i < fg->mk.n; i++)
+			*(fg->mk.anti[i] ? &antis : &peaks) += 1;
+		snprintf(key, sizeof(key), "%s%s%s%s%s", peaks ? "x peak" : "",
+			 peaks && antis ? ", " : "", antis ? "triangle antiresonance" : "",
+			 (peaks || antis) && fg->has_pred ? ", " : "", fg->has_pred ? "dashed: model" : "");
+		if (key[0])
+			plmtex("t", 1.2, 1.0, 1.0, key);
+	}
 	plschr(0, 1.0);
 	if (fg->has_chart)
 		draw_chart(fg);
@@ -348,8 +362,8 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	char title[256], ylabel[128];
 	int rc, nch, found;
 
-	if (!ends_with(path, ".png") && !ends_with(path, ".svg")) {
-		log_err("%s: the plot's file name must end in .png or .svg", path);
+	if (!ends_with(path, ".png") && !ends_with(path, ".svg") && !ends_with(path, ".pdf")) {
+		log_err("%s: the plot's file name must end in .png, .svg or .pdf", path);
 		return -EINVAL;
 	}
 	if ((rc = store_get_run(st, run, &r)) < 0)
@@ -373,7 +387,8 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	    (rc = plot_begin(path, &of)) == 0) {
 		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
 			 r.wheel[0] ? r.wheel : "-", channel, quantity);
-		snprintf(ylabel, sizeof(ylabel), "%s [dB]", quantity);
+		snprintf(ylabel, sizeof(ylabel), "%s [dB re 1 %s]", quantity,	/* its reference */
+			 quantity_find(quantity) ? quantity_find(quantity)->unit : "unit");
 		draw(&fg, logx, title, ylabel);
 		rc = plot_finish(&of);
 	}

@@ -266,6 +266,30 @@ static void test_stability_chart(void **s)
 	}
 }
 
+/* A PDF to hand over: a PDF file (its header, one page, its end marker). */
+static void test_pdf(void **s)
+{
+	char out[600], *b;
+	long len;
+	FILE *f;
+
+	(void)s;
+	snprintf(out, sizeof(out), "%s/h1.pdf", dir);
+	assert_int_equal(plot(out, NULL, NULL, NULL), 0);
+	assert_non_null(f = fopen(out, "rb"));
+	fseek(f, 0, SEEK_END);
+	len = ftell(f);
+	rewind(f);
+	assert_true(len > 5000);
+	assert_non_null(b = malloc((size_t)len));
+	assert_int_equal(fread(b, 1, (size_t)len, f), (size_t)len);
+	fclose(f);
+	assert_int_equal(memcmp(b, "%PDF-", 5), 0);
+	assert_non_null(memmem(b, (size_t)len, "/Type /Page", 11));
+	assert_non_null(memmem(b + len - 64, 64, "%%EOF", 5));
+	free(b);
+}
+
 static void test_plot_errors(void **s)
 {
 	char out[600];
@@ -289,6 +313,7 @@ int main(void)
 		cmocka_unit_test(test_svg),
 		cmocka_unit_test(test_model_figures),
 		cmocka_unit_test(test_stability_chart),
+		cmocka_unit_test(test_pdf),
 		cmocka_unit_test(test_plot_errors),
 	};
 
