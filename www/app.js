@@ -43,7 +43,10 @@ async function status() {
 	const s = await api("status");
 	$("state").textContent = s.state;
 	$("device").textContent = s.device.driver + ": " + s.device.channels.join(", ") + " at " +
-		s.device.sample_rate + " Hz";
+		s.device.sample_rate + " Hz" + (s.device.gaps ? "; " + s.device.gaps +
+		" gap(s) in the stream (hits across one are data_gap)" : "") + (s.device.overruns ?
+		"; " + s.device.overruns + " overrun(s), " + s.device.overrun_frames + " frames dropped" : "");
+	$("state").classList.toggle("lost", s.state === "device_lost" || s.state === "device_incompatible");
 	if ($("trigger_channel").options.length === 1)
 		s.device.channels.forEach((c) => $("trigger_channel").add(new Option(c, c)));
 	$("start").disabled = !token || !!s.session;
@@ -202,7 +205,9 @@ async function show(i) {
 		      " Hz (10 dB down)" : "beyond fmax"), f, force, "Hz", "N/Hz", true, bandMark);
 	}
 	$("average-peaks").textContent = list.length ? "peaks of the average: " + list.join("; ") : "";
-	$("accept").disabled = h.verdict === "accepted" || !token;
+	// a clipped or cut record is refused by the daemon: not offered (its reason is on screen)
+	$("accept").disabled = h.verdict === "accepted" || !token ||
+		["overload", "truncated", "data_gap", "conversion_changed", "not_used"].includes(h.verdict);
 	$("reject").disabled = h.verdict !== "accepted" || !token;
 }
 
