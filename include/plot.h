@@ -21,11 +21,13 @@ struct store;
 
 #define PLOT_LOGX 1u		/* a logarithmic frequency axis */
 #define PLOT_STABILITY 2u	/* the stabilisation chart over the spectrum, in the coherence's place */
+#define PLOT_LABELS 4u		/* each peak, and each model frequency, labelled with its frequency */
+#define PLOT_PHASE 8u		/* an FRF's phase in a panel of its own (-EINVAL for a real spectrum) */
 
 /*
  * Plot run's spectrum quantity (NULL: accelerance_h1 when there is one,
  * else acceleration_spectrum) of channel (NULL: radial, else the first
- * response). path ends in .png or .svg. flags: PLOT_LOGX, PLOT_STABILITY
+ * response). path ends in .png, .svg or .pdf. flags: PLOT_LOGX, PLOT_STABILITY, PLOT_LABELS, PLOT_PHASE
  * (every model order's poles, by their status, on a model-order axis, and
  * the fitted modes as lines). Returns 0, -ENOENT (no such run, channel,
  * quantity or chart), -EINVAL (another extension) or a negative errno for

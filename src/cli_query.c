@@ -23,7 +23,7 @@
 enum {
 	OPT_WHEEL = 256, OPT_SINCE, OPT_UNTIL, OPT_SOURCE, OPT_CHANNEL, OPT_QUANTITY, OPT_BAND,
 	OPT_TOLERANCE, OPT_NEAR, OPT_FORMAT, OPT_LOG, OPT_STABILITY, OPT_MAX_SHIFT, OPT_MAX_DAMPING,
-	OPT_JUNIT,
+	OPT_JUNIT, OPT_LABELS, OPT_PHASE,
 };
 
 #define O_WHEEL { "wheel", required_argument, NULL, OPT_WHEEL }
@@ -325,7 +325,7 @@ struct file_args {
 	int64_t run;
 	enum export_fmt format;
 	const char *channel, *quantity, *output;
-	int logx, stability;
+	int logx, stability, labels, phase;
 };
 
 static int do_export(struct store *st, const void *arg)
@@ -340,7 +340,8 @@ static int do_plot(struct store *st, const void *arg)
 	const struct file_args *f = arg;
 
 	return plot_run(st, f->run, f->channel, f->quantity,
-			(f->logx ? PLOT_LOGX : 0) | (f->stability ? PLOT_STABILITY : 0), f->output);
+			(f->logx ? PLOT_LOGX : 0) | (f->stability ? PLOT_STABILITY : 0) |
+			(f->labels ? PLOT_LABELS : 0) | (f->phase ? PLOT_PHASE : 0), f->output);
 }
 
 static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
@@ -379,7 +380,9 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 {
 	static const struct option opts[] = {
 		O_CHANNEL, O_QUANTITY, { "log", no_argument, NULL, OPT_LOG },
-		{ "stability", no_argument, NULL, OPT_STABILITY }, O_OUTPUT, { 0 }
+		{ "stability", no_argument, NULL, OPT_STABILITY },
+		{ "labels", no_argument, NULL, OPT_LABELS }, { "phase", no_argument, NULL, OPT_PHASE },
+		O_OUTPUT, { 0 }
 	};
 	struct file_args f = { 0 };
 	struct cli_args a;
@@ -391,6 +394,8 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 		case OPT_CHANNEL: f.channel = optarg; break;
 		case OPT_LOG: f.logx = 1; break;
 		case OPT_STABILITY: f.stability = 1; break;
+		case OPT_LABELS: f.labels = 1; break;
+		case OPT_PHASE: f.phase = 1; break;
 		case 'o': f.output = optarg; break;
 		case OPT_QUANTITY:
 			if (cli_parse_quantity(optarg) < 0)
@@ -476,7 +481,7 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "one wheel's modes over its runs", cmd_trend },
 	{ "export", "RUN --format uff58|uff55|csv|json -o FILE", "a run's spectra (uff55: its modes) for other tools",
 	  cmd_export },
-	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] -o FILE.png|.svg|.pdf",
+	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] [--labels] [--phase] -o FILE.png|.svg|.pdf",
 	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "
 	  "stabilisation chart", cmd_plot },
 	{ "reprocess", "RUN | --wheel ID --all [--since DATE] [--set SECTION.KEY=VALUE]... "

@@ -23,7 +23,7 @@
 
 struct lines {
 	size_t n, cap;
-	PLFLT *f, *db, *coh;
+	PLFLT *f, *db, *coh, *ph;	/* ph: phase [deg], NaN for a real spectrum */
 	int has_coh;
 	double flo, fhi;
 };
@@ -31,13 +31,13 @@ struct lines {
 static int take_line(void *arg, double f, double mag, double ph, double coh)
 {
 	struct lines *l = arg;
-	double **const cols[] = { &l->f, &l->db, &l->coh };	/* PLFLT is double */
+	double **const cols[] = { &l->f, &l->db, &l->coh, &l->ph };	/* PLFLT is double */
 
-	(void)ph;
 	if (f < l->flo || f > l->fhi || !(mag > 0))
 		return 0;
-	if (vec_grow_columns(cols, 3, &l->cap, l->n, 8192) < 0)
+	if (vec_grow_columns(cols, 4, &l->cap, l->n, 8192) < 0)
 		return -ENOMEM;
+	l->ph[l->n] = ph;
 	l->f[l->n] = f;
 	l->db[l->n] = 20 * log10(mag);
 	l->coh[l->n++] = coh;
@@ -197,6 +197,8 @@ struct figure {
 	bool has_pred;
 	struct chart ch;
 	bool has_chart;
+	bool labels;			/* PLOT_LABELS */
+	bool phase;			/* PLOT_PHASE: a phase panel between spectrum and coherence */
 	PLFLT ymin, ymax, x0, x1;
 };
 
@@ -293,11 +295,21 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 {
 	const struct lines *l = &fg->l;
 
-	plvpor(0.10, fg->has_chart ? 0.90 : 0.97, l->has_coh ? 0.40 : 0.12, fg->has_chart ? 0.87 : 0.91);
+	plvpor(0.10, fg->has_chart ? 0.90 : 0.97, fg->phase ? 0.58 : l->has_coh ? 0.40 : 0.12,
+	       fg->has_chart ? 0.87 : 0.91);
 	plwind(fg->x0, fg->x1, fg->ymin, fg->ymax);
 	plcol0(1);
-	plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0, 0);
-	pllab(l->has_coh ? "" : "frequency [Hz]", ylabel, title);
+	/* a panel below has the frequency axis's numbers and label */
+	plbox(l->has_coh || fg->phase ? (logx ? "bcstlg" : "bcstg") : (logx ? "bcnstlg" : "bcnstg"), 0, 0,
+	      "bcnstv", 0, 0);
+	if (fg->phase) {	/* a shorter panel: its label smaller, to fit */
+		pllab("", "", title);
+		plschr(0, 0.8);
+		plmtex("l", 5.0, 0.5, 0.5, ylabel);
+		plschr(0, 1.0);
+	} else {
+		pllab(l->has_coh ? "" : "frequency [Hz]", ylabel, title);
+	}
 	for (int i = 0; i < fg->pr.n; i++) {		/* the model's frequencies */
 		PLFLT xs[2] = { xval(fg->pr.f[i], logx), xval(fg->pr.f[i], logx) };
 		PLFLT ys[2] = { fg->ymin, fg->ymax };
@@ -320,6 +332,26 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 			continue;
 		plcol0(fg->mk.anti[i] ? 4 : 3);
 		plpoin(1, &x, &y, fg->mk.anti[i] ? 7 : 5);	/* triangle: antiresonance, cross: peak */
+		if (fg->labels && !fg->mk.anti[i]) {	/* its frequency, above it, to 0.1 Hz */
+			char t[24];
+
+			snprintf(t, sizeof(t), "%.1f", fg->mk.f[i]);
+			plschr(0, 0.6);
+			plptex(x, y + 0.03 * (fg->ymax - fg->ymin), 1, 0, 0.5, t);
+			plschr(0, 1.0);
+		}
+	}
+	for (int i = 0; fg->labels && i < fg->pr.n; i++) {	/* the model's, along its line */
+		PLFLT x = xval(fg->pr.f[i], logx);
+		char t[24];
+
+		if (x < fg->x0 || x > fg->x1)
+			continue;
+		snprintf(t, sizeof(t), "%.0f", fg->pr.f[i]);
+		plcol0(5);
+		plschr(0, 0.55);
+		plptex(x, fg->ymax - 0.02 * (fg->ymax - fg->ymin), 0, -1, 0, t);	/* reads downwards */
+		plschr(0, 1.0);
 	}
 	plcol0(1);
 	plschr(0, 0.8);
@@ -340,8 +372,20 @@ static void draw(const struct figure *fg, int logx, const char *title, const cha
 	plschr(0, 1.0);
 	if (fg->has_chart)
 		draw_chart(fg);
+	if (fg->phase) {	/* the FRF's phase, -180 to 180 degrees */
+		plvpor(0.10, 0.97, 0.38, 0.54);
+		plwind(fg->x0, fg->x1, -180, 180);
+		plcol0(1);
+		plbox(l->has_coh ? (logx ? "bcstlg" : "bcstg") : (logx ? "bcnstlg" : "bcnstg"), 0, 0,
+		      "bcnstv", 180, 2);
+		plschr(0, 0.8);
+		plmtex("l", 5.0, 0.5, 0.5, "phase [deg]");
+		plschr(0, 1.0);
+		plcol0(2);
+		plline((PLINT)l->n, l->f, l->ph);
+	}
 	if (l->has_coh) {
-		plvpor(0.10, 0.97, 0.12, 0.31);
+		plvpor(0.10, 0.97, 0.12, fg->phase ? 0.34 : 0.31);
 		plwind(fg->x0, fg->x1, 0, 1.05);
 		plcol0(1);
 		plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0.5, 5);
@@ -383,11 +427,18 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	}
 	memset(&fg, 0, sizeof(fg));
 	fg.has_chart = (flags & PLOT_STABILITY) != 0;
+	fg.labels = (flags & PLOT_LABELS) != 0;
+	fg.phase = (flags & PLOT_PHASE) != 0;
+	if (fg.phase && !(quantity_find(quantity) && quantity_find(quantity)->is_complex)) {
+		log_err("--phase: %s has no phase (an FRF has: accelerance_h1, accelerance_h2, "
+			"receptance_h1)", quantity);
+		return -EINVAL;
+	}
 	if ((rc = load(st, run, channel, quantity, logx, &fg)) == 0 &&
 	    (rc = plot_begin(path, &of)) == 0) {
 		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
 			 r.wheel[0] ? r.wheel : "-", channel, quantity);
-		snprintf(ylabel, sizeof(ylabel), "%s [dB re 1 %s]", quantity,	/* its reference */
+		snprintf(ylabel, sizeof(ylabel), "level [dB re 1 %s]",	/* the title names the quantity */
 			 quantity_find(quantity) ? quantity_find(quantity)->unit : "unit");
 		draw(&fg, logx, title, ylabel);
 		rc = plot_finish(&of);
@@ -395,6 +446,7 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	free(fg.l.f);
 	free(fg.l.db);
 	free(fg.l.coh);
+	free(fg.l.ph);
 	free(fg.ch.f);
 	free(fg.ch.order);
 	free(fg.ch.status);

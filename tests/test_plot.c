@@ -266,6 +266,35 @@ static void test_stability_chart(void **s)
 	}
 }
 
+/*
+ * --labels: every peak and model line gets its frequency: more ink than
+ * without. --phase: a panel more for an FRF, refused for a spectrum.
+ */
+static void test_labels(void **s)
+{
+	char out[600], plain[600];
+	int w, h;
+	double inked, plain_inked;
+
+	(void)s;
+	snprintf(plain, sizeof(plain), "%s/nolabels.png", dir);
+	snprintf(out, sizeof(out), "%s/labels.png", dir);
+	assert_int_equal(plot(plain, NULL, NULL, NULL), 0);
+	png_check(plain, &w, &h, &plain_inked);
+	assert_int_equal(plot(out, "--labels", NULL, NULL), 0);
+	png_check(out, &w, &h, &inked);
+	if (!(inked > plain_inked * 1.02))
+		fail_msg("labelled %.5f of the pixels inked, unlabelled %.5f", inked, plain_inked);
+	/* --phase: the FRF's phase in a panel of its own; a spectrum has none, and says so */
+	snprintf(out, sizeof(out), "%s/phase.png", dir);
+	assert_int_equal(plot(out, "--phase", NULL, NULL), 0);
+	png_check(out, &w, &h, &inked);
+	assert_true(inked > plain_inked * 1.05);
+	snprintf(out, sizeof(out), "%s/nophase.png", dir);
+	assert_int_equal(plot(out, "--phase", "--quantity", "acceleration_spectrum"), 1);
+	assert_false(h_exists(out));
+}
+
 /* A PDF to hand over: a PDF file (its header, one page, its end marker). */
 static void test_pdf(void **s)
 {
@@ -313,6 +342,7 @@ int main(void)
 		cmocka_unit_test(test_svg),
 		cmocka_unit_test(test_model_figures),
 		cmocka_unit_test(test_stability_chart),
+		cmocka_unit_test(test_labels),
 		cmocka_unit_test(test_pdf),
 		cmocka_unit_test(test_plot_errors),
 	};
