@@ -70,7 +70,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 MAINS      = src/impactd.c src/impactctl.c
 DAEMON_SRC = $(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
                src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
-CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/export.c src/outfile.c src/history.c src/check.c \
+CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/plot_model.c src/export.c src/outfile.c src/history.c src/check.c \
                src/model.c src/match.c src/reprocess.c)
 COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
 objs       = $(patsubst %.c,$(B)/%.o,$(1))

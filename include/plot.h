@@ -15,6 +15,7 @@
 #ifndef IMPACTD_PLOT_H
 #define IMPACTD_PLOT_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 struct store;
@@ -35,6 +36,18 @@ struct store;
  */
 int plot_run(struct store *st, int64_t run, const char *channel, const char *quantity,
 	     unsigned flags, const char *path);
+
+#define PLOT_MAX_RUNS 8	/* on one figure */
+/*
+ * runs [n, 1..PLOT_MAX_RUNS] on one figure, one channel and quantity (as
+ * plot_run picks them for the first), each curve in a colour of Okabe and
+ * Ito's palette (told apart with every common colour-vision deficiency),
+ * a key above the frame naming each run, its wheel and start. One run is
+ * plot_run; several take PLOT_LOGX only (-EINVAL for the others). Returns
+ * as plot_run.
+ */
+int plot_runs(struct store *st, const int64_t *runs, size_t n, const char *channel,
+	      const char *quantity, unsigned flags, const char *path);
 
 struct wheel_params;
 

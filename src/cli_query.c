@@ -326,6 +326,8 @@ struct file_args {
 	enum export_fmt format;
 	const char *channel, *quantity, *output;
 	int logx, stability, labels, phase;
+	int64_t runs[PLOT_MAX_RUNS];	/* plot: the runs on one figure */
+	size_t nruns;
 };
 
 static int do_export(struct store *st, const void *arg)
@@ -339,9 +341,9 @@ static int do_plot(struct store *st, const void *arg)
 {
 	const struct file_args *f = arg;
 
-	return plot_run(st, f->run, f->channel, f->quantity,
-			(f->logx ? PLOT_LOGX : 0) | (f->stability ? PLOT_STABILITY : 0) |
-			(f->labels ? PLOT_LABELS : 0) | (f->phase ? PLOT_PHASE : 0), f->output);
+	return plot_runs(st, f->runs, f->nruns, f->channel, f->quantity,
+			 (f->logx ? PLOT_LOGX : 0) | (f->stability ? PLOT_STABILITY : 0) |
+			 (f->labels ? PLOT_LABELS : 0) | (f->phase ? PLOT_PHASE : 0), f->output);
 }
 
 static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
@@ -404,8 +406,15 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 			break;
 		}
 	}
-	if (opt < 0 || one_run(&a, &f.run) < 0)
+	if (opt < 0)
 		return 2;
+	if (a.next >= argc || argc - a.next > PLOT_MAX_RUNS) {
+		log_err("plot: one run id, or up to %d to lay over each other", PLOT_MAX_RUNS);
+		return 2;
+	}
+	for (int i = a.next; i < argc; i++)
+		if (cli_parse_run(argv[i], &f.runs[f.nruns++]) < 0)
+			return 2;
 	if (f.output == NULL) {
 		log_err("plot: -o FILE.png, FILE.svg or FILE.pdf is required");
 		return 2;
@@ -481,7 +490,7 @@ const struct cli_cmd cli_query_cmds[] = {
 	  "one wheel's modes over its runs", cmd_trend },
 	{ "export", "RUN --format uff58|uff55|csv|json -o FILE", "a run's spectra (uff55: its modes) for other tools",
 	  cmd_export },
-	{ "plot", "RUN [--channel NAME] [--quantity Q] [--log] [--stability] [--labels] [--phase] -o FILE.png|.svg|.pdf",
+	{ "plot", "RUN [RUN...] [--channel NAME] [--quantity Q] [--log] [--stability] [--labels] [--phase] -o FILE.png|.svg|.pdf",
 	  "a run's spectrum with its peaks and the model's frequencies, or with the modal fit's "
 	  "stabilisation chart", cmd_plot },
 	{ "reprocess", "RUN | --wheel ID --all [--since DATE] [--set SECTION.KEY=VALUE]... "

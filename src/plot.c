@@ -2,6 +2,7 @@
  * plot.c - a stored spectrum drawn with PLplot (see plot.h).
  */
 #include "plot.h"
+#include "plot_int.h"
 #include "vec.h"
 #include "cfg.h"
 #include "wheel.h"
@@ -87,12 +88,7 @@ static int ends_with(const char *s, const char *suffix)
 	return a >= b && strcmp(s + a - b, suffix) == 0;
 }
 
-/*
- * Check that path can be written (PLplot ends the process on a file it
- * cannot open) and start PLplot on a temporary file beside it (outfile.h).
- * Returns 0, -EINVAL (not .png/.svg/.pdf) or a negative errno.
- */
-static int plot_begin(const char *path, struct outfile *o)
+int plot_int_begin(const char *path, struct outfile *o)
 {
 	static const struct { const char *ext, *dev; } kinds[] = {
 		{ ".png", "pngcairo" }, { ".svg", "svgcairo" }, { ".pdf", "pdfcairo" },
@@ -127,8 +123,7 @@ static int plot_begin(const char *path, struct outfile *o)
 	return 0;
 }
 
-/* End PLplot and move the image into place. */
-static int plot_finish(struct outfile *o)
+int plot_int_finish(struct outfile *o)
 {
 	plend();
 	return outfile_close(o, true);
@@ -435,13 +430,13 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 		return -EINVAL;
 	}
 	if ((rc = load(st, run, channel, quantity, logx, &fg)) == 0 &&
-	    (rc = plot_begin(path, &of)) == 0) {
+	    (rc = plot_int_begin(path, &of)) == 0) {
 		snprintf(title, sizeof(title), "run %lld  %s  %s  %s", (long long)run,
 			 r.wheel[0] ? r.wheel : "-", channel, quantity);
 		snprintf(ylabel, sizeof(ylabel), "level [dB re 1 %s]",	/* the title names the quantity */
 			 quantity_find(quantity) ? quantity_find(quantity)->unit : "unit");
 		draw(&fg, logx, title, ylabel);
-		rc = plot_finish(&of);
+		rc = plot_int_finish(&of);
 	}
 	free(fg.l.f);
 	free(fg.l.db);
@@ -453,99 +448,104 @@ int plot_run(struct store *st, int64_t run, const char *channel, const char *qua
 	return rc;
 }
 
-/* ---- the wheel model: Figs. 5, 6, 8 and 11 of the paper ------------------ */
+/* ---- several runs on one figure ------------------------------------------ */
 
-int plot_model_receptance(const struct wheel_params *p, int axial, double theta, double flo,
-			  double fhi, const char *path)
+/* Okabe and Ito's palette: told apart with every common colour-vision deficiency */
+static const unsigned char okabe_ito[PLOT_MAX_RUNS][3] = {
+	{ 230, 159, 0 }, { 86, 180, 233 }, { 0, 158, 115 }, { 0, 114, 178 },
+	{ 213, 94, 0 }, { 204, 121, 167 }, { 240, 228, 66 }, { 0, 0, 0 },
+};
+
+/*
+ * Each run's lines of one channel's quantity into fg[i]: the channel want
+ * (NULL: the first run's default) named into name [32], the quantity the
+ * first run's default when NULL; every run must have both.
+ */
+static int load_runs(struct store *st, const int64_t *runs, size_t n, const char *want, char *name,
+		     const char **quantity, int logx, struct figure *fg, struct store_run *r)
 {
-	enum { N = 2000 };
-	static PLFLT f[N], a[N], t[N];
-	PLFLT ymin = INFINITY, ymax = -INFINITY;
-	struct outfile of;
-	int rc;
+	struct store_channel ch[CFG_MAX_CHANNELS];
+	int rc, nch, found;
 
-	if (!(flo > 0) || !(fhi > flo))
-		return -EINVAL;
-	for (int k = 0; k < N; k++) {
-		double fk = flo * pow(fhi / flo, (double)k / (N - 1));
-
-		f[k] = log10(fk);
-		a[k] = 20 * log10(cabs(axial ? wheel_axial_receptance(p, theta, fk)
-					     : wheel_radial_receptance(p, theta, fk, 1)));
-		t[k] = axial ? a[k] : 20 * log10(cabs(wheel_radial_receptance(p, theta, fk, 0)));
-		ymin = fmin(ymin, fmin(a[k], t[k]));
-		ymax = fmax(ymax, fmax(a[k], t[k]));
+	for (size_t i = 0; i < n; i++) {
+		if ((rc = store_get_run(st, runs[i], &r[i])) < 0)
+			return rc;
+		if ((nch = store_get_channels(st, runs[i], ch, CFG_MAX_CHANNELS)) < 0)
+			return nch;
+		if ((found = pick_channel(ch, nch, i ? name : want)) < 0) {
+			log_err("run %lld has no channel '%s'", (long long)runs[i],
+				i ? name : want ? want : "(response)");
+			return -ENOENT;
+		}
+		if (i == 0)
+			snprintf(name, 32, "%s", ch[found].name);
+		if (*quantity == NULL)
+			*quantity = report_default_quantity(st, runs[i], &ch[found]);
+		if (store_has_spectrum(st, runs[i], name, *quantity) != 1) {
+			log_err("run %lld has no %s spectrum for channel '%s'", (long long)runs[i],
+				*quantity, name);
+			return -ENOENT;
+		}
+		if ((rc = load(st, runs[i], name, *quantity, logx, &fg[i])) < 0)
+			return rc;
 	}
-	if ((rc = plot_begin(path, &of)) < 0)
-		return rc;
-	plvpor(0.10, 0.97, 0.12, 0.91);
-	plwind(f[0], f[N - 1], floor(ymin / 10) * 10, ceil(ymax / 10) * 10);
-	plcol0(1);
-	plbox("bcnstlg", 0, 0, "bcnstvg", 0, 0);
-	pllab("frequency [Hz]", "receptance [dB re 1 m/N]",
-	      axial ? "axial receptance of the tread (paper Fig. 11)"
-		    : "radial receptance of the wheel (paper Fig. 8)");
-	if (!axial) {
-		plcol0(3);
-		pllsty(3);
-		plline(N, f, t);
-		pllsty(1);
-	}
-	plcol0(2);
-	plwidth(1.5);
-	plline(N, f, a);
-	plwidth(1);
-	plcol0(1);
-	plschr(0, 0.8);
-	plmtex("t", 0.5, 1.0, 1.0, axial ? "mass line + ring modes, complex modulus"
-					: "solid: tread with hub (eq. 17), dashed: tread only");
-	return plot_finish(&of);
+	return 0;
 }
 
-int plot_model_sweep(const struct wheel_params *p, const char *key, double lo, double hi,
-		     double step, const char *path)
+int plot_runs(struct store *st, const int64_t *runs, size_t n, const char *channel,
+	      const char *quantity, unsigned flags, const char *path)
 {
-	enum { MAXV = 2000, MAXN = 8 };
-	static PLFLT v[MAXV], fr[MAXN][MAXV];
-	struct wheel_params q = *p;
-	int nv = 0, nmodes = p->modes < 4 ? p->modes : 4, rc;
-	PLFLT fmin_ = INFINITY, fmax_ = -INFINITY;
+	static struct figure fg[PLOT_MAX_RUNS];
+	static struct store_run r[PLOT_MAX_RUNS];
+	int logx = (flags & PLOT_LOGX) != 0, rc;
+	PLFLT x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+	char title[256] = "runs", ylabel[128], chan[32];
 	struct outfile of;
-	char title[160], xlabel[80];
 
-	if (wheel_set(&q, key, lo) < 0) {
-		log_err("--sweep %s: not a [wheel] parameter", key);
-		return -ENOENT;
-	}
-	if (!(step > 0) || !(hi > lo))
+	if (n == 1)
+		return plot_run(st, runs[0], channel, quantity, flags, path);
+	if (n > PLOT_MAX_RUNS || (flags & (PLOT_STABILITY | PLOT_LABELS | PLOT_PHASE))) {
+		log_err(n > PLOT_MAX_RUNS ? "plot: at most %d runs on one figure"
+			: "plot: --stability, --labels and --phase draw one run (of %d)", PLOT_MAX_RUNS);
 		return -EINVAL;
-	for (double x = lo; x <= hi + 1e-9 * step && nv < MAXV; x = lo + step * ++nv) {
-		wheel_set(&q, key, x);
-		v[nv] = x;
-		for (int n = 1; n <= nmodes; n++) {
-			fr[n - 1][nv] = wheel_radial_frequency(&q, n);
-			fmin_ = fmin(fmin_, fr[n - 1][nv]);
-			fmax_ = fmax(fmax_, fr[n - 1][nv]);
+	}
+	memset(fg, 0, sizeof(fg));
+	if ((rc = load_runs(st, runs, n, channel, chan, &quantity, logx, fg, r)) == 0 &&
+	    (rc = plot_int_begin(path, &of)) == 0) {
+		for (size_t i = 0; i < n; i++) {	/* one frame holds them all */
+			x0 = fmin(x0, fg[i].x0), x1 = fmax(x1, fg[i].x1);
+			y0 = fmin(y0, fg[i].ymin), y1 = fmax(y1, fg[i].ymax);
+			snprintf(title + strlen(title), sizeof(title) - strlen(title), "%s %lld",
+				 i ? "," : "", (long long)runs[i]);
 		}
+		snprintf(title + strlen(title), sizeof(title) - strlen(title), "  %s  %s", chan, quantity);
+		snprintf(ylabel, sizeof(ylabel), "level [dB re 1 %s]",
+			 quantity_find(quantity) ? quantity_find(quantity)->unit : "unit");
+		plvpor(0.10, 0.97, 0.12, 0.88 - 0.025 * (double)n);	/* the key above the frame */
+		plwind(x0, x1, y0, y1);
+		plcol0(1);
+		plbox(logx ? "bcnstlg" : "bcnstg", 0, 0, "bcnstv", 0, 0);
+		pllab("frequency [Hz]", ylabel, "");
+		plmtex("t", 1.5 + 1.2 * (double)n, 0.5, 0.5, title);
+		plschr(0, 0.8);
+		for (size_t i = 0; i < n; i++) {
+			char key[160];
+
+			plscol0((PLINT)(7 + i), okabe_ito[i][0], okabe_ito[i][1], okabe_ito[i][2]);
+			plcol0((PLINT)(7 + i));
+			plwidth(1.5);
+			plline((PLINT)fg[i].l.n, fg[i].l.f, fg[i].l.db);
+			plwidth(1);
+			snprintf(key, sizeof(key), "run %lld  %s  started %s", (long long)runs[i],
+				 r[i].wheel[0] ? r[i].wheel : "-", r[i].started_at);
+			plmtex("t", 0.6 + 1.2 * (double)(n - 1 - i), 1.0, 1.0, key);
+		}
+		plschr(0, 1.0);
+		rc = plot_int_finish(&of);
 	}
-	if (nv < 2)
-		return -EINVAL;
-	if ((rc = plot_begin(path, &of)) < 0)
-		return rc;
-	snprintf(title, sizeof(title), "radial natural frequencies, n = 1..%d, against %s%s", nmodes,
-		 key, strcmp(key, "radius") == 0 ? " (paper Fig. 5)"
-		      : strcmp(key, "tread_thickness") == 0 ? " (paper Fig. 6)" : "");
-	snprintf(xlabel, sizeof(xlabel), "%s", key);
-	plvpor(0.10, 0.97, 0.12, 0.91);
-	plwind(v[0], v[nv - 1], floor(fmin_ / 500) * 500, ceil(fmax_ / 500) * 500);
-	plcol0(1);
-	plbox("bcnstg", 0, 0, "bcnstvg", 0, 0);
-	pllab(xlabel, "frequency [Hz]", title);
-	for (int n = 0; n < nmodes; n++) {
-		plcol0(2 + n % 5);
-		plwidth(1.5);
-		plline(nv, v, fr[n]);
+	for (size_t i = 0; i < n; i++) {
+		free(fg[i].l.f), free(fg[i].l.db), free(fg[i].l.coh), free(fg[i].l.ph);
+		free(fg[i].ch.f), free(fg[i].ch.order), free(fg[i].ch.status);
 	}
-	plwidth(1);
-	return plot_finish(&of);
+	return rc;
 }

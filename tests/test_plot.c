@@ -56,6 +56,8 @@ static int paeth(int a, int b, int c)
 }
 
 static int red_row = -1, red_runs;	/* png_check: count the runs of red pixels in this row */
+static int nwant, want[8][3];		/* png_check: count the pixels of these colours (+-12) */
+static long got[8];
 
 /* Decode an 8-bit RGB(A) PNG: width, height, and the share of non-white pixels. */
 static void png_check(const char *path, int *w, int *h, double *inked)
@@ -114,9 +116,14 @@ static void png_check(const char *path, int *w, int *h, double *inked)
 			default: break;
 			}
 		}
-		for (int x = 0; x < *w; x++)
+		for (int x = 0; x < *w; x++) {
 			if (px[x * bpp] < 200 || px[x * bpp + 1] < 200 || px[x * bpp + 2] < 200)
 				ink++;
+			for (int c = 0; c < nwant; c++)
+				got[c] += abs(px[x * bpp] - want[c][0]) <= 12 &&
+					  abs(px[x * bpp + 1] - want[c][1]) <= 12 &&
+					  abs(px[x * bpp + 2] - want[c][2]) <= 12;
+		}
 		for (int x = 0, in = 0; y == red_row && x < *w; x++) {
 			int red = px[x * bpp] > 150 && px[x * bpp] - px[x * bpp + 1] > 50 &&
 				  px[x * bpp] - px[x * bpp + 2] > 50;	/* anti-aliased lines too */
@@ -295,6 +302,49 @@ static void test_labels(void **s)
 	assert_false(h_exists(out));
 }
 
+/*
+ * Several runs on one figure (the wear series): each curve drawn in its
+ * colour of Okabe and Ito's palette, in order; the options that draw one
+ * run's marks are refused with several.
+ */
+static void test_overlay(void **s)
+{
+	static const int okabe_ito[3][3] = { { 230, 159, 0 }, { 86, 180, 233 }, { 0, 158, 115 } };
+	char wdb[600], out[600], err[600], *text;
+	char *argv[] = { impactctl, "--db", wdb, "plot", "1", "2", "3", "--channel", "radial", "-o", out,
+			 NULL, NULL };
+	int w, h;
+	double inked;
+
+	(void)s;
+	snprintf(wdb, sizeof(wdb), "%s/wear.db", dir);
+	snprintf(out, sizeof(out), "%s/overlay.png", dir);
+	snprintf(err, sizeof(err), "%s/overlay.err", dir);
+	for (int i = 0; i < 3; i++) {
+		char name[32], file[48];
+
+		snprintf(name, sizeof(name), "wheel_wear_%d", i);
+		snprintf(file, sizeof(file), "wheel_wear_%d.flac", i);
+		assert_int_equal(h_replay(name, file, wdb, "W-WEAR"), 0);
+	}
+	assert_int_equal(h_run(argv, NULL, NULL), 0);
+	nwant = 3;
+	memcpy(want, okabe_ito, sizeof(okabe_ito));
+	memset(got, 0, sizeof(got));
+	png_check(out, &w, &h, &inked);
+	nwant = 0;
+	for (int c = 0; c < 3; c++)
+		if (got[c] < 500)	/* a curve and its key line, each run's */
+			fail_msg("run %d's colour: %ld pixels", c + 1, got[c]);
+	argv[11] = "--stability";
+	unlink(out);
+	assert_int_equal(h_run(argv, NULL, err), 1);
+	text = h_slurp(err);
+	assert_non_null(strstr(text, "draw one run"));
+	free(text);
+	assert_false(h_exists(out));
+}
+
 /* A PDF to hand over: a PDF file (its header, one page, its end marker). */
 static void test_pdf(void **s)
 {
@@ -343,6 +393,7 @@ int main(void)
 		cmocka_unit_test(test_model_figures),
 		cmocka_unit_test(test_stability_chart),
 		cmocka_unit_test(test_labels),
+		cmocka_unit_test(test_overlay),
 		cmocka_unit_test(test_pdf),
 		cmocka_unit_test(test_plot_errors),
 	};
