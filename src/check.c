@@ -111,7 +111,7 @@ out:
 	return rc;
 }
 
-/* Judge one reference item against its partner k of run (or none). */
+/* Judge one reference item against the run's partner set in it (NaN: none). */
 static void judge(struct check_item *it, const struct check_limits *l)
 {
 	double shift = 100 * (it->f - it->f_ref) / it->f_ref;

@@ -92,6 +92,15 @@ static void reply_level(FILE *f, const struct cfg *c, const struct level_snapsho
 	fputs("]}", f);
 }
 
+/* The idle level failed (what, why): said now and, not retried, for DAEMON_MONITOR_RETRY_US. -1. */
+static int monitor_failed(struct daemon *d, const char *what, const char *why, char *msg, size_t len)
+{
+	snprintf(d->mon_why, sizeof(d->mon_why), "the idle level %s: %s", what, why);
+	snprintf(msg, len, "%s", d->mon_why);
+	d->mon_failed_us = daemon_int_now_us();
+	return -1;
+}
+
 /*
  * The level: the session's while one runs, else the idle level, its device
  * opened at the first ask and let go DAEMON_MONITOR_IDLE_US after the
@@ -100,6 +109,7 @@ static void reply_level(FILE *f, const struct cfg *c, const struct level_snapsho
 static int level(struct daemon *d, FILE *f, char *msg, size_t len)
 {
 	static struct level_snapshot ls;	/* 13 KB: the loop's own */
+	char why[LOG_ERROR_MAX];
 
 	if (d->ss.active && !atomic_load(&d->ss.done)) {
 		run_get_level(d->ss.run, &ls);
@@ -117,20 +127,15 @@ static int level(struct daemon *d, FILE *f, char *msg, size_t len)
 	}
 	if (d->mon == NULL) {
 		log_clear_error();
-		if (monitor_start(&d->mon, &d->cfg) < 0) {
-			snprintf(d->mon_why, sizeof(d->mon_why), "the idle level cannot open the device: %s",
-				 log_last_error());
-			snprintf(msg, len, "%s", d->mon_why);
-			d->mon_failed_us = daemon_int_now_us();
-			return -1;
-		}
+		if (monitor_start(&d->mon, &d->cfg) < 0)
+			return monitor_failed(d, "cannot open the device", log_last_error(), msg, len);
 		d->mon_failed_us = 0;
 		log_debug("idle level: the device is read for the level");
 	}
 	d->mon_asked_us = daemon_int_now_us();
-	if (monitor_get_level(d->mon, &ls, msg, len) < 0) {
-		daemon_int_monitor_stop(d);	/* the next ask tries again */
-		return -1;
+	if (monitor_get_level(d->mon, &ls, why, sizeof(why)) < 0) {
+		daemon_int_monitor_stop(d);
+		return monitor_failed(d, "cannot read the device", why, msg, len);
 	}
 	reply_level(f, &d->cfg, &ls, "idle");
 	return 0;

@@ -37,25 +37,6 @@ static int finish(struct store *st, int rc)
 	return rc;
 }
 
-/* Does run id exist? 1, 0 (logged as the store says it), or <0. */
-static int exists(struct store *st, int64_t id)
-{
-	sqlite3_stmt *q;
-	int rc;
-
-	if ((rc = prep(st, "SELECT 1 FROM runs WHERE id = ?", &q)) < 0)
-		return rc;
-	sqlite3_bind_int64(q, 1, id);
-	rc = sqlite3_step(q);
-	sqlite3_finalize(q);
-	if (rc == SQLITE_ROW)
-		return 1;
-	if (rc != SQLITE_DONE)
-		return store_int_fail(st, rc, "look for the run");
-	log_err("no run %lld in the database", (long long)id);
-	return 0;
-}
-
 int store_delete_run(struct store *st, int64_t id, int64_t *children, size_t *nchildren)
 {
 	sqlite3_stmt *q;
@@ -66,9 +47,9 @@ int store_delete_run(struct store *st, int64_t id, int64_t *children, size_t *nc
 		return -EINVAL;
 	if ((rc = run_sql(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
-	if ((rc = exists(st, id)) <= 0) {
+	if ((rc = store_get_run(st, id, &(struct store_run){ 0 })) < 0) {	/* logged */
 		run_sql(st, "ROLLBACK");
-		return rc < 0 ? rc : -ENOENT;
+		return rc;
 	}
 	if ((rc = prep(st, "SELECT id FROM runs WHERE parent_run_id = ? ORDER BY id", &q)) < 0) {
 		run_sql(st, "ROLLBACK");
@@ -107,9 +88,9 @@ int store_annotate_run(struct store *st, int64_t id, const char *field, const ch
 	strftime(at, sizeof(at), "%Y-%m-%dT%H:%M:%SZ", &tm);
 	if ((rc = run_sql(st, "BEGIN IMMEDIATE")) < 0)
 		return rc;
-	if ((rc = exists(st, id)) <= 0) {
+	if ((rc = store_get_run(st, id, &(struct store_run){ 0 })) < 0) {	/* logged */
 		run_sql(st, "ROLLBACK");
-		return rc < 0 ? rc : -ENOENT;
+		return rc;
 	}
 	/* field is one of two names, checked above: the old value first, then the new */
 	snprintf(sql, sizeof(sql), "INSERT INTO run_edits SELECT id, ?2, '%s', %s, ?3 FROM runs"

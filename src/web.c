@@ -263,11 +263,20 @@ static void wait_slice(struct web *w)
 	pthread_cond_timedwait(&w->cv, &w->mu, &t);
 }
 
+/* What is left of the event in from [st->len] from st->off, up to max bytes, into buf. */
+static ssize_t copy_out(struct stream *st, const char *from, char *buf, size_t max)
+{
+	size_t n = st->len - st->off < max ? st->len - st->off : max;
+
+	memcpy(buf, from + st->off, n);
+	st->off += n;
+	return (ssize_t)n;
+}
+
 static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 {
 	struct stream *st = arg;
 	struct web *w = st->w;
-	size_t n;
 
 	(void)pos;
 	if (st->off == st->len) {
@@ -297,10 +306,7 @@ static ssize_t stream_read(void *arg, uint64_t pos, char *buf, size_t max)
 		pthread_mutex_unlock(&w->mu);
 		st->off = 0;
 	}
-	n = st->len - st->off < max ? st->len - st->off : max;
-	memcpy(buf, st->out + st->off, n);
-	st->off += n;
-	return (ssize_t)n;
+	return copy_out(st, st->out, buf, max);
 }
 
 /* Sleep until `until` (CLOCK_REALTIME), w->closing or the reader leaving. false: end the stream. */
@@ -332,7 +338,6 @@ static ssize_t level_read(void *arg, uint64_t pos, char *buf, size_t max)
 {
 	struct stream *st = arg;
 	struct web *w = st->w;
-	size_t n;
 
 	(void)pos;
 	if (st->off == st->len) {
@@ -360,10 +365,7 @@ static ssize_t level_read(void *arg, uint64_t pos, char *buf, size_t max)
 		st->off = 0;
 		st->sent++;
 	}
-	n = st->len - st->off < max ? st->len - st->off : max;
-	memcpy(buf, st->snap + st->off, n);
-	st->off += n;
-	return (ssize_t)n;
+	return copy_out(st, st->snap, buf, max);
 }
 
 static void stream_free(void *arg)
