@@ -24,6 +24,12 @@
  * because the device may have rebooted. stop may run on another thread: a
  * mutex keeps it from cancelling a buffer that read is replacing.
  *
+ * libiio writes its own errors to stderr. Destroying a buffer this driver
+ * cancelled makes it say "ERROR: READ LINE: -9" (and READ INTEGER), about a
+ * socket it was told to drop: the teardown runs with stderr into a pipe,
+ * and those two lines are dropped; whatever else was written meanwhile, by
+ * libiio or by another thread's log, is written on, a line at a time.
+ *
  * Built with WITH_IIO=0, opening it reports "not compiled in".
  */
 #include "drv.h"
@@ -32,6 +38,7 @@
 #include "thread.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdatomic.h>
@@ -40,6 +47,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #if WITH_IIO
 #include <iio.h>
@@ -62,6 +70,7 @@ struct iiodrv {
 
 	pthread_mutex_t mu;			/* buf against stop's cancel */
 	atomic_bool stopping;			/* set by stop (any thread), read by read */
+	atomic_bool hushed;			/* stop's cancel opened a hush window */
 	struct iio_context *ctx;
 	struct iio_device *dev;
 	struct iio_buffer *buf;
@@ -202,9 +211,112 @@ static int job_wait(struct iiodrv *p, long ms)
 	return rc;
 }
 
+/* ---- libiio's words about what we cancelled ------------------------------- */
+
+/*
+ * While a window is open (from a cancel to the end of what it stops), the
+ * process's stderr goes into a pipe. Windows nest across drivers and
+ * threads; the last to close puts stderr back and writes on what came.
+ */
+static struct {
+	pthread_mutex_t mu;
+	int depth, saved, rd;	/* open windows; the real stderr; the pipe's read end */
+} hush = { PTHREAD_MUTEX_INITIALIZER, 0, -1, -1 };
+
+static void hush_open(void)
+{
+	int fd[2];
+
+	pthread_mutex_lock(&hush.mu);
+	if (hush.depth++ == 0) {
+		hush.saved = fcntl(STDERR_FILENO, F_DUPFD_CLOEXEC, 3);
+		hush.rd = -1;
+		if (hush.saved >= 0 && pipe2(fd, O_CLOEXEC) == 0) {
+			/* room for what other threads log meanwhile: they never wait on us */
+			(void)fcntl(fd[0], F_SETPIPE_SZ, 1 << 20);
+			if (dup2(fd[1], STDERR_FILENO) >= 0)
+				hush.rd = fd[0];
+			else
+				close(fd[0]);
+			close(fd[1]);
+		}
+	}
+	pthread_mutex_unlock(&hush.mu);
+}
+
+/* Whether a line libiio wrote is about the socket this driver cancelled. */
+static bool hush_benign(const char *line, size_t len)
+{
+	static const char *const said[] = { "ERROR: READ LINE: -9", "ERROR: READ INTEGER: -9" };
+
+	for (size_t i = 0; i < sizeof(said) / sizeof(said[0]); i++)
+		if (len == strlen(said[i]) && memcmp(line, said[i], len) == 0)
+			return true;
+	return false;
+}
+
+/* Write on what the pipe holds, a line at a time, but the benign lines; to its end. */
+static void hush_drain(int rd)
+{
+	char buf[8192];
+	size_t have = 0;
+	ssize_t n;
+
+	while ((n = read(rd, buf + have, sizeof(buf) - have)) != 0) {
+		char *nl, *line = buf;
+
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n < 0)
+			break;
+		have += (size_t)n;
+		while ((nl = memchr(line, '\n', have - (size_t)(line - buf))) != NULL) {
+			size_t len = (size_t)(nl - line);
+
+			if (!hush_benign(line, len) && write(STDERR_FILENO, line, len + 1) < 0)
+				return;
+			line = nl + 1;
+		}
+		have -= (size_t)(line - buf);
+		memmove(buf, line, have);
+		if (have == sizeof(buf)) {	/* a line longer than the buffer: as it is */
+			if (write(STDERR_FILENO, buf, have) < 0)
+				return;
+			have = 0;
+		}
+	}
+	if (have > 0 && write(STDERR_FILENO, buf, have) < 0)
+		return;
+}
+
+static void hush_close(void)
+{
+	pthread_mutex_lock(&hush.mu);
+	if (hush.depth > 0 && --hush.depth == 0) {
+		if (hush.saved >= 0) {
+			dup2(hush.saved, STDERR_FILENO);	/* the pipe's last write end goes */
+			close(hush.saved);
+		}
+		if (hush.rd >= 0) {
+			hush_drain(hush.rd);
+			close(hush.rd);
+		}
+		hush.saved = hush.rd = -1;
+	}
+	pthread_mutex_unlock(&hush.mu);
+}
+
+/* The window a cancel by stop opened, closed once (by read, or at disconnect). */
+static void hush_after_cancel(struct iiodrv *p)
+{
+	if (atomic_exchange(&p->hushed, false))
+		hush_close();
+}
+
 /* Close the buffer and the context; the settings stay. */
 static void disconnect(struct iiodrv *p)
 {
+	hush_open();
 	pthread_mutex_lock(&p->mu);
 	if (p->buf) {
 		iio_buffer_cancel(p->buf);	/* else destroy waits out the timeout on a dead link */
@@ -215,6 +327,8 @@ static void disconnect(struct iiodrv *p)
 	job_abandon(p);
 	if (p->ctx)
 		iio_context_destroy(p->ctx);
+	hush_close();
+	hush_after_cancel(p);
 	p->ctx = NULL;
 	p->dev = NULL;
 	p->pending = p->done = 0;
@@ -494,6 +608,7 @@ static ssize_t iiod_read(struct drv *d, float *frames, size_t max_frames)
 	if (p->pending == 0) {
 		ssize_t got = iio_buffer_refill(p->buf);
 
+		hush_after_cancel(p);
 		if (got < 0 && atomic_load(&p->stopping))
 			return -ECANCELED;	/* stop cancelled the refill */
 		if (got < 0) {
@@ -533,8 +648,11 @@ static int iiod_stop(struct drv *d)
 		return 0;
 	pthread_mutex_lock(&p->mu);
 	atomic_store(&p->stopping, true);
-	if (p->buf)
+	if (p->buf) {
+		if (!atomic_exchange(&p->hushed, true))
+			hush_open();	/* until the refill it ends has returned */
 		iio_buffer_cancel(p->buf);	/* thread-safe: a blocked refill returns */
+	}
 	pthread_mutex_unlock(&p->mu);
 	return 0;
 }

@@ -208,8 +208,8 @@ static const struct report_col check_cols[] = {
 	{ "reference_hz", REPORT_NUM, "%14.2f", "%.4f", "reference [Hz]", 0 },
 	{ "frequency_hz", REPORT_NUM, "%12.2f", "%.4f", "run [Hz]", 0 },
 	{ "shift_percent", REPORT_NUM, "%+10.3f", "%.4f", "shift [%]", 0 },
-	{ "reference_damping", REPORT_NUM, "%9.5f", "%.6f", "ref zeta", 0 },
-	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "zeta", 0 },
+	{ "reference_damping", REPORT_NUM, "%9.5f", "%.7g", "ref zeta", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "zeta", 0 },
 	{ "damping_change_percent", REPORT_NUM, "%+9.1f", "%.2f", "zeta [%]", 0 },
 	{ "result", REPORT_STR, "  %s", NULL, "result", 0 },
 };

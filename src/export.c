@@ -202,7 +202,7 @@ static const struct report_col line_cols[] = {
 	{ "channel", REPORT_STR, "%s", NULL, NULL, 0 },
 	{ "quantity", REPORT_STR, "%s", NULL, NULL, 0 },
 	{ "unit", REPORT_STR, "%s", NULL, NULL, 0 },
-	{ "frequency_hz", REPORT_NUM, "%.6f", "%.6f", NULL, 0 },
+	{ "frequency_hz", REPORT_NUM, "%.4f", "%.4f", NULL, 0 },
 	{ "magnitude", REPORT_NUM, "%.12g", "%.12g", NULL, 0 },
 	{ "phase_deg", REPORT_NUM, "%.9g", "%.9g", NULL, 0 },
 	{ "coherence", REPORT_NUM, "%.9g", "%.9g", NULL, 0 },

@@ -191,7 +191,7 @@ static const struct report_col point_cols[] = {
 	{ "frequency_hz", REPORT_NUM, "%14.2f", "%.4f", "frequency [Hz]", 0 },
 	{ "shift_hz", REPORT_NUM, "%+10.2f", "%.4f", "shift [Hz]", 0 },
 	{ "shift_percent", REPORT_NUM, "%+9.3f", "%.4f", "shift [%]", 0 },
-	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "damping", 0 },
 };
 
 /* One mode followed over the runs, as it moves; r: its rows. */

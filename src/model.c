@@ -8,6 +8,7 @@
 #include "match.h"
 #include "quantity.h"
 #include "store.h"
+#include "text.h"
 #include "wheel.h"
 
 #include <complex.h>
@@ -30,16 +31,22 @@ static const char *mode_label(const struct wheel_mode *m)
 
 static void print_params_json(const struct wheel_params *p, FILE *o)
 {
+	/* the parameters as written; what is derived from them, to 6 digits */
+	const struct { const char *key; double v; } given[] = {
+		{ "radius", p->radius }, { "tread_width", p->tread_width },
+		{ "tread_thickness", p->tread_thickness }, { "web_thickness", p->web_thickness },
+		{ "youngs_modulus", p->youngs_modulus }, { "poisson_ratio", p->poisson_ratio },
+		{ "density", p->density }, { "hub_mass", p->hub_mass }, { "loss_factor", p->loss_factor },
+	};
 	struct wheel_derived d;
+	char buf[40];
 
 	wheel_derive(p, &d);
-	fprintf(o, "{\"radius\": %.10g, \"tread_width\": %.10g, \"tread_thickness\": %.10g, "
-		   "\"web_thickness\": %.10g, \"youngs_modulus\": %.10g, \"poisson_ratio\": %.10g, "
-		   "\"density\": %.10g, \"hub_mass\": %.10g, \"loss_factor\": %.10g, \"modes\": %d, "
-		   "\"m_c\": %.10g, \"I_r\": %.10g, \"I_a\": %.10g, \"C_t\": %.10g, \"M_c\": %.10g}",
-		p->radius, p->tread_width, p->tread_thickness, p->web_thickness, p->youngs_modulus,
-		p->poisson_ratio, p->density, p->hub_mass, p->loss_factor, p->modes, d.m_c, d.I_r,
-		d.I_a, d.C_t, d.M_c);
+	fputc('{', o);
+	for (size_t i = 0; i < sizeof(given) / sizeof(given[0]); i++)
+		fprintf(o, "\"%s\": %s, ", given[i].key, text_number(buf, sizeof(buf), given[i].v));
+	fprintf(o, "\"modes\": %d, \"m_c\": %.6g, \"I_r\": %.6g, \"I_a\": %.6g, \"C_t\": %.6g, "
+		   "\"M_c\": %.6g}", p->modes, d.m_c, d.I_r, d.I_a, d.C_t, d.M_c);
 }
 
 /* JSON lists of the radial and axial modes (the body of a prediction object). */
@@ -50,19 +57,19 @@ static void print_modes_json(const struct wheel_mode *m, int nm, FILE *o)
 	fputs("\"radial\": [", o);
 	for (int i = 0; i < nm; i++)
 		if (!m[i].axial && !m[i].hub) {
-			fprintf(o, "%s{\"n\": %d, \"frequency_hz\": %.10g}", first ? "" : ", ", m[i].n,
+			fprintf(o, "%s{\"n\": %d, \"frequency_hz\": %.4f}", first ? "" : ", ", m[i].n,
 				m[i].frequency);
 			first = 0;
 		}
 	fputs("], \"radial_hub\": ", o);
 	for (int i = 0; i < nm; i++)
 		if (m[i].hub)
-			fprintf(o, "{\"n\": 1, \"frequency_hz\": %.10g}", m[i].frequency);
+			fprintf(o, "{\"n\": 1, \"frequency_hz\": %.4f}", m[i].frequency);
 	fputs(", \"axial\": [", o);
 	first = 1;
 	for (int i = 0; i < nm; i++)
 		if (m[i].axial) {
-			fprintf(o, "%s{\"n\": %d, \"frequency_hz\": %.10g, \"branch\": \"%s\"}",
+			fprintf(o, "%s{\"n\": %d, \"frequency_hz\": %.4f, \"branch\": \"%s\"}",
 				first ? "" : ", ", m[i].n, m[i].frequency, mode_label(&m[i]));
 			first = 0;
 		}
@@ -120,7 +127,7 @@ int model_print_modes(const struct wheel_params *p, enum report_fmt fmt, FILE *o
 /* ---- receptance and sweeps ------------------------------------------------- */
 
 static const struct report_col receptance_cols[] = {
-	{ "frequency_hz", REPORT_NUM, "%12.6f", "%.6f", "frequency [Hz]", 0 },
+	{ "frequency_hz", REPORT_NUM, "%12.4f", "%.4f", "frequency [Hz]", 0 },
 	{ "magnitude", REPORT_NUM, "%16.9g", "%.9g", NULL, 0 },
 	{ "phase_deg", REPORT_NUM, "%12.6f", "%.6f", "phase [deg]", 0 },
 	{ "tread_only_magnitude", REPORT_NUM, "%20.9g", "%.9g", NULL, 0 },
@@ -180,7 +187,7 @@ int model_print_sweep(const struct wheel_params *p, const char *key, double lo, 
 		wheel_set(&q, key, v);
 		nm = wheel_predict(&q, m, MODEL_MAX);
 		if (fmt == REPORT_JSON) {
-			fprintf(out, "%s{\"value\": %.10g, ", k ? ",\n " : "\n ", v);
+			fprintf(out, "%s{\"value\": %.10g, ", k ? ",\n " : "\n ", v);	/* lo + k step, its rounding hidden */
 			print_modes_json(m, nm, out);
 			fputc('}', out);
 		} else {
@@ -370,7 +377,7 @@ static const struct report_col cmp_cols[] = {
 	{ "matched", REPORT_BOOL, "%s", NULL, NULL, REPORT_NO_TABLE },
 	{ "measured_hz", REPORT_NUM, "%14.1f", "%.4f", "measured [Hz]", 0 },
 	{ "deviation_percent", REPORT_NUM, "%+13.2f", "%.4f", "deviation [%]", 0 },
-	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "damping", 0 },
 	{ "channel", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
 	{ "unmatched", REPORT_STR, "  unmatched: %s", NULL, NULL, REPORT_NOTE },
 };
@@ -378,7 +385,7 @@ static const struct report_col cmp_cols[] = {
 static const struct report_col extra_cols[] = {
 	{ "channel", REPORT_STR, "%-7s", NULL, NULL, 0 },
 	{ "frequency_hz", REPORT_NUM, "%10.1f", "%.4f", "frequency [Hz]", 0 },
-	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.6f", "damping", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "damping", 0 },
 };
 
 static const struct report_col band_cols[] = {

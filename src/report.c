@@ -118,6 +118,8 @@ static void json_value(FILE *o, const struct report_col *c, const struct report_
 		fprintf(o, "%lld", v->i);
 	else if (c->type == REPORT_BOOL)
 		fputs(v->i ? "true" : "false", o);
+	else if (c->csv && isfinite(v->d))	/* the digits the quantity has, as the CSV writes them */
+		fprintf(o, c->csv, v->d);
 	else
 		json_num(o, v->d);
 }
@@ -300,7 +302,7 @@ static const struct report_col peak_cols[] = {
 	{ "kind", REPORT_STR, "%-13s", NULL, NULL, 0 },
 	{ "frequency_hz", REPORT_NUM, "%14.2f", "%.4f", "frequency [Hz]", 0 },
 	{ "level_db", REPORT_NUM, "%10.2f", "%.3f", "level [dB]", 0 },
-	{ "damping_ratio", REPORT_NUM, "%10.5f", "%.6f", "damping", 0 },
+	{ "damping_ratio", REPORT_NUM, "%10.5f", "%.7g", "damping", 0 },
 	{ "coherence", REPORT_NUM, "%9.3f", "%.4f", NULL, 0 },
 	{ "prominence_db", REPORT_NUM, "%15.2f", "%.2f", "prominence [dB]", 0 },
 };
@@ -335,7 +337,7 @@ int report_peaks(struct store *st, int64_t run, enum report_fmt fmt, FILE *out)
 
 /* The lines of a complex quantity (an FRF); a spectrum's are the first two. */
 static const struct report_col line_cols[] = {
-	{ "frequency_hz", REPORT_NUM, "%14.6f", "%.6f", "frequency [Hz]", 0 },
+	{ "frequency_hz", REPORT_NUM, "%14.4f", "%.4f", "frequency [Hz]", 0 },
 	{ "magnitude", REPORT_NUM, "%16.9g", "%.9g", NULL, 0 },
 	{ "phase_deg", REPORT_NUM, "%12.6f", "%.6f", "phase [deg]", 0 },
 	{ "coherence", REPORT_NUM, "%9.6f", "%.6f", NULL, 0 },

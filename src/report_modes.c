@@ -12,8 +12,8 @@
 
 static const struct report_col mode_cols[] = {
 	{ "n", REPORT_INT, "%3lld", NULL, NULL, 0 },
-	{ "frequency_hz", REPORT_NUM, "%14.3f", "%.6f", "frequency [Hz]", 0 },
-	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7f", "damping", 0 },
+	{ "frequency_hz", REPORT_NUM, "%14.3f", "%.4f", "frequency [Hz]", 0 },
+	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "damping", 0 },
 	{ "quality", REPORT_NUM, "%7.3f", "%.5f", "mpc", 0 },
 	{ "stable_orders", REPORT_INT, "%6lld", NULL, "stable", 0 },
 	{ "source", REPORT_STR, "%-7s", NULL, NULL, 0 },
@@ -21,7 +21,7 @@ static const struct report_col mode_cols[] = {
 
 static const struct report_col shape_cols[] = {
 	{ "magnitude", REPORT_NUM, "%9.4f", "%.6f", NULL, 0 },
-	{ "phase_deg", REPORT_NUM, "%11.2f", "%.4f", "phase [deg]", 0 },
+	{ "phase_deg", REPORT_NUM, "%11.2f", "%.5f", "phase [deg]", 0 },
 };
 
 static const struct report_col channel_col = { "channel", REPORT_STR, "%-10s", NULL, NULL, 0 };

@@ -533,6 +533,63 @@ static void assert_json(const char *text)
 	sqlite3_close(db);
 }
 
+/*
+ * The most digits after the point of any number that follows "key": in the
+ * JSON text, and that every such number appears in the CSV text too.
+ */
+static int json_decimals(const char *json, const char *csv, const char *key)
+{
+	char pat[64];
+	int most = -1;
+
+	snprintf(pat, sizeof(pat), "\"%s\": ", key);
+	for (const char *p = strstr(json, pat); p; p = strstr(p + 1, pat)) {
+		const char *v = p + strlen(pat), *dot;
+		size_t len = strspn(v, "-0123456789.eE+");
+		char num[64];
+		int d = 0;
+
+		if (len == 0 || len >= sizeof(num))
+			continue;	/* null */
+		memcpy(num, v, len);
+		num[len] = '\0';
+		dot = memchr(v, '.', len);
+		if (dot)
+			d = (int)(len - (size_t)(dot + 1 - v));
+		if (!strstr(csv, num))
+			fail_msg("%s: %s is not in the CSV", key, num);
+		most = d > most ? d : most;
+	}
+	return most;
+}
+
+/* JSON numbers carry the digits their quantity has, the CSV's, not %.10g's. */
+static void test_json_digits(void **state)
+{
+	struct ctx *c = *state;
+	char out[600], csvf[600];
+	char *t, *csv;
+
+	snprintf(out, sizeof(out), "%s/out", c->dir);
+	snprintf(csvf, sizeof(csvf), "%s/out.csv", c->dir);
+	assert_int_equal(ctl(c, out, "peaks", "1", "--json", NULL, NULL), 0);
+	assert_int_equal(ctl(c, csvf, "peaks", "1", "--csv", NULL, NULL), 0);
+	t = h_slurp(out);
+	csv = h_slurp(csvf);
+	assert_int_equal(json_decimals(t, csv, "frequency_hz"), 4);	/* 0.1 mHz */
+	assert_int_equal(json_decimals(t, csv, "level_db"), 3);
+	free(t);
+	free(csv);
+	assert_int_equal(ctl(c, out, "impacts", "1", "--json", NULL, NULL), 0);
+	assert_int_equal(ctl(c, csvf, "impacts", "1", "--csv", NULL, NULL), 0);
+	t = h_slurp(out);
+	csv = h_slurp(csvf);
+	assert_int_equal(json_decimals(t, csv, "time_s"), 6);		/* 1 us, a fifth of a frame */
+	assert_int_equal(json_decimals(t, csv, "double_hit_ratio"), 4);
+	free(t);
+	free(csv);
+}
+
 static void test_impactctl_contract(void **state)
 {
 	struct ctx *c = *state;
@@ -906,6 +963,7 @@ int main(void)
 		cmocka_unit_test(test_failures_leave_no_files),
 		cmocka_unit_test(test_out_of_memory_is_said),
 		cmocka_unit_test(test_impactctl_contract),
+		cmocka_unit_test(test_json_digits),
 		cmocka_unit_test(test_impactctl_errors),
 		cmocka_unit_test(test_impactctl_command_table),
 		cmocka_unit_test(test_averages_target),

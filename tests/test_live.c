@@ -242,6 +242,8 @@ static void test_session_equals_replay_and_recording(void **state)
 	log = h_slurp(errlog);
 	if (strstr(log, "recording to ") == NULL || strstr(log, rec) == NULL)
 		fail_msg("the daemon does not say where it records:\n%s", log);
+	if (strstr(log, "READ LINE: -9"))	/* libiio's own words after our cancel: filtered */
+		fail_msg("libiio's READ LINE reached the log:\n%s", log);
 	free(log);
 	assert_true(strncmp(rec, recdir, strlen(recdir)) == 0);
 	assert_true(h_exists(rec));
@@ -325,6 +327,8 @@ static void test_faults(void **state)
 
 		if (!strstr(log, "device lost") || !strstr(log, "reconnected"))
 			fail_msg("the daemon's log:\n%s", log);
+		if (strstr(log, "READ LINE: -9") || strstr(log, "READ INTEGER: -9"))
+			fail_msg("libiio's READ LINE reached the log:\n%s", log);
 		free(log);
 	}
 	run = h_sql_int(db, "SELECT max(id) FROM runs WHERE wheel = 'W-F'");
@@ -488,6 +492,9 @@ static void test_reconnect_changed_scale(void **state)
 	if (!strstr(log, "the conversion changed across the reconnection") ||
 	    !strstr(log, "the recording ends there, and the hits after it are rejected"))
 		fail_msg("the daemon's log:\n%s", log);
+	/* libiio's own words about the buffer the driver cancelled do not reach it */
+	if (strstr(log, "READ LINE: -9") || strstr(log, "READ INTEGER: -9"))
+		fail_msg("libiio's READ LINE reached the log:\n%s", log);
 	free(log);
 
 	session = h_sql_int(db, "SELECT id FROM runs WHERE wheel = 'W-C'");
