@@ -154,6 +154,14 @@ int cfg_finish(struct cfg *c);
 int cfg_check_system(const struct cfg *c);
 
 /*
+ * Whether a daemon session can run with c, as far as the file alone says:
+ * the replay driver needs a file, and records nothing (a replay is its own
+ * recording). Returns 0, or -ENODATA (logged with the file, line and key).
+ * The device's side (its channels, its rate) needs the device: drv_open.
+ */
+int cfg_check_session(const struct cfg *c);
+
+/*
  * Write c as INI text that cfg_load reads back into an equal configuration.
  * buf: output [size: len]. Returns the length written (excluding NUL), or
  * -ENOSPC if len is too small.

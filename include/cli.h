@@ -20,6 +20,7 @@
 #include <getopt.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdbool.h>
 #include <stdio.h>
 
 #include "report.h"
@@ -28,6 +29,8 @@
 struct cli_ctx {
 	const char *db;			/* --db FILE, or NULL */
 	const char *socket;		/* --socket PATH, or NULL */
+	bool db_default, socket_default;	/* taken from the configuration `from` names */
+	const char *from;		/* "/etc/impactd/impactd.conf", "the built-in defaults" */
 };
 
 struct cli_cmd {

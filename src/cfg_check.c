@@ -148,3 +148,18 @@ int cfg_check_system(const struct cfg *c)
 	return 0;
 }
 
+
+int cfg_check_session(const struct cfg *c)
+{
+	if (strcmp(c->acq.driver, "replay") == 0 && c->acq.file[0] == '\0') {
+		cfg_int_fail_key(c, "acquisition", "driver", "replay, with no [acquisition] file: a session "
+				 "has nothing to read (name the file, or driver = iio with its uri and device)");
+		return -ENODATA;
+	}
+	if (strcmp(c->acq.driver, "replay") == 0 && c->daemon.record) {
+		cfg_int_fail_key(c, "daemon", "record", "on, with driver = replay: a replayed session is "
+				 "not recorded (the file is its recording; record = off)");
+		return -ENODATA;
+	}
+	return 0;
+}

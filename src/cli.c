@@ -192,8 +192,11 @@ int cli_query(const struct cli_ctx *ctx, cli_query_fn fn, const void *arg)
 	struct store *st;
 	int rc;
 
-	if (store_open(&st, ctx->db, STORE_RO) < 0)
+	if (store_open(&st, ctx->db, STORE_RO) < 0) {
+		if (ctx->db_default)
+			log_err("(%s: [store] db of %s; --db FILE for another)", ctx->db, ctx->from);
 		return 1;
+	}
 	rc = fn(st, arg);
 	store_close(st);
 	if (fflush(stdout) != 0) {

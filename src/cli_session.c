@@ -138,8 +138,11 @@ static int control(const struct cli_ctx *ctx, const char *cmd, const struct ctlc
 		log_err("%s: --socket PATH is required (impactctl --socket PATH %s)", cmd, cmd);
 		return 2;
 	}
-	if ((rc = ctlclient_open(&c, ctx->socket)) < 0)
+	if ((rc = ctlclient_open(&c, ctx->socket)) < 0) {
+		if (ctx->socket_default)
+			log_err("(%s: [daemon] socket of %s; --socket PATH for another)", ctx->socket, ctx->from);
 		return rc == -ENAMETOOLONG ? 2 : 1;
+	}
 	if ((rc = ctlclient_send(c, cmd, f, n)) < 0 || ctlclient_read(c, line, sizeof(line)) < 0) {
 		if (rc == 0)
 			log_err("%s: the daemon closed the connection", ctx->socket);

@@ -7,7 +7,12 @@
  * table, which parses its own options. Exit status: 0, 1 when the work
  * failed (no such run, channel or quantity; a foreign file; the daemon
  * said no), 2 for bad usage.
+ *
+ * Without --db or --socket, they come from the system configuration:
+ * [store] db and [daemon] socket of $IMPACTD_CONF, else of
+ * /etc/impactd/impactd.conf when it exists, else the built-in defaults.
  */
+#include "cfg.h"
 #include "cli.h"
 #include "cli_check.h"
 #include "cli_edit.h"
@@ -17,9 +22,14 @@
 #include "log.h"
 #include "version.h"
 
+#include <errno.h>
 #include <getopt.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+
+#define SYSTEM_CONF "/etc/impactd/impactd.conf"
 
 static const struct cli_cmd *const tables[] = { cli_query_cmds, cli_check_cmds, cli_edit_cmds, cli_model_cmds,
 						 cli_session_cmds };
@@ -56,6 +66,46 @@ static int help(FILE *f, const char *name)
 	return 0;
 }
 
+/*
+ * --db and --socket not given: from the system configuration, or the
+ * built-in ones. 0, or -1 after saying why ($IMPACTD_CONF names a file that
+ * cannot be read, or a configuration with errors).
+ */
+static int system_defaults(struct cli_ctx *ctx)
+{
+	static struct cfg c;
+	const char *env = getenv("IMPACTD_CONF"), *path = env && env[0] ? env : SYSTEM_CONF;
+
+	if (ctx->db && ctx->socket)
+		return 0;
+	if ((env && env[0]) || access(path, F_OK) == 0) {
+		int rc = cfg_load(&c, path);
+
+		if (rc < 0 && rc != -EINVAL)	/* cfg_load said what else was wrong */
+			log_err("%s%s: %s", env && env[0] ? "IMPACTD_CONF=" : "", path, strerror(-rc));
+		if (rc < 0 && env && env[0]) {
+			log_err("no defaults for --db and --socket from %s (give them, or mend it)", path);
+			return -1;
+		}
+		if (rc < 0) {	/* the system's: the built-in paths, and the administrator told */
+			log_warn("%s: not used for defaults; the built-in ones instead", path);
+			cfg_defaults(&c);
+		}
+	} else {
+		cfg_defaults(&c);
+	}
+	ctx->from = strcmp(c.origin, "<defaults>") == 0 ? "the built-in defaults" : c.origin;
+	if (ctx->db == NULL) {
+		ctx->db = c.store.db;
+		ctx->db_default = true;
+	}
+	if (ctx->socket == NULL) {
+		ctx->socket = c.daemon.socket;
+		ctx->socket_default = true;
+	}
+	return 0;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -84,7 +134,7 @@ int main(int argc, char **argv)
 	if (strcmp(argv[0], "help") == 0)
 		return help(stdout, argc > 1 ? argv[1] : NULL);
 	if ((c = find(argv[0])) != NULL)
-		return c->main(&ctx, argc, argv);
+		return system_defaults(&ctx) < 0 ? 2 : c->main(&ctx, argc, argv);
 	if (ctx.socket)		/* the daemon may know it: it says so if not */
 		return cli_session_forward(&ctx, argc, argv);
 	log_err("unknown command '%s' (impactctl help: the commands)", argv[0]);

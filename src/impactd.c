@@ -11,6 +11,7 @@
 #include "batch.h"
 #include "cfg.h"
 #include "daemon.h"
+#include "drv.h"
 #include "text.h"
 #include "log.h"
 #include "version.h"
@@ -199,6 +200,41 @@ static int replay(const struct args *a, const struct cfg *c)
 	return rc;
 }
 
+/*
+ * --check-config FILE: 0 when a session can run with it, 1 when it is
+ * valid but a session cannot (no file to replay, recording a replay, a
+ * device that lacks a channel or the rate), 2 when it is not valid.
+ */
+static int check_config(const char *path, struct cfg *c)
+{
+	struct drv *d;
+	int rc;
+
+	if (cfg_load(c, path) < 0 || cfg_check_system(c) < 0)
+		return 2;
+	if (cfg_check_session(c) < 0) {
+		log_err("%s: valid, but a session cannot run with it", path);
+		return 1;
+	}
+	/* the source itself: the file's channels and rate, or the device's */
+	rc = drv_open(&d, c, false);
+	if (rc == 0) {
+		drv_close(d);
+		printf("%s: configuration is valid (checked against %s)\n", path, c->acq.file[0] &&
+		       strcmp(c->acq.driver, "replay") == 0 ? c->acq.file : c->acq.uri);
+		return 0;
+	}
+	if (strcmp(c->acq.driver, "iio") == 0 && rc != -ENODEV && rc != -EINVAL && rc != -ENOTSUP) {
+		/* the device is off or away: what it has cannot be known now */
+		log_warn("%s: %s could not be reached, so its channels and rate are not checked", path,
+			 c->acq.uri);
+		printf("%s: configuration is valid (the device was not checked)\n", path);
+		return 0;
+	}
+	log_err("%s: valid, but a session cannot run with it", path);
+	return 1;
+}
+
 int main(int argc, char **argv)
 {
 	struct args a = { .wheel = "" };
@@ -208,12 +244,8 @@ int main(int argc, char **argv)
 	log_init("impactd");
 	if ((rc = parse(argc, argv, &a)) >= 0)
 		return rc;
-	if (a.check) {
-		if (cfg_load(&cfg, a.check) < 0 || cfg_check_system(&cfg) < 0)
-			return 2;
-		printf("%s: configuration is valid\n", a.check);
-		return 0;
-	}
+	if (a.check)
+		return check_config(a.check, &cfg);
 	if (a.replay == NULL) {
 		struct daemon_opts d = { .config = a.config, .sets = a.sets, .nsets = a.nsets,
 					 .db = a.db, .socket = a.socket, .term = &got_signal,

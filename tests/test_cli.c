@@ -497,15 +497,41 @@ static void test_bad_configuration(void **state)
 		write_bytes(conf, cases[i].text, strlen(cases[i].text));
 		expect_bad(c, file, conf, 2, cases[i].n1, cases[i].n2);
 	}
-	/* --check-config reports the same, and accepts the shipped file */
+	/* --check-config reports the same; the shipped defaults cannot run a session (replay, no file) */
 	{
 		char *argv[] = { impactd, "--check-config", conf, NULL };
-		char shipped[600];
+		char shipped[600], err[600], out[600], *t;
+		static const struct { const char *text; int status; const char *says; } runs[] = {
+			{ "[acquisition]\nfile = @\n", 0, "configuration is valid (checked against " },
+			{ "[acquisition]\nfile = @\n\n[daemon]\nrecord = on\n", 1,
+			  ":5: [daemon] record: on, with driver = replay" },
+			{ "[acquisition]\nfile = @\n\n[channel third]\nindex = 2\nsensitivity_mv_g = 10\n", 1,
+			  "has 2 channels, but [channel third] index = 2 needs 3" },
+		};
 
+		snprintf(err, sizeof(err), "%s/check.err", c->dir);
+		snprintf(out, sizeof(out), "%s/check.out", c->dir);
 		assert_int_equal(h_run(argv, NULL, NULL), 2);
 		snprintf(shipped, sizeof(shipped), "%s/../config/impactd.conf", FIXTURE_DIR);
 		argv[2] = shipped;
-		assert_int_equal(h_run(argv, NULL, NULL), 0);
+		assert_int_equal(h_run(argv, NULL, err), 1);
+		t = h_slurp(err);
+		assert_non_null(strstr(t, "impactd.conf:8: [acquisition] driver: replay, with no [acquisition] file"));
+		free(t);
+		argv[2] = conf;
+		for (size_t i = 0; i < sizeof(runs) / sizeof(runs[0]); i++) {
+			char text[2048];
+			const char *at = strchr(runs[i].text, '@');
+
+			snprintf(text, sizeof(text), "%.*s%s%s", (int)(at - runs[i].text), runs[i].text, file, at + 1);
+			write_bytes(conf, text, strlen(text));
+			if (h_run(argv, out, err) != runs[i].status)
+				fail_msg("--check-config of %s: not %d: %s", text, runs[i].status, h_slurp(err));
+			t = h_slurp(runs[i].status ? err : out);
+			if (!strstr(t, runs[i].says))
+				fail_msg("--check-config of %s: '%s' lacks '%s'", text, t, runs[i].says);
+			free(t);
+		}
 	}
 }
 
@@ -662,12 +688,22 @@ static void test_impactctl_command_table(void **state)
 		{ { "peaks", "--help" }, 0, "out", "usage: impactctl peaks RUN [--json|--csv]" },
 		{ { "help" }, 0, "out", "  reject-last [--json]\n" },
 		{ { "help", "frob" }, 2, "err", "unknown command 'frob'" },
-		{ { "runs" }, 2, "err", "runs: --db FILE is required" },
-		{ { "status" }, 2, "err", "status: --socket PATH is required" },
+		/* no --db: the configuration's, and where it came from */
+		{ { "runs" }, 1, "err", "none.db: [store] db of " },
 	};
 
 	snprintf(out, sizeof(out), "%s/out", c->dir);
 	snprintf(err, sizeof(err), "%s/err", c->dir);
+	{
+		char conf[600];
+		FILE *f;
+
+		snprintf(conf, sizeof(conf), "%s/system.conf", c->dir);
+		f = fopen(conf, "w");
+		fprintf(f, "[store]\ndb = %s/none.db\n", c->dir);
+		fclose(f);
+		setenv("IMPACTD_CONF", conf, 1);
+	}
 	for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); i++) {
 		char *argv[8] = { impactctl };
 		int n = 1;
@@ -683,6 +719,7 @@ static void test_impactctl_command_table(void **state)
 				 cases[i].text);
 		free(t);
 	}
+	unsetenv("IMPACTD_CONF");
 }
 
 static void test_impactctl_errors(void **state)

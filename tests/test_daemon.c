@@ -2,7 +2,9 @@
  * test_daemon.c - impactd in daemon mode, as systemd would run it: the
  * notifications it sends to $NOTIFY_SOCKET (READY, STATUS, RELOADING,
  * STOPPING), status through impactctl --socket, requests that must not
- * hurt it, SIGHUP with a bad then a good configuration, SIGTERM.
+ * hurt it, SIGHUP with a bad then a good configuration, SIGTERM; and
+ * impactctl without --socket or --db, taking them from the configuration
+ * $IMPACTD_CONF names.
  */
 #include "harness.h"
 
@@ -279,11 +281,85 @@ static void test_daemon_bad_start(void **state)
 	free(text);
 }
 
+/* impactctl ARGS... with IMPACTD_CONF=env (NULL: unset); stdout, stderr into *out, *err */
+static int ctl_env(const char *env, char **out, char **err, const char *a, const char *b)
+{
+	char exe[512], o[512], e[512];
+	char *argv[] = { exe, (char *)a, (char *)b, NULL };
+	int rc;
+
+	if (env)
+		setenv("IMPACTD_CONF", env, 1);
+	else
+		unsetenv("IMPACTD_CONF");
+	snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+	snprintf(o, sizeof(o), "%s/ctl.out", dir);
+	snprintf(e, sizeof(e), "%s/ctl.err", dir);
+	rc = h_run(argv, o, e);
+	unsetenv("IMPACTD_CONF");
+	*out = h_slurp(o);
+	*err = h_slurp(e);
+	return rc;
+}
+
+/* Without --socket or --db, impactctl reads them from $IMPACTD_CONF (or the system's file). */
+static void test_defaults_from_configuration(void **state)
+{
+	char exe[512], c2[300], s2[300], db2[300], e2[300], *out, *err;
+	char *argv[] = { exe, "--config", c2, NULL };
+	struct h_fix fx;
+	FILE *f;
+	int p2;
+
+	(void)state;
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(c2, sizeof(c2), "%s/system.conf", dir);
+	snprintf(s2, sizeof(s2), "%s/system.sock", dir);
+	snprintf(db2, sizeof(db2), "%s/system.db", dir);
+	snprintf(e2, sizeof(e2), "%s/system.err", dir);
+	h_fix_load(&fx, "wheel_2acc_51k2");
+	assert_int_equal(h_replay("wheel_2acc_51k2", fx.output, db2, "W-SYS"), 0);
+	f = fopen(c2, "w");
+	fprintf(f, "[acquisition]\nsample_rate = 51200\n\n[channel radial]\nindex = 0\n"
+		"sensitivity_mv_g = 10\n\n[store]\ndb = %s\n\n[daemon]\nsocket = %s\n", db2, s2);
+	fclose(f);
+	p2 = h_spawn(argv, NULL, e2, NULL);
+	for (int i = 0; i < 500 && !h_exists(s2); i++)
+		usleep(10000);
+
+	assert_int_equal(ctl_env(c2, &out, &err, "status", NULL), 0);
+	assert_string_equal(out, "idle\n");
+	free(out), free(err);
+	assert_int_equal(ctl_env(c2, &out, &err, "runs", "--csv"), 0);
+	if (!strstr(out, ",W-SYS,"))
+		fail_msg("impactctl runs, the database from IMPACTD_CONF: %s%s", out, err);
+	free(out), free(err);
+	h_kill(p2);
+
+	/* no daemon there: the message says where the path came from */
+	assert_int_equal(ctl_env(c2, &out, &err, "status", NULL), 1);
+	if (!strstr(err, s2) || !strstr(err, "[daemon] socket of ") || !strstr(err, c2))
+		fail_msg("impactctl status, no daemon: %s", err);
+	free(out), free(err);
+	/* a configuration named that cannot be read: usage error, the file named */
+	assert_int_equal(ctl_env("/nonexistent/impactd.conf", &out, &err, "runs", NULL), 2);
+	assert_non_null(strstr(err, "IMPACTD_CONF=/nonexistent/impactd.conf: No such file or directory"));
+	free(out), free(err);
+	/* one with an error: named with its line, and no defaults taken from it */
+	f = fopen(c2, "w");
+	fputs("[store]\nkeep_records = maybe\n", f);
+	fclose(f);
+	assert_int_equal(ctl_env(c2, &out, &err, "runs", NULL), 2);
+	assert_non_null(strstr(err, "system.conf:2: [store] keep_records"));
+	free(out), free(err);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_daemon_lifecycle),
 		cmocka_unit_test(test_daemon_bad_start),
+		cmocka_unit_test(test_defaults_from_configuration),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);

@@ -610,6 +610,45 @@ static void test_sigterm_while_reconnect_hangs(void **state)
 	assert_int_equal(h_sql_int(db, "SELECT accepted FROM runs WHERE wheel = 'W-H'"), 2);
 }
 
+/* impactd --check-config FILE asks the device: a channel it lacks is a session that cannot run. */
+static void test_check_config_asks_the_device(void **state)
+{
+	char conf[600], err[600], out[600], exe[512], *text;
+	char *argv[] = { exe, "--check-config", conf, NULL };
+	char *sim[] = { "--realtime", NULL };
+	int port;
+	FILE *f;
+
+	(void)state;
+	write_counts();
+	sim_pid = h_sim_start(counts, 2, sim, &port);
+	snprintf(exe, sizeof(exe), "%s/impactd", BUILD_DIR);
+	snprintf(conf, sizeof(conf), "%s/check.conf", dir);
+	snprintf(err, sizeof(err), "%s/check.err", dir);
+	snprintf(out, sizeof(out), "%s/check.out", dir);
+	write_conf(conf, port, true);
+	assert_int_equal(h_run(argv, out, err), 0);
+	text = h_slurp(out);
+	assert_non_null(strstr(text, "configuration is valid (checked against ip:127.0.0.1:"));
+	free(text);
+	f = fopen(conf, "a");
+	fputs("\n[channel third]\nindex = 5\nsensitivity_mv_g = 10\n", f);
+	fclose(f);
+	assert_int_equal(h_run(argv, out, err), 1);
+	text = h_slurp(err);
+	if (!strstr(text, "[channel third] index = 5: no input scan channel voltage5") ||
+	    !strstr(text, "valid, but a session cannot run with it"))
+		fail_msg("impactd --check-config: %s", text);
+	free(text);
+	h_sim_stop(sim_pid);
+	sim_pid = 0;
+	/* the device away: valid, the device's side not checked, and said so */
+	assert_int_equal(h_run(argv, out, err), 0);
+	text = h_slurp(err);
+	assert_non_null(strstr(text, "could not be reached, so its channels and rate are not checked"));
+	free(text);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -619,6 +658,7 @@ int main(void)
 		cmocka_unit_test(test_reconnect_changed_scale),
 		cmocka_unit_test(test_reconnect_incompatible),
 		cmocka_unit_test(test_sigterm_while_reconnect_hangs),
+		cmocka_unit_test(test_check_config_asks_the_device),
 	};
 
 	return cmocka_run_group_tests_name("live", tests, setup, teardown);
