@@ -243,7 +243,7 @@ install: all
 	install -m 0644 systemd/impactd.sysusers $(DESTDIR)$(SYSUSERSDIR)/impactd.conf
 	install -m 0644 systemd/60-impactd-iio.rules $(DESTDIR)$(UDEVRULESDIR)/60-impactd-iio.rules
 	[ -e $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf ] || \
-	    install -m 0644 config/impactd.conf $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf
+	    install -m 0644 config/impactd.system.conf $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf
 uninstall:
 	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
 	-rmdir $(DESTDIR)$(DOCDIR) $(DESTDIR)$(WWWDIR) 2>/dev/null

@@ -156,7 +156,7 @@ int cfg_check_system(const struct cfg *c);
 /*
  * Whether a daemon session can run with c, as far as the file alone says:
  * the replay driver needs a file, and records nothing (a replay is its own
- * recording). Returns 0, or -ENODATA (logged with the file, line and key).
+ * recording); the iio driver needs a device. Returns 0, or -ENODATA (logged with the file, line and key).
  * The device's side (its channels, its rate) needs the device: drv_open.
  */
 int cfg_check_session(const struct cfg *c);

@@ -156,6 +156,11 @@ int cfg_check_session(const struct cfg *c)
 				 "has nothing to read (name the file, or driver = iio with its uri and device)");
 		return -ENODATA;
 	}
+	if (strcmp(c->acq.driver, "iio") == 0 && c->acq.device[0] == '\0') {
+		cfg_int_fail_key(c, "acquisition", "device", "needed with driver = iio: the IIO device's "
+				 "name or id, as `iio_info -u URI` lists them");
+		return -ENODATA;
+	}
 	if (strcmp(c->acq.driver, "replay") == 0 && c->daemon.record) {
 		cfg_int_fail_key(c, "daemon", "record", "on, with driver = replay: a replayed session is "
 				 "not recorded (the file is its recording; record = off)");

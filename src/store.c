@@ -265,6 +265,18 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	if (mode == STORE_RW &&
 	    (rc = exec(st, "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL")) < 0)
 		goto fail;
+	/*
+	 * The -wal and -shm stay when the last writer closes (the -wal
+	 * emptied: the database file holds everything). A reader who may read
+	 * them but not write the directory (group impactd of an installed
+	 * service) can then open the store read-only at any time, not only
+	 * while the daemon holds it; SQLite makes them with the database's mode.
+	 */
+	if (mode == STORE_RW) {
+		int persist = 1;
+
+		sqlite3_file_control(st->db, "main", SQLITE_FCNTL_PERSIST_WAL, &persist);
+	}
 	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
 	for (int i = 0; i < Q_COUNT; i++) {
@@ -311,6 +323,9 @@ void store_close(struct store *st)
 		store_abort_run(st);
 	for (int i = 0; i < Q_COUNT; i++)
 		sqlite3_finalize(st->q[i]);
+	/* what the -wal holds into the database, and the -wal emptied: it stays (PERSIST_WAL) */
+	if (st->mode == STORE_RW && !st->refused)
+		sqlite3_exec(st->db, "PRAGMA wal_checkpoint(TRUNCATE)", NULL, NULL, NULL);
 	sqlite3_close(st->db);
 	/*
 	 * Leave nothing that was not there: a file this open created for a run

@@ -4,14 +4,22 @@
  * installed example configuration is the source's and is valid, the man
  * pages format without a warning, systemd-analyze verify passes on the
  * installed unit, a changed configuration in /etc survives a reinstall, and
- * `make uninstall` removes all but that configuration.
+ * `make uninstall` removes all but that configuration. And the service as
+ * its unit runs it (as root only: it takes other users' ids): its user and
+ * groups made by systemd-sysusers from the installed file, its state
+ * directory at the unit's mode, impactd under its user and umask; while a
+ * replay writes, a second user in the group impactd reads the database
+ * with impactctl and sqlite3, and a user outside it cannot.
  */
 #include "harness.h"
 
+#include <grp.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 static const struct { const char *path; mode_t mode; const char *source; } layout[] = {
 	{ "/opt/imp/sbin/impactd", 0755, NULL },
@@ -23,7 +31,7 @@ static const struct { const char *path; mode_t mode; const char *source; } layou
 	{ "/opt/imp/lib/systemd/system/impactd.service", 0644, NULL },
 	{ "/opt/imp/lib/sysusers.d/impactd.conf", 0644, "systemd/impactd.sysusers" },
 	{ "/opt/imp/lib/udev/rules.d/60-impactd-iio.rules", 0644, "systemd/60-impactd-iio.rules" },
-	{ "/etc/impactd/impactd.conf", 0644, "config/impactd.conf" },
+	{ "/etc/impactd/impactd.conf", 0644, "config/impactd.system.conf" },
 	{ "/opt/imp/share/impactd/www/index.html", 0644, "www/index.html" },
 	{ "/opt/imp/share/impactd/www/app.js", 0644, "www/app.js" },
 	{ "/opt/imp/share/impactd/www/uPlot.iife.min.js", 0644, "www/uPlot.iife.min.js" },
@@ -111,9 +119,37 @@ static void test_install_layout(void **s)
 		text = h_slurp(out);
 		assert_non_null(strstr(text, "impactd 0.1.0"));
 		free(text);
-		assert_int_equal(h_run(check, out, err), 0);
-		text = h_slurp(out);
-		assert_non_null(strstr(text, "configuration is valid"));
+		/* the reference copy is the defaults: valid, but replay with no file runs no session */
+		assert_int_equal(h_run(check, out, err), 1);
+		text = h_slurp(err);
+		assert_non_null(strstr(text, "[acquisition] driver: replay, with no [acquisition] file"));
+		free(text);
+		/*
+		 * The system's is an iio template: a session needs its device
+		 * named. Its socket group is the one systemd-sysusers makes;
+		 * where it has not run, that is said first.
+		 */
+		snprintf(conf, sizeof(conf), "%s/etc/impactd/impactd.conf", dest);
+		if (getgrnam("impactd") == NULL) {
+			char *t;
+			FILE *f;
+
+			assert_int_equal(h_run(check, out, err), 2);
+			text = h_slurp(err);
+			assert_non_null(strstr(text, "[daemon] socket_group: no group named 'impactd' on this system"));
+			free(text);
+			text = h_slurp(conf);
+			assert_non_null(t = strstr(text, "socket_group = impactd\n"));
+			snprintf(conf, sizeof(conf), "%s/template.conf", tmp);
+			f = fopen(conf, "w");
+			fprintf(f, "%.*ssocket_group =\n%s", (int)(t - text), text, t + strlen("socket_group = impactd\n"));
+			fclose(f);
+			free(text);
+		}
+		assert_int_equal(h_run(check, out, err), 1);
+		text = h_slurp(err);
+		if (!strstr(text, ".conf: [acquisition] device: needed with driver = iio"))
+			fail_msg("--check-config of the installed template: %s", text);
 		free(text);
 		snprintf(exe, sizeof(exe), "%s/opt/imp/bin/impactctl", dest);
 		assert_int_equal(h_run(version, out, NULL), 0);
@@ -146,7 +182,10 @@ static void test_install_layout(void **s)
 		text = h_slurp(unit);
 		assert_non_null(at = strstr(text, "ExecStart=/opt/imp/sbin/impactd --config "));
 		assert_non_null(strstr(text, "Type=notify"));
-		assert_non_null(strstr(text, "DynamicUser=yes"));
+		assert_null(strstr(text, "DynamicUser="));	/* its files belong to a user people share a group with */
+		assert_non_null(strstr(text, "\nUser=impactd\nGroup=impactd\nSupplementaryGroups=iio\n"));
+		assert_non_null(strstr(text, "\nStateDirectoryMode=0750\n"));
+		assert_non_null(strstr(text, "\nUMask=0027\n"));
 		assert_non_null(strstr(text, "DeviceAllow=char-iio rw"));
 		assert_null(strstr(text, "@SBINDIR@"));
 		snprintf(copy, sizeof(copy), "%s/impactd.service", tmp);
@@ -185,6 +224,195 @@ static void test_install_layout(void **s)
 		fail_msg("make uninstall failed: %s", h_slurp(err));
 	assert_int_equal(count_files(dest, tmp), 1);
 	assert_true(h_exists(path));
+	h_rmdir(tmp);
+}
+
+/* The value of KEY=value on its own line of text, into out [len]; "" when absent. */
+static void unit_value(const char *text, const char *key, char *out, size_t len)
+{
+	char pat[64];
+	const char *p;
+
+	snprintf(pat, sizeof(pat), "\n%s=", key);
+	out[0] = '\0';
+	if ((p = strstr(text, pat)) != NULL)
+		snprintf(out, len, "%.*s", (int)strcspn(p + strlen(pat), "\n"), p + strlen(pat));
+}
+
+/* uid and gid of name in the passwd file at path (-1 when absent). */
+static void passwd_ids(const char *path, const char *name, long *uid, long *gid)
+{
+	char *text = h_slurp(path), pat[64];
+
+	*uid = *gid = -1;
+	snprintf(pat, sizeof(pat), "%s:x:", name);
+	for (char *line = text; line && *line; line = strchr(line, '\n') ? strchr(line, '\n') + 1 : NULL)
+		if (strncmp(line, pat, strlen(pat)) == 0)
+			sscanf(line + strlen(pat), "%ld:%ld:", uid, gid);
+	free(text);
+}
+
+/* argv as uid:gid with the supplementary groups (a list for setpriv, "" for none), umask 0027. */
+static int as_user(long uid, long gid, const char *groups, const char *out, const char *err, char *const *argv)
+{
+	char *cmd[32] = { "/usr/bin/setpriv" }, u[32], g[32], gr[64], line[4096] = "umask 0027; exec";
+	int n = 1;
+
+	snprintf(u, sizeof(u), "--reuid=%ld", uid);
+	snprintf(g, sizeof(g), "--regid=%ld", gid);
+	snprintf(gr, sizeof(gr), "--groups=%s", groups);
+	cmd[n++] = u;
+	cmd[n++] = g;
+	cmd[n++] = groups[0] ? gr : "--clear-groups";
+	cmd[n++] = "/bin/sh";
+	cmd[n++] = "-c";
+	for (int i = 0; argv[i]; i++)
+		snprintf(line + strlen(line), sizeof(line) - strlen(line), " '%s'", argv[i]);
+	cmd[n++] = line;
+	cmd[n] = NULL;
+	return h_run(cmd, out, err);
+}
+
+static void assert_mode(const char *path, mode_t mode, long uid, long gid)
+{
+	struct stat st;
+
+	if (stat(path, &st) != 0)
+		fail_msg("%s does not exist", path);
+	if ((st.st_mode & 07777) != mode || (long)st.st_uid != uid || (long)st.st_gid != gid)
+		fail_msg("%s: mode %o, %ld:%ld; expected %o, %ld:%ld", path, st.st_mode & 07777,
+			 (long)st.st_uid, (long)st.st_gid, mode, uid, gid);
+}
+
+static void test_service_readers(void **s)
+{
+	const char *tmp = h_tmpdir();
+	char dest[512], unit[1024], val[256], path[1200], err[1024], out[1024], state[1024], db[1100];
+	char exe[1024], ctl[1024], fix[1024], conf[1024], *text;
+	long uid, gid, tech = 61234, other = 61235;
+	int pid, status, reads = 0;
+
+	(void)s;
+	if (geteuid() != 0 || access("/usr/bin/setpriv", X_OK) != 0 || access("/usr/bin/sqlite3", X_OK) != 0) {
+		printf("    skipped: needs root, setpriv and sqlite3 to run as the service's users\n");
+		skip();
+	}
+	unsetenv("MAKEFLAGS");
+	unsetenv("MFLAGS");
+	unsetenv("MAKELEVEL");
+	chmod(tmp, 0711);	/* the service's user and the technician reach what is inside */
+	snprintf(dest, sizeof(dest), "%s/stage", tmp);
+	snprintf(err, sizeof(err), "%s/make.err", tmp);
+	snprintf(out, sizeof(out), "%s/out.txt", tmp);
+	if (make(dest, "install", err) != 0)
+		fail_msg("make install failed: %s", h_slurp(err));
+
+	/* the user and groups, as systemd-sysusers makes them from the installed file */
+	{
+		char root[1100], file[1100];
+		char *argv[] = { "/usr/bin/systemd-sysusers", root, file, NULL };
+
+		snprintf(root, sizeof(root), "--root=%s", dest);
+		snprintf(file, sizeof(file), "%s/opt/imp/lib/sysusers.d/impactd.conf", dest);
+		if (h_run(argv, out, err) != 0)
+			fail_msg("systemd-sysusers: %s", h_slurp(err));
+		snprintf(path, sizeof(path), "%s/etc/passwd", dest);
+		passwd_ids(path, "impactd", &uid, &gid);
+		assert_true(uid > 0 && uid < 1000);	/* a system user, with its own group */
+		snprintf(path, sizeof(path), "%s/etc/group", dest);
+		text = h_slurp(path);
+		if (!strstr(text, "impactd:x:") || !strstr(text, "iio:x:") || !strstr(text, ":impactd\n"))
+			fail_msg("the group iio does not hold impactd: %s", text);
+		free(text);
+	}
+
+	/* the unit's user, umask and state directory mode */
+	snprintf(unit, sizeof(unit), "%s/opt/imp/lib/systemd/system/impactd.service", dest);
+	text = h_slurp(unit);
+	unit_value(text, "User", val, sizeof(val));
+	assert_string_equal(val, "impactd");
+	unit_value(text, "Group", val, sizeof(val));
+	assert_string_equal(val, "impactd");
+	unit_value(text, "UMask", val, sizeof(val));
+	assert_string_equal(val, "0027");	/* as_user's */
+	unit_value(text, "StateDirectoryMode", val, sizeof(val));
+	free(text);
+	snprintf(state, sizeof(state), "%s/state", tmp);
+	mkdir(state, (mode_t)strtol(val, NULL, 8));
+	chmod(state, (mode_t)strtol(val, NULL, 8));
+	assert_int_equal(chown(state, (uid_t)uid, (gid_t)gid), 0);
+	snprintf(db, sizeof(db), "%s/impactd.db", state);
+
+	/* a first run, stored by impactd as the service's user */
+	snprintf(exe, sizeof(exe), "%s/opt/imp/sbin/impactd", dest);
+	snprintf(ctl, sizeof(ctl), "%s/opt/imp/bin/impactctl", dest);
+	snprintf(fix, sizeof(fix), "%s/wheel_2acc_51k2.flac", GEN_DIR);
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	{
+		char *argv[] = { exe, "--replay", fix, "--config", conf, "--db", db, "--wheel", "W-1", "--quiet", NULL };
+
+		if (as_user(uid, gid, "", NULL, err, argv) != 0)
+			fail_msg("impactd as the service's user: %s", h_slurp(err));
+	}
+	assert_mode(state, 0750, uid, gid);
+	assert_mode(db, 0640, uid, gid);
+	snprintf(path, sizeof(path), "%s-shm", db);
+	assert_mode(path, 0640, uid, gid);
+	snprintf(path, sizeof(path), "%s-wal", db);
+	assert_mode(path, 0640, uid, gid);
+
+	/* a paced replay writes the second; the technician reads all the while */
+	{
+		char gl[32], uri[1200], wout[1100], werr[1100];
+		char *argv[] = { exe, "--replay", fix, "--config", conf, "--db", db, "--wheel", "W-2", "--realtime",
+				 "--quiet", NULL };
+		char *runs[] = { ctl, "--db", db, "runs", "--csv", NULL };
+		char *count[] = { "/usr/bin/sqlite3", db, "SELECT count(*) FROM runs", NULL };
+		char *count_ro[] = { "/usr/bin/sqlite3", uri, "SELECT count(*) FROM runs", NULL };
+		char *cmd[16];
+
+		snprintf(gl, sizeof(gl), "%ld", gid);
+		snprintf(uri, sizeof(uri), "file:%s?mode=ro", db);
+		snprintf(wout, sizeof(wout), "%s/writer.out", tmp);
+		snprintf(werr, sizeof(werr), "%s/writer.err", tmp);
+		if ((pid = fork()) == 0) {
+			_exit(as_user(uid, gid, "", wout, werr, argv));
+		}
+		for (;;) {
+			int done = waitpid(pid, &status, WNOHANG) == pid;
+			long n;
+
+			memcpy(cmd, runs, sizeof(runs));
+			if (as_user(tech, tech, gl, out, err, cmd) != 0)
+				fail_msg("impactctl runs as a member of the group: %s", h_slurp(err));
+			text = h_slurp(out);
+			if (!strstr(text, ",W-1,"))
+				fail_msg("impactctl runs as a member of the group: %s", text);
+			free(text);
+			for (int k = 0; k < 2; k++) {
+				if (as_user(tech, tech, gl, out, err, k ? count_ro : count) != 0)
+					fail_msg("sqlite3 as a member of the group: %s", h_slurp(err));
+				text = h_slurp(out);
+				n = strtol(text, NULL, 10);
+				free(text);
+				assert_true(n == 1 || n == 2);
+			}
+			reads++;
+			if (done)
+				break;
+			usleep(200000);
+		}
+		if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
+			fail_msg("the paced replay: %s", h_slurp(werr));
+		assert_true(reads >= 10);	/* 13 s of replay, read about every 0.3 s */
+		assert_int_equal(as_user(tech, tech, gl, out, err, count), 0);
+		text = h_slurp(out);
+		assert_string_equal(text, "2\n");
+		free(text);
+		/* outside the group: not even the directory */
+		assert_int_not_equal(as_user(other, other, "", out, err, count), 0);
+		assert_int_not_equal(as_user(other, other, "", out, err, runs), 0);
+	}
 	h_rmdir(tmp);
 }
 
@@ -245,6 +473,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_install_layout),
 		cmocka_unit_test(test_man_page_commands),
+		cmocka_unit_test(test_service_readers),
 	};
 
 	return cmocka_run_group_tests(tests, NULL, NULL);
