@@ -21,7 +21,7 @@ static const struct report_col hit_cols[] = {
 	{ "status", REPORT_STR, "%-8s", NULL, NULL, 0 },
 	{ "reason", REPORT_STR, "%-10s", NULL, NULL, 0 },
 	{ "double_hit_ratio", REPORT_NUM, "%-.3f", "%.4f", "2nd-hit ratio", 0 },
-	{ "second_hit_ms", REPORT_NUM, "%7.2f", "%.3f", "2nd at [ms]", 0 },
+	{ "second_hit_ms", REPORT_NUM, "%7.1f", "%.2f", "2nd at [ms]", 0 },
 	{ "double_hit_score", REPORT_NUM, "%6.2f", "%.3f", "score", 0 },
 	{ "overrode", REPORT_STR, "  (the operator's; automatic: %s)", NULL, NULL, REPORT_NOTE },
 };
