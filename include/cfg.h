@@ -83,6 +83,7 @@ struct cfg {
 	struct {
 		char db[CFG_PATH_MAX];		/* SQLite database path */
 		int keep_records;		/* store every hit's raw record (for reprocessing) */
+		char stand[64];			/* the test stand's name in a workshop ("" = the host name) */
 	} store;
 
 	struct wheel_params wheel;		/* [wheel]: the ring model (wheel.h) */

@@ -39,6 +39,7 @@ struct run_save_meta {
 	const char *started_at;		/* ISO 8601 UTC; "" = now */
 	const char *recording;		/* the session's finished recording */
 	int64_t parent_id;		/* reprocessing: the run analysed again; 0 = none */
+	const char *stand;		/* the stand that measured it; NULL: [store] stand, or the host name */
 	double sample_rate;		/* [Hz] */
 	uint64_t frames;		/* frames in the stream */
 	const struct run_acq_gap *gaps;	/* [ngaps], in stream order (run_acq.h) */

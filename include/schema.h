@@ -11,7 +11,7 @@
 #ifndef IMPACTD_SCHEMA_H
 #define IMPACTD_SCHEMA_H
 
-#define SCHEMA_VERSION 10	/* the user_version of a database this program writes */
+#define SCHEMA_VERSION 11	/* the user_version of a database this program writes */
 
 /* The SQL that takes a database from version from (0 <= from < SCHEMA_VERSION) to from + 1. */
 const char *schema_migration(int from);

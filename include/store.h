@@ -51,6 +51,8 @@ struct store_run {
 	char operator_[256];		/* a session's operator, "" = none (stored as NULL) */
 	char notes[256];		/* a session's notes, "" = none (stored as NULL) */
 	char recording[1024];		/* the session's raw recording, "" = none (NULL) */
+	char uuid[37];			/* its identity across stores; store_begin_run makes it when "" */
+	char stand[64];			/* the stand that measured it, "" = unknown (NULL) */
 };
 
 struct store_channel {

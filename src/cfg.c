@@ -61,6 +61,7 @@ static const struct key cfg_keys[] = {
 	NUM("analysis", "peak_prominence_db", K_DBL, an.peak_prominence_db, 0, 200, true),
 	STR("store", "db", store.db),
 	{ "store", "keep_records", K_BOOL, OFF(store.keep_records), 0, 0, 0, false },
+	STR("store", "stand", store.stand),
 	NUM("wheel", "radius", K_DBL, wheel.radius, 0, 10, true),
 	NUM("wheel", "tread_width", K_DBL, wheel.tread_width, 0, 1, true),
 	NUM("wheel", "tread_thickness", K_DBL, wheel.tread_thickness, 0, 1, true),

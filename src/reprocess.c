@@ -154,7 +154,7 @@ int reprocess_run(struct store *st, int64_t parent, const struct cfg *c,
 		struct run_save_meta m = {	/* its wheel, operator, notes and start; its own stored_at */
 			.wheel = pr.wheel, .operator_ = pr.operator_, .notes = pr.notes,
 			.source = pr.source, .source_sha256 = pr.source_sha256,
-			.started_at = pr.started_at, .parent_id = pr.id,
+			.started_at = pr.started_at, .parent_id = pr.id, .stand = pr.stand,
 			.sample_rate = c->acq.sample_rate, .frames = (uint64_t)pr.frames,
 		};
 

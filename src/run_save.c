@@ -28,6 +28,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define SAVE_MAX_PEAKS 512		/* per channel */
 #define SAVE_CFG_TEXT 16384		/* bytes of configuration snapshot */
@@ -300,6 +301,13 @@ static void fill_run(const struct run_save *s, const struct spec *sp, const stru
 	copy(sr->source, sizeof(sr->source), m->source);
 	copy(sr->source_sha256, sizeof(sr->source_sha256), m->source_sha256);
 	copy(sr->started_at, sizeof(sr->started_at), m->started_at);
+	if (m->stand)
+		copy(sr->stand, sizeof(sr->stand), m->stand);
+	else if (c->store.stand[0])
+		copy(sr->stand, sizeof(sr->stand), c->store.stand);
+	else if (gethostname(sr->stand, sizeof(sr->stand)) != 0)
+		sr->stand[0] = '\0';
+	sr->stand[sizeof(sr->stand) - 1] = '\0';
 	sr->parent_id = m->parent_id;
 	sr->sample_rate = m->sample_rate;
 	sr->block = (int64_t)s->block;

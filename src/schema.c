@@ -223,11 +223,29 @@ static const char schema_v10[] =
 	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected,"
 	" stored_at FROM runs;";
 
+/*
+ * Version 11: every run's identity across stores, a UUID (version 4) made
+ * when the run is created (older runs get one here), the key of a
+ * workshop's central store; and the stand that measured it ([store]
+ * stand; NULL for older runs: the stand that syncs them names them).
+ */
+static const char schema_v11[] =
+	"ALTER TABLE runs ADD COLUMN uuid TEXT;"
+	"ALTER TABLE runs ADD COLUMN stand TEXT;"
+	"UPDATE runs SET uuid = lower(hex(randomblob(4))) || '-' || lower(hex(randomblob(2))) || '-4'"
+	" || substr(lower(hex(randomblob(2))), 2) || '-' || substr('89ab', 1 + abs(random() % 4), 1)"
+	" || substr(lower(hex(randomblob(2))), 2) || '-' || lower(hex(randomblob(6)));"
+	"CREATE UNIQUE INDEX runs_uuid ON runs(uuid);"
+	"DROP VIEW run_summary;"
+	"CREATE VIEW run_summary AS"
+	" SELECT id AS run_id, wheel, started_at, source, sample_rate, block, window, accepted, rejected,"
+	" stored_at, stand, uuid FROM runs;";
+
 /* migrations[v] takes a database from user_version v to v + 1 */
 static const char *const migrations[SCHEMA_VERSION] = { schema_v1, schema_v2, schema_v3,
 							       schema_v4, schema_v5, schema_v6,
 							       schema_v7, schema_v8, schema_v9,
-							       schema_v10 };
+							       schema_v10, schema_v11 };
 
 const char *schema_migration(int from)
 {

@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/random.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -26,7 +27,7 @@ static const char *const sql[Q_COUNT] = {
 	[Q_RUN_INS] = "INSERT INTO runs (parent_run_id, wheel, started_at, source, source_sha256,"
 		      " sample_rate, block, frames, window, exp_decay_per_s, force_window_s,"
 		      " averages_target, accepted, rejected, config, program_version, operator, notes,"
-		      " recording, stored_at) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?,?)",
+		      " recording, stored_at, uuid, stand) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,0,0,?,?,?,?,?,?,?,?)",
 	[Q_RUN_FIN] = "UPDATE runs SET accepted = ?, rejected = ? WHERE id = ?",
 	[Q_CHAN_INS] = "INSERT INTO channels VALUES (?,?,?,?,?,?,?,?,?)",
 	[Q_HIT_INS] = "INSERT INTO hits VALUES (?,?,?,?,?,?,?,?,?,?)",
@@ -54,7 +55,8 @@ static const char *const sql[Q_COUNT] = {
 #define RUN_COLS "id, ifnull(parent_run_id, 0), wheel, started_at, source, ifnull(source_sha256, ''), " \
 		 "sample_rate, block, frames, window, exp_decay_per_s, force_window_s, " \
 		 "averages_target, accepted, rejected, program_version, ifnull(operator, ''), " \
-		 "ifnull(notes, ''), ifnull(recording, ''), ifnull(stored_at, started_at)"
+		 "ifnull(notes, ''), ifnull(recording, ''), ifnull(stored_at, started_at), ifnull(uuid, ''), " \
+		 "ifnull(stand, '')"
 	[Q_RUN_ALL] = "SELECT " RUN_COLS " FROM runs"
 		      " WHERE (?1 IS NULL OR wheel = ?1) AND (?2 IS NULL OR started_at >= ?2)"
 		      " AND (?3 IS NULL OR started_at <= ?3) AND (?4 IS NULL OR instr(source, ?4) > 0)"
@@ -362,6 +364,20 @@ void store_int_bind_real(sqlite3_stmt *q, int i, double v)
 		sqlite3_bind_double(q, i, v);
 }
 
+/* A random (version 4) UUID into out [37]. 0, or -errno when the kernel gives no randomness. */
+static int make_uuid(char *out)
+{
+	unsigned char b[16];
+
+	if (getrandom(b, sizeof(b), 0) != (ssize_t)sizeof(b))
+		return -errno;
+	b[6] = (unsigned char)((b[6] & 0x0f) | 0x40);	/* version 4 */
+	b[8] = (unsigned char)((b[8] & 0x3f) | 0x80);	/* the RFC 4122 variant */
+	snprintf(out, 37, "%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x", b[0], b[1],
+		 b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12], b[13], b[14], b[15]);
+	return 0;
+}
+
 int store_begin_run(struct store *st, struct store_run *r)
 {
 	sqlite3_stmt *q = st->q[Q_RUN_INS];
@@ -369,6 +385,10 @@ int store_begin_run(struct store *st, struct store_run *r)
 
 	if (st->mode != STORE_RW || st->in_run)
 		return -EINVAL;
+	if (r->uuid[0] == '\0' && (rc = make_uuid(r->uuid)) < 0) {
+		log_err("%s: no random bytes for the run's UUID: %s", st->path, strerror(-rc));
+		return rc;
+	}
 	{
 		time_t now = time(NULL);
 		struct tm tm;
@@ -404,6 +424,9 @@ int store_begin_run(struct store *st, struct store_run *r)
 	if (r->recording[0])
 		sqlite3_bind_text(q, 17, r->recording, -1, SQLITE_STATIC);
 	sqlite3_bind_text(q, 18, r->stored_at, -1, SQLITE_STATIC);
+	sqlite3_bind_text(q, 19, r->uuid, -1, SQLITE_STATIC);
+	if (r->stand[0])
+		sqlite3_bind_text(q, 20, r->stand, -1, SQLITE_STATIC);
 	if ((rc = store_int_step_done(st, q, "cannot store the run")) < 0) {
 		store_abort_run(st);
 		return rc;

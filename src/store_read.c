@@ -49,6 +49,8 @@ static void read_run(sqlite3_stmt *q, struct store_run *r)
 	store_int_text_col(q, 17, r->notes, sizeof(r->notes));
 	store_int_text_col(q, 18, r->recording, sizeof(r->recording));
 	store_int_text_col(q, 19, r->stored_at, sizeof(r->stored_at));
+	store_int_text_col(q, 20, r->uuid, sizeof(r->uuid));
+	store_int_text_col(q, 21, r->stand, sizeof(r->stand));
 }
 
 int store_int_read_end(struct store *st, sqlite3_stmt *q, int rc, int stop)

@@ -49,7 +49,8 @@ static int teardown(void **state)
 static void test_view_columns(void **s)
 {
 	static const struct { const char *view, *cols; } v[] = {
-		{ "run_summary", "run_id,wheel,started_at,source,sample_rate,block,window,accepted,rejected,stored_at" },
+		{ "run_summary", "run_id,wheel,started_at,source,sample_rate,block,window,accepted,rejected,stored_at,"
+				 "stand,uuid" },
 		{ "spectrum_lines", "run_id,wheel,channel,quantity,frequency_hz,magnitude,phase_deg,coherence" },
 		{ "peak_list", "run_id,wheel,channel,kind,frequency_hz,level_db,damping_ratio" },
 	};
@@ -119,7 +120,7 @@ static void test_schema_identity(void **s)
 	assert_int_equal(sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
 	sqlite3_prepare_v2(d, "PRAGMA user_version", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-	assert_int_equal(sqlite3_column_int(st, 0), 10);
+	assert_int_equal(sqlite3_column_int(st, 0), 11);
 	sqlite3_finalize(st);
 	sqlite3_prepare_v2(d, "PRAGMA application_id", -1, &st, NULL);
 	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
@@ -242,6 +243,8 @@ static void test_migration_from_v4(void **s)
 	assert_int_equal(sqlite3_open(old, &d), SQLITE_OK);
 	nrec = records_to_v4(d, &floats);
 	assert_int_equal(sqlite3_exec(d, "DROP TABLE run_edits; DROP VIEW run_summary;"
+				      "DROP INDEX runs_uuid; ALTER TABLE runs DROP COLUMN uuid;"
+				      "ALTER TABLE runs DROP COLUMN stand;"
 				      "DROP INDEX runs_stored; ALTER TABLE runs DROP COLUMN stored_at;"
 				      "CREATE VIEW run_summary AS SELECT id AS run_id, wheel, started_at,"
 				      " source, sample_rate, block, window, accepted, rejected FROM runs;"
@@ -260,12 +263,19 @@ static void test_migration_from_v4(void **s)
 
 	assert_int_equal(h_run(runs, out, err), 1);
 	text = h_slurp(err);
-	assert_non_null(strstr(text, "schema version 4 is older than this program's (10)"));
+	assert_non_null(strstr(text, "schema version 4 is older than this program's (11)"));
 	free(text);
 
 	assert_int_equal(replay("wheel_wear_1", "wheel_wear_1.flac", "W-NEW"), 0);
 	memcpy(db, saved, sizeof(saved));
-	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 10);
+	assert_int_equal(h_sql_int(old, "PRAGMA user_version"), 11);
+	/* every run has its own version 4 UUID: the old one from the migration, the new one made with it */
+	assert_int_equal(h_sql_int(old, "SELECT count(DISTINCT uuid) FROM runs WHERE uuid GLOB"
+				   " '[0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f][0-9a-f]-"
+				   "[0-9a-f][0-9a-f][0-9a-f][0-9a-f]-4[0-9a-f][0-9a-f][0-9a-f]-[89ab]*'"
+				   " AND length(uuid) = 36"), 2);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE id = 1 AND stand IS NULL"), 1);
+	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE id = 2 AND stand IS NOT NULL"), 1);
 	/* the old run was stored when its started_at says (the time it had); the new one knows both */
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM run_summary WHERE run_id = 1 AND stored_at = started_at"), 1);
 	assert_int_equal(h_sql_int(old, "SELECT count(*) FROM runs WHERE id = 2 AND stored_at >= started_at"), 1);
