@@ -27,6 +27,8 @@ SYSUSERSDIR ?= $(PREFIX)/lib/sysusers.d
 UDEVRULESDIR ?= $(PREFIX)/lib/udev/rules.d
 PKG_CONFIG ?= pkg-config
 WITH_IIO   ?= 1
+# the workshop's central store (PostgreSQL, libpq): 0 builds without it
+WITH_PQ    ?= 1
 B          ?= build
 VERSION     = 0.1.0
 
@@ -50,13 +52,14 @@ DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-de
            libinih-dev nettle-dev libplplot-dev plplot-driver-cairo fonts-dejavu-core \
            libcmocka-dev zlib1g-dev libxml2-dev libsystemd-dev sqlite3 python3 groff-base man-db systemd \
            clang liblapacke-dev libopenblas0-serial libflac-dev libmicrohttpd-dev chromium \
-           $(if $(filter 1,$(WITH_IIO)),libiio-dev)
+           $(if $(filter 1,$(WITH_IIO)),libiio-dev) $(if $(filter 1,$(WITH_PQ)),libpq-dev postgresql-15)
 
-PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac libmicrohttpd $(if $(filter 1,$(WITH_IIO)),libiio)
+PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac libmicrohttpd $(if $(filter 1,$(WITH_IIO)),libiio) \
+       $(if $(filter 1,$(WITH_PQ)),libpq)
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
-ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -MMD -MP $(CPPFLAGS)
+ALL_CPPFLAGS = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -DWITH_PQ=$(WITH_PQ) -MMD -MP $(CPPFLAGS)
 ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                -Wmissing-prototypes -pthread \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
@@ -189,7 +192,7 @@ bench: all $(TOOLS) $(B)/fixtures/.stamp
 # fuzzers find accumulates in $(B)/fuzz.
 FUZZ_SECONDS ?= 60
 FUZZ_CC      ?= clang
-FUZZ_FLAGS    = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -std=c11 -g -O1 \
+FUZZ_FLAGS    = -Iinclude -D_GNU_SOURCE -DWITH_IIO=$(WITH_IIO) -DWITH_PQ=$(WITH_PQ) -std=c11 -g -O1 \
                 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
 $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c src/text.c include/ctlproto.h | $(B)/.deps-ok
 	@mkdir -p $(@D)

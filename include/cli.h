@@ -31,6 +31,7 @@ struct cli_ctx {
 	const char *socket;		/* --socket PATH, or NULL */
 	bool db_default, socket_default;	/* taken from the configuration `from` names */
 	const char *from;		/* "/etc/impactd/impactd.conf", "the built-in defaults" */
+	const char *stand;		/* [store] stand of that configuration ("" = the host name) */
 };
 
 struct cli_cmd {
@@ -82,11 +83,16 @@ int cli_parse_quantity(const char *s);	/* a stored quantity's name (quantity.h) 
 struct store;
 /* A query's work on the open store: 0, a negative errno (logged), or > 0: a check failed (logged). */
 typedef int (*cli_query_fn)(struct store *st, const void *arg);
+struct pgstore_scope;
 /*
- * Open ctx->db read-only, run fn with arg, close, flush stdout. Returns
- * the exit status: 0, or 1 when the store, the query or the output failed.
+ * Open ctx->db read-only, run fn with arg, close, flush stdout. A central
+ * store (a postgresql:// URL) is read through a temporary SQLite copy of
+ * the runs scope names (pgstore_fetch), so fn prints what it prints for a
+ * stand. Returns the exit status: 0, or 1 when the store, the query or the
+ * output failed.
  */
-int cli_query(const struct cli_ctx *ctx, cli_query_fn fn, const void *arg);
+int cli_query(const struct cli_ctx *ctx, const struct pgstore_scope *scope, cli_query_fn fn,
+	      const void *arg);
 
 /* Print a command's usage line to f. */
 void cli_usage(FILE *f, const struct cli_cmd *cmd);

@@ -287,4 +287,52 @@ int store_foreach_edit(struct store *st, int64_t run, store_edit_cb cb, void *ct
 /* Whether a spectrum (run, channel, quantity) exists: 1, 0, or <0. */
 int store_has_spectrum(struct store *st, int64_t run, const char *channel, const char *quantity);
 
+/* ---- rows as they are: runs copied to and from another engine (pgstore.h) --- */
+
+enum store_vtype { STORE_V_NULL, STORE_V_INT, STORE_V_REAL, STORE_V_TEXT, STORE_V_BLOB };
+
+/* One value of a row. p [len]: TEXT (NUL-terminated too) or BLOB, borrowed (see each call). */
+struct store_value {
+	enum store_vtype type;
+	int64_t i;
+	double d;
+	const void *p;
+	size_t len;
+};
+
+#define STORE_MAX_COLUMNS 32
+#define STORE_MAX_TABLES 24
+
+/* A table that holds a run's rows, as the schema declares it. */
+struct store_table {
+	int index;				/* in store_tables' list */
+	char name[32];
+	int ncols;
+	char col[STORE_MAX_COLUMNS][32];
+	enum store_vtype decl[STORE_MAX_COLUMNS];	/* each column's declared type */
+	int key;				/* the column naming the run, or (spectrum_bins) the spectrum */
+};
+
+/*
+ * The tables of a run, in the order a copy must fill them: runs (key: id),
+ * every table with a run_id column in the order the schema made them (a
+ * row's parent first), then spectrum_bins (key: spectrum_id, of spectra).
+ * t [max]. Returns how many, or a negative errno.
+ */
+int store_tables(struct store *st, struct store_table *t, int max);
+
+typedef int (*store_row_cb)(void *ctx, const struct store_value *v);
+/*
+ * Each row of t whose key column equals key (every row when all), in the
+ * order they were written; v [t->ncols] is valid during the call. A
+ * non-zero return of cb stops and is returned. Returns 0 or a negative errno.
+ */
+int store_foreach_row(struct store *st, const struct store_table *t, bool all, int64_t key,
+		      store_row_cb cb, void *ctx);
+/* Insert the row v [t->ncols] into t, between store_begin_copy and store_end_copy. 0 or <0. */
+int store_put_row(struct store *st, const struct store_table *t, const struct store_value *v);
+/* One transaction for store_put_row (RW): begun, then committed (commit) or rolled back. 0 or <0. */
+int store_begin_copy(struct store *st);
+int store_end_copy(struct store *st, bool commit);
+
 #endif

@@ -3,6 +3,7 @@
  */
 #include "cli.h"
 #include "log.h"
+#include "pgstore.h"
 #include "quantity.h"
 #include "store.h"
 
@@ -10,6 +11,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 void cli_usage(FILE *f, const struct cli_cmd *cmd)
 {
@@ -187,11 +189,72 @@ int cli_parse_quantity(const char *s)
 	return -1;
 }
 
-int cli_query(const struct cli_ctx *ctx, cli_query_fn fn, const void *arg)
+/*
+ * The runs of scope from the central store at url into a new SQLite file
+ * in a temporary directory (its path into path [len]), opened in *st.
+ * 0, or -1 after saying why.
+ */
+static int fetch_central(const char *url, const struct pgstore_scope *scope, struct store **st,
+			 char *path, size_t len)
 {
+	char dir[] = "/tmp/impactctl-XXXXXX";
+	struct pgstore *p;
+	int rc;
+
+	if (mkdtemp(dir) == NULL) {
+		log_err("cannot make a temporary directory for the central store's runs: %s", strerror(errno));
+		return -1;
+	}
+	snprintf(path, len, "%s/central.db", dir);
+	if (pgstore_open(&p, url) < 0) {
+		rmdir(dir);
+		return -1;
+	}
+	rc = store_open(st, path, STORE_RW);
+	if (rc == 0 && (rc = pgstore_fetch(p, scope, *st)) < 0) {
+		store_close(*st);
+		*st = NULL;
+	}
+	pgstore_close(p);
+	if (rc < 0) {
+		unlink(path);
+		rmdir(dir);
+		return -1;
+	}
+	return 0;
+}
+
+/* The temporary copy's files and directory. */
+static void drop_central(const char *path)
+{
+	char side[1100], dir[1100];
+
+	unlink(path);
+	snprintf(side, sizeof(side), "%s-wal", path);
+	unlink(side);
+	snprintf(side, sizeof(side), "%s-shm", path);
+	unlink(side);
+	snprintf(dir, sizeof(dir), "%s", path);
+	*strrchr(dir, '/') = '\0';
+	rmdir(dir);
+}
+
+int cli_query(const struct cli_ctx *ctx, const struct pgstore_scope *scope, cli_query_fn fn,
+	      const void *arg)
+{
+	static const struct pgstore_scope runs_only = { .all = true };
+	char central[1100] = "";
 	struct store *st;
 	int rc;
 
+	if (pgstore_is_url(ctx->db)) {
+		if (fetch_central(ctx->db, scope ? scope : &runs_only, &st, central, sizeof(central)) < 0)
+			return 1;
+		rc = fn(st, arg);
+		store_close(st);
+		drop_central(central);
+		goto out;
+	}
 	if (store_open(&st, ctx->db, STORE_RO) < 0) {
 		if (ctx->db_default)
 			log_err("(%s: [store] db of %s; --db FILE for another)", ctx->db, ctx->from);
@@ -199,6 +262,7 @@ int cli_query(const struct cli_ctx *ctx, cli_query_fn fn, const void *arg)
 	}
 	rc = fn(st, arg);
 	store_close(st);
+out:
 	if (fflush(stdout) != 0) {
 		log_err("cannot write the output");
 		return 1;

@@ -2,6 +2,7 @@
  * cli_check.c - impactctl check (see cli_check.h).
  */
 #include "cli_check.h"
+#include "pgstore.h"
 #include "check.h"
 #include "log.h"
 #include "store.h"
@@ -87,7 +88,11 @@ static int cmd_check(const struct cli_ctx *ctx, int argc, char **argv)
 		return 2;
 	}
 	q.fmt = a.fmt;
-	rc = cli_query(ctx, do_check, &q);
+	{
+		struct pgstore_scope sc = { .runs = &q.run, .nruns = 1, .details = true };
+
+		rc = cli_query(ctx, &sc, do_check, &q);
+	}
 	return q.bad_file ? 2 : rc;
 }
 

@@ -2,6 +2,7 @@
  * cli_model.c - the wheel model's commands (see cli_model.h).
  */
 #include "cli_model.h"
+#include "pgstore.h"
 #include "cfg.h"
 #include "log.h"
 #include "model.h"
@@ -166,7 +167,11 @@ static int cmd_compare(const struct cli_ctx *ctx, int argc, char **argv)
 	    cli_parse_run(argv[a.next], &c.run) < 0 || cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	c.fmt = a.fmt;
-	return cli_query(ctx, do_compare, &c);
+	{
+		struct pgstore_scope sc = { .runs = &c.run, .nruns = 1, .details = true };
+
+		return cli_query(ctx, &sc, do_compare, &c);
+	}
 }
 
 const struct cli_cmd cli_model_cmds[] = {

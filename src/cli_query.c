@@ -6,6 +6,7 @@
  * plot.c or reprocess.c.
  */
 #include "cli_query.h"
+#include "pgstore.h"
 #include "check.h"
 #include "cli_reprocess.h"
 #include "cfg.h"
@@ -87,7 +88,7 @@ static int cmd_runs(const struct cli_ctx *ctx, int argc, char **argv)
 	if (opt < 0 || cli_positionals(&a, 0, "") < 0 || cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	r.fmt = a.fmt;
-	return cli_query(ctx, do_runs, &r);
+	return cli_query(ctx, NULL, do_runs, &r);
 }
 
 /* ---- one run: show, impacts, peaks ---------------------------------------- */
@@ -132,7 +133,11 @@ static int one_run_cmd(const struct cli_ctx *ctx, int argc, char **argv, const s
 	    cli_need_db(ctx, cmd) < 0)
 		return 2;
 	r.fmt = a.fmt;
-	return cli_query(ctx, fn, &r);
+	{
+		struct pgstore_scope sc = { .runs = &r.run, .nruns = 1, .details = true, .heavy = true };
+
+		return cli_query(ctx, &sc, fn, &r);
+	}
 }
 
 static int cmd_show(const struct cli_ctx *ctx, int argc, char **argv)
@@ -210,7 +215,11 @@ static int cmd_spectrum(const struct cli_ctx *ctx, int argc, char **argv)
 		return 2;
 	}
 	s.fmt = a.fmt == REPORT_TABLE ? REPORT_CSV : a.fmt;	/* a spectrum is a column of numbers */
-	return cli_query(ctx, do_spectrum, &s);
+	{
+		struct pgstore_scope sc = { .runs = &s.run, .nruns = 1, .details = true, .heavy = true };
+
+		return cli_query(ctx, &sc, do_spectrum, &s);
+	}
 }
 
 /* ---- diff and trend ----------------------------------------------------------- */
@@ -277,7 +286,12 @@ static int cmd_diff(const struct cli_ctx *ctx, int argc, char **argv)
 	    cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	h.fmt = a.fmt;
-	return cli_query(ctx, do_diff, &h);
+	{
+		int64_t two[2] = { h.a, h.b };
+		struct pgstore_scope sc = { .runs = two, .nruns = 2, .details = true };
+
+		return cli_query(ctx, &sc, do_diff, &h);
+	}
 }
 
 static int cmd_trend(const struct cli_ctx *ctx, int argc, char **argv)
@@ -316,7 +330,11 @@ static int cmd_trend(const struct cli_ctx *ctx, int argc, char **argv)
 	if (cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	h.fmt = a.fmt;
-	return cli_query(ctx, do_trend, &h);
+	{
+		struct pgstore_scope sc = { .wheel = h.wheel, .details = true };
+
+		return cli_query(ctx, &sc, do_trend, &h);
+	}
 }
 
 /* ---- export and plot --------------------------------------------------------- */
@@ -375,7 +393,11 @@ static int cmd_export(const struct cli_ctx *ctx, int argc, char **argv)
 	}
 	if (cli_need_db(ctx, a.cmd) < 0)
 		return 2;
-	return cli_query(ctx, do_export, &f);
+	{
+		struct pgstore_scope sc = { .runs = &f.run, .nruns = 1, .details = true, .heavy = true };
+
+		return cli_query(ctx, &sc, do_export, &f);
+	}
 }
 
 static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
@@ -421,7 +443,12 @@ static int cmd_plot(const struct cli_ctx *ctx, int argc, char **argv)
 	}
 	if (cli_need_db(ctx, a.cmd) < 0)
 		return 2;
-	return cli_query(ctx, do_plot, &f);
+	{
+		struct pgstore_scope sc = { .runs = f.runs, .nruns = (size_t)f.nruns, .details = true,
+					    .heavy = true };
+
+		return cli_query(ctx, &sc, do_plot, &f);
+	}
 }
 
 /* ---- reprocess (cli_reprocess.c) ------------------------------------------- */

@@ -19,6 +19,7 @@
 #include "cli_model.h"
 #include "cli_query.h"
 #include "cli_session.h"
+#include "cli_sync.h"
 #include "log.h"
 #include "version.h"
 
@@ -32,7 +33,7 @@
 #define SYSTEM_CONF "/etc/impactd/impactd.conf"
 
 static const struct cli_cmd *const tables[] = { cli_query_cmds, cli_check_cmds, cli_edit_cmds, cli_model_cmds,
-						 cli_session_cmds };
+						 cli_sync_cmds, cli_session_cmds };
 
 static const struct cli_cmd *find(const char *name)
 {
@@ -103,6 +104,7 @@ static int system_defaults(struct cli_ctx *ctx)
 		ctx->socket = c.daemon.socket;
 		ctx->socket_default = true;
 	}
+	ctx->stand = c.store.stand;
 	return 0;
 }
 

@@ -325,6 +325,8 @@ void store_close(struct store *st)
 		store_abort_run(st);
 	for (int i = 0; i < Q_COUNT; i++)
 		sqlite3_finalize(st->q[i]);
+	for (int i = 0; i < STORE_MAX_TABLES; i++)
+		sqlite3_finalize(st->put[i]);
 	/* what the -wal holds into the database, and the -wal emptied: it stays (PERSIST_WAL) */
 	if (st->mode == STORE_RW && !st->refused)
 		sqlite3_exec(st->db, "PRAGMA wal_checkpoint(TRUNCATE)", NULL, NULL, NULL);

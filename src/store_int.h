@@ -7,7 +7,7 @@
  * deletes and annotates runs; store_modes.c
  * writes and reads the fitted modes; store_records.c writes and reads the
  * hits' records, and migrates float32 ones; store_import.c copies spill
- * files.
+ * files; store_rows.c reads and writes rows as they are.
  * They export only what include/store.h declares.
  */
 #ifndef IMPACTD_STORE_INT_H
@@ -39,6 +39,7 @@ struct store {
 	bool refused;			/* store_open failed on it */
 	bool via_link;			/* path is a symbolic link */
 	sqlite3_stmt *q[Q_COUNT];
+	sqlite3_stmt *put[STORE_MAX_TABLES];	/* store_put_row's, by store_table.index */
 };
 
 /*
