@@ -234,6 +234,7 @@ void report_rows_end(struct report_rows *r, const char *none)
 static const struct report_col run_cols[] = {
 	{ "id", REPORT_INT, "%4lld", NULL, NULL, 0 },
 	{ "wheel", REPORT_STR, "%-12s", NULL, NULL, 0 },
+	{ "stand", REPORT_STR, "%-10s", NULL, NULL, 0 },
 	{ "started_at", REPORT_STR, "%-20s", NULL, "started (UTC)", 0 },
 	{ "stored_at", REPORT_STR, "%-20s", NULL, "stored (UTC)", 0 },
 	{ "sample_rate", REPORT_NUM, "%9g", NULL, "rate [Hz]", 0 },
@@ -251,6 +252,7 @@ static const struct report_col run_cols[] = {
 	{ "operator", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
 	{ "notes", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
 	{ "recording", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
+	{ "uuid", REPORT_STR, "%s", NULL, NULL, REPORT_NO_TABLE },
 };
 
 static const char *or_null(const char *s)
@@ -262,14 +264,14 @@ static const char *or_null(const char *s)
 static void run_vals(const struct store_run *r, struct report_val *v)
 {
 	struct report_val x[] = {
-		REPORT_INTV(r->id), REPORT_STRV(r->wheel), REPORT_STRV(r->started_at),
+		REPORT_INTV(r->id), REPORT_STRV(r->wheel), REPORT_STRV(or_null(r->stand)), REPORT_STRV(r->started_at),
 		REPORT_STRV(r->stored_at), REPORT_NUMV(r->sample_rate), REPORT_INTV(r->block), REPORT_STRV(r->window),
 		REPORT_INTV(r->accepted), REPORT_INTV(r->rejected), REPORT_STRV(r->source),
 		REPORT_STRV(or_null(r->source_sha256)), REPORT_INTV(r->frames),
 		REPORT_NUMV(r->exp_decay), REPORT_INTV(r->averages_target),
 		REPORT_NUMV(r->parent_id ? (double)r->parent_id : NAN),
 		REPORT_STRV(r->program_version), REPORT_STRV(or_null(r->operator_)),
-		REPORT_STRV(or_null(r->notes)), REPORT_STRV(or_null(r->recording)),
+		REPORT_STRV(or_null(r->notes)), REPORT_STRV(or_null(r->recording)), REPORT_STRV(or_null(r->uuid)),
 	};
 
 	memcpy(v, x, sizeof(x));

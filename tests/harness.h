@@ -194,4 +194,17 @@ int h_fix_load(struct h_fix *f, const char *name);
 /* Position of a channel in the spec, or -1. */
 int h_fix_channel(const struct h_fix *f, const char *name);
 
+/*
+ * A PostgreSQL 15 server of the test's own in dir: initdb there, Unix
+ * socket only (dir/pgsock/.s.PGSQL.5432), as an unprivileged user (nobody when
+ * the test runs as root). Its URL into url [len]. Returns 0, or -1 when
+ * the server's programs are not installed (the caller skips).
+ */
+int h_pg_start(const char *dir, char *url, size_t len);
+/* Stop it (fast: sessions are cut), and start it again on the same data (0, or the failure). */
+void h_pg_stop(const char *dir);
+int h_pg_resume(const char *dir);
+/* The first column of the first row of sql, by psql (an independent client); -1 on failure. */
+long long h_pg_int(const char *url, const char *sql);
+
 #endif
