@@ -72,7 +72,7 @@ TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
 DAEMON_SRC = $(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
-               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c) $(wildcard drivers/*.c)
+               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c src/syncer.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/plot_model.c src/export.c src/outfile.c src/history.c src/check.c \
                src/model.c src/match.c src/reprocess.c)
 COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
@@ -170,7 +170,7 @@ check: all $(TESTS) $(B)/tools/qcmap $(B)/fixtures/.stamp
 	sh tests/run-tests.sh "check $(B)" $(if $(CHECK),$(addprefix $(B)/tests/,$(CHECK)),$(TESTS))
 
 # The threaded parts again under ThreadSanitizer, in their own tree.
-TSAN_TESTS = test_ring test_keep test_level test_batch test_web test_runstop test_iio test_daemon test_session test_live test_ctlsock
+TSAN_TESTS = test_ring test_keep test_level test_batch test_web test_runstop test_iio test_daemon test_session test_live test_ctlsock test_pg
 
 test: check
 	@$(MAKE) --no-print-directory SANITIZE=address,undefined check

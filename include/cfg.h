@@ -86,6 +86,10 @@ struct cfg {
 		char stand[64];			/* the test stand's name in a workshop ("" = the host name) */
 	} store;
 
+	struct {
+		char url[CFG_PATH_MAX];		/* the central store a daemon pushes each run to, "" = none */
+	} sync;
+
 	struct wheel_params wheel;		/* [wheel]: the ring model (wheel.h) */
 
 	struct {

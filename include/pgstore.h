@@ -29,6 +29,11 @@ struct store;
 
 /* Whether s names a PostgreSQL database (postgresql:// or postgres://). */
 bool pgstore_is_url(const char *s);
+/*
+ * Whether url can name a central store: a PostgreSQL URL without a
+ * password. 0, or -EINVAL with why [len] saying what is wrong (not logged).
+ */
+int pgstore_check_url(const char *url, char *why, size_t len);
 
 /*
  * Connect to url and bring its schema to this program's version (made on

@@ -62,6 +62,7 @@ static const struct key cfg_keys[] = {
 	STR("store", "db", store.db),
 	{ "store", "keep_records", K_BOOL, OFF(store.keep_records), 0, 0, 0, false },
 	STR("store", "stand", store.stand),
+	STR("sync", "url", sync.url),
 	NUM("wheel", "radius", K_DBL, wheel.radius, 0, 10, true),
 	NUM("wheel", "tread_width", K_DBL, wheel.tread_width, 0, 1, true),
 	NUM("wheel", "tread_thickness", K_DBL, wheel.tread_thickness, 0, 1, true),

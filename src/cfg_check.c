@@ -8,6 +8,7 @@
 #include "cfg.h"
 #include "cfg_int.h"
 #include "log.h"
+#include "pgstore.h"
 
 #include <errno.h>
 #include <grp.h>
@@ -79,6 +80,8 @@ int cfg_finish(struct cfg *c)
 
 	if (check_channels(c) < 0)
 		return -EINVAL;
+	if (c->sync.url[0] != '\0' && pgstore_check_url(c->sync.url, msg, sizeof(msg)) < 0)
+		return cfg_int_fail_key(c, "sync", "url", msg);
 
 	/* trigger channel: explicit, else the force channel, else radial, else the first */
 	if (c->trig.channel[0] != '\0') {
@@ -139,7 +142,7 @@ int cfg_finish(struct cfg *c)
 
 int cfg_check_system(const struct cfg *c)
 {
-	char msg[128];
+	char msg[300];
 
 	if (c->daemon.socket_group[0] != '\0' && getgrnam(c->daemon.socket_group) == NULL) {
 		snprintf(msg, sizeof(msg), "no group named '%.64s' on this system", c->daemon.socket_group);

@@ -8,6 +8,7 @@
  */
 #include "daemon.h"
 #include "daemon_int.h"
+#include "syncer.h"
 
 #include "cfg.h"
 #include "ctlsock.h"
@@ -331,6 +332,7 @@ void daemon_int_session_end(struct daemon *d)
 		log_info("session discarded: wheel %s", ss->wheel);
 	} else if (ss->rc == 0) {
 		d->last_run = ss->kept.run_id;
+		syncer_kick(d->sync);
 		log_info("session stored as run %lld: wheel %s, %d accepted, %d rejected",
 			 (long long)ss->kept.run_id, ss->wheel, res.accepted, res.rejected);
 		log_info("%d hits judged; from a complete record to its verdict and the updated "
@@ -352,6 +354,29 @@ void daemon_int_session_end(struct daemon *d)
 }
 
 /* SIGHUP: a valid file replaces the running configuration; a bad one changes nothing */
+/*
+ * [sync] url: the push of the stored runs to the central store, started,
+ * or started again when the store, the URL or the stand changed.
+ */
+static void sync_start(struct daemon *d, const struct cfg *was)
+{
+	char stand[64];
+
+	if (d->sync && was && strcmp(was->sync.url, d->cfg.sync.url) == 0 &&
+	    strcmp(was->store.db, d->cfg.store.db) == 0 && strcmp(was->store.stand, d->cfg.store.stand) == 0)
+		return;
+	syncer_destroy(d->sync);
+	d->sync = NULL;
+	if (d->cfg.sync.url[0] == '\0')
+		return;
+	snprintf(stand, sizeof(stand), "%s", d->cfg.store.stand);
+	if (stand[0] == '\0' && gethostname(stand, sizeof(stand)) != 0)
+		stand[0] = '\0';
+	stand[sizeof(stand) - 1] = '\0';
+	if (syncer_create(&d->sync, d->cfg.store.db, d->cfg.sync.url, stand) < 0)
+		log_err("sync: cannot start the push to the central store; impactctl sync pushes by hand");
+}
+
 static void reload(struct daemon *d)
 {
 	const char *name = d->o->config ? d->o->config : "<defaults>";
@@ -366,7 +391,13 @@ static void reload(struct daemon *d)
 		log_warn("%s: [daemon] socket changed to %s: it takes effect at the next start",
 			 name, d->next.daemon.socket);
 	daemon_int_monitor_stop(d);	/* the next ask opens the device as configured now */
-	d->cfg = d->next;
+	{
+		static struct cfg was;
+
+		was = d->cfg;
+		d->cfg = d->next;
+		sync_start(d, &was);
+	}
 	log_info("%s: configuration reloaded", name);
 	sd_notify(0, "READY=1\nSTATUS=idle: waiting for a session");
 }
@@ -473,6 +504,7 @@ int daemon_main(const struct daemon_opts *opts)
 		return 1;
 	d.s = s;
 	web_start(&d);
+	sync_start(&d, NULL);
 	if (sd_watchdog_enabled(0, &wd_usec) <= 0)
 		wd_usec = 0;
 	log_info("listening on %s (%s, %zu channels at %.10g Hz)", d.socket, d.cfg.acq.driver,
@@ -514,6 +546,7 @@ int daemon_main(const struct daemon_opts *opts)
 		atomic_store(&d.ss.hurry, 1);	/* a store that fails now spills at once */
 		daemon_int_session_end(&d);
 	}
+	syncer_destroy(d.sync);	/* a push under way finishes; what is left goes at the next start */
 	ctlsock_close(s);
 	pthread_mutex_destroy(&d.big);
 	return 0;

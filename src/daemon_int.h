@@ -77,6 +77,7 @@ struct daemon {
 	uint64_t mon_asked_us;	/* when the level was last asked for (monotonic) */
 	uint64_t mon_failed_us;	/* when the idle level last failed to open (0: it did not) */
 	char mon_why[LOG_ERROR_MAX + 64];	/* why: said again, not retried, for a while */
+	struct syncer *sync;	/* [sync] url: the push to the central store, or NULL */
 };
 
 struct monitor;

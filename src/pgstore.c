@@ -31,23 +31,34 @@ bool pgstore_is_url(const char *s)
 	return s && (strncmp(s, "postgresql://", 13) == 0 || strncmp(s, "postgres://", 11) == 0);
 }
 
+int pgstore_check_url(const char *url, char *why, size_t len)
+{
+	const char *auth, *at, *slash, *colon;
+
+	if (!pgstore_is_url(url)) {
+		snprintf(why, len, "not a PostgreSQL URL (postgresql://HOST/DB)");
+		return -EINVAL;
+	}
+	auth = strstr(url, "://") + 3;
+	at = strchr(auth, '@'), slash = strchr(auth, '/'), colon = strchr(auth, ':');
+	if ((at && colon && colon < at && (!slash || at < slash)) || strstr(url, "password=")) {
+		snprintf(why, len, "holds a password: put it in ~/.pgpass (or the file PGPASSFILE names) or "
+			 "a service file (PGSERVICEFILE), and leave it out of the URL");
+		return -EINVAL;
+	}
+	return 0;
+}
+
 #if WITH_PQ
 
-/*
- * The URL for messages, in shown [len]; -EINVAL (logged) when it holds a
- * password: credentials belong in libpq's files, not in a command line or
- * a configuration that is stored with every run.
- */
+/* The URL for messages, in shown [len]; -EINVAL (logged) when it cannot name a central store. */
 static int check_url(const char *url, char *shown, size_t len)
 {
-	const char *auth = strstr(url, "://") + 3, *at = strchr(auth, '@'), *slash = strchr(auth, '/');
-	const char *colon = strchr(auth, ':');
+	char why[256];
 
 	snprintf(shown, len, "%s", url);
-	if ((at && colon && colon < at && (!slash || at < slash)) || strstr(url, "password=")) {
-		log_err("%.*s...: the URL holds a password: put it in ~/.pgpass (or the file PGPASSFILE "
-			"names) or a service file (PGSERVICEFILE), and leave it out of the URL",
-			(int)(auth - url), url);
+	if (pgstore_check_url(url, why, sizeof(why)) < 0) {
+		log_err("%.*s...: the URL %s", (int)(strstr(url, "://") ? strstr(url, "://") - url + 3 : 0), url, why);
 		return -EINVAL;
 	}
 	return 0;
@@ -191,7 +202,12 @@ int pgstore_open(struct pgstore **out, const char *url)
 		free(p);
 		return -EINVAL;
 	}
-	p->conn = PQconnectdb(url);
+	{	/* a server that does not answer is given up after 10 s, unless the URL says otherwise */
+		const char *const keys[] = { "connect_timeout", "dbname", NULL };
+		const char *const vals[] = { "10", url, NULL };
+
+		p->conn = PQconnectdbParams(keys, vals, 1);
+	}
 	if (p->conn == NULL || PQstatus(p->conn) != CONNECTION_OK) {
 		const char *why = p->conn ? PQerrorMessage(p->conn) : "out of memory\n";
 

@@ -141,6 +141,24 @@ static int pragma_int(struct store *st, const char *pragma, int *out)
 	return 0;
 }
 
+/*
+ * WAL journal, waiting for another connection as a busy timeout would:
+ * the pragma itself fails at once ("database is locked") when another
+ * connection holds the file. 0 or store_int_fail's.
+ */
+static int set_wal(struct store *st)
+{
+	for (int tries = 0;; tries++) {
+		int rc = sqlite3_exec(st->db, "PRAGMA journal_mode = WAL", NULL, NULL, NULL);
+
+		if (rc == SQLITE_OK)
+			return 0;
+		if (((rc & 0xff) != SQLITE_BUSY && (rc & 0xff) != SQLITE_LOCKED) || tries >= 500)
+			return store_int_fail(st, rc, "PRAGMA journal_mode = WAL");
+		usleep(10000);	/* 5 s at most, as the busy timeout */
+	}
+}
+
 /* Create the schema in an empty database, or check an existing one. */
 static int migrate(struct store *st)
 {
@@ -185,6 +203,13 @@ static int migrate(struct store *st)
 	 */
 	if (version == 0 && tables == 0 &&
 	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = -2000")) < 0)
+		return rc;
+	/*
+	 * A new file is in WAL mode from its first write, so a reader never
+	 * meets the rollback journal's lock while the schema and the first
+	 * run go in (the page size is set before: WAL fixes it).
+	 */
+	if (version == 0 && tables == 0 && (rc = set_wal(st)) < 0)
 		return rc;
 	/* one transaction: the database is at the new version or untouched */
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
@@ -264,8 +289,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	 * included) loses nothing committed and never shows half a run; only a
 	 * power cut right after a commit can roll that last run back, whole.
 	 */
-	if (mode == STORE_RW &&
-	    (rc = exec(st, "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL")) < 0)
+	if (mode == STORE_RW && ((rc = set_wal(st)) < 0 || (rc = exec(st, "PRAGMA synchronous = NORMAL")) < 0))
 		goto fail;
 	/*
 	 * The -wal and -shm stay when the last writer closes (the -wal

@@ -823,3 +823,20 @@ long long h_pg_int(const char *url, const char *sql)
 	free(text);
 	return v;
 }
+
+long long h_sql_try(const char *db, const char *sql)
+{
+	sqlite3 *d;
+	sqlite3_stmt *q;
+	long long v = -1;
+
+	if (sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
+	    sqlite3_prepare_v2(d, sql, -1, &q, NULL) == SQLITE_OK) {
+		if (sqlite3_step(q) == SQLITE_ROW)
+			v = sqlite3_column_int64(q, 0);
+		sqlite3_finalize(q);
+	}
+	sqlite3_close(d);
+	return v;
+}
+

@@ -119,6 +119,8 @@ void h_kill(int pid);
  * stored record's values, every channel's float32 back to back.
  */
 long long h_sql_int(const char *path, const char *sql);
+/* The same, but -1 (no failure) while the database or its schema is not there yet. */
+long long h_sql_try(const char *path, const char *sql);
 /* Read a whole file into a malloc'ed NUL-terminated string (NULL if absent). */
 char *h_slurp(const char *path);
 /* Whether the file exists. */

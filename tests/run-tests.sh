@@ -13,7 +13,7 @@
 # Exit status: 0 when nothing failed.
 label=$1
 shift
-LANE1="test_session test_kill test_daemon test_web"
+LANE1="test_session test_kill test_daemon test_web test_pg"
 LANE2="test_live test_ctlsock test_runstop"
 pass=0 fail=0 skip=0 skipped="" failed=""
 dir=$(mktemp -d) || exit 1

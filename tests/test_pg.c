@@ -6,8 +6,9 @@
  * same commands on each stand's file, row for row (but the run's id, the
  * central store's own); a second sync adds nothing; a sync killed midway
  * and run again leaves every run whole, exactly once (counted by psql, an
- * independent client). Skipped, and counted so, without the server's
- * programs.
+ * independent client); a daemon with [sync] url stores its session while
+ * the server is down, and the run arrives when it is back. Skipped, and
+ * counted so, without the server's programs.
  */
 #include "harness.h"
 
@@ -312,12 +313,66 @@ static void test_refusals(void **state)
 	free(out);
 }
 
+/* The daemon pushes each stored run; with the server down the session is stored all the same. */
+static void test_daemon_pushes(void **state)
+{
+	char sock[700], db[700], err[700], file[800], s1[900], s2[900], s3[64], *log;
+	char conf[700], ctl_out[700];
+	char *argv[] = { impactd, "--config", conf, "--socket", sock, "--db", db, "--set", s1, "--set", s2,
+			 "--set", s3, NULL };
+	char *start[] = { impactctl, "--socket", sock, "start", "--wheel", "W-D", "--averages", "2", NULL };
+	struct h_fix fx;
+	int pid, i;
+
+	(void)state;
+	NEED_SERVER();
+	h_fix_load(&fx, "wheel_2acc_51k2");
+	snprintf(conf, sizeof(conf), "%s/wheel_2acc_51k2.conf", FIXTURE_DIR);
+	snprintf(file, sizeof(file), "%s/%s", GEN_DIR, fx.output);
+	snprintf(sock, sizeof(sock), "%s/d.sock", dir);
+	snprintf(db, sizeof(db), "%s/daemon.db", dir);
+	snprintf(err, sizeof(err), "%s/daemon.err", dir);
+	snprintf(ctl_out, sizeof(ctl_out), "%s/start.out", dir);
+	snprintf(s1, sizeof(s1), "acquisition.file=%s", file);
+	snprintf(s2, sizeof(s2), "sync.url=%s", url);
+	snprintf(s3, sizeof(s3), "store.stand=stand-d");
+	h_pg_stop(dir);		/* the central store is away */
+	pid = h_spawn(argv, NULL, err, NULL);
+	for (i = 0; i < 500 && !h_exists(sock); i++)
+		usleep(10000);
+	assert_int_equal(h_run(start, ctl_out, NULL), 0);
+	for (i = 0; i < 300 && h_sql_try(db, "SELECT count(*) FROM runs WHERE wheel = 'W-D'") != 1; i++)
+		usleep(100000);
+	assert_int_equal(h_sql_int(db, "SELECT count(*) FROM runs WHERE wheel = 'W-D' AND accepted = 2"), 1);
+	sleep(2);	/* a try or two more, in vain */
+	assert_int_equal(h_pg_resume(dir), 0);
+	for (i = 0; i < 450 && h_pg_int(url, "SELECT count(*) FROM runs WHERE wheel = 'W-D'") != 1; i++)
+		usleep(100000);
+	assert_int_equal(h_pg_int(url, "SELECT count(*) FROM runs WHERE wheel = 'W-D' AND stand = 'stand-d'"
+				       " AND accepted = 2"), 1);
+	kill(pid, SIGTERM);
+	waitpid(pid, NULL, 0);
+	log = h_slurp(err);
+	if (!strstr(log, "sync: the central store cannot take the runs now") ||
+	    !strstr(log, "session stored as run 1") || !strstr(log, "pushed to the central store (reached again)"))
+		fail_msg("the daemon's log:\n%s", log);
+	{	/* said once per outage, not at every try */
+		int n = 0;
+
+		for (char *p = strstr(log, "cannot take the runs"); p; p = strstr(p + 1, "cannot take the runs"))
+			n++;
+		assert_int_equal(n, 1);
+	}
+	free(log);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_three_stands),
 		cmocka_unit_test(test_killed_sync),
 		cmocka_unit_test(test_refusals),
+		cmocka_unit_test(test_daemon_pushes),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);
