@@ -67,7 +67,8 @@ struct pgstore_scope {
 	size_t nruns;
 	const char *wheel;	/* ... or every run of this wheel (NULL: ...) */
 	bool all;		/* ... or every run */
-	bool details;		/* every table of the runs, not only the runs rows */
+	bool details;		/* every table of the runs, not only the runs rows ... */
+	const char *const *tables;	/* ... or these tables besides (NULL-terminated; NULL: none) */
 	bool heavy;		/* the spectra's bins, the records and the stability charts too */
 };
 

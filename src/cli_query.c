@@ -331,7 +331,8 @@ static int cmd_trend(const struct cli_ctx *ctx, int argc, char **argv)
 		return 2;
 	h.fmt = a.fmt;
 	{
-		struct pgstore_scope sc = { .wheel = h.wheel, .details = true };
+		static const char *const peaks[] = { "peaks", NULL };	/* what a trend reads */
+		struct pgstore_scope sc = { .wheel = h.wheel, .tables = peaks };
 
 		return cli_query(ctx, &sc, do_trend, &h);
 	}

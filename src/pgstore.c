@@ -5,7 +5,10 @@
  * statement of schema_migration(v) with SQLite's types turned into
  * PostgreSQL's (INTEGER BIGINT, REAL DOUBLE PRECISION, BLOB BYTEA, the
  * tables' own ids an identity, no STRICT or WITHOUT ROWID) and the column
- * window quoted (a keyword there). The statements that move data
+ * window quoted (a keyword there). One constraint is left out: the
+ * spectrum bins' reference to their spectrum, checked row by row, took
+ * five times the bins' copy (0.5 s of a run's 0.6 s); a push writes a
+ * spectrum and its bins in the run's one transaction. The statements that move data
  * (INSERT, UPDATE) are left out: they upgrade a stand's rows, and a
  * central store is made at a version whose runs come with every column.
  * Its version is the row of impactd_schema, changed under an advisory
@@ -112,6 +115,9 @@ static int translate(char *buf, size_t cap)
 		{ ") STRICT, WITHOUT ROWID", ")" }, { ") STRICT", ")" },
 		{ " INTEGER", " BIGINT" }, { " REAL", " DOUBLE PRECISION" }, { " BLOB", " BYTEA" },
 		{ " window ", " \"window\" " }, { " window,", " \"window\"," },
+		/* the bins, 30 000 rows and more a run: their check would take 5 times their copy */
+		{ " spectrum_id BIGINT NOT NULL REFERENCES spectra(id) ON DELETE CASCADE,",
+		  " spectrum_id BIGINT NOT NULL," },
 	};
 	int rc = 0;
 

@@ -216,14 +216,26 @@ static int64_t insert_returning(struct push *ps, const struct store_table *t, co
 	return rc < 0 ? rc : id;
 }
 
-/* One row of the table being COPYed (ps->cur): its key column ps->key. */
+#define COPY_CHUNK (256 * 1024)	/* bytes of rows handed to libpq at a time */
+
+/* The rows gathered in ps->line, to the server. 0 or -EIO. */
+static int copy_flush(struct push *ps)
+{
+	if (ps->line.n > 0 && PQputCopyData(ps->p->conn, ps->line.p, (int)ps->line.n) != 1) {
+		log_err("%s: COPY %s: %s", ps->p->shown, ps->cur->name, PQerrorMessage(ps->p->conn));
+		return -EIO;
+	}
+	ps->line.n = 0;
+	return 0;
+}
+
+/* One row of the table being COPYed (ps->cur), its key column ps->key: gathered, sent by the chunk. */
 static int copy_row(void *ctx, const struct store_value *v)
 {
 	struct push *ps = ctx;
 	const struct store_table *t = ps->cur;
 	int rc = 0;
 
-	ps->line.n = 0;
 	for (int c = 0; rc == 0 && c < t->ncols; c++) {
 		struct store_value x = c == t->key ? (struct store_value){ .type = STORE_V_INT, .i = ps->key } : v[c];
 
@@ -232,11 +244,7 @@ static int copy_row(void *ctx, const struct store_value *v)
 	rc = rc || put(&ps->line, "\n", 1);
 	if (rc)
 		return -ENOMEM;
-	if (PQputCopyData(ps->p->conn, ps->line.p, (int)ps->line.n) != 1) {
-		log_err("%s: COPY %s: %s", ps->p->shown, t->name, PQerrorMessage(ps->p->conn));
-		return -EIO;
-	}
-	return 0;
+	return ps->line.n >= COPY_CHUNK ? copy_flush(ps) : 0;
 }
 
 /* COPY the rows of table t whose key is local into the central store, the key as central. */
@@ -262,7 +270,10 @@ static int copy_table(struct push *ps, const struct store_table *t, int64_t loca
 		return rc;
 	ps->cur = t;
 	ps->key = central;
+	ps->line.n = 0;
 	rc = store_foreach_row(ps->st, t, false, local, copy_row, ps);
+	if (rc == 0)
+		rc = copy_flush(ps);
 	ps->cur = saved;
 	ps->key = saved_key;
 	if (PQputCopyEnd(ps->p->conn, rc < 0 ? "the local store failed" : NULL) != 1)
@@ -488,7 +499,11 @@ int pgstore_fetch(struct pgstore *p, const struct pgstore_scope *scope, struct s
 		bool heavy = !strcmp(t[i].name, "spectrum_bins") || !strcmp(t[i].name, "hit_records") ||
 			     !strcmp(t[i].name, "stability");
 
-		if ((i > 0 && !scope->details) || (heavy && !scope->heavy))
+		bool named = false;
+
+		for (const char *const *n = scope->tables; n && *n; n++)
+			named = named || strcmp(*n, t[i].name) == 0;
+		if ((i > 0 && !scope->details && !named) || (heavy && !scope->heavy && !named))
 			continue;
 		rc = fetch_table(p, &t[i], ids.p, dst);
 		if (i == 0)

@@ -211,9 +211,31 @@ static void test_three_stands(void **state)
 	assert_int_equal(h_pg_int(url, "SELECT (SELECT count(*) FROM spectrum_bins) + (SELECT count(*) FROM hits)"
 				       " + (SELECT count(*) FROM peaks) + (SELECT count(*) FROM hit_records)"), rows);
 
-	/* the fleet's view of W-17: both stands' runs */
+	/* the fleet's view of W-17: the runs of both stands that measured it, each with its modes */
 	assert_int_equal(ctl(url, &out, "trend", "--wheel", "W-17", "--csv", NULL, NULL), 0);
-	assert_non_null(strstr(out, "reference_hz"));
+	{
+		long long ids[8];
+		int n = 0, lines = 0;
+
+		for (char *l = strchr(out, '\n'); l && l[1]; l = strchr(l + 1, '\n')) {
+			long long id = strtoll(strchr(l + 1, ',') + 1, NULL, 10);
+			int k;
+
+			for (k = 0; k < n && ids[k] != id; k++)
+				;
+			if (k == n && n < 8)
+				ids[n++] = id;
+			lines++;
+		}
+		assert_int_equal(n, 3);
+		assert_true(lines >= 3 * 6);	/* six modes at least in every run */
+		for (int k = 0; k < n; k++) {
+			char sql[100];
+
+			snprintf(sql, sizeof(sql), "SELECT count(*) FROM runs WHERE id = %lld AND wheel = 'W-17'", ids[k]);
+			assert_int_equal(h_pg_int(url, sql), 1);
+		}
+	}
 	free(out);
 	assert_int_equal(h_pg_int(url, "SELECT count(*) FROM run_summary WHERE wheel = 'W-17'"), 3);
 }
