@@ -89,14 +89,14 @@ $(B)/impactd: $(B)/src/impactd.o $(COMMON) $(call objs,$(DAEMON_SRC))
 $(B)/impactctl: $(B)/src/impactctl.o $(COMMON) $(call objs,$(CTL_SRC))
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 
-$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(ALL_OBJ)
+$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(B)/tools/pgserver.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
 $(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
 $(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/bench_page.o $(B)/tools/bench_replay.o $(B)/tools/bench_util.o \
-		   $(B)/tools/synth.o
-$(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o: ALL_CPPFLAGS += -Itools
+		   $(B)/tools/synth.o $(B)/tools/bench_central.o $(B)/tools/pgserver.o
+$(B)/tools/%.o $(B)/tests/test_qc.o $(B)/tests/test_fit.o $(B)/tests/harness.o: ALL_CPPFLAGS += -Itools
 
 $(B)/tests/%.o: ALL_CPPFLAGS += -DFIXTURE_DIR=\"$(CURDIR)/fixtures\" \
 	-DGEN_DIR=\"$(CURDIR)/$(B)/fixtures\" -DBUILD_DIR=\"$(CURDIR)/$(B)\" \

@@ -69,6 +69,8 @@ struct pgstore_scope {
 	bool all;		/* ... or every run */
 	bool details;		/* every table of the runs, not only the runs rows ... */
 	const char *const *tables;	/* ... or these tables besides (NULL-terminated; NULL: none) */
+	const char *channel;	/* of a table with a channel column, only this channel's rows (NULL: all) */
+	bool no_config;		/* the runs without their configuration snapshot (copied as "") */
 	bool heavy;		/* the spectra's bins, the records and the stability charts too */
 };
 

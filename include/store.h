@@ -331,6 +331,12 @@ int store_foreach_row(struct store *st, const struct store_table *t, bool all, i
 		      store_row_cb cb, void *ctx);
 /* Insert the row v [t->ncols] into t, between store_begin_copy and store_end_copy. 0 or <0. */
 int store_put_row(struct store *st, const struct store_table *t, const struct store_value *v);
+/*
+ * Make st (RW, a new file only this process uses: a temporary copy) a
+ * scratch store: no journal, no syncing, nothing checkpointed at close;
+ * the caller removes its file. 0 or <0.
+ */
+int store_scratch(struct store *st);
 /* One transaction for store_put_row (RW): begun, then committed (commit) or rolled back. 0 or <0. */
 int store_begin_copy(struct store *st);
 int store_end_copy(struct store *st, bool commit);

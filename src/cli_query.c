@@ -88,7 +88,11 @@ static int cmd_runs(const struct cli_ctx *ctx, int argc, char **argv)
 	if (opt < 0 || cli_positionals(&a, 0, "") < 0 || cli_need_db(ctx, a.cmd) < 0)
 		return 2;
 	r.fmt = a.fmt;
-	return cli_query(ctx, NULL, do_runs, &r);
+	{
+		struct pgstore_scope sc = { .all = true, .no_config = true };	/* a list needs no snapshot */
+
+		return cli_query(ctx, &sc, do_runs, &r);
+	}
 }
 
 /* ---- one run: show, impacts, peaks ---------------------------------------- */
@@ -332,7 +336,8 @@ static int cmd_trend(const struct cli_ctx *ctx, int argc, char **argv)
 	h.fmt = a.fmt;
 	{
 		static const char *const peaks[] = { "peaks", NULL };	/* what a trend reads */
-		struct pgstore_scope sc = { .wheel = h.wheel, .tables = peaks };
+		struct pgstore_scope sc = { .wheel = h.wheel, .tables = peaks, .channel = h.channel,
+					    .no_config = true };
 
 		return cli_query(ctx, &sc, do_trend, &h);
 	}

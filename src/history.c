@@ -194,30 +194,27 @@ static const struct report_col point_cols[] = {
 	{ "damping_ratio", REPORT_NUM, "%9.5f", "%.7g", "damping", 0 },
 };
 
-/* One mode followed over the runs, as it moves; r: its rows. */
-static int series(struct store *st, const struct runlist *runs, const char *channel, double ref,
-		  double tol, struct report_rows *r)
+/* One mode followed over the runs (their peaks: sets [runs->n]), as it moves; r: its rows. */
+static int series(const struct runlist *runs, const struct peakset *sets, double ref, double tol,
+		  struct report_rows *r)
 {
-	static struct peakset cur;
 	double track = ref, f0 = NAN, last = NAN;
-	int rc;
 
 	for (size_t i = 0; i < runs->n; i++) {
+		const struct peakset *cur = &sets[i];
 		int k;
 
-		if ((rc = load_peaks(st, runs->r[i].id, channel, &cur)) < 0)
-			return rc;
-		if ((k = nearest(&cur, track, tol)) >= 0) {
-			track = last = cur.f[k];	/* follow the mode as it moves */
+		if ((k = nearest(cur, track, tol)) >= 0) {
+			track = last = cur->f[k];	/* follow the mode as it moves */
 			if (isnan(f0))
 				f0 = track;
 		}
 		{
-			double f = k >= 0 ? cur.f[k] : NAN;
+			double f = k >= 0 ? cur->f[k] : NAN;
 			struct report_val v[] = {
 				REPORT_NUMV(ref), REPORT_INTV(runs->r[i].id), REPORT_STRV(runs->r[i].started),
 				REPORT_NUMV(f), REPORT_NUMV(f - f0), REPORT_NUMV(100 * (f - f0) / f0),
-				REPORT_NUMV(k >= 0 ? cur.zeta[k] : NAN),
+				REPORT_NUMV(k >= 0 ? cur->zeta[k] : NAN),
 			};
 
 			report_row(r, v);
@@ -234,8 +231,18 @@ static int trend(struct store *st, const struct runlist *runs, const char *wheel
 		 const char *channel, const double *refs, int nref, double tol, enum report_fmt fmt,
 		 FILE *out)
 {
+	struct peakset *sets = malloc(sizeof(*sets) * runs->n);	/* every run's, read once */
 	struct report_rows r;
 	int rc;
+
+	if (sets == NULL)
+		return -ENOMEM;
+	for (size_t i = 0; i < runs->n; i++)
+		if ((rc = load_peaks(st, runs->r[i].id, channel, &sets[i])) < 0) {
+			free(sets);
+			return rc;
+		}
+	rc = 0;
 
 	if (fmt == REPORT_JSON) {
 		fputs("{\"wheel\": ", out);
@@ -260,11 +267,14 @@ static int trend(struct store *st, const struct runlist *runs, const char *wheel
 			report_rows_begin(&r, out, fmt, point_cols, REPORT_N(point_cols));
 			r.indent = "  ";
 		}
-		if ((rc = series(st, runs, channel, refs[m], tol, &r)) < 0)
-			return rc;
+		if ((rc = series(runs, sets, refs[m], tol, &r)) < 0)
+			break;
 		if (fmt == REPORT_JSON)
 			fputs("]}", out);
 	}
+	free(sets);
+	if (rc < 0)
+		return rc;
 	if (fmt == REPORT_JSON)
 		fputs("\n]}\n", out);
 	return 0;

@@ -163,6 +163,14 @@ static int migrate(struct pgstore *p)
 	PGresult *r;
 	int v = 0, rc;
 
+	/* at its version already (the common case): no lock, nothing written */
+	r = PQexec(p->conn, "SELECT version FROM impactd_schema");
+	if (r && PQresultStatus(r) == PGRES_TUPLES_OK && PQntuples(r) == 1 &&
+	    atoi(PQgetvalue(r, 0, 0)) == SCHEMA_VERSION) {
+		PQclear(r);
+		return 0;
+	}
+	PQclear(r);
 	if ((rc = pgstore_int_exec(p, "BEGIN", "begin")) < 0)
 		return rc;
 	snprintf(sql, sizeof(sql), "SELECT pg_advisory_xact_lock(%d)", PG_LOCK_KEY);

@@ -417,18 +417,25 @@ static int from_text(const char *s, int len, enum store_vtype decl, struct store
 	return 0;
 }
 
-/* The rows of t for the runs ids (a PostgreSQL array literal) into dst: how many, or <0. */
-static int fetch_table(struct pgstore *p, const struct store_table *t, const char *ids, struct store *dst)
+/* The rows of t for the runs ids (a PostgreSQL array literal), of channel (NULL: all), into dst: how many, or <0. */
+static int fetch_table(struct pgstore *p, const struct store_table *t, const char *ids,
+		       const struct pgstore_scope *sc, struct store *dst)
 {
+	const char *channel = sc->channel;
 	struct buf sql = { 0 }, blob = { 0 };
-	const char *vals[1] = { ids };
+	const char *vals[2] = { ids, channel };
 	PGresult *r;
-	int rc;
+	int rc, nparams = 1;
 
 	rc = put(&sql, "SELECT ", 7);
-	for (int c = 0; rc == 0 && c < t->ncols; c++)
+	for (int c = 0; rc == 0 && c < t->ncols; c++) {
+		if (t->index == 0 && sc->no_config && strcmp(t->col[c], "config") == 0) {
+			rc = put(&sql, c ? ", ''" : "''", c ? 4 : 2);
+			continue;
+		}
 		rc = put(&sql, c ? ", \"" : "\"", c ? 3 : 1) || put(&sql, t->col[c], strlen(t->col[c])) ||
 		     put(&sql, "\"", 1);
+	}
 	rc = rc || put(&sql, " FROM ", 6) || put(&sql, t->name, strlen(t->name));
 	if (strcmp(t->name, "spectrum_bins") == 0)
 		rc = rc || put(&sql, " WHERE spectrum_id IN (SELECT id FROM spectra WHERE run_id = ANY($1::bigint[]))", 79);
@@ -436,11 +443,16 @@ static int fetch_table(struct pgstore *p, const struct store_table *t, const cha
 		rc = rc || put(&sql, " WHERE id = ANY($1::bigint[]) ORDER BY id", 41);
 	else
 		rc = rc || put(&sql, " WHERE run_id = ANY($1::bigint[])", 33);
+	for (int c = 0; channel && t->index > 0 && c < t->ncols; c++)
+		if (strcmp(t->col[c], "channel") == 0) {
+			rc = rc || put(&sql, " AND channel = $2", 17);
+			nparams = 2;
+		}
 	if (rc) {
 		free(sql.p);
 		return -ENOMEM;
 	}
-	r = PQexecParams(p->conn, sql.p, 1, NULL, vals, NULL, NULL, 0);
+	r = PQexecParams(p->conn, sql.p, nparams, NULL, vals, NULL, NULL, 0);
 	free(sql.p);
 	if (r == NULL || PQresultStatus(r) != PGRES_TUPLES_OK)
 		return pgstore_int_check(p, r, PGRES_TUPLES_OK, t->name);
@@ -505,7 +517,7 @@ int pgstore_fetch(struct pgstore *p, const struct pgstore_scope *scope, struct s
 			named = named || strcmp(*n, t[i].name) == 0;
 		if ((i > 0 && !scope->details && !named) || (heavy && !scope->heavy && !named))
 			continue;
-		rc = fetch_table(p, &t[i], ids.p, dst);
+		rc = fetch_table(p, &t[i], ids.p, scope, dst);
 		if (i == 0)
 			copied = rc;
 	}

@@ -352,7 +352,7 @@ void store_close(struct store *st)
 	for (int i = 0; i < STORE_MAX_TABLES; i++)
 		sqlite3_finalize(st->put[i]);
 	/* what the -wal holds into the database, and the -wal emptied: it stays (PERSIST_WAL) */
-	if (st->mode == STORE_RW && !st->refused)
+	if (st->mode == STORE_RW && !st->refused && !st->scratch)
 		sqlite3_exec(st->db, "PRAGMA wal_checkpoint(TRUNCATE)", NULL, NULL, NULL);
 	sqlite3_close(st->db);
 	/*

@@ -38,6 +38,7 @@ struct store {
 	bool had_wal, had_shm;		/* -wal, -shm existed before this open */
 	bool refused;			/* store_open failed on it */
 	bool via_link;			/* path is a symbolic link */
+	bool scratch;			/* store_scratch: a temporary copy */
 	sqlite3_stmt *q[Q_COUNT];
 	sqlite3_stmt *put[STORE_MAX_TABLES];	/* store_put_row's, by store_table.index */
 };

@@ -2,6 +2,7 @@
  * harness.c - shared helpers of the cmocka tests (see harness.h).
  */
 #include "harness.h"
+#include "pgserver.h"
 #include "cfg.h"
 #include "recblob.h"
 #include "spec.h"
@@ -738,72 +739,27 @@ int h_fix_load(struct h_fix *f, const char *name)
 	return 0;
 }
 
-/* ---- a PostgreSQL server of the test's own --------------------------------- */
-
-#define PG_BIN "/usr/lib/postgresql/15/bin"
-#define PG_UID 65534	/* nobody: the server refuses to run as root */
-
-/* Run a server program as the server's user (nobody when we are root), output into dir/pg.log. */
-static int pg_as_user(const char *dir, char **argv)
-{
-	char log[600], *cmd[32] = { "/usr/bin/setpriv", "--reuid=65534", "--regid=65534", "--clear-groups" };
-	int n = 4;
-
-	snprintf(log, sizeof(log), "%s/pg.log", dir);
-	if (geteuid() != 0)
-		return h_run(argv, log, log);
-	for (int i = 0; argv[i] && n < 31; i++)
-		cmd[n++] = argv[i];
-	cmd[n] = NULL;
-	return h_run(cmd, log, log);
-}
+/* ---- a PostgreSQL server of the test's own (tools/pgserver.h) -------------- */
 
 int h_pg_start(const char *dir, char *url, size_t len)
 {
-	char data[600], opts[700], exe[600];
-	char *initdb[] = { exe, "-D", data, "-U", "impactd", "--auth=trust", "-E", "UTF8", "--no-sync", NULL };
+	char log[600];
+	int rc = pgserver_start(dir, url, len);
 
-	if (access(PG_BIN "/initdb", X_OK) != 0 || access(PG_BIN "/pg_ctl", X_OK) != 0)
-		return -1;
-	snprintf(data, sizeof(data), "%s/pgdata", dir);
-	snprintf(opts, sizeof(opts), "%s/pgsock", dir);
-	mkdir(opts, 0755);
-	if (geteuid() == 0) {	/* the server's user reaches and owns its directories */
-		chmod(dir, 0711);
-		mkdir(data, 0700);
-		if (chown(data, PG_UID, PG_UID) != 0 || chown(opts, PG_UID, PG_UID) != 0)
-			fail_msg("chown %s: %s", data, strerror(errno));
-	}
-	snprintf(exe, sizeof(exe), PG_BIN "/initdb");
-	snprintf(opts, sizeof(opts), "%s/pg.log", dir);
-	if (pg_as_user(dir, initdb) != 0)
-		fail_msg("initdb failed: %s", h_slurp(opts));
-	if (h_pg_resume(dir) != 0) {
-		snprintf(opts, sizeof(opts), "%s/pg.log", dir);
-		fail_msg("the PostgreSQL server did not start: %s", h_slurp(opts));
-	}
-	snprintf(url, len, "postgresql:///postgres?host=%s/pgsock&port=5432&user=impactd", dir);
-	return 0;
+	snprintf(log, sizeof(log), "%s/pg.log", dir);
+	if (rc == -2)
+		fail_msg("the PostgreSQL server did not start: %s", h_slurp(log));
+	return rc;
 }
 
 int h_pg_resume(const char *dir)
 {
-	char data[600], opts[700], exe[] = PG_BIN "/pg_ctl";
-	char *start[] = { exe, "-D", data, "-w", "-o", opts, "start", NULL };
-
-	snprintf(data, sizeof(data), "%s/pgdata", dir);
-	snprintf(opts, sizeof(opts), "-k %s/pgsock -c listen_addresses= -p 5432 -c fsync=off", dir);
-	return pg_as_user(dir, start);
+	return pgserver_resume(dir);
 }
 
 void h_pg_stop(const char *dir)
 {
-	char data[600], exe[] = PG_BIN "/pg_ctl";
-	char *stop[] = { exe, "-D", data, "-w", "-m", "fast", "stop", NULL };
-
-	snprintf(data, sizeof(data), "%s/pgdata", dir);
-	if (access(data, F_OK) == 0)
-		pg_as_user(dir, stop);
+	pgserver_stop(dir);
 }
 
 long long h_pg_int(const char *url, const char *sql)

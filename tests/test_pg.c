@@ -23,6 +23,7 @@
 
 static const char *dir;
 static char url[700], impactd[512], impactctl[512];
+static int daemon_pid;		/* test_daemon_pushes', killed at teardown whatever happened */
 static bool have_server;
 
 /* The three stands: a stand's name, its fixture, the wheel it measured. */
@@ -88,6 +89,7 @@ static int setup(void **state)
 static int teardown(void **state)
 {
 	(void)state;
+	h_kill(daemon_pid);
 	if (have_server)
 		h_pg_stop(dir);
 	h_rmdir(dir);
@@ -344,7 +346,7 @@ static void test_daemon_pushes(void **state)
 			 "--set", s3, NULL };
 	char *start[] = { impactctl, "--socket", sock, "start", "--wheel", "W-D", "--averages", "2", NULL };
 	struct h_fix fx;
-	int pid, i;
+	int i;
 
 	(void)state;
 	NEED_SERVER();
@@ -359,7 +361,7 @@ static void test_daemon_pushes(void **state)
 	snprintf(s2, sizeof(s2), "sync.url=%s", url);
 	snprintf(s3, sizeof(s3), "store.stand=stand-d");
 	h_pg_stop(dir);		/* the central store is away */
-	pid = h_spawn(argv, NULL, err, NULL);
+	daemon_pid = h_spawn(argv, NULL, err, NULL);
 	for (i = 0; i < 500 && !h_exists(sock); i++)
 		usleep(10000);
 	assert_int_equal(h_run(start, ctl_out, NULL), 0);
@@ -372,8 +374,9 @@ static void test_daemon_pushes(void **state)
 		usleep(100000);
 	assert_int_equal(h_pg_int(url, "SELECT count(*) FROM runs WHERE wheel = 'W-D' AND stand = 'stand-d'"
 				       " AND accepted = 2"), 1);
-	kill(pid, SIGTERM);
-	waitpid(pid, NULL, 0);
+	kill(daemon_pid, SIGTERM);
+	waitpid(daemon_pid, NULL, 0);
+	daemon_pid = 0;
 	log = h_slurp(err);
 	if (!strstr(log, "sync: the central store cannot take the runs now") ||
 	    !strstr(log, "session stored as run 1") || !strstr(log, "pushed to the central store (reached again)"))

@@ -47,6 +47,7 @@
 #include <sndfile.h>
 #include <sqlite3.h>
 
+#include "bench_central.h"
 #include "bench_fit.h"
 #include "bench_page.h"
 #include "bench_replay.h"
@@ -731,6 +732,8 @@ int main(int argc, char **argv)
 		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "fit") == 0)
 		return bench_fit() ? 0 : 1;		/* the modal fit alone */
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "central") == 0)
+		return bench_central(b, dir) ? 0 : 1;	/* the workshop's central store alone */
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "session") == 0)	/* the live path */
 		return bench_live(b, dir) && bench_session(b, dir, 0) && bench_session(b, dir, 1) ? 0 : 1;
 	if (!bench_replay(b, dir))
@@ -748,6 +751,8 @@ int main(int argc, char **argv)
 			ok = 0;
 	}
 	if (!bench_fit())
+		ok = 0;
+	if (!bench_central(b, dir))
 		ok = 0;
 	if (!bench_live(b, dir))
 		ok = 0;
