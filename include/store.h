@@ -28,7 +28,13 @@
 
 struct store;
 
-enum store_mode { STORE_RW, STORE_RO };
+/*
+ * STORE_SCRATCH: read-write, a new file only this process uses (a
+ * temporary copy): no journal, no syncing, no reference checks (its rows
+ * come whole from a checked store), one lock for all; the caller removes
+ * the file after store_close.
+ */
+enum store_mode { STORE_RW, STORE_RO, STORE_SCRATCH };
 
 struct store_run {
 	int64_t id;			/* set by store_begin_run / read back */
@@ -331,12 +337,6 @@ int store_foreach_row(struct store *st, const struct store_table *t, bool all, i
 		      store_row_cb cb, void *ctx);
 /* Insert the row v [t->ncols] into t, between store_begin_copy and store_end_copy. 0 or <0. */
 int store_put_row(struct store *st, const struct store_table *t, const struct store_value *v);
-/*
- * Make st (RW, a new file only this process uses: a temporary copy) a
- * scratch store: no journal, no syncing, nothing checkpointed at close;
- * the caller removes its file. 0 or <0.
- */
-int store_scratch(struct store *st);
 /* One transaction for store_put_row (RW): begun, then committed (commit) or rolled back. 0 or <0. */
 int store_begin_copy(struct store *st);
 int store_end_copy(struct store *st, bool commit);

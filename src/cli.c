@@ -210,8 +210,8 @@ static int fetch_central(const char *url, const struct pgstore_scope *scope, str
 		rmdir(dir);
 		return -1;
 	}
-	rc = store_open(st, path, STORE_RW);
-	if (rc == 0 && ((rc = store_scratch(*st)) < 0 || (rc = pgstore_fetch(p, scope, *st)) < 0)) {
+	rc = store_open(st, path, STORE_SCRATCH);
+	if (rc == 0 && (rc = pgstore_fetch(p, scope, *st)) < 0) {
 		store_close(*st);
 		*st = NULL;
 	}

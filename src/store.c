@@ -209,7 +209,7 @@ static int migrate(struct store *st)
 	 * meets the rollback journal's lock while the schema and the first
 	 * run go in (the page size is set before: WAL fixes it).
 	 */
-	if (version == 0 && tables == 0 && (rc = set_wal(st)) < 0)
+	if (version == 0 && tables == 0 && !st->scratch && (rc = set_wal(st)) < 0)
 		return rc;
 	/* one transaction: the database is at the new version or untouched */
 	if ((rc = exec(st, "BEGIN IMMEDIATE")) < 0)
@@ -256,6 +256,9 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	st = calloc(1, sizeof(*st));
 	if (st == NULL)
 		return -ENOMEM;
+	st->scratch = mode == STORE_SCRATCH;
+	if (st->scratch)
+		mode = STORE_RW;
 	snprintf(st->path, sizeof(st->path), "%s", path);
 	st->mode = mode;
 	st->created = mode == STORE_RW && access(path, F_OK) != 0;
@@ -282,6 +285,9 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	}
 	sqlite3_busy_timeout(st->db, 5000);
 	sqlite3_extended_result_codes(st->db, 1);
+	if (st->scratch && (rc = exec(st, "PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;"
+				      " PRAGMA locking_mode = EXCLUSIVE")) < 0)
+		goto fail;
 	if ((rc = store_int_add_functions(st)) < 0 || (rc = migrate(st)) < 0)
 		goto fail;
 	/*
@@ -289,7 +295,8 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	 * included) loses nothing committed and never shows half a run; only a
 	 * power cut right after a commit can roll that last run back, whole.
 	 */
-	if (mode == STORE_RW && ((rc = set_wal(st)) < 0 || (rc = exec(st, "PRAGMA synchronous = NORMAL")) < 0))
+	if (mode == STORE_RW && !st->scratch &&
+	    ((rc = set_wal(st)) < 0 || (rc = exec(st, "PRAGMA synchronous = NORMAL")) < 0))
 		goto fail;
 	/*
 	 * The -wal and -shm stay when the last writer closes (the -wal
@@ -303,7 +310,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 
 		sqlite3_file_control(st->db, "main", SQLITE_FCNTL_PERSIST_WAL, &persist);
 	}
-	if ((rc = exec(st, "PRAGMA foreign_keys = ON")) < 0)
+	if ((rc = exec(st, st->scratch ? "PRAGMA foreign_keys = OFF" : "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
 	for (int i = 0; i < Q_COUNT; i++) {
 		if (mode == STORE_RO && i <= Q_REC_INS)

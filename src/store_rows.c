@@ -164,20 +164,6 @@ int store_put_row(struct store *st, const struct store_table *t, const struct st
 	return store_int_step_done(st, q, t->name);
 }
 
-int store_scratch(struct store *st)
-{
-	int rc;
-
-	if (st->mode != STORE_RW || st->in_run)
-		return -EINVAL;
-	rc = sqlite3_exec(st->db, "PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF; PRAGMA foreign_keys = OFF",
-			  NULL, NULL, NULL);	/* its rows come whole from a store that checked them */
-	if (rc != SQLITE_OK)
-		return store_int_fail(st, rc, "make a scratch store");
-	st->scratch = true;
-	return 0;
-}
-
 int store_begin_copy(struct store *st)
 {
 	int rc;

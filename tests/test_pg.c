@@ -179,6 +179,65 @@ static void compare_stand(size_t i)
 	free(local);
 }
 
+/* The two files' bytes are the same. */
+static void same_files(const char *a, const char *b)
+{
+	char *x = h_slurp(a), *y = h_slurp(b);
+
+	assert_non_null(x);
+	assert_non_null(y);
+	assert_true(strlen(x) > 100);
+	if (strcmp(x, y) != 0)
+		fail_msg("%s and %s differ", a, b);
+	free(x), free(y);
+}
+
+/* diff, export and plot of stand a's two runs: the same from the central store as from the stand's file. */
+static void compare_more(void)
+{
+	char db[700], fa[800], fb[800], ida[2][24], idc[2][24], *out, *o2;
+
+	stand_db(0, db, sizeof(db));
+	for (int k = 0; k < 2; k++) {
+		char sql[160], path[800];
+		FILE *f;
+
+		snprintf(ida[k], sizeof(ida[k]), "%d", k + 1);
+		snprintf(sql, sizeof(sql), "SELECT uuid FROM runs WHERE id = %d", k + 1);
+		snprintf(path, sizeof(path), "%s/uuid.txt", dir);
+		{
+			char *q[] = { "/usr/bin/sqlite3", db, sql, NULL };
+
+			assert_int_equal(h_run(q, path, NULL), 0);
+		}
+		f = fopen(path, "r");
+		assert_non_null(fgets(sql, sizeof(sql), f));
+		fclose(f);
+		sql[strcspn(sql, "\n")] = '\0';
+		snprintf(idc[k], sizeof(idc[k]), "%lld", central_id(sql));
+	}
+	assert_int_equal(ctl(db, &out, "diff", ida[0], ida[1], "--csv", NULL, NULL), 0);
+	assert_int_equal(ctl(url, &o2, "diff", idc[0], idc[1], "--csv", NULL, NULL), 0);
+	assert_true(strlen(out) > 100);
+	assert_string_equal(out, o2);
+	free(out), free(o2);
+	snprintf(fa, sizeof(fa), "%s/a.csv", dir);
+	snprintf(fb, sizeof(fb), "%s/b.csv", dir);
+	assert_int_equal(ctl(db, &out, "export", ida[1], "--format", "csv", "-o", fa), 0);
+	free(out);
+	assert_int_equal(ctl(url, &out, "export", idc[1], "--format", "csv", "-o", fb), 0);
+	free(out);
+	same_files(fa, fb);
+	snprintf(fa, sizeof(fa), "%s/a.svg", dir);
+	snprintf(fb, sizeof(fb), "%s/b.svg", dir);
+	assert_int_equal(ctl(url, &out, "plot", idc[0], idc[1], "-o", fb, NULL), 0);
+	free(out);
+	out = h_slurp(fb);
+	assert_non_null(out);
+	assert_non_null(strstr(out, "<svg"));	/* the two runs' figure, drawn from the central store */
+	free(out);
+}
+
 static void test_three_stands(void **state)
 {
 	char db[700], *out;
@@ -199,6 +258,7 @@ static void test_three_stands(void **state)
 	assert_int_equal(h_pg_int(url, "SELECT count(DISTINCT stand) FROM runs"), 3);
 	for (size_t i = 0; i < NSTANDS; i++)
 		compare_stand(i);
+	compare_more();
 
 	/* again: nothing more, not a row */
 	rows = h_pg_int(url, "SELECT (SELECT count(*) FROM spectrum_bins) + (SELECT count(*) FROM hits)"
