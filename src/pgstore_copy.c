@@ -448,6 +448,8 @@ static int fetch_table(struct pgstore *p, const struct store_table *t, const cha
 			rc = rc || put(&sql, " AND channel = $2", 17);
 			nparams = 2;
 		}
+	if (t->index > 0 && strcmp(t->name, "spectrum_bins") != 0)	/* the local indexes grow at their end */
+		rc = rc || put(&sql, " ORDER BY run_id", 16);
 	if (rc) {
 		free(sql.p);
 		return -ENOMEM;

@@ -6,8 +6,9 @@
  * copied in SQL 999 times, every row of every table of the run, each copy
  * with its own UUID, all of wheel W-17. impactctl sync pushes them into a
  * PostgreSQL 15 server of the bench's own (tools/pgserver.h), from empty,
- * once; then impactctl --db postgresql://... trend --wheel W-17 is timed
- * five times over the 1000 runs.
+ * once; then, the server settled (a checkpoint), impactctl --db
+ * postgresql://... trend --wheel W-17 is timed nine times over the 1000
+ * runs: the target is on the median.
  */
 #include "bench_central.h"
 #include "bench_util.h"
@@ -21,6 +22,14 @@
 #include <unistd.h>
 
 #define CENTRAL_RUNS 1000
+#define TREND_REPS 9
+
+static int cmp_double(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+
+	return (x > y) - (x < y);
+}
 
 /* Copy run 1 of d as runs 2..n: every table keyed on run_id, the spectra with their bins. */
 static int grow(sqlite3 *d, int n)
@@ -81,7 +90,7 @@ int bench_central(const char *b, const char *dir)
 			   "--wheel", "W-17", "--quiet", NULL };
 	char *sync[] = { ctl, "--db", db, "sync", "--to", url, NULL };
 	char *trend[] = { ctl, "--db", url, "trend", "--wheel", "W-17", "--csv", NULL };
-	double t_sync, t, best = 1e30, worst = 0, cpu;
+	double t_sync, t, best = 1e30, worst = 0, cpu, ts[TREND_REPS];
 	long long runs;
 	long rss;
 	sqlite3 *d;
@@ -117,14 +126,23 @@ int bench_central(const char *b, const char *dir)
 	t_sync = run_cpu(sync, err, &cpu);
 	printf("bench: impactctl sync of %lld runs into an empty central store: %.1f s (%.1f ms a run; "
 	       "impactctl's CPU %.1f s)\n", runs, t_sync, 1e3 * t_sync / (double)runs, cpu);
-	for (int rep = 0; rep < 5; rep++) {
-		t = run_cpu(trend, err, &cpu);
-		best = t < best ? t : best;
-		worst = t > worst ? t : worst;
+	/* the server settled after taking the 1000 runs, as an analyst finds it (a checkpoint) */
+	{
+		char *settle[] = { "/usr/bin/psql", "-XAtq", "-d", url, "-c", "CHECKPOINT", NULL };
+
+		run(settle, &rss);
 	}
-	ok = best < 0.2;
-	printf("bench: impactctl trend --wheel W-17 over %lld runs in PostgreSQL: %.0f ms best, %.0f ms worst "
-	       "of 5 (target 200 ms): %s\n", runs, 1e3 * best, 1e3 * worst, ok ? "met" : "MISSED");
+	for (int rep = 0; rep < TREND_REPS; rep++) {
+		ts[rep] = run_cpu(trend, err, &cpu);
+		best = ts[rep] < best ? ts[rep] : best;
+		worst = ts[rep] > worst ? ts[rep] : worst;
+	}
+	qsort(ts, TREND_REPS, sizeof(ts[0]), cmp_double);
+	t = ts[TREND_REPS / 2];
+	ok = t < 0.2;
+	printf("bench: impactctl trend --wheel W-17 over %lld runs in PostgreSQL: median %.0f ms of %d "
+	       "(best %.0f, worst %.0f; target 200 ms): %s\n", runs, 1e3 * t, TREND_REPS, 1e3 * best, 1e3 * worst,
+	       ok ? "met" : "MISSED");
 	if (getenv("BENCH_CENTRAL_KEEP"))	/* to look into it: the server stays up */
 		printf("bench: the central store stays up: %s\n", url);
 	else

@@ -1,7 +1,7 @@
 /*
  * bench_central.h - make bench's central store figures: a stand's 1000
  * runs pushed into PostgreSQL by impactctl sync, and impactctl trend over
- * the 1000 runs read back from it (target: under 200 ms).
+ * the 1000 runs read back from it (target: a median under 200 ms).
  */
 #ifndef IMPACTD_BENCH_CENTRAL_H
 #define IMPACTD_BENCH_CENTRAL_H
