@@ -74,6 +74,7 @@ MAINS      = src/impactd.c src/impactctl.c
 DAEMON_SRC = $(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
                src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c src/syncer.c) $(wildcard drivers/*.c)
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/plot_model.c src/export.c src/outfile.c src/history.c src/check.c \
+               src/pgstore.c src/pgstore_copy.c \
                src/model.c src/match.c src/reprocess.c)
 COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
 objs       = $(patsubst %.c,$(B)/%.o,$(1))

@@ -34,11 +34,6 @@ void log_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_warn(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_info(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 void log_debug(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-/*
- * On (non-zero): this thread's errors and warnings are logged as debug
- * messages, for a retry that already said why it fails. Off: as they are.
- */
-void log_set_thread_quiet(int on);
 /* Forget this thread's last error. */
 void log_clear_error(void);
 /* This thread's last error or warning since log_clear_error, without prefix; "" if none. */

@@ -13,7 +13,6 @@
 static const char *log_prog = "impactd";
 static enum log_level log_max = LOG_LVL_INFO;
 static _Thread_local char last_error[LOG_ERROR_MAX];	/* this thread's last error or warning */
-static _Thread_local int quiet;				/* this thread's errors and warnings as debug */
 
 void log_init(const char *progname)
 {
@@ -31,8 +30,6 @@ static void log_emit(enum log_level lvl, const char *fmt, va_list ap)
 	char line[1024];
 	int n = 0;
 
-	if (quiet && lvl < LOG_LVL_DEBUG)
-		lvl = LOG_LVL_DEBUG;
 	if (lvl > log_max)
 		return;
 	if (getenv("JOURNAL_STREAM") != NULL)	/* stderr goes to journald */
@@ -54,11 +51,6 @@ static void log_emit(enum log_level lvl, const char *fmt, va_list ap)
 	line[n++] = '\n';
 	if (write(STDERR_FILENO, line, (size_t)n) < 0)
 		return;	/* nowhere left to report it */
-}
-
-void log_set_thread_quiet(int on)
-{
-	quiet = on;
 }
 
 void log_clear_error(void)

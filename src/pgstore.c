@@ -29,29 +29,6 @@
 #define PG_LOCK_KEY 1229803588	/* "IMPD", as the SQLite store's application_id */
 #define PG_SQL_MAX 8192
 
-bool pgstore_is_url(const char *s)
-{
-	return s && (strncmp(s, "postgresql://", 13) == 0 || strncmp(s, "postgres://", 11) == 0);
-}
-
-int pgstore_check_url(const char *url, char *why, size_t len)
-{
-	const char *auth, *at, *slash, *colon;
-
-	if (!pgstore_is_url(url)) {
-		snprintf(why, len, "not a PostgreSQL URL (postgresql://HOST/DB)");
-		return -EINVAL;
-	}
-	auth = strstr(url, "://") + 3;
-	at = strchr(auth, '@'), slash = strchr(auth, '/'), colon = strchr(auth, ':');
-	if ((at && colon && colon < at && (!slash || at < slash)) || strstr(url, "password=")) {
-		snprintf(why, len, "holds a password: put it in ~/.pgpass (or the file PGPASSFILE names) or "
-			 "a service file (PGSERVICEFILE), and leave it out of the URL");
-		return -EINVAL;
-	}
-	return 0;
-}
-
 #if WITH_PQ
 
 /* The URL for messages, in shown [len]; -EINVAL (logged) when it cannot name a central store. */

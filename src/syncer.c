@@ -3,50 +3,101 @@
  */
 #include "syncer.h"
 #include "log.h"
-#include "pgstore.h"
-#include "store.h"
 #include "thread.h"
 
 #include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
 #include <pthread.h>
+#include <signal.h>
+#include <spawn.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <time.h>
+#include <unistd.h>
+
+extern char **environ;
 
 #define SYNC_BACKOFF_MS 1000		/* the first retry after a failure, doubled after each */
 #define SYNC_BACKOFF_MAX_MS 30000
 
 struct syncer {
 	char db[1024], url[1024], stand[64];
+	char ctl[PATH_MAX];		/* impactctl, beside impactd or in ../bin */
 	pthread_t thread;
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
 	bool kicked, stopping;		/* under mu */
+	pid_t child;			/* the push under way, 0 for none (under mu) */
 };
 
-/* One push: 0, or a negative errno (logged by what failed, quietly when quiet). */
-static int push_once(struct syncer *s, bool quiet, struct pgstore_push_result *res)
+/* impactctl next to the running impactd (a build tree), or in ../bin (an install), into out. */
+static int find_ctl(char *out, size_t len)
 {
-	struct pgstore *p;
-	struct store *st;
-	int rc;
+	char self[PATH_MAX - 32], *slash;
+	ssize_t n = readlink("/proc/self/exe", self, sizeof(self) - 1);
 
-	memset(res, 0, sizeof(*res));
+	if (n <= 0)
+		return -errno;
+	self[n] = '\0';
+	if ((slash = strrchr(self, '/')) == NULL)
+		return -ENOENT;
+	*slash = '\0';
+	snprintf(out, len, "%s/impactctl", self);
+	if (access(out, X_OK) == 0)
+		return 0;
+	snprintf(out, len, "%s/../bin/impactctl", self);
+	return access(out, X_OK) == 0 ? 0 : -ENOENT;
+}
+
+/*
+ * One push, by impactctl sync in a process of its own: libpq never enters
+ * the daemon, and a hung or failing server cannot take it down. Its
+ * errors go to the daemon's stderr, but on a retry (quiet). *pushed: the
+ * runs it pushed. 0, or -EIO when it failed.
+ */
+static int push_once(struct syncer *s, bool quiet, int *pushed)
+{
+	char *argv[] = { s->ctl, "--db", s->db, "sync", "--to", s->url, "--stand", s->stand, NULL };
+	posix_spawn_file_actions_t fa;
+	char line[256] = "";
+	int out[2], st, rc;
+	pid_t pid;
+
+	*pushed = 0;
+	if (pipe2(out, O_CLOEXEC) < 0)
+		return -errno;
+	posix_spawn_file_actions_init(&fa);
+	posix_spawn_file_actions_adddup2(&fa, out[1], STDOUT_FILENO);
 	if (quiet)
-		log_set_thread_quiet(1);
-	rc = store_open(&st, s->db, STORE_RO);
-	if (rc == 0) {
-		if ((rc = pgstore_open(&p, s->url)) == 0) {
-			rc = pgstore_push(p, st, s->stand, res);
-			pgstore_close(p);
-		}
-		store_close(st);
+		posix_spawn_file_actions_addopen(&fa, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+	pthread_mutex_lock(&s->mu);
+	rc = s->stopping ? ECANCELED : posix_spawn(&pid, s->ctl, &fa, NULL, argv, environ);
+	if (rc == 0)
+		s->child = pid;
+	pthread_mutex_unlock(&s->mu);
+	posix_spawn_file_actions_destroy(&fa);
+	close(out[1]);
+	if (rc != 0) {
+		close(out[0]);
+		return -rc;
 	}
-	if (quiet)
-		log_set_thread_quiet(0);
-	return rc;
+	{	/* its one line: "N runs pushed, M already there" */
+		ssize_t n = read(out[0], line, sizeof(line) - 1);
+
+		line[n > 0 ? n : 0] = '\0';
+	}
+	close(out[0]);
+	while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
+		;
+	pthread_mutex_lock(&s->mu);
+	s->child = 0;
+	pthread_mutex_unlock(&s->mu);
+	*pushed = atoi(line);
+	return WIFEXITED(st) && WEXITSTATUS(st) == 0 ? 0 : -EIO;
 }
 
 static void *loop(void *arg)
@@ -57,8 +108,7 @@ static void *loop(void *arg)
 
 	pthread_mutex_lock(&s->mu);
 	while (!s->stopping) {
-		struct pgstore_push_result res;
-		int rc;
+		int rc, pushed;
 
 		if (!s->kicked || backoff > 0) {
 			struct timespec until;
@@ -80,7 +130,7 @@ static void *loop(void *arg)
 		}
 		s->kicked = false;
 		pthread_mutex_unlock(&s->mu);
-		rc = push_once(s, down, &res);
+		rc = push_once(s, down, &pushed);
 		pthread_mutex_lock(&s->mu);
 		if (rc < 0) {
 			if (!down)
@@ -93,9 +143,9 @@ static void *loop(void *arg)
 				backoff = SYNC_BACKOFF_MAX_MS;
 			continue;
 		}
-		if (down || res.pushed)
-			log_info("sync: %d run%s pushed to the central store%s", res.pushed,
-				 res.pushed == 1 ? "" : "s", down ? " (reached again)" : "");
+		if (down || pushed)
+			log_info("sync: %d run%s pushed to the central store%s", pushed,
+				 pushed == 1 ? "" : "s", down ? " (reached again)" : "");
 		down = false;
 		backoff = 0;
 	}
@@ -113,6 +163,11 @@ int syncer_create(struct syncer **out, const char *db, const char *url, const ch
 	snprintf(s->db, sizeof(s->db), "%s", db);
 	snprintf(s->url, sizeof(s->url), "%s", url);
 	snprintf(s->stand, sizeof(s->stand), "%s", stand ? stand : "");
+	if ((rc = find_ctl(s->ctl, sizeof(s->ctl))) < 0) {
+		log_err("sync: no impactctl beside impactd or in ../bin: the runs are not pushed");
+		free(s);
+		return rc;
+	}
 	pthread_mutex_init(&s->mu, NULL);
 	pthread_cond_init(&s->cv, NULL);
 	s->kicked = true;	/* what is stored already goes first */
@@ -142,6 +197,8 @@ void syncer_destroy(struct syncer *s)
 		return;
 	pthread_mutex_lock(&s->mu);
 	s->stopping = true;
+	if (s->child > 0)
+		kill(s->child, SIGTERM);	/* a push cut short leaves nothing half there */
 	pthread_cond_signal(&s->cv);
 	pthread_mutex_unlock(&s->mu);
 	pthread_join(s->thread, NULL);
