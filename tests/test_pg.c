@@ -387,15 +387,41 @@ static void test_refusals(void **state)
 
 	(void)state;
 	NEED_SERVER();
+	char err[700], *e;
+
 	stand_db(0, db, sizeof(db));
+	snprintf(err, sizeof(err), "%s/ctl.err", dir);
 	snprintf(bad, sizeof(bad), "postgresql://impactd:secret@localhost/postgres");
 	assert_int_equal(ctl(db, &out, "sync", "--to", bad, NULL, NULL, NULL), 1);
 	free(out);
+	e = h_slurp(err);	/* refused before any connection, and the secret not repeated */
+	assert_non_null(strstr(e, "the URL holds a password: put it in ~/.pgpass"));
+	assert_null(strstr(e, "secret"));
+	assert_null(strstr(e, "cannot connect"));
+	free(e);
 	assert_int_equal(ctl(bad, &out, "runs", NULL, NULL, NULL, NULL, NULL), 1);
 	free(out);
 	snprintf(bad, sizeof(bad), "postgresql:///postgres?host=%s/nowhere&user=impactd", dir);
 	assert_int_equal(ctl(db, &out, "sync", "--to", bad, NULL, NULL, NULL), 1);
 	free(out);
+	e = h_slurp(err);
+	assert_non_null(strstr(e, "cannot connect"));
+	free(e);
+	/* the configuration refuses one too, naming the key */
+	{
+		char conf[700], *argv[] = { impactd, "--check-config", conf, NULL };
+		FILE *f;
+
+		snprintf(conf, sizeof(conf), "%s/pw.conf", dir);
+		f = fopen(conf, "w");
+		fputs("[sync]\nurl = postgresql://stand:hunter2@db/workshop\n", f);
+		fclose(f);
+		assert_int_equal(h_run(argv, NULL, err), 2);
+		e = h_slurp(err);
+		assert_non_null(strstr(e, "pw.conf:2: [sync] url: holds a password"));
+		assert_null(strstr(e, "hunter2"));
+		free(e);
+	}
 }
 
 /* The daemon pushes each stored run; with the server down the session is stored all the same. */
