@@ -276,6 +276,7 @@ static sqlite3 *open_ro(const char *path)
 
 	if (sqlite3_open_v2(path, &d, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK)
 		fail_msg("%s: cannot open", path);
+	sqlite3_busy_timeout(d, 5000);	/* as impactctl waits out a writer's checkpoint */
 	sqlite3_create_function(d, "record_floats", 1, SQLITE_UTF8 | SQLITE_DETERMINISTIC, NULL,
 				record_floats, NULL, NULL);
 	return d;
@@ -787,7 +788,7 @@ long long h_sql_try(const char *db, const char *sql)
 	long long v = -1;
 
 	if (sqlite3_open_v2(db, &d, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
-	    sqlite3_prepare_v2(d, sql, -1, &q, NULL) == SQLITE_OK) {
+	    sqlite3_busy_timeout(d, 5000) == SQLITE_OK && sqlite3_prepare_v2(d, sql, -1, &q, NULL) == SQLITE_OK) {
 		if (sqlite3_step(q) == SQLITE_ROW)
 			v = sqlite3_column_int64(q, 0);
 		sqlite3_finalize(q);

@@ -367,8 +367,10 @@ static void test_service_readers(void **s)
 		char *argv[] = { exe, "--replay", fix, "--config", conf, "--db", db, "--wheel", "W-2", "--realtime",
 				 "--quiet", NULL };
 		char *runs[] = { ctl, "--db", db, "runs", "--csv", NULL };
-		char *count[] = { "/usr/bin/sqlite3", db, "SELECT count(*) FROM runs", NULL };
-		char *count_ro[] = { "/usr/bin/sqlite3", uri, "SELECT count(*) FROM runs", NULL };
+		/* as the README says: a reader waits out the daemon's checkpoint at the end of a run */
+		char *count[] = { "/usr/bin/sqlite3", "-cmd", ".timeout 5000", db, "SELECT count(*) FROM runs", NULL };
+		char *count_ro[] = { "/usr/bin/sqlite3", "-cmd", ".timeout 5000", uri, "SELECT count(*) FROM runs",
+				     NULL };
 		char *cmd[16];
 
 		snprintf(gl, sizeof(gl), "%ld", gid);
