@@ -179,6 +179,22 @@ static void compare_stand(size_t i)
 	free(local);
 }
 
+/* The uuid of run id of the stand's store db, into out [40]. */
+static void local_uuid(const char *db, int id, char *out)
+{
+	char sql[100], path[800];
+	char *q[] = { "/usr/bin/sqlite3", (char *)db, sql, NULL };
+	FILE *f;
+
+	snprintf(sql, sizeof(sql), "SELECT uuid FROM runs WHERE id = %d", id);
+	snprintf(path, sizeof(path), "%s/uuid.txt", dir);
+	assert_int_equal(h_run(q, path, NULL), 0);
+	f = fopen(path, "r");
+	assert_non_null(fgets(out, 40, f));
+	fclose(f);
+	out[strcspn(out, "\n")] = '\0';
+}
+
 /* The two files' bytes are the same. */
 static void same_files(const char *a, const char *b)
 {
@@ -199,22 +215,11 @@ static void compare_more(void)
 
 	stand_db(0, db, sizeof(db));
 	for (int k = 0; k < 2; k++) {
-		char sql[160], path[800];
-		FILE *f;
+		char uuid[40];
 
 		snprintf(ida[k], sizeof(ida[k]), "%d", k + 1);
-		snprintf(sql, sizeof(sql), "SELECT uuid FROM runs WHERE id = %d", k + 1);
-		snprintf(path, sizeof(path), "%s/uuid.txt", dir);
-		{
-			char *q[] = { "/usr/bin/sqlite3", db, sql, NULL };
-
-			assert_int_equal(h_run(q, path, NULL), 0);
-		}
-		f = fopen(path, "r");
-		assert_non_null(fgets(sql, sizeof(sql), f));
-		fclose(f);
-		sql[strcspn(sql, "\n")] = '\0';
-		snprintf(idc[k], sizeof(idc[k]), "%lld", central_id(sql));
+		local_uuid(db, k + 1, uuid);
+		snprintf(idc[k], sizeof(idc[k]), "%lld", central_id(uuid));
 	}
 	assert_int_equal(ctl(db, &out, "diff", ida[0], ida[1], "--csv", NULL, NULL), 0);
 	assert_int_equal(ctl(url, &o2, "diff", idc[0], idc[1], "--csv", NULL, NULL), 0);
@@ -362,20 +367,9 @@ static void test_killed_sync(void **state)
 	assert_int_equal(h_pg_int(url, "SELECT count(*) FROM runs WHERE stand = 'stand-k'"), RUNS);
 	assert_int_equal(h_pg_int(url, "SELECT count(DISTINCT uuid) FROM runs WHERE stand = 'stand-k'"), RUNS);
 	for (int i = 1; i <= RUNS; i++) {
-		char sql[100], uuid[40], path[800];
-		FILE *f;
+		char uuid[40];
 
-		snprintf(sql, sizeof(sql), "SELECT uuid FROM runs WHERE id = %d", i);
-		snprintf(path, sizeof(path), "%s/uuid.txt", dir);
-		{
-			char *q[] = { "/usr/bin/sqlite3", db, sql, NULL };
-
-			assert_int_equal(h_run(q, path, NULL), 0);
-		}
-		f = fopen(path, "r");
-		assert_non_null(fgets(uuid, sizeof(uuid), f));
-		fclose(f);
-		uuid[strcspn(uuid, "\n")] = '\0';
+		local_uuid(db, i, uuid);
 		same_counts(db, uuid);
 	}
 }
