@@ -17,9 +17,10 @@
  * The modes are modal_modes' (stable in frequency, damping and shape over
  * MODAL_STABLE orders up to FIT_MAX_ORDER), their shapes modal_shapes'
  * residues, each normalised to its largest component (magnitude 1, phase
- * 0), with their MPC. It does not read or write the store, and it never
- * runs on the per-hit path: fit_add_record is called when the run is
- * saved. A handle belongs to one thread.
+ * 0), with their MPC. It does not read or write the store. Only
+ * fit_add_record may run on the per-hit path (a sum of the record's
+ * responses, no allocation); fit_run runs when the run is saved. A handle
+ * belongs to one thread.
  */
 #ifndef IMPACTD_FIT_H
 #define IMPACTD_FIT_H
@@ -80,6 +81,8 @@ void fit_destroy(struct fit *f);
 
 /* Without a hammer: one accepted hit's record [nch][block] (borrowed) into the sum. */
 void fit_add_record(struct fit *f, const float *rec);
+/* Forget every record added: the sums as fit_create left them. */
+void fit_reset(struct fit *f);
 
 /*
  * Fit: from sp's H1 with a hammer (sp may be NULL without one), else from

@@ -67,6 +67,15 @@ long run_save_keep(struct run_save *s, const float *rec);
  * (waits for the keeper). 0, -ENOENT (records not kept) or -EIO (logged).
  */
 int run_save_get_record(struct run_save *s, long idx, float *rec);
+/*
+ * Hit record idx (run_save_keep's) was accepted: its floats rec [nch][block]
+ * (borrowed, the very values kept) go into the modal fit's sums now, on the
+ * per-hit path, so the run's end reads no record back. At the end the sums
+ * are used only when they hold exactly the accepted hits, in hit order; an
+ * override since makes them summed again from the records. 0 or -ENOMEM.
+ * The processing thread.
+ */
+int run_save_accepted(struct run_save *s, long idx, const float *rec);
 /* Keep a record already encoded (recblob.h: a stored run's, reprocessed), blob [len] copied. */
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len);
 

@@ -126,6 +126,15 @@ void fit_add_record(struct fit *f, const float *rec)
 	f->nrec++;
 }
 
+void fit_reset(struct fit *f)
+{
+	if (f->p.force_ch >= 0)
+		return;
+	for (size_t o = 0; o < f->nresp; o++)
+		memset(f->sum[o], 0, sizeof(double) * f->len);
+	f->nrec = 0;
+}
+
 /* Each channel's summed free decay, transformed: the DFT of the records' average, but for 1/n. */
 static void transform_sums(struct fit *f)
 {

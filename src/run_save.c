@@ -18,6 +18,7 @@
 #include "quantity.h"
 #include "spec.h"
 #include "store.h"
+#include "vec.h"
 #include "verdict.h"
 #include "version.h"
 #include "wheel.h"
@@ -65,6 +66,8 @@ struct run_save {
 	char *cfgtext;			/* [SAVE_CFG_TEXT] */
 	struct fit *fit;		/* NULL: no modes for such runs (a record with no free decay) */
 	struct fit_result *modes;
+	long *fitted;			/* [nfitted] the records in fit's sums, in the order added */
+	size_t nfitted, capfitted;
 };
 
 static double *alloc_bins(size_t nb)
@@ -155,6 +158,7 @@ void run_save_destroy(struct run_save *s)
 	free(s->cfgtext);
 	fit_destroy(s->fit);
 	free(s->modes);
+	free(s->fitted);
 	free(s);
 }
 
@@ -172,6 +176,19 @@ int run_save_get_record(struct run_save *s, long idx, float *rec)
 	if ((rc = keep_flush(s->keep)) < 0)
 		return rc;
 	return keep_decode(s->keep, idx, rec);
+}
+
+int run_save_accepted(struct run_save *s, long idx, const float *rec)
+{
+	int rc;
+
+	if (s->fit == NULL || s->keep == NULL || idx < 0 || s->cfg->force_ch >= 0)
+		return 0;
+	if ((rc = vec_grow(&s->fitted, &s->capfitted, s->nfitted, sizeof(*s->fitted), 1024)) < 0)
+		return rc;
+	s->fitted[s->nfitted++] = idx;
+	fit_add_record(s->fit, rec);
+	return 0;
 }
 
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len)
@@ -229,6 +246,40 @@ static int compute_channel(struct run_save *s, const struct spec *sp, size_t i)
 	return ch->npeaks < 0 ? ch->npeaks : 0;
 }
 
+/* Were the records run_save_accepted summed exactly v's accepted hits', in hit order? */
+static bool fitted_as_accepted(const struct run_save *s, const struct verdict *v)
+{
+	size_t n = 0;
+
+	for (size_t i = 0; i < verdict_get_count(v); i++) {
+		const struct verdict_hit *h = verdict_get_hit(v, i);
+
+		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
+			continue;
+		if (n >= s->nfitted || s->fitted[n] != h->record)
+			return false;
+		n++;
+	}
+	return n == s->nfitted;
+}
+
+/* Every accepted hit's kept record into the fit's sums, in hit order. 0 or -EIO. */
+static int add_accepted(struct run_save *s, const struct verdict *v)
+{
+	int rc;
+
+	for (size_t i = 0; s->cfg->force_ch < 0 && s->keep && i < verdict_get_count(v); i++) {
+		const struct verdict_hit *h = verdict_get_hit(v, i);
+
+		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
+			continue;
+		if ((rc = keep_decode(s->keep, h->record, s->recbuf)) < 0)
+			return rc;
+		fit_add_record(s->fit, s->recbuf);
+	}
+	return 0;
+}
+
 /*
  * The modes, from the H1 or from the accepted records (fit.h). A fit that
  * fails leaves the run without modes, said in the log: the run is kept.
@@ -241,14 +292,10 @@ static int compute_modes(struct run_save *s, const struct verdict *v)
 	s->modes->nmodes = s->modes->nchart = 0;
 	if (s->fit == NULL)
 		return 0;
-	for (size_t i = 0; s->cfg->force_ch < 0 && s->keep && i < verdict_get_count(v); i++) {
-		const struct verdict_hit *h = verdict_get_hit(v, i);
-
-		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
-			continue;
-		if ((rc = keep_decode(s->keep, h->record, s->recbuf)) < 0)
+	if (!fitted_as_accepted(s, v)) {	/* an override since, or a reprocessing: sum again */
+		fit_reset(s->fit);
+		if ((rc = add_accepted(s, v)) < 0)
 			return rc;
-		fit_add_record(s->fit, s->recbuf);
 	}
 	if ((rc = fit_run(s->fit, sp, s->modes)) < 0) {
 		log_warn("the modal fit found no solution (%s): the run is stored without modes",

@@ -515,6 +515,16 @@ static char *ask(const char *cmd)
 	return out;
 }
 
+/* Runs a and b have modes, and the same ones, bit for bit. */
+static void same_modes(long long a, long long b)
+{
+	assert_true(a != b);
+	assert_true(h_same_rows(db, "SELECT n, frequency_hz, damping_ratio, stable_orders, mpc, source"
+				" FROM modes WHERE run_id = ? ORDER BY n", a, b) > 0);
+	assert_true(h_same_rows(db, "SELECT n, channel, magnitude, phase_deg FROM mode_shapes"
+				" WHERE run_id = ? ORDER BY n, channel", a, b) > 0);
+}
+
 /*
  * The technician overrides verdicts: rejects hit 1 (accepted by QC), tries
  * again (already rejected), accepts hit 3 (a double hit by QC); the session
@@ -596,6 +606,7 @@ static void test_overrides(void **state)
 			assert_true(h_same_rows(db, "SELECT channel, quantity, frequency_hz, magnitude"
 						" FROM spectrum_lines WHERE run_id = ?"
 						" ORDER BY channel, quantity, frequency_hz", run, run + 1) > 30000);
+			same_modes(run, run + 1);
 		}
 		/* analysts see the override in impacts and show */
 		{
@@ -786,6 +797,21 @@ static void test_overrides_by_index(void **state)
 		}
 		assert_true(n >= 3 && accepted[0] == 1 && accepted[1] == 3);
 		spectrum_is_average_of(run, accepted, n);
+		/*
+		 * The modes are fitted from the records the verdicts select (the
+		 * session's sums, made as the hits came, include hit 2 and not 3):
+		 * a reprocessing, which sums every accepted record again, fits the
+		 * very same modes.
+		 */
+		{
+			char exe[512], id[24];
+			char *argv[] = { exe, "--db", db, "reprocess", id, NULL };
+
+			snprintf(exe, sizeof(exe), "%s/impactctl", BUILD_DIR);
+			snprintf(id, sizeof(id), "%lld", run);
+			assert_int_equal(h_run(argv, NULL, NULL), 0);
+			same_modes(run, count("SELECT max(id) FROM runs"));
+		}
 		check_view(view, run);
 		free(view);
 	}
