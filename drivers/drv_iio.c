@@ -52,7 +52,7 @@
 #if WITH_IIO
 #include <iio.h>
 
-#define IIO_SAMPLES 4096	/* frames per buffer refill */
+#define IIO_SAMPLES DRV_REFILL_FRAMES
 #define IIO_TIMEOUT_MS 2000
 #define IIO_BACKOFF_MS 200	/* first reconnection delay, doubled after each failure */
 #define IIO_BACKOFF_MAX_MS 2000

@@ -359,9 +359,9 @@ static int replay_start(struct drv *d)
 }
 
 /* Sleep until frame `pos` is due, so replay behaves like a live device. */
-static void replay_pace(const struct drv *d, const struct replay *r)
+static void replay_pace(const struct drv *d, const struct replay *r, sf_count_t pos)
 {
-	double due = (double)r->pos / d->rate;
+	double due = (double)pos / d->rate;
 	struct timespec t = r->t0;
 
 	t.tv_sec += (time_t)due;
@@ -411,12 +411,12 @@ static ssize_t replay_read(struct drv *d, float *frames, size_t max_frames)
 	if (r->pos >= r->info.frames)
 		return -ENODATA;
 	if (d->realtime) {
-		/* deliver at most ~10 ms per call, on time */
-		sf_count_t step = (sf_count_t)(d->rate / 100) + 1;
-
-		if (want > step)
-			want = step;
-		replay_pace(d, r);
+		/* a device's refill, once its last frame is due */
+		if (want > DRV_REFILL_FRAMES)
+			want = DRV_REFILL_FRAMES;
+		if (want > r->info.frames - r->pos)
+			want = r->info.frames - r->pos;
+		replay_pace(d, r, r->pos + want);
 	}
 	/* into a buffer that stays in cache */
 	if ((got = replay_decode(r, r->sf, r->buf, frames, r->pos, want, err, sizeof(err))) < 0) {

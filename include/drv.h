@@ -40,6 +40,8 @@
 #include <sys/types.h>
 
 #define DRV_MAX_CHANNELS 16	/* = CFG_MAX_CHANNELS */
+#define DRV_REFILL_FRAMES 4096	/* frames a live device delivers per buffer refill; a
+				   real-time replay delivers as many, when they are due */
 
 struct cfg;
 struct drv;

@@ -13,7 +13,6 @@
 #include <errno.h>
 #include <stdio.h>
 #include <pthread.h>
-#include <sched.h>
 #include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
@@ -296,10 +295,11 @@ static void *acq_main(void *arg)
 static void *hash_main(void *arg)
 {
 	struct run_acq *a = arg;
-	struct sched_param sp = { 0 };
 
-	/* provenance only: run when a core is idle, never ahead of acquisition */
-	pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp);
+	/*
+	 * At normal priority: on a busy machine a hash left for idle moments
+	 * would be what the run waits for at its end (run_acq_stop joins it).
+	 */
 	a->hash_rc = hash_fd_sha256(a->p.hash_fd, a->sha256);
 	return NULL;
 }

@@ -185,8 +185,8 @@ static int bench_live(const char *b, const char *dir)
 		wall = run_cpu(r, err, &cpu);
 	}
 	printf("bench: 4 ch 51.2 kHz armed, no hit, real time: %.1f s wall, %.3f s CPU = %.2f %% "
-	       "of one core (<= 5)\n", wall, cpu, 100 * cpu / wall);
-	if (cpu > 0.05 * wall)
+	       "of one core (<= 1)\n", wall, cpu, 100 * cpu / wall);
+	if (cpu > 0.01 * wall)
 		ok = 0;
 	return ok;
 }
