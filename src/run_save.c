@@ -3,10 +3,12 @@
  *
  * Order of work in run_save_write:
  *   1. compute: every spectrum of every channel, the noise floors, the
- *      peaks, the modes (fit.h: from H1, or from the accepted records read
- *      back), the predictions, the configuration snapshot;
+ *      peaks, the predictions, the configuration snapshot; then start the
+ *      modes' fit (fit.h: from H1, or from the accepted records' sums) on
+ *      a thread of its own;
  *   2. write, in one transaction: run, channels, hits and their records,
- *      gaps, spectra and peaks channel by channel, predictions, modes.
+ *      gaps, spectra and peaks channel by channel, predictions, while the
+ *      fit runs; then, once it is done, the modes.
  */
 #include "run_save.h"
 #include "run_acq.h"
@@ -18,6 +20,7 @@
 #include "quantity.h"
 #include "spec.h"
 #include "store.h"
+#include "thread.h"
 #include "vec.h"
 #include "verdict.h"
 #include "version.h"
@@ -280,15 +283,34 @@ static int add_accepted(struct run_save *s, const struct verdict *v)
 	return 0;
 }
 
-/*
- * The modes, from the H1 or from the accepted records (fit.h). A fit that
- * fails leaves the run without modes, said in the log: the run is kept.
- */
-static int compute_modes(struct run_save *s, const struct verdict *v)
+/* The modal fit, on a thread of its own while the rows are written. */
+struct fit_job {
+	struct run_save *s;
+	const struct spec *sp;
+	int rc;
+	pthread_t thread;
+	bool started, threaded;
+};
+
+static void *fit_main(void *arg)
 {
-	const struct spec *sp = verdict_get_spec(v);
+	struct fit_job *j = arg;
+
+	j->rc = fit_run(j->s->fit, j->sp, j->s->modes);
+	return NULL;
+}
+
+/*
+ * Start the modes' fit, from the H1 or from the accepted records (fit.h):
+ * the sums are made good here (the records are read on this thread), the
+ * fit itself runs on its own thread, or here when none can start. 0 or
+ * -EIO; modes_finish must follow a 0.
+ */
+static int modes_start(struct run_save *s, const struct verdict *v, struct fit_job *j)
+{
 	int rc;
 
+	*j = (struct fit_job){ .s = s, .sp = verdict_get_spec(v) };
 	s->modes->nmodes = s->modes->nchart = 0;
 	if (s->fit == NULL)
 		return 0;
@@ -297,12 +319,26 @@ static int compute_modes(struct run_save *s, const struct verdict *v)
 		if ((rc = add_accepted(s, v)) < 0)
 			return rc;
 	}
-	if ((rc = fit_run(s->fit, sp, s->modes)) < 0) {
-		log_warn("the modal fit found no solution (%s): the run is stored without modes",
-			 strerror(-rc));
-		s->modes->nmodes = s->modes->nchart = 0;
-	}
+	j->started = true;
+	j->threaded = thread_start(&j->thread, fit_main, j) == 0;
+	if (!j->threaded)
+		fit_main(j);
 	return 0;
+}
+
+/* Wait for the fit. One that fails leaves the run without modes, said in the log: the run is kept. */
+static void modes_finish(struct fit_job *j)
+{
+	if (!j->started)
+		return;
+	if (j->threaded)
+		pthread_join(j->thread, NULL);
+	j->started = false;
+	if (j->rc < 0) {
+		log_warn("the modal fit found no solution (%s): the run is stored without modes",
+			 strerror(-j->rc));
+		j->s->modes->nmodes = j->s->modes->nchart = 0;
+	}
 }
 
 static int compute(struct run_save *s, const struct verdict *v)
@@ -320,8 +356,6 @@ static int compute(struct run_save *s, const struct verdict *v)
 		if ((rc = compute_channel(s, sp, i)) < 0)
 			return rc;
 	}
-	if ((rc = compute_modes(s, v)) < 0)
-		return rc;
 	s->npred = wheel_predict(&s->cfg->wheel, s->pred, SAVE_MAX_PREDICTIONS);
 	if (cfg_format(s->cfg, s->cfgtext, SAVE_CFG_TEXT) < 0)
 		return -ENOSPC;
@@ -499,7 +533,7 @@ static int write_rows(struct run_save *s, struct store *st, int64_t id, const st
 		if ((rc = store_add_prediction(st, id, &p)) < 0)
 			return rc;
 	}
-	return write_modes(s, st, id);
+	return 0;
 }
 
 int run_save_write(struct run_save *s, struct store *st, const struct verdict *v,
@@ -507,19 +541,24 @@ int run_save_write(struct run_save *s, struct store *st, const struct verdict *v
 {
 	const struct spec *sp = verdict_get_spec(v);
 	struct store_run sr;
+	struct fit_job fit;
 	int rc;
 
-	if ((s->keep && (rc = keep_flush(s->keep)) < 0) || (rc = compute(s, v)) < 0)
+	if ((s->keep && (rc = keep_flush(s->keep)) < 0) || (rc = compute(s, v)) < 0 ||
+	    (rc = modes_start(s, v, &fit)) < 0)
 		return rc;
 	fill_run(s, sp, m, &sr);
 	if (m->lock)
 		pthread_mutex_lock(m->lock);
 	if ((rc = store_begin_run(st, &sr)) == 0) {
-		if ((rc = write_rows(s, st, sr.id, v, m)) < 0)
+		rc = write_rows(s, st, sr.id, v, m);
+		modes_finish(&fit);
+		if (rc < 0 || (rc = write_modes(s, st, sr.id)) < 0)
 			store_abort_run(st);
 		else
 			rc = store_commit_run(st, sr.id, verdict_get_accepted(v), verdict_get_rejected(v));
 	}
+	modes_finish(&fit);	/* a no-op but when the run could not begin */
 	if (m->lock)
 		pthread_mutex_unlock(m->lock);
 	if (rc < 0)
