@@ -734,6 +734,10 @@ int main(int argc, char **argv)
 		return bench_fit() ? 0 : 1;		/* the modal fit alone */
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "central") == 0)
 		return bench_central(b, dir) ? 0 : 1;	/* the workshop's central store alone */
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "files") == 0)	/* the replays' ratios */
+		return bench_replay(b, dir) ? 0 : 1;
+	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "latency") == 0)	/* and armed */
+		return bench_live(b, dir) ? 0 : 1;
 	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "session") == 0)	/* the live path */
 		return bench_live(b, dir) && bench_session(b, dir, 0) && bench_session(b, dir, 1) ? 0 : 1;
 	if (!bench_replay(b, dir))
