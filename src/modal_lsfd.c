@@ -165,66 +165,130 @@ int modal_shapes(const struct modal_data *d, const struct modal_pole *modes, siz
 }
 
 /*
- * The projected Jacobian J [nch * rows * 2 nm] of the residuals at m's
- * poles lam: for channel o and mode r, the model's derivative with respect
- * to Re and Im of lambda_r (its coefficients held), less what the columns
- * of Phi can make (Kaufman's form of variable projection).
+ * The Gauss-Newton step's least squares, reduced: channel by channel the
+ * projected Jacobian J_o [rows * np] is QR-factored, and only its R_o [np *
+ * np] and Q_o^T z_o (the top np of its residual's rotation) are kept,
+ * stacked. The step's problem min |J s - z|^2 + mu |D s|^2 is then the
+ * same over the stack (an orthogonal change of rows), whatever the
+ * channels: one channel's Jacobian in memory, and each damping tried
+ * solves a problem of (nch + 1) np rows, not nch * rows.
  */
-static int jacobian(const struct lsfd *m, const double complex *lam, double *J)
+struct reduced {
+	size_t np, L;			/* unknowns, and the stack's rows: nch * np */
+	double *Jo;			/* [rows * np] one channel's Jacobian, then its QR */
+	double *z;			/* [rows] its residual, then Q_o^T of it */
+	double *tau;			/* [np] */
+	double *R;			/* [L * np] the R_o stacked (column-major, leading dimension L) */
+	double *c;			/* [L] the Q_o^T z_o stacked */
+	double *norm;			/* [np] |column j of J|^2, over every channel */
+	double *A, *b;			/* [(L + np) * np], [L + np]: one damped problem */
+};
+
+static void reduced_free(struct reduced *q)
 {
-	const struct modal_data *d = m->d;
-	size_t rows = m->rows, np = 2 * m->nm;
-	int rc;
+	free(q->Jo);
+	free(q->z);
+	free(q->tau);
+	free(q->R);
+	free(q->c);
+	free(q->norm);
+	free(q->A);
+	free(q->b);
+}
 
-	for (size_t o = 0; o < d->nch; o++) {
-		const double *c = m->C + o * rows;
-		double *Jo = J + o * rows * np;
+static int reduced_alloc(struct reduced *q, const struct lsfd *m)
+{
+	size_t np = 2 * m->nm, L = m->d->nch * np;
 
-		for (size_t r = 0; r < m->nm; r++)
-			for (size_t f = 0; f < d->nf; f++) {
-				double complex jw = I * 2 * M_PI * d->f_hz[f];
-				double complex p = 1 / (jw - lam[r]), q = 1 / (jw - conj(lam[r]));
-				double complex s = p * p + q * q, t = I * (p * p - q * q);
-				double complex dre = c[2 * r] * s + c[2 * r + 1] * t;
-				double complex dim = c[2 * r] * t - c[2 * r + 1] * s;
-
-				Jo[(2 * r) * rows + f] = creal(dre);
-				Jo[(2 * r) * rows + d->nf + f] = cimag(dre);
-				Jo[(2 * r + 1) * rows + f] = creal(dim);
-				Jo[(2 * r + 1) * rows + d->nf + f] = cimag(dim);
-			}
-		if ((rc = project(m, Jo, np)) < 0)
-			return rc;
+	*q = (struct reduced){ .np = np, .L = L };
+	q->Jo = malloc(sizeof(double) * m->rows * np);
+	q->z = malloc(sizeof(double) * m->rows);
+	q->tau = malloc(sizeof(double) * np);
+	q->R = malloc(sizeof(double) * L * np);
+	q->c = malloc(sizeof(double) * L);
+	q->norm = malloc(sizeof(double) * np);
+	q->A = malloc(sizeof(double) * (L + np) * np);
+	q->b = malloc(sizeof(double) * (L + np));
+	if (!q->Jo || !q->z || !q->tau || !q->R || !q->c || !q->norm || !q->A || !q->b) {
+		reduced_free(q);
+		*q = (struct reduced){ 0 };
+		return -ENOMEM;
 	}
 	return 0;
 }
 
 /*
- * One Levenberg-Marquardt step from the poles lam with damping mu: solve
- * min |J delta - r|^2 + mu |D delta|^2 (D: J's column norms), into step.
+ * Channel o's projected Jacobian Jo [rows * 2 nm] of the residuals at m's
+ * poles lam: for mode r, the model's derivative with respect to Re and Im
+ * of lambda_r (its coefficients held), less what the columns of Phi can
+ * make (Kaufman's form of variable projection).
  */
-static int lm_step(const struct lsfd *m, const double *J, double mu, double *A, double *b,
-		   double *step)
+static int jacobian(const struct lsfd *m, const double complex *lam, size_t o, double *Jo)
 {
-	size_t np = 2 * m->nm, n = m->d->nch * m->rows, ld = n + np;
+	const struct modal_data *d = m->d;
+	size_t rows = m->rows;
+	const double *c = m->C + o * rows;
 
-	memset(A, 0, sizeof(double) * ld * np);
-	memset(b, 0, sizeof(double) * ld);
-	for (size_t j = 0; j < np; j++) {
-		double norm = 0;
+	for (size_t r = 0; r < m->nm; r++)
+		for (size_t f = 0; f < d->nf; f++) {
+			double complex jw = I * 2 * M_PI * d->f_hz[f];
+			double complex p = 1 / (jw - lam[r]), q = 1 / (jw - conj(lam[r]));
+			double complex s = p * p + q * q, t = I * (p * p - q * q);
+			double complex dre = c[2 * r] * s + c[2 * r + 1] * t;
+			double complex dim = c[2 * r] * t - c[2 * r + 1] * s;
 
-		for (size_t o = 0; o < m->d->nch; o++)
-			memcpy(A + j * ld + o * m->rows, J + o * m->rows * np + j * m->rows,
-			       sizeof(double) * m->rows);
-		for (size_t i = 0; i < n; i++)
-			norm += A[j * ld + i] * A[j * ld + i];
-		A[j * ld + n + j] = sqrt(mu * norm);
+			Jo[(2 * r) * rows + f] = creal(dre);
+			Jo[(2 * r) * rows + d->nf + f] = cimag(dre);
+			Jo[(2 * r + 1) * rows + f] = creal(dim);
+			Jo[(2 * r + 1) * rows + d->nf + f] = cimag(dim);
+		}
+	return project(m, Jo, 2 * m->nm);
+}
+
+/* The reduced problem q at m's poles lam (see struct reduced). 0 or -EDOM. */
+static int reduce(const struct lsfd *m, const double complex *lam, struct reduced *q)
+{
+	size_t rows = m->rows, np = q->np, L = q->L;
+	int rc;
+
+	memset(q->norm, 0, sizeof(double) * np);
+	for (size_t o = 0; o < m->d->nch; o++) {
+		if ((rc = jacobian(m, lam, o, q->Jo)) < 0)
+			return rc;
+		memcpy(q->z, m->Rz + o * rows, sizeof(double) * rows);
+		if (LAPACKE_dgeqrf(LAPACK_COL_MAJOR, (lapack_int)rows, (lapack_int)np, q->Jo,
+				   (lapack_int)rows, q->tau) != 0 ||
+		    LAPACKE_dormqr(LAPACK_COL_MAJOR, 'L', 'T', (lapack_int)rows, 1, (lapack_int)np,
+				   q->Jo, (lapack_int)rows, q->tau, q->z, (lapack_int)rows) != 0)
+			return -EDOM;
+		for (size_t j = 0; j < np; j++)
+			for (size_t i = 0; i < np; i++) {
+				double v = i <= j ? q->Jo[j * rows + i] : 0;
+
+				q->R[j * L + o * np + i] = v;
+				q->norm[j] += v * v;
+			}
+		memcpy(q->c + o * np, q->z, sizeof(double) * np);
 	}
-	memcpy(b, m->Rz, sizeof(double) * n);
-	if (LAPACKE_dgels(LAPACK_COL_MAJOR, 'N', (lapack_int)ld, (lapack_int)np, 1, A, (lapack_int)ld, b,
-			  (lapack_int)ld) != 0)
+	return 0;
+}
+
+/* The step of damping mu: min |R s - c|^2 + mu sum_j norm_j s_j^2, into step [np]. 0 or -EDOM. */
+static int lm_step(struct reduced *q, double mu, double *step)
+{
+	size_t np = q->np, L = q->L, ld = L + np;
+
+	memset(q->A, 0, sizeof(double) * ld * np);
+	memset(q->b, 0, sizeof(double) * ld);
+	for (size_t j = 0; j < np; j++) {
+		memcpy(q->A + j * ld, q->R + j * L, sizeof(double) * L);
+		q->A[j * ld + L + j] = sqrt(mu * q->norm[j]);
+	}
+	memcpy(q->b, q->c, sizeof(double) * L);
+	if (LAPACKE_dgels(LAPACK_COL_MAJOR, 'N', (lapack_int)ld, (lapack_int)np, 1, q->A,
+			  (lapack_int)ld, q->b, (lapack_int)ld) != 0)
 		return -EDOM;
-	memcpy(step, b, sizeof(double) * np);
+	memcpy(step, q->b, sizeof(double) * np);
 	return 0;
 }
 
@@ -267,8 +331,8 @@ int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm
 {
 	double complex lam[2 * MODAL_MAX_ORDER], trial[2 * MODAL_MAX_ORDER];
 	struct lsfd m, t;
-	double *J = NULL, *A = NULL, *b = NULL, step[4 * MODAL_MAX_ORDER], mu = 1e-3;
-	size_t np = 2 * nm;
+	struct reduced q = { 0 };
+	double step[4 * MODAL_MAX_ORDER], mu = 1e-3;
 	int rc;
 
 	if (d == NULL || modes == NULL || nm > 2 * MODAL_MAX_ORDER)
@@ -279,13 +343,8 @@ int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm
 		lsfd_free(&m);
 		return rc;
 	}
-	J = malloc(sizeof(double) * d->nch * m.rows * np);
-	A = malloc(sizeof(double) * (d->nch * m.rows + np) * np);
-	b = malloc(sizeof(double) * (d->nch * m.rows + np));
-	if (!J || !A || !b) {
-		rc = -ENOMEM;
+	if ((rc = reduced_alloc(&q, &m)) < 0)
 		goto out;
-	}
 	for (size_t r = 0; r < nm; r++)
 		lam[r] = modes[r].lambda;
 	if ((rc = solve(&m, lam)) < 0)
@@ -293,10 +352,10 @@ int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm
 	for (int it = 0; it < REFINE_ITER && mu < 1e8; it++) {
 		double before = m.cost;
 
-		if ((rc = jacobian(&m, lam, J)) < 0)
+		if ((rc = reduce(&m, lam, &q)) < 0)
 			goto out;
 		for (;;) {	/* damp until the step lowers the cost */
-			if ((rc = lm_step(&m, J, mu, A, b, step)) < 0)
+			if ((rc = lm_step(&q, mu, step)) < 0)
 				goto out;
 			for (size_t r = 0; r < nm; r++)
 				trial[r] = lam[r] + step[2 * r] + I * step[2 * r + 1];
@@ -322,9 +381,7 @@ int modal_refine(const struct modal_data *d, struct modal_pole *modes, size_t nm
 		modal_pole_set(&modes[r], lam[r]);
 	rc = (int)settle(modes, nm);
 out:
-	free(J);
-	free(A);
-	free(b);
+	reduced_free(&q);
 	lsfd_free(&m);
 	lsfd_free(&t);
 	return rc;
