@@ -16,12 +16,14 @@
  * free decay). The predictor
  * annihilates the modes, so each contact stands out of the error as a
  * short spike, the same shape each time. The template is the first 1 ms of
- * error from the first spike (the first, within 1 ms of the trigger, to
- * reach half the largest), with its samples within 3 noise deviations
- * zeroed. It is correlated with the error at every later lag, all
- * channels at once, each weighted by its template's energy over its noise,
- * because a second impact is common to the channels and noise is not. A lag
- * is a double hit when:
+ * error from the first spike (the first, within 1 ms of the trigger, where
+ * the channels' error energy over their noise, summed, reaches half its
+ * largest), with its samples within 3 noise deviations zeroed; a channel
+ * whose template is then empty (its first spike is all noise: a sensor
+ * that saw nothing) is left out. It is correlated with the error at every
+ * later lag, all channels at once, each weighted by its template's energy
+ * over its noise, because a second impact is common to the channels and
+ * noise is not. A lag is a double hit when:
  *   - the amplitude ratio (the correlation over the template's energy) is
  *     above QC_RATIO;
  *   - the shape (its cosine with the window) is above QC_SHAPE;

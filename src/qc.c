@@ -136,7 +136,6 @@ static void prediction_error(const float *restrict x, size_t n, const double *a,
 struct wchan {
 	float *e;			/* prediction error [n] */
 	double *cum;			/* its prefix energy [n + 1] */
-	double peak;			/* max e^2 near the trigger */
 	double e1;			/* the template's energy */
 	double noise;			/* e's noise variance per sample (robust) */
 	double a[QC_LPC_ORDER + 1];	/* its predictor */
@@ -294,35 +293,29 @@ static int whiten(const float *x, size_t n, size_t from, double fs, struct wchan
 	return 0;
 }
 
-/* The sum over the channels of e[k]^2 / (the channel's peak near the trigger). */
+/* The sum over the channels of e[k]^2 over the channel's noise: each weighted by its SNR. */
 static double joint(const struct wchan *w, size_t nch, size_t k)
 {
 	double s = 0;
 
 	for (size_t c = 0; c < nch; c++)
-		s += w[c].peak > 0 ? (double)w[c].e[k] * w[c].e[k] / w[c].peak : 0;
+		s += (double)w[c].e[k] * w[c].e[k] / w[c].noise;
 	return s;
 }
 
 /*
  * The first spike, jointly: within 1 ms of trig, the first frame where the
- * sum over the channels of e^2 / (its peak near the trigger) reaches
+ * sum over the channels of e^2 over their noise (joint) reaches
  * QC_FIRST of its largest, taken to its top; and its extent [*start, *end):
  * where that sum stays above QC_SPIKE_EDGE of the largest.
  */
-static void first_spike(struct wchan *w, size_t nch, size_t n, size_t trig, double fs,
+static void first_spike(const struct wchan *w, size_t nch, size_t n, size_t trig, double fs,
 			size_t *start, size_t *end)
 {
 	size_t near = (size_t)(0.001 * fs), lo = trig > near ? trig - near : 0;
 	size_t hi = trig + near < n ? trig + near : n - 1, k1 = trig;
 	double best = -1, thr;
 
-	for (size_t c = 0; c < nch; c++) {
-		w[c].peak = 0;
-		for (size_t k = lo; k <= hi; k++)
-			if ((double)w[c].e[k] * w[c].e[k] > w[c].peak)
-				w[c].peak = (double)w[c].e[k] * w[c].e[k];
-	}
 	for (size_t k = lo; k <= hi; k++)
 		if (joint(w, nch, k) > best)
 			best = joint(w, nch, k);
@@ -412,6 +405,8 @@ static struct cand at_lag(const struct wchan *w, size_t nch, size_t start, size_
 		const float *y = w[c].e + start + lag;
 		double acc = 0, wt = 1.0 / w[c].noise;
 
+		if (w[c].nt == 0)	/* left out: its first spike is all noise */
+			continue;
 		for (size_t j = 0; j < w[c].nt; j++)
 			acc += w[c].tv[j] * y[(size_t)w[c].ti[j]];
 		C += wt * acc;
@@ -444,6 +439,9 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		if (whiten(x[c], n, trig + guard, fs, &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}
+	for (size_t c = 0; c < nch; c++)	/* each channel's weight in finding the first spike */
+		if (!((w[c].noise = noise_floor(w[c].e, trig + (size_t)(QC_MIN_DELAY * fs), n)) > 0))
+			return 0;
 	first_spike(w, nch, n, trig, fs, &start, &end);
 	out->contact_s = (double)(end - start) / fs;
 	/*
@@ -458,13 +456,12 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		if (!((w[c].noise = noise_floor(w[c].e, start + L, n)) > 0))
 			return 0;
 	t1 = n - L - start;
-	for (size_t c = 0; c < nch; c++) {
-		if (!(make_template(&w[c], start, L) > 0))
-			return 0;
-		E += w[c].e1 / w[c].noise;
+	for (size_t c = 0; c < nch; c++) {	/* a channel whose first spike is all noise: left out */
+		inv[c] = make_template(&w[c], start, L) > 0 ? 1.0 / w[c].noise : 0;
+		E += w[c].e1 * inv[c];
 	}
-	for (size_t c = 0; c < nch; c++)
-		inv[c] = 1.0 / w[c].noise;
+	if (!(E > 0))
+		return 0;
 	for (size_t lag = L; lag < t1; lag++) {
 		double bound = 0;
 		struct cand cd;

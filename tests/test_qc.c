@@ -231,6 +231,51 @@ static void test_second_impact_synthetic(void **s)
 }
 
 /*
+ * A response channel that saw nothing of the hit (a sensor off its base, a
+ * broken cable: noise alone) must not blind the joint test: rebounds 1 to
+ * 3 ms after hard and medium tips that the drive point shows are caught
+ * with it as well, their delay and ratio as the synthesis made them, and
+ * clean hits stay clean.
+ */
+static void test_second_impact_dead_channel(void **s)
+{
+	static const double gaps[] = { 0.001, 0.002, 0.003 }, amps[] = { 0.3, 0.8 };
+	static const double tips[] = { 0.0001, 0.00025 };
+	static float rec[2][N];
+	const float *xs[2] = { rec[0], rec[1] };
+	const double fs = 51200;
+	const size_t pre = (size_t)(0.005 * fs);
+	struct synth_rng rng;
+	struct qc_second q;
+	int wrong = 0;
+
+	(void)s;
+	synth_seed(&rng, 11);
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
+	assert_non_null(work);
+	for (size_t ti = 0; ti < 2; ti++)
+		for (size_t gi = 0; gi <= 3; gi++)
+			for (size_t ai = 0; ai < 2; ai++) {
+				double gap = gi < 3 ? gaps[gi] : 0, amp = gi < 3 ? amps[ai] : 0;
+
+				wheel_hit(&rng, fs, 1, tips[ti], gap, amp, 0.001, pre, rec);
+				for (int k = 0; k < N; k++)
+					rec[1][k] = (float)(1e-3 * synth_gauss(&rng));
+				assert_int_equal(qc_second_impact(xs, 2, N, pre, fs, work, &q), 0);
+				if (amp == 0 ? q.found
+				    : !q.found || fabs(q.delay_s - gap) > tips[ti] + 1.5 / fs ||
+				      q.ratio < 0.5 * amp || q.ratio > 1.3 * amp) {
+					printf("    tip %g ms, +%g ms, x%.1f, a dead second channel: %s, ratio "
+					       "%.3f at %.3f ms\n", tips[ti] * 1e3, gap * 1e3, amp,
+					       q.found ? "found" : "missed", q.ratio, q.delay_s * 1e3);
+					wrong++;
+				}
+			}
+	free(work);
+	assert_int_equal(wrong, 0);
+}
+
+/*
  * Measured data (../shared/realdata/pyfrf-5hits, the response channel, no
  * force): the five hits pass; each record with itself superposed 1, 2 and
  * 5 ms later at half its size (what a linear structure does with a second
@@ -288,6 +333,7 @@ int main(void)
 		cmocka_unit_test(test_double_force),
 		cmocka_unit_test(test_double_force_short_gap_and_shoulder),
 		cmocka_unit_test(test_second_impact_synthetic),
+		cmocka_unit_test(test_second_impact_dead_channel),
 		cmocka_unit_test(test_second_impact_measured),
 	};
 
