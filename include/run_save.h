@@ -72,10 +72,10 @@ int run_save_get_record(struct run_save *s, long idx, float *rec);
  * (borrowed, the very values kept) go into the modal fit's sums now, on the
  * per-hit path, so the run's end reads no record back. At the end the sums
  * are used only when they hold exactly the accepted hits, in hit order; an
- * override since makes them summed again from the records. 0 or -ENOMEM.
- * The processing thread.
+ * override since (or no memory to list the record) makes them summed
+ * again from the records. Never fails. The processing thread.
  */
-int run_save_accepted(struct run_save *s, long idx, const float *rec);
+void run_save_accepted(struct run_save *s, long idx, const float *rec);
 /* Keep a record already encoded (recblob.h: a stored run's, reprocessed), blob [len] copied. */
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len);
 

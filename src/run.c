@@ -151,7 +151,7 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 {
 	double t0 = mono_ms(), ms;	/* the record is complete: the verdict's latency starts */
 	long kept = -1;
-	int idx, rc;
+	int idx;
 
 	if (!dh->truncated && (kept = run_save_keep(r->save, dh->data)) < -1)
 		return (int)kept;
@@ -159,9 +159,8 @@ static int on_hit(struct run *r, const struct detect_hit *dh, enum verdict_kind 
 		return idx;
 	atomic_store_explicit(&r->judged, idx, memory_order_relaxed);
 	ms = mono_ms() - t0;
-	if (verdict_get_hit(r->v, (size_t)idx - 1)->kind == VERDICT_ACCEPTED &&
-	    (rc = run_save_accepted(r->save, kept, dh->data)) < 0)
-		return rc;
+	if (verdict_get_hit(r->v, (size_t)idx - 1)->kind == VERDICT_ACCEPTED)
+		run_save_accepted(r->save, kept, dh->data);
 	if (!dh->truncated) {
 		r->hit_ms_sum += ms;
 		r->hit_ms_max = ms > r->hit_ms_max ? ms : r->hit_ms_max;

@@ -71,6 +71,7 @@ struct run_save {
 	struct fit_result *modes;
 	long *fitted;			/* [nfitted] the records in fit's sums, in the order added */
 	size_t nfitted, capfitted;
+	bool unfitted;			/* a record could not be listed: the sums are made again */
 };
 
 static double *alloc_bins(size_t nb)
@@ -181,17 +182,16 @@ int run_save_get_record(struct run_save *s, long idx, float *rec)
 	return keep_decode(s->keep, idx, rec);
 }
 
-int run_save_accepted(struct run_save *s, long idx, const float *rec)
+void run_save_accepted(struct run_save *s, long idx, const float *rec)
 {
-	int rc;
-
-	if (s->fit == NULL || s->keep == NULL || idx < 0 || s->cfg->force_ch >= 0)
-		return 0;
-	if ((rc = vec_grow(&s->fitted, &s->capfitted, s->nfitted, sizeof(*s->fitted), 1024)) < 0)
-		return rc;
+	if (s->fit == NULL || s->keep == NULL || idx < 0 || s->cfg->force_ch >= 0 || s->unfitted)
+		return;
+	if (vec_grow(&s->fitted, &s->capfitted, s->nfitted, sizeof(*s->fitted), 1024) < 0) {
+		s->unfitted = true;	/* no memory for the list: the end sums the records again */
+		return;
+	}
 	s->fitted[s->nfitted++] = idx;
 	fit_add_record(s->fit, rec);
-	return 0;
 }
 
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len)
@@ -254,6 +254,8 @@ static bool fitted_as_accepted(const struct run_save *s, const struct verdict *v
 {
 	size_t n = 0;
 
+	if (s->unfitted)
+		return false;
 	for (size_t i = 0; i < verdict_get_count(v); i++) {
 		const struct verdict_hit *h = verdict_get_hit(v, i);
 
