@@ -393,7 +393,7 @@ static int bench_session(const char *b, const char *dir, int page)
 	snprintf(serr, sizeof(serr), "%s/sim.err", dir);
 	snprintf(py, sizeof(py), "tests/fake_iiod.py");
 	snprintf(exe, sizeof(exe), "%s/impactd", b);
-	unlink(db);
+	remove_db(db);
 	{	/* the minute's counts, as the device streams them */
 		SF_INFO info = { 0 };
 		SNDFILE *sf = sf_open(flac, SFM_READ, &info);
@@ -641,7 +641,7 @@ static int bench_soak(const char *b, const char *dir)
 	snprintf(sock, sizeof(sock), "%s/soak.sock", dir);
 	snprintf(err, sizeof(err), "%s/soak.err", dir);
 	snprintf(exe, sizeof(exe), "%s/impactd", b);
-	unlink(db);
+	remove_db(db);
 	in = fopen("fixtures/wheel_2acc_51k2.conf", "r");
 	out = fopen(conf, "w");
 	while (in && out && fgets(line, sizeof(line), in)) {
@@ -749,7 +749,7 @@ int main(int argc, char **argv)
 
 		snprintf(sdb, sizeof(sdb), "%s/store.db", dir);
 		snprintf(file, sizeof(file), "%s/bench_1min.flac", dir);
-		unlink(sdb);
+		remove_db(sdb);
 		run(r, &rss);
 		if (!bench_store(b, sdb))
 			ok = 0;

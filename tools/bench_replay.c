@@ -129,7 +129,7 @@ static int bench_file(const char *b, const char *dir, const struct file *f)
 			best_dec = t_dec[i];
 		if (rss > rss_dec)
 			rss_dec = rss;
-		unlink(fresh);
+		remove_db(fresh);
 		t = run(r_new, &rss);
 		q_new[i] = t / t_dec[i];
 		if (q_new[i] < lo_new)
@@ -161,7 +161,7 @@ static int bench_file(const char *b, const char *dir, const struct file *f)
 		       file_bytes(file) / (double)frames * (double)sql_int(fresh, "SELECT block FROM runs") / 1024.0);
 	if ((f->target > 0 && m_new > f->target) || rss_new > 32 * 1024 || rss_old > 32 * 1024)
 		ok = 0;
-	unlink(fresh);
+	remove_db(fresh);
 	return ok;
 }
 
@@ -193,15 +193,15 @@ static int bench_jobs(const char *b, const char *dir)
 		double t;
 
 		argv[n - 1] = "1";
-		unlink(db);
+		remove_db(db);
 		if ((t = run(argv, &rss)) < t1)
 			t1 = t;
 		argv[n - 1] = "2";
-		unlink(db);
+		remove_db(db);
 		if ((t = run(argv, &rss)) < t2)
 			t2 = t;
 	}
-	unlink(db);
+	remove_db(db);
 	printf("bench: 16 files of 1 min: one at a time %.2f s, --jobs 2 %.2f s: %.2f x (<= 0.6)%s\n",
 	       t1, t2, t2 / t1, t2 <= 0.6 * t1 ? "" : " MISSED");
 	return t2 <= 0.6 * t1;
@@ -215,7 +215,7 @@ int bench_replay(const char *b, const char *dir)
 	for (size_t i = 0; i < sizeof(files) / sizeof(files[0]); i++) {
 		snprintf(grown, sizeof(grown), "%s/grown-%d.db", dir, files[i].nch);
 		if (i == 0 || files[i].nch != files[i - 1].nch)
-			unlink(grown);
+			remove_db(grown);
 		if (!bench_file(b, dir, &files[i]))
 			ok = 0;
 		fflush(stdout);

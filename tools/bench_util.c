@@ -97,6 +97,17 @@ void make_spec(const char *path, const char *out, double seconds, int nch, const
 	fclose(f);
 }
 
+void remove_db(const char *path)
+{
+	char side[1024];
+
+	unlink(path);
+	snprintf(side, sizeof(side), "%s-wal", path);
+	unlink(side);
+	snprintf(side, sizeof(side), "%s-shm", path);
+	unlink(side);
+}
+
 long long sql_int(const char *path, const char *sql)
 {
 	sqlite3 *d;

@@ -21,6 +21,8 @@ double run_cpu(char *const argv[], const char *err_path, double *cpu_s);
  * modes, a hit every 2 s.
  */
 void make_spec(const char *path, const char *out, double seconds, int nch, const char *format);
+/* Remove the database at path and its -wal and -shm files: the next run starts a new one. */
+void remove_db(const char *path);
 /* One integer from the database at path (-1 when none). */
 long long sql_int(const char *path, const char *sql);
 
