@@ -70,10 +70,10 @@ int run_save_get_record(struct run_save *s, long idx, float *rec);
 /*
  * Hit record idx (run_save_keep's) was accepted: its floats rec [nch][block]
  * (borrowed, the very values kept) go into the modal fit's sums now, on the
- * per-hit path, so the run's end reads no record back. At the end the sums
- * are used only when they hold exactly the accepted hits, in hit order; an
- * override since (or no memory to list the record) makes them summed
- * again from the records. Never fails. The processing thread.
+ * per-hit path (a sum, no allocation), so the run's end reads no record
+ * back. At the end the sums are used only when no override stands and
+ * they hold as many records as hits are accepted; else they are summed
+ * again from the records. The processing thread.
  */
 void run_save_accepted(struct run_save *s, long idx, const float *rec);
 /* Keep a record already encoded (recblob.h: a stored run's, reprocessed), blob [len] copied. */

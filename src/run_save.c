@@ -21,7 +21,6 @@
 #include "spec.h"
 #include "store.h"
 #include "thread.h"
-#include "vec.h"
 #include "verdict.h"
 #include "version.h"
 #include "wheel.h"
@@ -69,9 +68,7 @@ struct run_save {
 	char *cfgtext;			/* [SAVE_CFG_TEXT] */
 	struct fit *fit;		/* NULL: no modes for such runs (a record with no free decay) */
 	struct fit_result *modes;
-	long *fitted;			/* [nfitted] the records in fit's sums, in the order added */
-	size_t nfitted, capfitted;
-	bool unfitted;			/* a record could not be listed: the sums are made again */
+	size_t nsummed;			/* records run_save_accepted put in fit's sums */
 };
 
 static double *alloc_bins(size_t nb)
@@ -162,7 +159,6 @@ void run_save_destroy(struct run_save *s)
 	free(s->cfgtext);
 	fit_destroy(s->fit);
 	free(s->modes);
-	free(s->fitted);
 	free(s);
 }
 
@@ -184,14 +180,10 @@ int run_save_get_record(struct run_save *s, long idx, float *rec)
 
 void run_save_accepted(struct run_save *s, long idx, const float *rec)
 {
-	if (s->fit == NULL || s->keep == NULL || idx < 0 || s->cfg->force_ch >= 0 || s->unfitted)
+	if (s->fit == NULL || s->keep == NULL || idx < 0 || s->cfg->force_ch >= 0)
 		return;
-	if (vec_grow(&s->fitted, &s->capfitted, s->nfitted, sizeof(*s->fitted), 1024) < 0) {
-		s->unfitted = true;	/* no memory for the list: the end sums the records again */
-		return;
-	}
-	s->fitted[s->nfitted++] = idx;
 	fit_add_record(s->fit, rec);
+	s->nsummed++;
 }
 
 long run_save_keep_blob(struct run_save *s, const void *blob, size_t len)
@@ -249,23 +241,27 @@ static int compute_channel(struct run_save *s, const struct spec *sp, size_t i)
 	return ch->npeaks < 0 ? ch->npeaks : 0;
 }
 
-/* Were the records run_save_accepted summed exactly v's accepted hits', in hit order? */
-static bool fitted_as_accepted(const struct run_save *s, const struct verdict *v)
+/*
+ * Do the sums run_save_accepted made hold exactly v's accepted hits? Each
+ * accepted hit was summed as it was judged, in hit order; only an
+ * operator's override moves a judged hit to the other side, and it leaves
+ * its mark (overrode). So: no override stands, and as many were summed as
+ * are accepted (a reprocessing sums none).
+ */
+static bool sums_current(const struct run_save *s, const struct verdict *v)
 {
 	size_t n = 0;
 
-	if (s->unfitted)
-		return false;
 	for (size_t i = 0; i < verdict_get_count(v); i++) {
 		const struct verdict_hit *h = verdict_get_hit(v, i);
 
-		if (h->kind != VERDICT_ACCEPTED || h->record < 0)
+		if (h->record < 0)
 			continue;
-		if (n >= s->nfitted || s->fitted[n] != h->record)
+		if (h->overrode != VERDICT_NONE)
 			return false;
-		n++;
+		n += h->kind == VERDICT_ACCEPTED;
 	}
-	return n == s->nfitted;
+	return n == s->nsummed;
 }
 
 /* Every accepted hit's kept record into the fit's sums, in hit order. 0 or -EIO. */
@@ -316,7 +312,7 @@ static int modes_start(struct run_save *s, const struct verdict *v, struct fit_j
 	s->modes->nmodes = s->modes->nchart = 0;
 	if (s->fit == NULL)
 		return 0;
-	if (!fitted_as_accepted(s, v)) {	/* an override since, or a reprocessing: sum again */
+	if (!sums_current(s, v)) {	/* an override since, or a reprocessing: sum again */
 		fit_reset(s->fit);
 		if ((rc = add_accepted(s, v)) < 0)
 			return rc;

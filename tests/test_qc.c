@@ -169,6 +169,13 @@ static void wheel_hit(struct synth_rng *rng, double fs, int nch, double contact,
 	}
 }
 
+/* Found, at the rebound's delay within a contact, its ratio between half and 1.3 times the truth. */
+static bool rebound_caught(const struct qc_second *q, double fs, double tip, double gap, double amp)
+{
+	return q->found && fabs(q->delay_s - gap) <= tip + 1.5 / fs && q->ratio >= 0.5 * amp &&
+	       q->ratio <= 1.3 * amp;
+}
+
 /*
  * From the responses alone: rebounds 1 to 4 ms after hard and medium tips
  * at 0.3 to 0.8 of the force, at 51.2 and 25.6 kHz, on one and two
@@ -215,8 +222,7 @@ static void test_second_impact_synthetic(void **s)
 							  pre, rec);
 						assert_int_equal(qc_second_impact(xs, (size_t)nch, N, pre,
 										  rates[ri], work, &q), 0);
-						if (!q.found || fabs(q.delay_s - gaps[gi]) > tips[ti] + 1.5 / rates[ri] ||
-						    q.ratio < 0.5 * amps[ai] || q.ratio > 1.3 * amps[ai]) {
+						if (!rebound_caught(&q, rates[ri], tips[ti], gaps[gi], amps[ai])) {
 							printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f): "
 							       "%s, ratio %.3f at %.3f ms, score %.2f\n",
 							       rates[ri] / 1e3, nch, tips[ti] * 1e3, gaps[gi] * 1e3,
@@ -262,9 +268,7 @@ static void test_second_impact_dead_channel(void **s)
 				for (int k = 0; k < N; k++)
 					rec[1][k] = (float)(1e-3 * synth_gauss(&rng));
 				assert_int_equal(qc_second_impact(xs, 2, N, pre, fs, work, &q), 0);
-				if (amp == 0 ? q.found
-				    : !q.found || fabs(q.delay_s - gap) > tips[ti] + 1.5 / fs ||
-				      q.ratio < 0.5 * amp || q.ratio > 1.3 * amp) {
+				if (amp == 0 ? q.found : !rebound_caught(&q, fs, tips[ti], gap, amp)) {
 					printf("    tip %g ms, +%g ms, x%.1f, a dead second channel: %s, ratio "
 					       "%.3f at %.3f ms\n", tips[ti] * 1e3, gap * 1e3, amp,
 					       q.found ? "found" : "missed", q.ratio, q.delay_s * 1e3);
