@@ -716,6 +716,14 @@ static int bench_soak(const char *b, const char *dir)
 	return ok;
 }
 
+/* BENCH_ONLY names this part. */
+static int only(const char *part)
+{
+	const char *v = getenv("BENCH_ONLY");
+
+	return v && strcmp(v, part) == 0;
+}
+
 int main(int argc, char **argv)
 {
 	const char *b = argc > 1 ? argv[1] : "build";
@@ -728,17 +736,17 @@ int main(int argc, char **argv)
 	snprintf(exe, sizeof(exe), "%s/impactd", b);
 	snprintf(conf, sizeof(conf), "fixtures/wheel_2acc_51k2.conf");
 
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "soak") == 0)
+	if (only("soak"))
 		return bench_soak(b, dir) ? 0 : 1;	/* the soak alone, for a check */
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "fit") == 0)
+	if (only("fit"))
 		return bench_fit() ? 0 : 1;		/* the modal fit alone */
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "central") == 0)
+	if (only("central"))
 		return bench_central(b, dir) ? 0 : 1;	/* the workshop's central store alone */
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "files") == 0)	/* the replays' ratios */
+	if (only("files"))	/* the replays' ratios */
 		return bench_replay(b, dir) ? 0 : 1;
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "latency") == 0)	/* and armed */
+	if (only("latency"))	/* and armed */
 		return bench_live(b, dir) ? 0 : 1;
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "session") == 0)	/* the live path */
+	if (only("session"))	/* the live path */
 		return bench_live(b, dir) && bench_session(b, dir, 0) && bench_session(b, dir, 1) ? 0 : 1;
 	if (!bench_replay(b, dir))
 		ok = 0;
@@ -760,7 +768,7 @@ int main(int argc, char **argv)
 		ok = 0;
 	if (!bench_live(b, dir))
 		ok = 0;
-	if (getenv("BENCH_ONLY") && strcmp(getenv("BENCH_ONLY"), "replay") == 0) {
+	if (only("replay")) {
 		printf("bench: BENCH_ONLY=replay: the live session and the soak not run\n");
 		printf("bench: %s\n", ok ? "these targets met" : "TARGET MISSED");
 		return ok ? 0 : 1;
