@@ -2,7 +2,8 @@
  * qc.h - quality checks that decide whether one impact record is usable.
  *
  * Pure functions over one record: overload (clipping), a second pulse on
- * the hammer channel, and a second impact found from the responses alone.
+ * the hammer channel, and a second impact found from the responses alone
+ * (with qcsub.h).
  * They do not decide the verdict (verdict.c combines them) and never
  * allocate.
  *
@@ -32,8 +33,20 @@
  * The stored score is the least of the three over its limit: a double hit
  * above 1. Lags start 1 ms after the first spike. A soft tip's contact
  * ends inside that first millisecond, and its end shows in the error as a
- * second edge, which the template holds. What this resolves, tip by tip
- * and noise by noise, is measured in docs/qc-map.md (make qcmap).
+ * second edge, which the template holds.
+ *
+ * The spike alone is weak evidence at 1 % noise (a 0.3 rebound stands 4 to
+ * 6 deviations out), so when the spike test finds nothing, a second one
+ * looks at the whole rebound: the modal subspace test (qcsub.h). Whitened
+ * by a predictor four times as long (2.5 ms), each window of 5 ms before
+ * and after a lag is cleared of what the first impact's modes explain, and
+ * what is left is matched against the first impact's response: a rebound
+ * makes every mode jump in amplitude and phase, which a clean decay never
+ * does. It needs the window before the lag past the first contact, so it
+ * takes lags from 3 ms. A double hit is either test's; the stored
+ * statistics are those of the test that found it, or, when neither did,
+ * of the one whose score came closer. What this resolves, tip by tip and
+ * noise by noise, is measured in docs/qc-map.md (make qcmap).
  *
  * Invariant: the checks read the raw, unwindowed record, so a force window
  * can never hide a second hit.

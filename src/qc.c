@@ -2,6 +2,7 @@
  * qc.c - quality checks of one impact record (see qc.h).
  */
 #include "qc.h"
+#include "qcsub.h"
 
 #include <errno.h>
 #include <math.h>
@@ -89,7 +90,7 @@ __attribute__((target_clones("avx2", "default")))
 static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
 			     float *restrict e, double *restrict cum)
 {
-	float af[QC_LPC_ORDER + 1];
+	float af[QCSUB_ORDER + 1];
 
 	for (size_t j = 0; j <= p; j++)
 		af[j] = (float)a[j];
@@ -138,16 +139,19 @@ struct wchan {
 	double *cum;			/* its prefix energy [n + 1] */
 	double e1;			/* the template's energy */
 	double noise;			/* e's noise variance per sample (robust) */
-	double a[QC_LPC_ORDER + 1];	/* its predictor */
+	double a[QCSUB_ORDER + 1];	/* its predictor */
 	size_t p;			/* of order p */
 	float *tv, *ti;			/* the template's samples and their offsets [nt] */
 	size_t nt;
 };
 
-/* Doubles of work per channel: e as floats, cum, the template as floats. */
+/*
+ * Doubles of work per channel: e as floats, cum, the template as floats;
+ * then the long predictor's e and cum, and the subspace test's scratch.
+ */
 static size_t chan_doubles(size_t n)
 {
-	return n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX;
+	return 2 * (n / 2 + 1 + n + 1) + QC_TEMPLATE_MAX + QCSUB_WORK;
 }
 
 size_t qc_second_work_size(size_t n, size_t nch)
@@ -207,9 +211,9 @@ size_t qc_order(double fs)
 static int burg(const float *x, size_t N, size_t p, const unsigned char *skip, double *a, double *f,
 		double *b)
 {
-	double tmp[QC_LPC_ORDER + 1];
+	double tmp[QCSUB_ORDER + 1];
 
-	if (p > QC_LPC_ORDER || N <= 2 * p)
+	if (p > QCSUB_ORDER || N <= 2 * p)
 		return -EDOM;
 	for (size_t k = 0; k < N; k++)
 		f[k] = b[k] = x[k];
@@ -243,14 +247,14 @@ static int burg(const float *x, size_t N, size_t p, const unsigned char *skip, d
 }
 
 /*
- * Whiten channel x [n]: fit the predictor on the free decay from `from`
+ * Whiten channel x [n]: fit the predictor of that order on the free decay from `from`
  * (Burg, up to 200 ms of it), and keep its error in w. 0, or -EDOM for a
  * channel that cannot be fitted.
  */
-static int whiten(const float *x, size_t n, size_t from, double fs, struct wchan *w)
+static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, struct wchan *w)
 {
 	double *a = w->a;
-	size_t fit = (size_t)(QC_FIT_S * fs), order = qc_order(fs);
+	size_t fit = (size_t)(QC_FIT_S * fs);
 
 	if (fit > n - from)
 		fit = n - from;
@@ -363,12 +367,6 @@ static double local_level(const struct wchan *w, size_t k, size_t L, size_t bg, 
 	return isfinite(m) && m > w->noise ? m : w->noise;
 }
 
-/* A lag's statistics: amplitude ratio, shape (cosine), z over the local error. */
-struct cand {
-	double q, shape, z;
-	long lag;
-};
-
 /*
  * The first impact's template in channel w: its error over L frames from
  * start, the samples within QC_TEMPLATE_NOISE noise deviations zeroed.
@@ -396,7 +394,7 @@ static double make_template(struct wchan *w, size_t start, size_t L)
  * The joint statistics at lag: each channel weighted by its template's
  * energy over its noise (a matched filter over all channels at once).
  */
-static struct cand at_lag(const struct wchan *w, size_t nch, size_t start, size_t lag, size_t L,
+static struct qcsub_cand at_lag(const struct wchan *w, size_t nch, size_t start, size_t lag, size_t L,
 			  size_t bg, size_t n)
 {
 	double C = 0, E = 0, Wn = 0, V = 0;
@@ -414,18 +412,135 @@ static struct cand at_lag(const struct wchan *w, size_t nch, size_t start, size_
 		Wn += wt * energy(w[c].cum, start + lag, L);
 		V += wt * wt * local_level(&w[c], start + lag, L, bg, n) * w[c].e1;
 	}
-	return (struct cand){ .q = C / E, .shape = C / sqrt(E * Wn + 1e-300), .z = C / sqrt(V + 1e-300),
+	return (struct qcsub_cand){ .q = C / E, .shape = C / sqrt(E * Wn + 1e-300), .z = C / sqrt(V + 1e-300),
 			      .lag = (long)lag };
+}
+
+/* What one test found: its pass, its best, and its bound when no lag was a candidate. */
+struct found {
+	struct qcsub_cand lim;	/* the test's limits */
+	struct qcsub_cand pass, any;
+	double bound;		/* the largest Cauchy-Schwarz bound on the ratio */
+};
+
+/*
+ * The spike test: the short predictor's error correlated with the first
+ * spike's, lags from about 1 ms. Fills f; 0, or 1 when there is nothing
+ * to test (the record too short, no template in any channel).
+ */
+static int spike_test(struct wchan *w, size_t nch, size_t n, size_t start, double fs, struct found *f)
+{
+	size_t L = (size_t)ceil(QC_MIN_DELAY * fs) - QC_ONSET_SLACK, bg = (size_t)(QC_LOCAL_S * fs), t1;
+	double E = 0, most = 0, inv[QC_MAX_RESPONSES];
+
+	/*
+	 * The template covers the first impact's error over L frames, 1 ms
+	 * from its onset (less the onset's slack): a soft tip's end, a second
+	 * edge in the error, lies inside. Lags from L on: no overlap.
+	 */
+	if (L > QC_TEMPLATE_MAX || start + 2 * L >= n)
+		return 1;
+	for (size_t c = 0; c < nch; c++)
+		if (!((w[c].noise = noise_floor(w[c].e, start + L, n)) > 0))
+			return 1;
+	t1 = n - L - start;
+	for (size_t c = 0; c < nch; c++) {	/* a channel whose first spike is all noise: left out */
+		inv[c] = make_template(&w[c], start, L) > 0 ? 1.0 / w[c].noise : 0;
+		E += w[c].e1 * inv[c];
+	}
+	if (!(E > 0))
+		return 1;
+	for (size_t lag = L; lag < t1; lag++) {
+		double bound = 0;
+		struct qcsub_cand cd;
+
+		/* Cauchy-Schwarz: |q| <= sqrt(window / template), weighted; skip what cannot pass */
+		for (size_t c = 0; c < nch; c++)
+			bound += energy(w[c].cum, start + lag, L) * inv[c];
+		if (bound > most)
+			most = bound;
+		if (bound <= QC_RATIO * QC_RATIO * E)
+			continue;
+		cd = at_lag(w, nch, start, lag, L, bg, n);
+		if (cd.q > f->any.q)
+			f->any = cd;
+		if (cd.q > f->lim.q && cd.shape > f->lim.shape && cd.z > f->lim.z && cd.q > f->pass.q)
+			f->pass = cd;
+	}
+	f->bound = sqrt(most / E);
+	return 0;
+}
+
+/*
+ * The modal subspace test (qcsub.h) on the channels the spike test kept,
+ * each whitened by the long predictor into its second half of the work.
+ */
+static void modal_test(const float *const *x, const struct wchan *w, size_t nch, size_t n,
+		       size_t from, size_t t0, double fs, double *work, struct found *f)
+{
+	struct wchan g[QC_MAX_RESPONSES];
+	struct qcsub_chan ch[QC_MAX_RESPONSES];
+	size_t m = 0, per = chan_doubles(n), half = n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX, D = 1;
+
+	while (fs / (double)D > QCSUB_DECIMATE_HZ && D < QCSUB_DECIMATE_MAX)
+		D *= 2;
+	for (size_t c = 0; c < nch; c++) {
+		double *base = work + c * per + half;
+		const float *xc = x[c];
+		size_t len = n;
+
+		if (w[c].nt == 0)	/* left out by the spike test */
+			continue;
+		g[m].e = (float *)base;
+		g[m].cum = base + n / 2 + 1;
+		/* each half-rate stage after the last in the error's room, then the error: n floats */
+		for (size_t d = 1; d < D; d *= 2, len /= 2) {
+			qcsub_decimate(xc, len, g[m].e, (float *)g[m].cum,
+				       2 * d < D ? QCSUB_HALFBAND_EARLY : QCSUB_HALFBAND);
+			xc = g[m].e;
+			g[m].e += len / 2;
+		}
+		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), &g[m]) < 0 ||
+		    !((g[m].noise = noise_floor(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
+			continue;
+		ch[m] = (struct qcsub_chan){ .e = g[m].e, .cum = g[m].cum, .a = g[m].a, .p = g[m].p,
+					     .noise = g[m].noise, .work = g[m].cum + n + 1 };
+		m++;
+	}
+	if (m > 0 && qcsub_search(ch, m, n / D, t0 / D, fs / (double)D, &f->lim, &f->pass, &f->any,
+				  &f->bound) < 0)
+		f->pass.lag = f->any.lag = -1;
+	f->pass.lag = f->pass.lag >= 0 ? f->pass.lag * (long)D : -1;	/* in the record's frames */
+	f->any.lag = f->any.lag >= 0 ? f->any.lag * (long)D : -1;
+}
+
+/* A candidate's score: the least of its three statistics over their limits. */
+static double score_of(const struct qcsub_cand *c, const struct qcsub_cand *lim)
+{
+	return fmin(fmin(c->q / lim->q, c->shape / lim->shape), c->z / lim->z);
+}
+
+/* What a test found, as qc_second: its pass, else its best lag, else its bound. */
+static struct qc_second report(const struct found *f, double fs, double contact_s)
+{
+	const struct qcsub_cand *b = f->pass.lag >= 0 ? &f->pass : &f->any;
+
+	if (b->lag < 0)	/* no window could reach QC_RATIO: the bound is what was decided on */
+		return (struct qc_second){ .ratio = f->bound, .delay_s = NAN, .shape = NAN, .z = NAN,
+					   .contact_s = contact_s, .score = f->bound / f->lim.q };
+	return (struct qc_second){ .ratio = b->q, .delay_s = (double)b->lag / fs,
+				   .shape = b->shape, .z = b->z, .contact_s = contact_s,
+				   .found = b == &f->pass, .score = score_of(b, &f->lim) };
 }
 
 int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,
 		     double *work, struct qc_second *out)
 {
 	struct wchan w[QC_MAX_RESPONSES];
-	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, L, t1, per = chan_doubles(n);
-	size_t bg = (size_t)(QC_LOCAL_S * fs);
-	struct cand any = { 0, 0, 0, -1 }, pass = { 0, 0, 0, -1 }, *b;
-	double E = 0, most = 0, inv[QC_MAX_RESPONSES];
+	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, t0, per = chan_doubles(n);
+	struct found sf = { { QC_RATIO, QC_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
+	struct found mf = { { QC_RATIO, QCSUB_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
+	struct qc_second ms;
 
 	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = 0, .z = 0, .score = 0,
 				   .found = false };
@@ -436,7 +551,7 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		w[c].cum = work + c * per + n / 2 + 1;
 		w[c].tv = (float *)(w[c].cum + n + 1);
 		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
-		if (whiten(x[c], n, trig + guard, fs, &w[c]) < 0)
+		if (whiten(x[c], n, trig + guard, fs, qc_order(fs), &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}
 	for (size_t c = 0; c < nch; c++)	/* each channel's weight in finding the first spike */
@@ -444,49 +559,15 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 			return 0;
 	first_spike(w, nch, n, trig, fs, &start, &end);
 	out->contact_s = (double)(end - start) / fs;
-	/*
-	 * The template covers the first impact's error over L frames, 1 ms
-	 * from its onset (less the onset's slack): a soft tip's end, a second
-	 * edge in the error, lies inside. Lags from L on: no overlap.
-	 */
-	L = (size_t)ceil(QC_MIN_DELAY * fs) - QC_ONSET_SLACK;
-	if (L > QC_TEMPLATE_MAX || start + 2 * L >= n)
+	if (spike_test(w, nch, n, start, fs, &sf))
 		return 0;
-	for (size_t c = 0; c < nch; c++)
-		if (!((w[c].noise = noise_floor(w[c].e, start + L, n)) > 0))
-			return 0;
-	t1 = n - L - start;
-	for (size_t c = 0; c < nch; c++) {	/* a channel whose first spike is all noise: left out */
-		inv[c] = make_template(&w[c], start, L) > 0 ? 1.0 / w[c].noise : 0;
-		E += w[c].e1 * inv[c];
-	}
-	if (!(E > 0))
+	*out = report(&sf, fs, out->contact_s);
+	if (out->found)
 		return 0;
-	for (size_t lag = L; lag < t1; lag++) {
-		double bound = 0;
-		struct cand cd;
-
-		/* Cauchy-Schwarz: |q| <= sqrt(window / template), weighted; skip what cannot pass */
-		for (size_t c = 0; c < nch; c++)
-			bound += energy(w[c].cum, start + lag, L) * inv[c];
-		if (bound > most)
-			most = bound;
-		if (bound <= QC_RATIO * QC_RATIO * E)
-			continue;
-		cd = at_lag(w, nch, start, lag, L, bg, n);
-		if (cd.q > any.q)
-			any = cd;
-		if (cd.q > QC_RATIO && cd.shape > QC_SHAPE && cd.z > QC_MIN_Z && cd.q > pass.q)
-			pass = cd;
-	}
-	b = pass.lag >= 0 ? &pass : &any;
-	if (b->lag >= 0)
-		*out = (struct qc_second){ .ratio = b->q, .delay_s = (double)b->lag / fs, .shape = b->shape,
-					   .z = b->z, .contact_s = out->contact_s, .found = b == &pass,
-					   .score = fmin(fmin(b->q / QC_RATIO, b->shape / QC_SHAPE),
-							 b->z / QC_MIN_Z) };
-	else	/* no window could reach QC_RATIO: the bound is what was decided on */
-		*out = (struct qc_second){ .ratio = sqrt(most / E), .delay_s = NAN, .shape = NAN, .z = NAN,
-					   .contact_s = out->contact_s, .score = sqrt(most / E) / QC_RATIO };
+	t0 = start > QC_ONSET_SLACK ? start - QC_ONSET_SLACK : 0;
+	modal_test(x, w, nch, n, trig + guard, t0, fs, work, &mf);
+	ms = report(&mf, fs, out->contact_s);
+	if (ms.found || ms.score > out->score)
+		*out = ms;
 	return 0;
 }

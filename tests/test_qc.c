@@ -2,8 +2,8 @@
  * test_qc.c - hit quality checks: overload, flat tops, second force pulses
  * (a 0.5 ms rebound, a soft pulse with a shoulder), and a second impact
  * found from the responses alone: rebounds 1 to 4 ms after the first on
- * synthetic wheel hits, clean hits of every tip, and measured hits with
- * themselves superposed.
+ * synthetic wheel hits, rebounds of medium and soft tips at 1 % noise,
+ * clean hits of every tip, and measured hits with themselves superposed.
  */
 #include "harness.h"
 
@@ -176,6 +176,55 @@ static bool rebound_caught(const struct qc_second *q, double fs, double tip, dou
 	       q->ratio <= 1.3 * amp;
 }
 
+/* A grid of hits for one rate and channel count. */
+struct hits {
+	double fs, noise;
+	int nch, clean;			/* clean hits per tip */
+	const double *clean_tips, *tips, *gaps, *amps;
+	size_t nclean_tips, ntips, ngaps, namps;
+};
+
+/*
+ * Clean hits of every clean tip, then rebounds of every tip, gap and
+ * amplitude, synthesised and judged: the wrong verdicts, each printed (a
+ * clean hit flagged, a rebound missed or found at the wrong delay or ratio).
+ */
+static int judge_hits(struct synth_rng *rng, const struct hits *h)
+{
+	static float rec[2][N];
+	const float *xs[2] = { rec[0], rec[1] };
+	size_t pre = (size_t)(0.005 * h->fs);
+	struct qc_second q;
+	int wrong = 0;
+
+	for (size_t ti = 0; ti < h->nclean_tips; ti++)
+		for (int t = 0; t < h->clean; t++) {
+			wheel_hit(rng, h->fs, h->nch, h->clean_tips[ti], 0, 0, h->noise, pre, rec);
+			assert_int_equal(qc_second_impact(xs, (size_t)h->nch, N, pre, h->fs, work, &q), 0);
+			if (q.found) {
+				printf("    clean hit (%.1f kHz, %d ch, tip %g ms, noise %g %%) flagged: ratio %.3f "
+				       "at %.2f ms, score %.2f\n", h->fs / 1e3, h->nch, h->clean_tips[ti] * 1e3,
+				       h->noise * 100, q.ratio, q.delay_s * 1e3, q.score);
+				wrong++;
+			}
+		}
+	for (size_t ti = 0; ti < h->ntips; ti++)
+		for (size_t gi = 0; gi < h->ngaps; gi++)
+			for (size_t ai = 0; ai < h->namps; ai++) {
+				wheel_hit(rng, h->fs, h->nch, h->tips[ti], h->gaps[gi], h->amps[ai], h->noise, pre,
+					  rec);
+				assert_int_equal(qc_second_impact(xs, (size_t)h->nch, N, pre, h->fs, work, &q), 0);
+				if (!rebound_caught(&q, h->fs, h->tips[ti], h->gaps[gi], h->amps[ai])) {
+					printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f, noise %g %%): "
+					       "%s, ratio %.3f at %.3f ms, shape %.2f, z %.1f\n", h->fs / 1e3, h->nch,
+					       h->tips[ti] * 1e3, h->gaps[gi] * 1e3, h->amps[ai], h->noise * 100,
+					       q.found ? "found" : "missed", q.ratio, q.delay_s * 1e3, q.shape, q.z);
+					wrong++;
+				}
+			}
+	return wrong;
+}
+
 /*
  * From the responses alone: rebounds 1 to 4 ms after hard and medium tips
  * at 0.3 to 0.8 of the force, at 51.2 and 25.6 kHz, on one and two
@@ -188,11 +237,7 @@ static void test_second_impact_synthetic(void **s)
 	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.001, 0.0015, 0.002, 0.003, 0.004 };
 	static const double amps[] = { 0.3, 0.5, 0.8 }, tips[] = { 0.0001, 0.00025 };
 	static const double clean_tips[] = { 0.0001, 0.00025, 0.0005 };
-	static float rec[2][N];
-	const float *xs[2] = { rec[0], rec[1] };
 	struct synth_rng rng;
-	struct qc_second q;
-
 	int wrong = 0;
 
 	(void)s;
@@ -201,37 +246,42 @@ static void test_second_impact_synthetic(void **s)
 	assert_non_null(work);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++) {
-			size_t pre = (size_t)(0.005 * rates[ri]);
+			struct hits h = { rates[ri], 0.001, nch, 4, clean_tips, tips, gaps, amps, 3, 2, 5, 3 };
 
-			for (size_t ti = 0; ti < 3; ti++)
-				for (int t = 0; t < 4; t++) {
-					wheel_hit(&rng, rates[ri], nch, clean_tips[ti], 0, 0, 0.001, pre, rec);
-					assert_int_equal(qc_second_impact(xs, (size_t)nch, N, pre, rates[ri],
-									  work, &q), 0);
-					if (q.found) {
-						printf("    clean hit (%.1f kHz, %d ch, tip %g ms) flagged: ratio "
-						       "%.3f at %.2f ms, score %.2f\n", rates[ri] / 1e3, nch,
-						       clean_tips[ti] * 1e3, q.ratio, q.delay_s * 1e3, q.score);
-						wrong++;
-					}
-				}
-			for (size_t ti = 0; ti < 2; ti++)
-				for (size_t gi = 0; gi < 5; gi++)
-					for (size_t ai = 0; ai < 3; ai++) {
-						wheel_hit(&rng, rates[ri], nch, tips[ti], gaps[gi], amps[ai], 0.001,
-							  pre, rec);
-						assert_int_equal(qc_second_impact(xs, (size_t)nch, N, pre,
-										  rates[ri], work, &q), 0);
-						if (!rebound_caught(&q, rates[ri], tips[ti], gaps[gi], amps[ai])) {
-							printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f): "
-							       "%s, ratio %.3f at %.3f ms, score %.2f\n",
-							       rates[ri] / 1e3, nch, tips[ti] * 1e3, gaps[gi] * 1e3,
-							       amps[ai], q.found ? "found" : "missed", q.ratio,
-							       q.delay_s * 1e3, q.score);
-							wrong++;
-						}
-					}
+			wrong += judge_hits(&rng, &h);
 		}
+	free(work);
+	assert_int_equal(wrong, 0);
+}
+
+/*
+ * At 1 % noise the first spike of a medium or soft tip barely stands out
+ * of the prediction error, so the spike test alone misses most rebounds
+ * of those tips (35 to 90 % caught before the modal subspace test). From
+ * 3 ms on, where the window before the lag is past the first contact,
+ * rebounds at 0.3 to 0.8 of the force are all caught, at their delay and
+ * ratio, at both rates, on one and two channels; clean hits of the same
+ * tips and noise are not flagged.
+ */
+static void test_second_impact_noisy(void **s)
+{
+	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.003, 0.005, 0.02, 0.1 };
+	static const double amps[] = { 0.3, 0.5, 0.8 }, tips[] = { 0.00025, 0.0005 };
+	struct synth_rng rng;
+	int wrong = 0;
+
+	(void)s;
+	synth_seed(&rng, 11);
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
+	assert_non_null(work);
+	for (size_t ri = 0; ri < 2; ri++)
+		for (int nch = 1; nch <= 2; nch++)
+			for (size_t ti = 0; ti < 2; ti++) {
+				struct hits h = { rates[ri], 0.01, nch, 3, &tips[ti], &tips[ti], gaps, amps,
+						  1, 1, 4, 3 };
+
+				wrong += judge_hits(&rng, &h);
+			}
 	free(work);
 	assert_int_equal(wrong, 0);
 }
@@ -337,6 +387,7 @@ int main(void)
 		cmocka_unit_test(test_double_force),
 		cmocka_unit_test(test_double_force_short_gap_and_shoulder),
 		cmocka_unit_test(test_second_impact_synthetic),
+		cmocka_unit_test(test_second_impact_noisy),
 		cmocka_unit_test(test_second_impact_dead_channel),
 		cmocka_unit_test(test_second_impact_measured),
 	};
