@@ -109,13 +109,13 @@ struct qc_second {
  */
 int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_second *out);
 
-/* Size of qc_second_impact's work array, in doubles, for nch records of n. */
-size_t qc_second_work_size(size_t n, size_t nch);
+/* Size of qc_second_impact's work array, in doubles, for nch records of n at fs [Hz]. */
+size_t qc_second_work_size(size_t n, size_t nch, double fs);
 
 /*
  * A second impact from nch response records x[c] [size: n each], trigger at
  * frame trig, sample rate fs [Hz], without a force channel. work: scratch
- * [size: qc_second_work_size(n, nch)]. Returns 0 (out filled) or -EINVAL
+ * [size: qc_second_work_size(n, nch, fs)]. Returns 0 (out filled) or -EINVAL
  * (nch 0 or above QC_MAX_RESPONSES, a record too short).
  */
 int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, double fs,

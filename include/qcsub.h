@@ -27,13 +27,13 @@
 #include <stddef.h>
 
 #define QCSUB_SPAN_S 0.0025	/* [s] the long predictor's span: its order is this times fs */
-#define QCSUB_ORDER 128		/* its order at most */
+#define QCSUB_ORDER 48		/* its order at most (40 at QCSUB_DECIMATE_HZ) */
 #define QCSUB_FROM_S 0.003	/* [s] lags from this after the first onset */
 #define QCSUB_SAFE_S 0.001	/* [s] the first contact is over this long after its onset */
 #define QCSUB_WIN_S 0.005	/* [s] a lag's window before it, and the template after */
 #define QCSUB_STEP_S 0.001	/* [s] the window before a lag grows by this (one template each) */
 #define QCSUB_BETA 0.7		/* white noise's share of the window covariance */
-#define QCSUB_ROWS 512		/* a window's rows at most */
+#define QCSUB_ROWS 160		/* a window's rows at most (120 at QCSUB_DECIMATE_HZ) */
 #define QCSUB_NEAR 0.9		/* lags whose bound reaches this of the ratio limit are correlated */
 #define QCSUB_SHAPE 0.35	/* its shape limit: a window of 10 ms holds more noise than the spike test's */
 
@@ -62,7 +62,7 @@ struct qcsub_cand {
  * the order and the windows a quarter of the rows, per halving.
  */
 #define QCSUB_DECIMATE_HZ 16000.0
-#define QCSUB_DECIMATE_MAX 4
+#define QCSUB_DECIMATE_MAX 8
 #define QCSUB_HALFBAND 63	/* taps of the last half-band low-pass, odd */
 #define QCSUB_HALFBAND_EARLY 23	/* of those before it: their aliases fall above the last one's band */
 

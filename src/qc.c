@@ -145,18 +145,35 @@ struct wchan {
 	size_t nt;
 };
 
-/*
- * Doubles of work per channel: e as floats, cum, the template as floats;
- * then the long predictor's e and cum, and the subspace test's scratch.
- */
-static size_t chan_doubles(size_t n)
+/* The halvings before the subspace test: to QCSUB_DECIMATE_HZ or less, at most QCSUB_DECIMATE_MAX. */
+static size_t decimation(double fs)
 {
-	return 2 * (n / 2 + 1 + n + 1) + QC_TEMPLATE_MAX + QCSUB_WORK;
+	size_t D = 1;
+
+	while (fs / (double)D > QCSUB_DECIMATE_HZ && D < QCSUB_DECIMATE_MAX)
+		D *= 2;
+	return D;
 }
 
-size_t qc_second_work_size(size_t n, size_t nch)
+/* The subspace test's prefix energy, in doubles: its record's, or the half-band's scratch. */
+static size_t long_cum(size_t n, size_t D)
 {
-	return nch * chan_doubles(n);
+	return D == 1 ? n + 1 : (n / D > n / 4 ? n / D : n / 4) + 1;
+}
+
+/*
+ * Doubles of work per channel: e as floats, cum, the template as floats;
+ * then the subspace test's halvings and error (n floats), its cum, and
+ * its scratch.
+ */
+static size_t chan_doubles(size_t n, double fs)
+{
+	return n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX + n / 2 + 1 + long_cum(n, decimation(fs)) + QCSUB_WORK;
+}
+
+size_t qc_second_work_size(size_t n, size_t nch, double fs)
+{
+	return nch * chan_doubles(n, fs);
 }
 
 #define QC_NOISE_SAMPLES 1023
@@ -480,10 +497,8 @@ static void modal_test(const float *const *x, const struct wchan *w, size_t nch,
 {
 	struct wchan g[QC_MAX_RESPONSES];
 	struct qcsub_chan ch[QC_MAX_RESPONSES];
-	size_t m = 0, per = chan_doubles(n), half = n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX, D = 1;
-
-	while (fs / (double)D > QCSUB_DECIMATE_HZ && D < QCSUB_DECIMATE_MAX)
-		D *= 2;
+	size_t m = 0, per = chan_doubles(n, fs), half = n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX;
+	size_t D = decimation(fs);
 	for (size_t c = 0; c < nch; c++) {
 		double *base = work + c * per + half;
 		const float *xc = x[c];
@@ -492,7 +507,7 @@ static void modal_test(const float *const *x, const struct wchan *w, size_t nch,
 		if (w[c].nt == 0)	/* left out by the spike test */
 			continue;
 		g[m].e = (float *)base;
-		g[m].cum = base + n / 2 + 1;
+		g[m].cum = base + n / 2 + 1;	/* [long_cum(n, D)] */
 		/* each half-rate stage after the last in the error's room, then the error: n floats */
 		for (size_t d = 1; d < D; d *= 2, len /= 2) {
 			qcsub_decimate(xc, len, g[m].e, (float *)g[m].cum,
@@ -504,7 +519,7 @@ static void modal_test(const float *const *x, const struct wchan *w, size_t nch,
 		    !((g[m].noise = noise_floor(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
 			continue;
 		ch[m] = (struct qcsub_chan){ .e = g[m].e, .cum = g[m].cum, .a = g[m].a, .p = g[m].p,
-					     .noise = g[m].noise, .work = g[m].cum + n + 1 };
+					     .noise = g[m].noise, .work = g[m].cum + long_cum(n, D) };
 		m++;
 	}
 	if (m > 0 && qcsub_search(ch, m, n / D, t0 / D, fs / (double)D, &f->lim, &f->pass, &f->any,
@@ -537,7 +552,7 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		     double *work, struct qc_second *out)
 {
 	struct wchan w[QC_MAX_RESPONSES];
-	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, t0, per = chan_doubles(n);
+	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, t0, per = chan_doubles(n, fs);
 	struct found sf = { { QC_RATIO, QC_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
 	struct found mf = { { QC_RATIO, QCSUB_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
 	struct qc_second ms;

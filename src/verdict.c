@@ -23,7 +23,7 @@ struct verdict {
 	struct verdict_params p;
 	size_t nch, block;
 	struct spec *spec;
-	double *qc_work;		/* [qc_second_work_size(block, nch)]; NULL with a force channel */
+	double *qc_work;		/* [qc_second_work_size(block, nch, rate)]; NULL with a force channel */
 	struct verdict_hit *hits;
 	size_t n, cap;
 	int accepted, rejected;
@@ -82,7 +82,7 @@ int verdict_create(struct verdict **out, const struct verdict_params *p)
 	rc = -ENOMEM;
 	v->cap = 1024;
 	/* the responses-only test's scratch: not needed when a force channel decides */
-	work = p->spec.force_ch >= 0 ? 0 : qc_second_work_size(v->block, v->nch);
+	work = p->spec.force_ch >= 0 ? 0 : qc_second_work_size(v->block, v->nch, p->spec.rate);
 	if ((v->hits = malloc(sizeof(*v->hits) * v->cap)) == NULL ||
 	    (work && (v->qc_work = malloc(sizeof(double) * work)) == NULL) ||
 	    (p->overrides && (v->last = malloc(sizeof(float) * rec)) == NULL) ||

@@ -19,7 +19,7 @@
 #define N 16384
 
 static float x[N];
-static double *work;	/* [qc_second_work_size(N, nch)] */
+static double *work;	/* [qc_second_work_size(N, nch, fs)] */
 static uint64_t rs = 0x2545F4914F6CDD1DULL;
 
 static double grand(void)
@@ -242,7 +242,7 @@ static void test_second_impact_synthetic(void **s)
 
 	(void)s;
 	synth_seed(&rng, 7);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
 	assert_non_null(work);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++) {
@@ -272,7 +272,7 @@ static void test_second_impact_noisy(void **s)
 
 	(void)s;
 	synth_seed(&rng, 11);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
 	assert_non_null(work);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++)
@@ -307,7 +307,7 @@ static void test_second_impact_dead_channel(void **s)
 
 	(void)s;
 	synth_seed(&rng, 11);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2));
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
 	assert_non_null(work);
 	for (size_t ti = 0; ti < 2; ti++)
 		for (size_t gi = 0; gi <= 3; gi++)
@@ -354,7 +354,7 @@ static void test_second_impact_measured(void **s)
 	all = malloc(sizeof(float) * (size_t)info.frames * 2);
 	assert_int_equal(sf_readf_float(sf, all, info.frames), info.frames);
 	sf_close(sf);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 1));
+	work = malloc(sizeof(double) * qc_second_work_size(N, 1, 25600));
 	for (int hit = 0; hit < 5; hit++) {
 		const int start = hit * 25600, trig = 14;
 

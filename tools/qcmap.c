@@ -359,7 +359,7 @@ int main(int argc, char **argv)
 		fprintf(stderr, "qcmap: --trials: at least 1\n");
 		return 2;
 	}
-	work = malloc(sizeof(double) * qc_second_work_size(BLOCK, NCH_MAX));
+	work = malloc(sizeof(double) * qc_second_work_size(BLOCK, NCH_MAX, 25600));	/* 51.2 kHz: less */
 	md = open_memstream(&text, &len);
 	if (work == NULL || md == NULL)
 		return 1;
