@@ -43,7 +43,10 @@
  * what is left is matched against the first impact's response: a rebound
  * makes every mode jump in amplitude and phase, which a clean decay never
  * does. It needs the window before the lag past the first contact, so it
- * takes lags from 3 ms. A double hit is either test's; the stored
+ * takes lags from 3 ms. Where the spike stands far out of the noise (a
+ * QC_SUB_AMP rebound would be QC_SUB_Z deviations out, four times the
+ * limit) the spike test misses nothing the second would find, and the
+ * second is not run. A double hit is either test's; the stored
  * statistics are those of the test that found it, or, when neither did,
  * of the one whose score came closer. What this resolves, tip by tip and
  * noise by noise, is measured in docs/qc-map.md (make qcmap).
@@ -76,6 +79,8 @@
 #define QC_LOCAL_S 0.002	/* [s] the error around a window, each side */
 #define QC_FIT_FROM 0.0012	/* [s] after the trigger the predictor's fit starts */
 #define QC_FIT_S 0.02		/* [s] of free decay the predictor is fitted on */
+#define QC_SUB_AMP 0.3		/* the subspace test runs unless a rebound this size ... */
+#define QC_SUB_Z 24.0		/* ... would stand this far out of the spike test's noise */
 #define QC_BURST 3.0		/* error this many deviations out: not free decay, refitted without */
 
 /*

@@ -438,6 +438,7 @@ struct found {
 	struct qcsub_cand lim;	/* the test's limits */
 	struct qcsub_cand pass, any;
 	double bound;		/* the largest Cauchy-Schwarz bound on the ratio */
+	double snr;		/* the template's energy over the noise, summed over the channels */
 };
 
 /*
@@ -485,6 +486,7 @@ static int spike_test(struct wchan *w, size_t nch, size_t n, size_t start, doubl
 			f->pass = cd;
 	}
 	f->bound = sqrt(most / E);
+	f->snr = E;
 	return 0;
 }
 
@@ -553,8 +555,8 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 {
 	struct wchan w[QC_MAX_RESPONSES];
 	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, t0, per = chan_doubles(n, fs);
-	struct found sf = { { QC_RATIO, QC_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
-	struct found mf = { { QC_RATIO, QCSUB_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0 };
+	struct found sf = { { QC_RATIO, QC_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0, 0 };
+	struct found mf = { { QC_RATIO, QCSUB_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0, 0 };
 	struct qc_second ms;
 
 	*out = (struct qc_second){ .ratio = 0, .delay_s = NAN, .shape = 0, .z = 0, .score = 0,
@@ -577,8 +579,8 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 	if (spike_test(w, nch, n, start, fs, &sf))
 		return 0;
 	*out = report(&sf, fs, out->contact_s);
-	if (out->found)
-		return 0;
+	if (out->found || QC_SUB_AMP * sqrt(sf.snr) >= QC_SUB_Z)
+		return 0;	/* found, or a rebound would stand far out of the spike test's noise */
 	t0 = start > QC_ONSET_SLACK ? start - QC_ONSET_SLACK : 0;
 	modal_test(x, w, nch, n, trig + guard, t0, fs, work, &mf);
 	ms = report(&mf, fs, out->contact_s);
