@@ -199,10 +199,11 @@ static int migrate(struct store *st)
 	 * records written in bulk, and large pages write them in far fewer
 	 * calls. Its page cache is sized again for those pages: SQLite had
 	 * turned the 2 MiB of cache_size into pages of the 4 KiB it read the
-	 * schema with, and a new store then cached up to 32 MiB of 64 KiB pages.
+	 * schema with, and a new store then cached up to 32 MiB of 64 KiB pages
+	 * (512 KiB: a writer's, as below).
 	 */
 	if (version == 0 && tables == 0 &&
-	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = -2000")) < 0)
+	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = -512")) < 0)
 		return rc;
 	/*
 	 * A new file is in WAL mode from its first write, so a reader never
@@ -310,6 +311,14 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 
 		sqlite3_file_control(st->db, "main", SQLITE_FCNTL_PERSIST_WAL, &persist);
 	}
+	/*
+	 * A writer appends a run in bulk and reads little back: 512 KiB of
+	 * page cache (8 of its 64 KiB pages) serve it as 2 MiB do, and the
+	 * daemon's peak memory, where the run's end meets the modal fit, is
+	 * 1.5 MiB lower (README Performance). Readers keep SQLite's 2 MiB.
+	 */
+	if (mode == STORE_RW && (rc = exec(st, "PRAGMA cache_size = -512")) < 0)
+		goto fail;
 	if ((rc = exec(st, st->scratch ? "PRAGMA foreign_keys = OFF" : "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;
 	for (int i = 0; i < Q_COUNT; i++) {
