@@ -57,6 +57,12 @@ static void tap_pair(float *restrict y, const float *restrict t, float g, size_t
 		y[j] += g * (t[j - i - 1] + t[j + i]);
 }
 
+/* t[j - i - 1] + t[j + i] at an end, where a frame beyond the record is its first or last. */
+static float end_pair(const float *x, size_t n, const float *t, size_t m, int i, size_t j)
+{
+	return (j >= (size_t)i + 1 ? t[j - (size_t)i - 1] : x[0]) + (j + (size_t)i < m ? t[j + (size_t)i] : x[n - 1]);
+}
+
 size_t qcsub_decimate(const float *restrict x, size_t n, float *restrict y, float *restrict tmp, int taps)
 {
 	double gd[QCSUB_HALFBAND / 4 + 1];
@@ -76,16 +82,13 @@ size_t qcsub_decimate(const float *restrict x, size_t n, float *restrict y, floa
 		size_t lo = (size_t)i + 1, hi = m > (size_t)i ? m - (size_t)i : 0;
 		float g = (float)gd[i];
 
-		if (lo < hi)
-			tap_pair(y, tmp, g, (size_t)i, lo, hi);
-		for (size_t j = 0; j < m; j++) {	/* the ends held */
-			if (j >= lo && j < hi)
-				j = hi;
-			if (j >= m)
-				break;
-			y[j] += g * ((j >= (size_t)i + 1 ? tmp[j - (size_t)i - 1] : x[0]) +
-				     (j + (size_t)i < m ? tmp[j + (size_t)i] : x[n - 1]));
-		}
+		if (lo >= hi)	/* a record shorter than the filter: all of it is ends */
+			lo = hi = m;
+		tap_pair(y, tmp, g, (size_t)i, lo, hi);
+		for (size_t j = 0; j < lo; j++)	/* the ends held */
+			y[j] += g * end_pair(x, n, tmp, m, i, j);
+		for (size_t j = hi; j < m; j++)
+			y[j] += g * end_pair(x, n, tmp, m, i, j);
 	}
 	return m;
 }

@@ -21,6 +21,13 @@
 #include <unistd.h>
 
 #define STORE_APP_ID 0x494d5044	/* 'IMPD' */
+/*
+ * A writer's page cache, in KiB (SQLite's negative cache_size), set when a
+ * new file gets its page size and again on every read-write open: with the
+ * second alone, a new store's peak memory stayed 1.5 MiB higher (measured,
+ * README Performance).
+ */
+#define WRITER_CACHE "-512"
 
 
 static const char *const sql[Q_COUNT] = {
@@ -203,7 +210,7 @@ static int migrate(struct store *st)
 	 * (512 KiB: a writer's, as below).
 	 */
 	if (version == 0 && tables == 0 &&
-	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = -512")) < 0)
+	    (rc = exec(st, "PRAGMA page_size = 65536; PRAGMA cache_size = " WRITER_CACHE)) < 0)
 		return rc;
 	/*
 	 * A new file is in WAL mode from its first write, so a reader never
@@ -317,7 +324,7 @@ int store_open(struct store **out, const char *path, enum store_mode mode)
 	 * daemon's peak memory, where the run's end meets the modal fit, is
 	 * 1.5 MiB lower (README Performance). Readers keep SQLite's 2 MiB.
 	 */
-	if (mode == STORE_RW && (rc = exec(st, "PRAGMA cache_size = -512")) < 0)
+	if (mode == STORE_RW && (rc = exec(st, "PRAGMA cache_size = " WRITER_CACHE)) < 0)
 		goto fail;
 	if ((rc = exec(st, st->scratch ? "PRAGMA foreign_keys = OFF" : "PRAGMA foreign_keys = ON")) < 0)
 		goto fail;

@@ -19,7 +19,7 @@
 #define N 16384
 
 static float x[N];
-static double *work;	/* [qc_second_work_size(N, nch, fs)] */
+static double *work;	/* [qc_second_work_size(N, 2, 25600)]: the group's, for both rates */
 static uint64_t rs = 0x2545F4914F6CDD1DULL;
 
 static double grand(void)
@@ -242,15 +242,12 @@ static void test_second_impact_synthetic(void **s)
 
 	(void)s;
 	synth_seed(&rng, 7);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
-	assert_non_null(work);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++) {
 			struct hits h = { rates[ri], 0.001, nch, 4, clean_tips, tips, gaps, amps, 3, 2, 5, 3 };
 
 			wrong += judge_hits(&rng, &h);
 		}
-	free(work);
 	assert_int_equal(wrong, 0);
 }
 
@@ -261,7 +258,9 @@ static void test_second_impact_synthetic(void **s)
  * 3 ms on, where the window before the lag is past the first contact,
  * rebounds at 0.3 to 0.8 of the force are all caught, at their delay and
  * ratio, at both rates, on one and two channels; clean hits of the same
- * tips and noise are not flagged.
+ * tips and noise are not flagged. Gaps of 1 to 2 ms at this noise are not
+ * resolved for these tips (15 to 90 % in docs/qc-map.md): that target is
+ * open, so they are measured by qcmap, not asserted here.
  */
 static void test_second_impact_noisy(void **s)
 {
@@ -272,8 +271,6 @@ static void test_second_impact_noisy(void **s)
 
 	(void)s;
 	synth_seed(&rng, 11);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
-	assert_non_null(work);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++)
 			for (size_t ti = 0; ti < 2; ti++) {
@@ -282,7 +279,6 @@ static void test_second_impact_noisy(void **s)
 
 				wrong += judge_hits(&rng, &h);
 			}
-	free(work);
 	assert_int_equal(wrong, 0);
 }
 
@@ -307,8 +303,6 @@ static void test_second_impact_dead_channel(void **s)
 
 	(void)s;
 	synth_seed(&rng, 11);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));	/* the larger of the two rates' */
-	assert_non_null(work);
 	for (size_t ti = 0; ti < 2; ti++)
 		for (size_t gi = 0; gi <= 3; gi++)
 			for (size_t ai = 0; ai < 2; ai++) {
@@ -325,7 +319,6 @@ static void test_second_impact_dead_channel(void **s)
 					wrong++;
 				}
 			}
-	free(work);
 	assert_int_equal(wrong, 0);
 }
 
@@ -354,7 +347,6 @@ static void test_second_impact_measured(void **s)
 	all = malloc(sizeof(float) * (size_t)info.frames * 2);
 	assert_int_equal(sf_readf_float(sf, all, info.frames), info.frames);
 	sf_close(sf);
-	work = malloc(sizeof(double) * qc_second_work_size(N, 1, 25600));
 	for (int hit = 0; hit < 5; hit++) {
 		const int start = hit * 25600, trig = 14;
 
@@ -376,8 +368,22 @@ static void test_second_impact_measured(void **s)
 					 q.ratio, q.delay_s * 1e3, q.score);
 		}
 	}
-	free(work);
 	free(all);
+}
+
+/* One work array for every test: 25.6 kHz needs more than 51.2 (one halving, not two). */
+static int setup(void **s)
+{
+	(void)s;
+	work = malloc(sizeof(double) * qc_second_work_size(N, 2, 25600));
+	return work ? 0 : -1;
+}
+
+static int teardown(void **s)
+{
+	(void)s;
+	free(work);
+	return 0;
 }
 
 int main(void)
@@ -392,5 +398,5 @@ int main(void)
 		cmocka_unit_test(test_second_impact_measured),
 	};
 
-	return cmocka_run_group_tests_name("qc", tests, NULL, NULL);
+	return cmocka_run_group_tests_name("qc", tests, setup, teardown);
 }
