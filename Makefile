@@ -21,6 +21,8 @@ MANDIR     ?= $(PREFIX)/share/man
 DOCDIR     ?= $(PREFIX)/share/doc/impactd
 # the page's files: the daemon finds them from its own path, SBINDIR/../share
 WWWDIR      = $(PREFIX)/share/impactd/www
+# the parts loaded when used (mod.h): found the same way, SBINDIR/../lib/impactd
+MODDIR      = $(PREFIX)/lib/impactd
 SYSCONFDIR ?= /etc
 UNITDIR    ?= $(PREFIX)/lib/systemd/system
 SYSUSERSDIR ?= $(PREFIX)/lib/sysusers.d
@@ -56,6 +58,8 @@ DEB_PKGS = build-essential pkg-config libfftw3-dev libsndfile1-dev libsqlite3-de
 
 PKGS = fftw3 sndfile sqlite3 inih nettle plplot libsystemd lapacke flac libmicrohttpd $(if $(filter 1,$(WITH_IIO)),libiio) \
        $(if $(filter 1,$(WITH_PQ)),libpq)
+# What the programs link; libiio and libmicrohttpd are the parts' (below).
+LINK_PKGS = $(filter-out libiio libmicrohttpd,$(PKGS))
 
 # Recursively expanded on purpose: pkg-config runs when a recipe needs the
 # flags, which is after `deps` has had the chance to install the packages.
@@ -64,36 +68,55 @@ ALL_CFLAGS   = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
                -Wmissing-prototypes -pthread \
                $(shell $(PKG_CONFIG) --cflags $(PKGS)) $(SAN_FLAGS) $(CFLAGS)
 ALL_LDFLAGS  = -pthread -Wl,--as-needed $(SAN_FLAGS) $(LDFLAGS)
-ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(PKGS)) -lfftw3_threads -lm $(LDLIBS)
+ALL_LDLIBS   = $(shell $(PKG_CONFIG) --libs $(LINK_PKGS)) -lfftw3_threads -lm $(LDLIBS)
 TEST_LDLIBS  = $(shell $(PKG_CONFIG) --libs cmocka zlib libxml-2.0)
 
 # What links where. The daemon side (acquisition, sessions, socket, drivers)
 # is impactd's; the query, model and plot side is impactctl's; both share
 # the configuration, the analysis and the store. Tests and tools get all.
 MAINS      = src/impactd.c src/impactctl.c
-DAEMON_SRC = $(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
-               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c src/syncer.c) $(wildcard drivers/*.c)
+MOD_SRC    = drivers/drv_iio.c src/webhttp.c
+DAEMON_SRC = $(filter-out $(MOD_SRC),$(wildcard src/run.c src/run_view.c src/run_acq.c src/daemon.c src/daemon_ctl.c src/monitor.c src/persist.c src/ctlsock.c \
+               src/ring.c src/rec.c src/detect.c src/hash.c src/batch.c src/web.c src/syncer.c) $(wildcard drivers/*.c))
 CTL_SRC    = $(wildcard src/cli*.c src/ctlclient.c src/plot.c src/plot_model.c src/export.c src/outfile.c src/history.c src/check.c \
                src/pgstore.c src/pgstore_copy.c \
                src/model.c src/match.c src/reprocess.c)
-COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC),$(wildcard src/*.c))
+COMMON_SRC = $(filter-out $(MAINS) $(DAEMON_SRC) $(CTL_SRC) $(MOD_SRC),$(wildcard src/*.c))
 objs       = $(patsubst %.c,$(B)/%.o,$(1))
 COMMON     = $(call objs,$(COMMON_SRC)) $(B)/gen/version.o
 ALL_OBJ    = $(COMMON) $(call objs,$(DAEMON_SRC) $(CTL_SRC))
 TESTS      = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
 TOOLS      = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench $(B)/tools/qcmap
 
-all: $(B)/impactd $(B)/impactctl
+all: $(B)/impactd $(B)/impactctl $(MODS)
+
+# The parts loaded when used (mod.h): the live driver and the page's server,
+# each a shared object with its library, so a replay or a query never maps
+# libiio, libmicrohttpd and what they pull in (about 5 MiB resident). A part
+# binds to the few calls of the program it is loaded into: MOD_IMPORTS, the
+# only symbols a program exports (a missing one fails the load, RTLD_NOW).
+MODS        = $(B)/lib/impactd/iio.so $(B)/lib/impactd/web.so
+MOD_IMPORTS = log_debug log_info log_warn log_err thread_start cfg_channel_units_per_volt ctl_parse json_str
+EXPORT_FLAGS = $(foreach s,$(MOD_IMPORTS),-Wl,--export-dynamic-symbol=$(s))
+$(B)/pic/%.o: %.c | $(B)/.deps-ok
+	@mkdir -p $(@D)
+	$(CC) $(ALL_CPPFLAGS) $(ALL_CFLAGS) -fPIC -c -o $@ $<
+$(B)/lib/impactd/iio.so: $(B)/pic/drivers/drv_iio.o
+	@mkdir -p $(@D)
+	$(CC) $(ALL_LDFLAGS) -shared -o $@ $^ $(if $(filter 1,$(WITH_IIO)),$(shell $(PKG_CONFIG) --libs libiio))
+$(B)/lib/impactd/web.so: $(B)/pic/src/webhttp.o
+	@mkdir -p $(@D)
+	$(CC) $(ALL_LDFLAGS) -shared -o $@ $^ $(shell $(PKG_CONFIG) --libs libmicrohttpd)
 
 $(B)/impactd: $(B)/src/impactd.o $(COMMON) $(call objs,$(DAEMON_SRC))
-	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+	$(CC) $(ALL_LDFLAGS) $(EXPORT_FLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/impactctl: $(B)/src/impactctl.o $(COMMON) $(call objs,$(CTL_SRC))
 	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
 
-$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(B)/tools/pgserver.o $(ALL_OBJ)
-	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
-$(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ)
-	$(CC) $(ALL_LDFLAGS) -o $@ $^ $(ALL_LDLIBS)
+$(B)/tests/test_%: $(B)/tests/test_%.o $(B)/tests/harness.o $(B)/tools/pgserver.o $(ALL_OBJ) | $(MODS)
+	$(CC) $(ALL_LDFLAGS) $(EXPORT_FLAGS) -o $@ $^ $(ALL_LDLIBS) $(TEST_LDLIBS)
+$(B)/tools/%: $(B)/tools/%.o $(ALL_OBJ) | $(MODS)
+	$(CC) $(ALL_LDFLAGS) $(EXPORT_FLAGS) -o $@ $^ $(ALL_LDLIBS)
 $(B)/tools/genfix $(B)/tools/qcmap $(B)/tests/test_qc $(B)/tests/test_fit: $(B)/tools/synth.o
 $(B)/tools/bench: $(B)/tools/bench_fit.o $(B)/tools/bench_page.o $(B)/tools/bench_replay.o $(B)/tools/bench_util.o \
 		   $(B)/tools/synth.o $(B)/tools/bench_central.o $(B)/tools/pgserver.o
@@ -201,7 +224,7 @@ $(B)/fuzz/fuzz_ctl: tools/fuzz_ctl.c src/ctlproto.c src/text.c include/ctlproto.
 $(B)/fuzz/fuzz_replay: tools/fuzz_replay.c $(COMMON_SRC) $(DAEMON_SRC) $(B)/gen/version.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(shell $(PKG_CONFIG) --cflags $(PKGS)) -o $@ $^ $(ALL_LDLIBS)
-$(B)/fuzz/fuzz_web: tools/fuzz_web.c src/web.c src/log.c src/text.c src/ctlproto.c src/json.c | $(B)/.deps-ok
+$(B)/fuzz/fuzz_web: tools/fuzz_web.c src/webhttp.c src/log.c src/text.c src/ctlproto.c src/json.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_FLAGS) -Wall -Wextra -Werror $(shell $(PKG_CONFIG) --cflags libmicrohttpd) \
 	    -o $@ $^ $(shell $(PKG_CONFIG) --libs libmicrohttpd) -lpthread
@@ -230,13 +253,16 @@ fuzz: fuzz-ctl fuzz-replay fuzz-web
 INSTALLED = $(SBINDIR)/impactd $(BINDIR)/impactctl $(MANDIR)/man8/impactd.8 \
             $(MANDIR)/man1/impactctl.1 $(DOCDIR)/impactd.conf $(DOCDIR)/schema.md \
             $(UNITDIR)/impactd.service $(SYSUSERSDIR)/impactd.conf \
-            $(UDEVRULESDIR)/60-impactd-iio.rules $(addprefix $(WWWDIR)/,$(notdir $(WWW_FILES)))
+            $(UDEVRULESDIR)/60-impactd-iio.rules $(addprefix $(WWWDIR)/,$(notdir $(WWW_FILES))) \
+            $(addprefix $(MODDIR)/,$(notdir $(MODS)))
 WWW_FILES = $(wildcard www/*)
 install: all
 	install -d $(DESTDIR)$(SBINDIR) $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(WWWDIR) \
 	    $(DESTDIR)$(MANDIR)/man8 $(DESTDIR)$(DOCDIR) $(DESTDIR)$(UNITDIR) \
-	    $(DESTDIR)$(SYSUSERSDIR) $(DESTDIR)$(UDEVRULESDIR) $(DESTDIR)$(SYSCONFDIR)/impactd
+	    $(DESTDIR)$(SYSUSERSDIR) $(DESTDIR)$(UDEVRULESDIR) $(DESTDIR)$(SYSCONFDIR)/impactd \
+	    $(DESTDIR)$(MODDIR)
 	install -m 0755 $(B)/impactd $(DESTDIR)$(SBINDIR)/impactd
+	install -m 0644 $(MODS) $(DESTDIR)$(MODDIR)/
 	install -m 0755 $(B)/impactctl $(DESTDIR)$(BINDIR)/impactctl
 	install -m 0644 docs/impactd.8 $(DESTDIR)$(MANDIR)/man8/impactd.8
 	install -m 0644 docs/impactctl.1 $(DESTDIR)$(MANDIR)/man1/impactctl.1
@@ -250,7 +276,7 @@ install: all
 	    install -m 0644 config/impactd.system.conf $(DESTDIR)$(SYSCONFDIR)/impactd/impactd.conf
 uninstall:
 	rm -f $(addprefix $(DESTDIR),$(INSTALLED))
-	-rmdir $(DESTDIR)$(DOCDIR) $(DESTDIR)$(WWWDIR) 2>/dev/null
+	-rmdir $(DESTDIR)$(DOCDIR) $(DESTDIR)$(WWWDIR) $(DESTDIR)$(MODDIR) 2>/dev/null
 
 # every tree: build, and build-SANITIZERS for each configuration made
 clean:

@@ -1,9 +1,12 @@
 /*
  * drv.c - driver registry and the thin calls in front of the ops tables.
+ * The replay is built in; the live driver is the part "iio" (mod.h),
+ * loaded by the first drv_open that names it.
  */
 #include "drv.h"
 #include "cfg.h"
 #include "log.h"
+#include "mod.h"
 
 #include <errno.h>
 #include <stdlib.h>
@@ -11,10 +14,42 @@
 
 _Static_assert(DRV_MAX_CHANNELS == CFG_MAX_CHANNELS, "one channel limit");
 
-static const struct drv_ops *const drv_registry[] = {
-	&drv_replay_ops,
-	&drv_iio_ops,
+/* The backends: built in, or the part that holds the table. */
+static const struct {
+	const char *name;
+	const struct drv_ops *ops;	/* built in, or NULL: the part's */
+	const char *symbol;
+} drv_registry[] = {
+	{ "replay", &drv_replay_ops, NULL },
+	{ "iio", NULL, "drv_iio_ops" },
 };
+
+/* The backend named name into *ops: 0, -ENOENT (unknown, logged) or mod_get's error. */
+static int find(const char *name, const struct drv_ops **ops)
+{
+	const void *t;
+	int rc;
+
+	for (size_t i = 0; i < sizeof(drv_registry) / sizeof(drv_registry[0]); i++) {
+		if (strcmp(drv_registry[i].name, name) != 0)
+			continue;
+		if ((*ops = drv_registry[i].ops) == NULL) {
+			if ((rc = mod_get(drv_registry[i].name, drv_registry[i].symbol, &t)) < 0)
+				return rc;
+			*ops = t;
+		}
+		return 0;
+	}
+	log_err("driver '%s' is unknown", name);
+	return -ENOENT;
+}
+
+int drv_load(const char *name)
+{
+	const struct drv_ops *ops;
+
+	return find(name, &ops);
+}
 
 int drv_open(struct drv **out, const struct cfg *c, bool realtime)
 {
@@ -22,13 +57,8 @@ int drv_open(struct drv **out, const struct cfg *c, bool realtime)
 	struct drv *d;
 	int rc;
 
-	for (size_t i = 0; i < sizeof(drv_registry) / sizeof(drv_registry[0]); i++)
-		if (strcmp(drv_registry[i]->name, c->acq.driver) == 0)
-			ops = drv_registry[i];
-	if (ops == NULL) {
-		log_err("driver '%s' is unknown", c->acq.driver);
-		return -ENOENT;
-	}
+	if ((rc = find(c->acq.driver, &ops)) < 0)
+		return rc;
 	d = calloc(1, sizeof(*d));
 	if (d == NULL)
 		return -ENOMEM;

@@ -85,10 +85,15 @@ struct drv {
 	atomic_int incompatible;	/* the device answers but does not fit the configuration */
 };
 
-/* Backends (drivers/drv_*.c). */
+/* Backends (drivers/drv_*.c): the replay built in, iio the part of that name (mod.h). */
 extern const struct drv_ops drv_replay_ops;
 extern const struct drv_ops drv_iio_ops;
 
+/*
+ * Load the backend named name ("replay", "iio"), as drv_open does first:
+ * 0, or a negative errno (logged: unknown, or its part not loadable).
+ */
+int drv_load(const char *name);
 /*
  * Open the backend named by c->acq.driver. realtime: pace at the sample rate.
  * On success *out owns the driver; free it with drv_close. On failure *out is

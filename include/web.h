@@ -19,8 +19,8 @@
  * bodies, connections, a time limit); a malformed one gets 400.
  *
  * It does not know sessions or runs; it makes no decision. Threads: one
- * per connection (libmicrohttpd's); web_open, web_close and
- * web_broadcast from the daemon's loop.
+ * per connection (libmicrohttpd's); web_load, web_open, web_close and
+ * web_broadcast from the daemon's loop (or main, before it).
  */
 #ifndef IMPACTD_WEB_H
 #define IMPACTD_WEB_H
@@ -49,6 +49,8 @@ struct web_params {
 	pthread_mutex_t *lock;		/* held around every fn call */
 };
 
+/* Load the server (the part "web", mod.h), as web_open does first. 0, or -ENOENT (logged). */
+int web_load(void);
 /* Listen. 0, or a negative errno (logged: the address, and why). */
 int web_open(struct web **out, const struct web_params *p);
 /* Stop listening, end the event streams, join the threads; NULL is a no-op. */

@@ -15,6 +15,7 @@
 #include "text.h"
 #include "log.h"
 #include "version.h"
+#include "web.h"
 #include "report.h"
 #include "run.h"
 #include "store.h"
@@ -52,6 +53,19 @@ static void install_signals(bool hup)
 	if (hup)
 		sigaction(SIGHUP, &sa, NULL);
 	signal(SIGPIPE, SIG_IGN);
+}
+
+/*
+ * The version, and the parts loaded when used (mod.h): whether this
+ * installation can run live sessions and serve the page. 0.
+ */
+static int print_version(void)
+{
+	bool iio = drv_load("iio") == 0, web = web_load() == 0;
+
+	printf("impactd %s (%s)\nparts: live driver (iio) %s, web page %s\n", version_number, version_rev,
+	       iio ? "ok" : "MISSING", web ? "ok" : "MISSING");
+	return 0;
 }
 
 static void usage(FILE *f)
@@ -136,7 +150,7 @@ static int parse(int argc, char **argv, struct args *a)
 		case 'C': a->check = optarg; break;
 		case 'S': a->socket = optarg; break;
 		case 'v': log_set_level(LOG_LVL_DEBUG); break;
-		case 'V': printf("impactd %s (%s)\n", version_number, version_rev); return 0;
+		case 'V': return print_version();
 		case 'h': usage(stdout); return 0;
 		case 's':
 			if (a->nsets == sizeof(a->sets) / sizeof(a->sets[0])) {

@@ -37,6 +37,8 @@ static const struct { const char *path; mode_t mode; const char *source; } layou
 	{ "/opt/imp/share/impactd/www/uPlot.iife.min.js", 0644, "www/uPlot.iife.min.js" },
 	{ "/opt/imp/share/impactd/www/uPlot.min.css", 0644, "www/uPlot.min.css" },
 	{ "/opt/imp/share/impactd/www/uPlot.LICENSE", 0644, "www/uPlot.LICENSE" },
+	{ "/opt/imp/lib/impactd/iio.so", 0644, NULL },
+	{ "/opt/imp/lib/impactd/web.so", 0644, NULL },
 };
 #define NFILES (sizeof(layout) / sizeof(layout[0]))
 
@@ -118,7 +120,20 @@ static void test_install_layout(void **s)
 		assert_int_equal(h_run(version, out, NULL), 0);
 		text = h_slurp(out);
 		assert_non_null(strstr(text, "impactd 0.1.0"));
+		/* the installed program finds its installed parts, not the build tree's */
+		if (!strstr(text, "parts: live driver (iio) ok, web page ok\n"))
+			fail_msg("impactd --version: %s", text);
 		free(text);
+		{	/* and maps their libraries only then: neither is the program's own */
+			char *readelf[] = { "/usr/bin/readelf", "-d", exe, NULL };
+
+			assert_int_equal(h_run(readelf, out, NULL), 0);
+			text = h_slurp(out);
+			assert_non_null(strstr(text, "(NEEDED)"));
+			if (strstr(text, "libiio") || strstr(text, "libmicrohttpd"))
+				fail_msg("impactd links what its parts load: %s", text);
+			free(text);
+		}
 		/* the reference copy is the defaults: valid, but replay with no file runs no session */
 		assert_int_equal(h_run(check, out, err), 1);
 		text = h_slurp(err);

@@ -11,7 +11,7 @@
  * server still taking a good request after. (A wait interrupted by
  * libFuzzer's own timeout alarm is resumed: it is not the server's.)
  */
-#include "web.h"
+#include "webhttp.h"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -48,9 +48,9 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 
 	(void)argc, (void)argv;
 	signal(SIGPIPE, SIG_IGN);
-	if (web_open(&w, &p) < 0)
+	if (webhttp_ops.open(&w, &p) < 0)	/* the server itself, linked in: no part to load */
 		abort();
-	port = web_get_port(w);
+	port = webhttp_ops.get_port(w);
 	return 0;
 }
 
