@@ -88,8 +88,6 @@ ALL_OBJ    = $(COMMON) $(call objs,$(DAEMON_SRC) $(CTL_SRC))
 TESTS      = $(patsubst tests/%.c,$(B)/tests/%,$(wildcard tests/test_*.c))
 TOOLS      = $(B)/tools/genfix $(B)/tools/bench_decode $(B)/tools/bench $(B)/tools/qcmap
 
-all: $(B)/impactd $(B)/impactctl $(MODS)
-
 # The parts loaded when used (mod.h): the live driver and the page's server,
 # each a shared object with its library, so a replay or a query never maps
 # libiio, libmicrohttpd and what they pull in (about 5 MiB resident). A part
@@ -98,6 +96,8 @@ all: $(B)/impactd $(B)/impactctl $(MODS)
 MODS        = $(B)/lib/impactd/iio.so $(B)/lib/impactd/web.so
 MOD_IMPORTS = log_debug log_info log_warn log_err thread_start cfg_channel_units_per_volt ctl_parse json_str
 EXPORT_FLAGS = $(foreach s,$(MOD_IMPORTS),-Wl,--export-dynamic-symbol=$(s))
+all: $(B)/impactd $(B)/impactctl $(MODS)
+
 $(B)/pic/%.o: %.c | $(B)/.deps-ok
 	@mkdir -p $(@D)
 	$(CC) $(ALL_CPPFLAGS) $(ALL_CFLAGS) -fPIC -c -o $@ $<
