@@ -91,14 +91,15 @@ extern const struct drv_ops drv_iio_ops;
 
 /*
  * Load the backend named name ("replay", "iio"), as drv_open does first:
- * 0, or a negative errno (logged: unknown, or its part not loadable).
+ * 0, -ENOENT (unknown) or -ELIBACC (its part not loadable), logged.
  */
 int drv_load(const char *name);
 /*
  * Open the backend named by c->acq.driver. realtime: pace at the sample rate.
  * On success *out owns the driver; free it with drv_close. On failure *out is
  * untouched and the error was logged. Returns 0 or a negative errno
- * (-ENOTSUP for a backend that is not compiled in).
+ * (-ENOTSUP for a backend that is not compiled in, -ELIBACC for one whose
+ * part is not installed).
  */
 int drv_open(struct drv **out, const struct cfg *c, bool realtime);
 /* Start delivering data. Returns 0 or a negative errno. */

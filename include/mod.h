@@ -20,7 +20,7 @@
 
 /*
  * The table `symbol` of part `name` ("iio", "web") into *out (borrowed,
- * valid for the life of the process). 0, or -ENOENT when the part is not
+ * valid for the life of the process). 0, or -ELIBACC when the part is not
  * installed or cannot be loaded (logged once per call: the paths tried and
  * the loader's reason).
  */

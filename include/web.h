@@ -49,7 +49,7 @@ struct web_params {
 	pthread_mutex_t *lock;		/* held around every fn call */
 };
 
-/* Load the server (the part "web", mod.h), as web_open does first. 0, or -ENOENT (logged). */
+/* Load the server (the part "web", mod.h), as web_open does first. 0, or -ELIBACC (logged). */
 int web_load(void);
 /* Listen. 0, or a negative errno (logged: the address, and why). */
 int web_open(struct web **out, const struct web_params *p);

@@ -238,7 +238,8 @@ static int check_config(const char *path, struct cfg *c)
 		       strcmp(c->acq.driver, "replay") == 0 ? c->acq.file : c->acq.uri);
 		return 0;
 	}
-	if (strcmp(c->acq.driver, "iio") == 0 && rc != -ENODEV && rc != -EINVAL && rc != -ENOTSUP) {
+	if (strcmp(c->acq.driver, "iio") == 0 && rc != -ENODEV && rc != -EINVAL && rc != -ENOTSUP &&
+	    rc != -ELIBACC) {	/* ELIBACC: the live driver is not installed (mod.h) */
 		/* the device is off or away: what it has cannot be known now */
 		log_warn("%s: %s could not be reached, so its channels and rate are not checked", path,
 			 c->acq.uri);

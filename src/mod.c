@@ -40,7 +40,7 @@ int mod_get(const char *name, const char *symbol, const void **out)
 	if (exe_dir(dir, sizeof(dir)) < 0) {
 		pthread_mutex_unlock(&mod_lock);
 		log_err("cannot load the %s part: the executable's directory is unknown", name);
-		return -ENOENT;
+		return -ELIBACC;
 	}
 	for (size_t i = 0; i < 2 && table == NULL; i++) {
 		void *h;
@@ -58,7 +58,7 @@ int mod_get(const char *name, const char *symbol, const void **out)
 		log_err("cannot load the %s part: %s; %s", name, why[0], why[1]);
 	pthread_mutex_unlock(&mod_lock);
 	if (table == NULL)
-		return -ENOENT;
+		return -ELIBACC;
 	*out = table;		/* never closed: the part's code may run until exit */
 	return 0;
 }

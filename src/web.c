@@ -4,6 +4,7 @@
  */
 #include "web.h"
 #include "webhttp.h"
+#include "log.h"
 #include "mod.h"
 
 #include <errno.h>
@@ -18,8 +19,10 @@ int web_load(void)
 	int rc;
 
 	if (ops == NULL) {
-		if ((rc = mod_get("web", "webhttp_ops", &t)) < 0)
+		if ((rc = mod_get("web", "webhttp_ops", &t)) < 0) {
+			log_err("the page is not served");
 			return rc;
+		}
 		ops = t;
 	}
 	return 0;

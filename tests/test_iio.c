@@ -4,7 +4,8 @@
  * 127.0.0.1): the real libiio client streams known 24-bit samples, which
  * must come out bit-exact in physical units, for 2 and 4 channels, in the
  * little- and big-endian scan formats; the sample rate is read back, and a
- * rate the device cannot do is an error listing the rates it can.
+ * rate the device cannot do is an error listing the rates it can. And
+ * impactd without its live driver (the part iio.so, mod.h) says so.
  */
 #include "harness.h"
 
@@ -320,6 +321,43 @@ static void test_drop_restart_stall(void **s)
 	stop_sim(sim);
 }
 
+/*
+ * impactd copied where no lib/impactd is beside it: --version says both
+ * parts are missing, and --check-config of a live configuration names the
+ * paths it tried and exits 1 (valid, but no session can run), not 0 as
+ * for a device that is only away.
+ */
+static void test_without_the_part(void **s)
+{
+	char exe[600], conf[600], out[600], err[600], cmd[1400], *text;
+	char *version[] = { exe, "--version", NULL };
+	char *check[] = { exe, "--check-config", conf, NULL };
+	FILE *f;
+
+	(void)s;
+	snprintf(exe, sizeof(exe), "%s/alone/bin/impactd", dir);
+	snprintf(cmd, sizeof(cmd), "mkdir -p %s/alone/bin && cp %s/impactd %s", dir, BUILD_DIR, exe);
+	assert_int_equal(system(cmd), 0);
+	snprintf(out, sizeof(out), "%s/alone/out.txt", dir);
+	snprintf(err, sizeof(err), "%s/alone/err.txt", dir);
+	assert_int_equal(h_run(version, out, err), 0);
+	text = h_slurp(out);
+	if (!strstr(text, "parts: live driver (iio) MISSING, web page MISSING\n"))
+		fail_msg("impactd --version alone: %s", text);
+	free(text);
+	snprintf(conf, sizeof(conf), "%s/alone/live.conf", dir);
+	assert_non_null(f = fopen(conf, "w"));
+	fprintf(f, "[acquisition]\ndriver = iio\nuri = ip:127.0.0.1:1\ndevice = adc\nsample_rate = 51200\n"
+		   "[channel radial]\nindex = 0\nsensitivity_mv_g = 10\n[trigger]\nchannel = radial\n");
+	fclose(f);
+	assert_int_equal(h_run(check, out, err), 1);
+	text = h_slurp(err);
+	if (!strstr(text, "cannot load the iio part: ") || !strstr(text, "/alone/bin/../lib/impactd/iio.so") ||
+	    !strstr(text, "valid, but a session cannot run with it") || strstr(text, "could not be reached"))
+		fail_msg("--check-config without the part: %s", text);
+	free(text);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -328,6 +366,7 @@ int main(void)
 		cmocka_unit_test(test_big_endian_shifted),
 		cmocka_unit_test(test_rate_the_device_cannot_do),
 		cmocka_unit_test(test_drop_restart_stall),
+		cmocka_unit_test(test_without_the_part),
 	};
 
 	return cmocka_run_group_tests_name("iio", tests, setup, teardown);
