@@ -31,7 +31,10 @@
  *   - z (the correlation over the deviation the error 2 ms around it gives,
  *     the quieter side, never below the noise floor) is above QC_MIN_Z.
  * The stored score is the least of the three over its limit: a double hit
- * above 1. Lags start 1 ms after the first spike. A soft tip's contact
+ * above 1. Lags start 1 ms after the first spike's onset, less one frame
+ * (QC_LAG_SLACK: where within its frame each contact began): from three
+ * frames before, a soft tip's own error, still ringing at 0.9 ms, read
+ * as a rebound (8 of the map's 28 false positives). A soft tip's contact
  * ends inside that first millisecond, and its end shows in the error as a
  * second edge, which the template holds.
  *
@@ -69,6 +72,7 @@
 #define QC_MAX_RESPONSES 16	/* response channels qc_second_impact takes */
 #define QC_MIN_DELAY 0.001	/* [s] a second impact is searched from this delay ... */
 #define QC_ONSET_SLACK 3	/* frames the first spike's onset may be found early by */
+#define QC_LAG_SLACK 1		/* frames before QC_MIN_DELAY the spike test's lags start */
 #define QC_FIRST 0.5		/* the first impact: the first spike this high of the largest */
 #define QC_SPIKE_EDGE 0.1	/* the first spike ends where the joint e^2 falls below this */
 #define QC_TEMPLATE_MAX 4096	/* frames of the first impact's template at most */

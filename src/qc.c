@@ -442,6 +442,18 @@ struct found {
 };
 
 /*
+ * The spike test's first lag: QC_MIN_DELAY after the first spike's onset,
+ * less QC_LAG_SLACK frames for where within a frame each contact began,
+ * and never inside the template (L frames).
+ */
+static size_t first_lag(size_t L, double fs)
+{
+	size_t lag = (size_t)ceil(QC_MIN_DELAY * fs) - QC_LAG_SLACK;
+
+	return lag > L ? lag : L;
+}
+
+/*
  * The spike test: the short predictor's error correlated with the first
  * spike's, lags from about 1 ms. Fills f; 0, or 1 when there is nothing
  * to test (the record too short, no template in any channel).
@@ -468,7 +480,7 @@ static int spike_test(struct wchan *w, size_t nch, size_t n, size_t start, doubl
 	}
 	if (!(E > 0))
 		return 1;
-	for (size_t lag = L; lag < t1; lag++) {
+	for (size_t lag = first_lag(L, fs); lag < t1; lag++) {
 		double bound = 0;
 		struct qcsub_cand cd;
 
