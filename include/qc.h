@@ -14,9 +14,16 @@
  * ms after the trigger (a heavily damped mode, gone 2 ms after, must be in
  * it, or its decay reads as a second impact), for 20 ms, then refitted
  * without any burst of its error (a rebound inside the fit window is not
- * free decay). The predictor
- * annihilates the modes, so each contact stands out of the error as a
- * short spike, the same shape each time. The template is the first 1 ms of
+ * free decay) (lpc.h). A mode damped at 3 to 5 % is gone 2 to 3 ms into
+ * those 20 ms, so it weighs little in the fit and rings on in the error,
+ * where at 1 ms it read as a rebound; so at 51.2 kHz a second predictor of
+ * 0.31 ms (16 taps) is fitted the same way to the first 10 ms of the
+ * first one's error, and the two act as one (their convolution): the
+ * false positives of docs/qc-map.md at 51.2 kHz went from 7 to 0 of 1080.
+ * At 25.6 kHz the same span is 8 taps, which biased the ratio of a 0.3
+ * rebound 1 ms after a 0.25 ms contact to 0.15 (test_qc): not used there
+ * (QC_LPC2_MIN). The predictor annihilates the modes, so each contact
+ * stands out of the error as a short spike, the same shape each time. The template is the first 1 ms of
  * error from the first spike (the first, within 1 ms of the trigger, where
  * the channels' error energy over their noise, summed, reaches half its
  * largest), with its samples within 3 noise deviations zeroed; a channel
@@ -34,7 +41,7 @@
  * above 1. Lags start 1 ms after the first spike's onset, less one frame
  * (QC_LAG_SLACK: where within its frame each contact began): from three
  * frames before, a soft tip's own error, still ringing at 0.9 ms, read
- * as a rebound (8 of the map's 28 false positives). A soft tip's contact
+ * as a rebound (8 of the map's 28 false positives then). A soft tip's contact
  * ends inside that first millisecond, and its end shows in the error as a
  * second edge, which the template holds.
  *
@@ -83,6 +90,9 @@
 #define QC_LOCAL_S 0.002	/* [s] the error around a window, each side */
 #define QC_FIT_FROM 0.0012	/* [s] after the trigger the predictor's fit starts */
 #define QC_FIT_S 0.02		/* [s] of free decay the predictor is fitted on */
+#define QC_LPC2_SPAN 0.0003125	/* [s] the second stage's span (16 taps at 51.2 kHz) ... */
+#define QC_LPC2_MIN 12		/* ... where it makes this many taps or more ... */
+#define QC_FIT2_S 0.01		/* [s] ... fitted on this much of the first stage's error */
 #define QC_SUB_AMP 0.3		/* the subspace test runs unless a rebound this size ... */
 #define QC_SUB_Z 24.0		/* ... would stand this far out of the spike test's noise */
 #define QC_BURST 3.0		/* error this many deviations out: not free decay, refitted without */

@@ -2,11 +2,15 @@
  * qc.c - quality checks of one impact record (see qc.h).
  */
 #include "qc.h"
+#include "lpc.h"
 #include "qcsub.h"
 
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
+
+_Static_assert(QCSUB_ORDER <= LPC_MAX_ORDER, "the subspace test's predictor fits lpc's");
 
 bool qc_overload(const float *x, size_t n, double full_scale, float *peak)
 {
@@ -74,62 +78,6 @@ int qc_second_force(const float *f, size_t n, size_t trig, double fs, struct qc_
 }
 
 
-#define QC_BLOCK 64	/* frames of the prediction error held in registers across the taps */
-
-/*
- * The prediction error e [n] of x under a, and its prefix energy cum [n + 1].
- * Built twice, for AVX2 and for any x86-64, chosen at load: the same
- * single-precision multiplies and adds in the same order either way (no
- * FMA: C11 does not contract), so the same floats, only wider. Not under
- * ThreadSanitizer: its runtime is not up yet when the loader runs the
- * choice (an ifunc resolver), which then faults.
- */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_THREAD__)
-__attribute__((target_clones("avx2", "default")))
-#endif
-static void prediction_error(const float *restrict x, size_t n, const double *a, size_t p,
-			     float *restrict e, double *restrict cum)
-{
-	float af[QCSUB_ORDER + 1];
-
-	for (size_t j = 0; j <= p; j++)
-		af[j] = (float)a[j];
-	/*
-	 * QC_BLOCK frames at a time, the taps in order (so every e[k] is summed
-	 * as x[k] + a1 x[k-1] + a2 x[k-2] ..., the same floats either way):
-	 * the sums stay in registers, only x is loaded per tap.
-	 */
-	for (size_t k0 = 0; k0 < n; k0 += QC_BLOCK) {
-		if (k0 >= p && k0 + QC_BLOCK <= n) {
-			float acc[QC_BLOCK];
-
-			for (size_t i = 0; i < QC_BLOCK; i++)
-				acc[i] = x[k0 + i];
-			for (size_t j = 1; j <= p; j++) {
-				const float *xs = x + k0 - j;
-				float aj = af[j];
-
-				for (size_t i = 0; i < QC_BLOCK; i++)
-					acc[i] += aj * xs[i];
-			}
-			for (size_t i = 0; i < QC_BLOCK; i++)
-				e[k0 + i] = acc[i];
-			continue;
-		}
-		for (size_t k = k0; k < n && k < k0 + QC_BLOCK; k++) {	/* before the record: at rest */
-			float acc = x[k];
-
-			for (size_t j = 1; j <= p && j <= k; j++)
-				acc += af[j] * x[k - j];
-			e[k] = acc;
-		}
-	}
-	/* prefix energy of the error: any window's energy in O(1) */
-	cum[0] = 0;
-	for (size_t k = 0; k < n; k++)
-		cum[k + 1] = cum[k] + (double)e[k] * e[k];
-}
-
 
 /* ---- a second impact, from the responses alone ---------------------------- */
 
@@ -176,41 +124,6 @@ size_t qc_second_work_size(size_t n, size_t nch, double fs)
 	return nch * chan_doubles(n, fs);
 }
 
-#define QC_NOISE_SAMPLES 1023
-/* The median of v [m] (reordered), 0 for none: quickselect. */
-static double select_median(double *v, size_t m)
-{
-	size_t lo = 0, hi, want = m / 2;
-
-	if (m == 0)
-		return 0;
-	for (hi = m - 1; lo < hi;) {
-		double pivot = v[(lo + hi) / 2], t;
-		size_t a = lo, b = hi;
-
-		while (a <= b) {
-			while (v[a] < pivot)
-				a++;
-			while (v[b] > pivot)
-				b--;
-			if (a <= b) {
-				t = v[a], v[a] = v[b], v[b] = t;
-				a++;
-				if (b == 0)
-					break;
-				b--;
-			}
-		}
-		if (want <= b)
-			hi = b;
-		else if (want >= a)
-			lo = a;
-		else
-			break;
-	}
-	return v[want];
-}
-
 size_t qc_order(double fs)
 {
 	size_t p = (size_t)lround(QC_LPC_SPAN * fs);
@@ -219,98 +132,63 @@ size_t qc_order(double fs)
 }
 
 /*
- * Burg's method: the order-p predictor a [p + 1] (a[0] = 1) of x [N] that
- * minimises the forward and backward errors together, with no window (so
- * a lightly damped decay cut at its start is not smeared, as the
- * autocorrelation method smears it), minimum phase by construction.
- * f, b: scratch [N] each. 0, or -EDOM for silence.
+ * Whiten channel x [n]: the predictor of that order on fit_s [s] of the
+ * free decay from `from`, and its error in w. 0, or -EDOM.
  */
-static int burg(const float *x, size_t N, size_t p, const unsigned char *skip, double *a, double *f,
-		double *b)
+static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, double fit_s,
+		  struct wchan *w)
 {
-	double tmp[QCSUB_ORDER + 1];
-
-	if (p > QCSUB_ORDER || N <= 2 * p)
+	/* cum is the fit's scratch, e its bytes: both written last */
+	if (lpc_fit(x, n, from, (size_t)(fit_s * fs), order, QC_BURST, w->a, w->cum, n + 1, (unsigned char *)w->e) < 0)
 		return -EDOM;
-	for (size_t k = 0; k < N; k++)
-		f[k] = b[k] = x[k];
-	a[0] = 1.0;
-	for (size_t i = 1; i <= p; i++)
-		a[i] = 0.0;
-	for (size_t m = 1; m <= p; m++) {
-		double num = 0, den = 0, km;
-
-		for (size_t k = m; k < N; k++) {
-			if (skip && skip[k])
-				continue;
-			num += f[k] * b[k - 1];
-			den += f[k] * f[k] + b[k - 1] * b[k - 1];
-		}
-		if (!(den > 0))
-			return m == 1 ? -EDOM : 0;	/* predicted exactly: keep what we have */
-		km = -2.0 * num / den;
-		for (size_t i = 0; i <= m; i++)
-			tmp[i] = a[i];
-		for (size_t i = 1; i <= m; i++)
-			a[i] = tmp[i] + km * tmp[m - i];
-		for (size_t k = N - 1; k >= m; k--) {
-			double fk = f[k];
-
-			f[k] = fk + km * b[k - 1];
-			b[k] = b[k - 1] + km * fk;
-		}
-	}
+	lpc_error(x, n, w->a, order, w->e, w->cum);
+	w->p = order;
 	return 0;
 }
 
 /*
- * Whiten channel x [n]: fit the predictor of that order on the free decay from `from`
- * (Burg, up to 200 ms of it), and keep its error in w. 0, or -EDOM for a
- * channel that cannot be fitted.
+ * The spike test's whitening of channel x [n], in two stages, as one
+ * predictor: qc_order(fs) taps on QC_FIT_S of free decay, then, where it
+ * makes QC_LPC2_MIN taps or more, QC_LPC2_SPAN fitted the same way on the
+ * first QC_FIT2_S of that predictor's error (into scratch, floats), the
+ * two convolved. 0, or -EDOM when the first stage cannot be fitted.
  */
-static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, struct wchan *w)
+static int whiten_spike(const float *x, size_t n, size_t from, double fs, float *scratch,
+			struct wchan *w)
 {
-	double *a = w->a;
-	size_t fit = (size_t)(QC_FIT_S * fs);
+	size_t p1 = qc_order(fs), p2 = (size_t)lround(QC_LPC2_SPAN * fs), m = (size_t)(QC_FIT2_S * fs);
+	double a1[QC_LPC_ORDER + 1], a2[QCSUB_ORDER + 1];
 
-	if (fit > n - from)
-		fit = n - from;
-	if (fit > (n + 1) / 2)
-		fit = (n + 1) / 2;	/* the scratch is cum's room */
-	if (burg(x + from, fit, order, NULL, a, w->cum, w->cum + fit) < 0)
+	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), p1, QC_BURST, a1, w->cum, n + 1, (unsigned char *)w->e) < 0)
 		return -EDOM;
-	/*
-	 * A second impact inside the fit window is not free decay: where the
-	 * first fit's error bursts out of its noise (QC_BURST deviations), and
-	 * for an order after, the samples are left out of a second fit.
-	 */
-	{
-		unsigned char *skip = (unsigned char *)w->e;	/* e is written last */
-		double *e1 = w->cum, v[QC_NOISE_SAMPLES], thr;
-		size_t m = 0, step = fit / QC_NOISE_SAMPLES + 1, skipped = 0, until = 0;
+	memcpy(w->a, a1, sizeof(double) * (p1 + 1));
+	w->p = p1;
+	if (p2 > QCSUB_ORDER - p1)
+		p2 = QCSUB_ORDER - p1;
+	if (m > n - from)
+		m = n - from;
+	if (p2 >= QC_LPC2_MIN) {
+		for (size_t k = 0; k < p2 + m; k++) {	/* the first stage's error, from p2 before `from` */
+			size_t i = from - p2 + k;
+			double acc = x[i];
 
-		for (size_t k = 0; k < fit; k++) {
-			double acc = x[from + k];
+			for (size_t j = 1; j <= p1; j++)
+				acc += a1[j] * x[i - j];
+			scratch[k] = (float)acc;
+		}
+		if (lpc_fit(scratch, p2 + m, p2, m, p2, QC_BURST, a2, w->cum, n + 1,
+			    (unsigned char *)w->e) == 0) {
+			for (size_t k = 0; k <= p1 + p2; k++) {
+				double c = 0;
 
-			for (size_t j = 1; j <= order; j++)
-				acc += a[j] * x[from + k - j];
-			e1[k] = acc;
+				for (size_t i = k > p2 ? k - p2 : 0; i <= k && i <= p1; i++)
+					c += a1[i] * a2[k - i];
+				w->a[k] = c;
+			}
+			w->p = p1 + p2;
 		}
-		for (size_t k = 0; k < fit && m < QC_NOISE_SAMPLES; k += step)
-			v[m++] = e1[k] * e1[k];
-		thr = QC_BURST * QC_BURST * select_median(v, m) / 0.4549;
-		for (size_t k = 0; k < fit; k++) {
-			if (e1[k] * e1[k] > thr)
-				until = k + order + 1;
-			skip[k] = k < until;
-			skipped += skip[k];
-		}
-		if (skipped > 0 && skipped < fit / 2 &&
-		    burg(x + from, fit, order, skip, a, w->cum, w->cum + fit) < 0)
-			return -EDOM;
 	}
-	prediction_error(x, n, a, order, w->e, w->cum);
-	w->p = order;
+	lpc_error(x, n, w->a, w->p, w->e, w->cum);
 	return 0;
 }
 
@@ -356,17 +234,6 @@ static void first_spike(const struct wchan *w, size_t nch, size_t n, size_t trig
 static double energy(const double *cum, size_t k, size_t L)
 {
 	return cum[k + L] - cum[k];
-}
-
-/* The noise floor of e: the median of e^2 over up to QC_NOISE_SAMPLES of [from, n), as a variance. */
-static double noise_floor(const float *e, size_t from, size_t n)
-{
-	double v[QC_NOISE_SAMPLES];
-	size_t m = 0, step = (n - from) / QC_NOISE_SAMPLES + 1;
-
-	for (size_t k = from; k < n && m < QC_NOISE_SAMPLES; k += step)
-		v[m++] = (double)e[k] * e[k];
-	return select_median(v, m) / 0.4549;	/* median of a chi-square(1): 0.4549 sigma^2 */
 }
 
 /*
@@ -471,7 +338,7 @@ static int spike_test(struct wchan *w, size_t nch, size_t n, size_t start, doubl
 	if (L > QC_TEMPLATE_MAX || start + 2 * L >= n)
 		return 1;
 	for (size_t c = 0; c < nch; c++)
-		if (!((w[c].noise = noise_floor(w[c].e, start + L, n)) > 0))
+		if (!((w[c].noise = lpc_noise(w[c].e, start + L, n)) > 0))
 			return 1;
 	t1 = n - L - start;
 	for (size_t c = 0; c < nch; c++) {	/* a channel whose first spike is all noise: left out */
@@ -529,8 +396,9 @@ static void modal_test(const float *const *x, const struct wchan *w, size_t nch,
 			xc = g[m].e;
 			g[m].e += len / 2;
 		}
-		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), &g[m]) < 0 ||
-		    !((g[m].noise = noise_floor(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
+		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), QC_FIT_S,
+			   &g[m]) < 0 ||
+		    !((g[m].noise = lpc_noise(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
 			continue;
 		ch[m] = (struct qcsub_chan){ .e = g[m].e, .cum = g[m].cum, .a = g[m].a, .p = g[m].p,
 					     .noise = g[m].noise, .work = g[m].cum + long_cum(n, D) };
@@ -580,11 +448,13 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		w[c].cum = work + c * per + n / 2 + 1;
 		w[c].tv = (float *)(w[c].cum + n + 1);
 		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
-		if (whiten(x[c], n, trig + guard, fs, qc_order(fs), &w[c]) < 0)
+		/* the scratch: the subspace test's room, not in use yet */
+		if (whiten_spike(x[c], n, trig + guard, fs, (float *)(work + c * per + n / 2 + 1 + n + 1 +
+			QC_TEMPLATE_MAX), &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}
 	for (size_t c = 0; c < nch; c++)	/* each channel's weight in finding the first spike */
-		if (!((w[c].noise = noise_floor(w[c].e, trig + (size_t)(QC_MIN_DELAY * fs), n)) > 0))
+		if (!((w[c].noise = lpc_noise(w[c].e, trig + (size_t)(QC_MIN_DELAY * fs), n)) > 0))
 			return 0;
 	first_spike(w, nch, n, trig, fs, &start, &end);
 	out->contact_s = (double)(end - start) / fs;
