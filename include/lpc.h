@@ -43,6 +43,11 @@ int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double 
  */
 void lpc_error(const float *restrict x, size_t n, const double *a, size_t p, float *restrict e,
 	       double *restrict cum);
+/*
+ * The same error in doubles, for len frames of x from `from` (x holding p
+ * frames before), into e [len]: summed as lpc_fit sums it.
+ */
+void lpc_error_at(const float *x, size_t from, size_t len, const double *a, size_t p, double *e);
 /* The prefix energy cum [n + 1] of e [n]: the energy of [i, j) is cum[j] - cum[i]. */
 void lpc_energy(const float *e, size_t n, double *cum);
 /* The median of v [m], reordering v; 0 for m = 0. */

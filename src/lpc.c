@@ -139,6 +139,35 @@ int lpc_burg(const float *x, size_t N, size_t p, const unsigned char *skip, doub
 	return 0;
 }
 
+void lpc_error_at(const float *x, size_t from, size_t len, const double *a, size_t p, double *e)
+{
+	size_t k0 = 0;
+
+	/* LPC_BLOCK frames at a time (each summed in the taps' order, as one at a time would) */
+	for (; k0 + LPC_BLOCK <= len; k0 += LPC_BLOCK) {
+		const float *xk = x + from + k0;
+		double acc[LPC_BLOCK];
+
+		for (size_t i = 0; i < LPC_BLOCK; i++)
+			acc[i] = xk[i];
+		for (size_t j = 1; j <= p; j++) {
+			double aj = a[j];
+
+			for (size_t i = 0; i < LPC_BLOCK; i++)
+				acc[i] += aj * xk[(ptrdiff_t)i - (ptrdiff_t)j];
+		}
+		for (size_t i = 0; i < LPC_BLOCK; i++)
+			e[k0 + i] = acc[i];
+	}
+	for (size_t k = k0; k < len; k++) {
+		double acc = x[from + k];
+
+		for (size_t j = 1; j <= p; j++)
+			acc += a[j] * x[from + k - j];
+		e[k] = acc;
+	}
+}
+
 int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double burst, double *a,
 	    double *scratch, size_t cap, unsigned char *skip)
 {
@@ -156,13 +185,7 @@ int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double 
 	 * first fit's error bursts out of its noise (burst deviations), and
 	 * for an order after, the samples are left out of a second fit.
 	 */
-	for (size_t k = 0; k < fit; k++) {
-		double acc = x[from + k];
-
-		for (size_t j = 1; j <= p; j++)
-			acc += a[j] * x[from + k - j];
-		e1[k] = acc;
-	}
+	lpc_error_at(x, from, fit, a, p, e1);
 	step = fit / LPC_NOISE_SAMPLES + 1;
 	for (size_t k = 0; k < fit && m < LPC_NOISE_SAMPLES; k += step)
 		v[m++] = e1[k] * e1[k];

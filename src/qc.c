@@ -168,14 +168,9 @@ static int whiten_spike(const float *x, size_t n, size_t from, double fs, float 
 	if (m > n - from)
 		m = n - from;
 	if (p2 >= QC_LPC2_MIN) {
-		for (size_t k = 0; k < p2 + m; k++) {	/* the first stage's error, from p2 before `from` */
-			size_t i = from - p2 + k;
-			double acc = x[i];
-
-			for (size_t j = 1; j <= p1; j++)
-				acc += a1[j] * x[i - j];
-			scratch[k] = (float)acc;
-		}
+		lpc_error_at(x, from - p2, p2 + m, a1, p1, w->cum);	/* the first stage's error */
+		for (size_t k = 0; k < p2 + m; k++)
+			scratch[k] = (float)w->cum[k];
 		if (lpc_fit(scratch, p2 + m, p2, m, p2, QC_BURST, a2, w->cum, n + 1,
 			    (unsigned char *)w->e) == 0) {
 			for (size_t k = 0; k <= p1 + p2; k++) {
