@@ -52,7 +52,7 @@ void lpc_error_at(const float *x, size_t from, size_t len, const double *a, size
 void lpc_energy(const float *e, size_t n, double *cum);
 /* The median of v [m], reordering v; 0 for m = 0. */
 double lpc_median(double *v, size_t m);
-/* e's noise variance: the median of e^2 over up to 1023 frames spread over [from, n), over a chi-square's. */
+/* e's noise variance: the median of e^2 over up to 1023 frames spread over [from, n), as a variance. */
 double lpc_noise(const float *e, size_t from, size_t n);
 
 #endif

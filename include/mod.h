@@ -12,11 +12,13 @@
  * A part is loaded once, with every symbol bound at load, and stays
  * loaded for the life of the process.
  *
- * It does not know what the tables hold. Threads: any; the first load is
+ * It does not know what the tables hold. Threads: any; loads are
  * serialised.
  */
 #ifndef IMPACTD_MOD_H
 #define IMPACTD_MOD_H
+
+#include <stddef.h>
 
 /*
  * The table `symbol` of part `name` ("iio", "web") into *out (borrowed,
@@ -25,5 +27,10 @@
  * the loader's reason).
  */
 int mod_get(const char *name, const char *symbol, const void **out);
+/*
+ * The running program's directory (from /proc/self/exe) into dir [size],
+ * where its parts, its page and impactctl are found from. 0, or -ENOENT.
+ */
+int mod_exe_dir(char *dir, size_t size);
 
 #endif

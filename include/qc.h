@@ -23,9 +23,10 @@
  * At 25.6 kHz the same span is 8 taps, which biased the ratio of a 0.3
  * rebound 1 ms after a 0.25 ms contact to 0.15 (test_qc): not used there
  * (QC_LPC2_MIN). The predictor annihilates the modes, so each contact
- * stands out of the error as a short spike, the same shape each time. The template is the first 1 ms of
- * error from the first spike (the first, within 1 ms of the trigger, where
- * the channels' error energy over their noise, summed, reaches half its
+ * stands out of the error as a short spike, the same shape each time.
+ * The template is the first 1 ms of error from the first spike (the
+ * first, within 1 ms of the trigger, where the channels' error energy
+ * over their noise, summed, reaches half its
  * largest), with its samples within 3 noise deviations zeroed; a channel
  * whose template is then empty (its first spike is all noise: a sensor
  * that saw nothing) is left out. It is correlated with the error at every

@@ -7,6 +7,7 @@
  * ([channel NAME]) are the only repeated sections and are handled apart.
  */
 #include "cfg.h"
+#include "mod.h"
 #include "cfg_int.h"
 #include "cfgfile.h"
 #include "log.h"
@@ -127,21 +128,13 @@ static void add_channel(struct cfg *c, const char *name, int index, enum cfg_cha
  */
 static void default_www(char *out, size_t len)
 {
-	char exe[CFG_PATH_MAX];
-	ssize_t n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
-	char *slash;
+	char dir[CFG_PATH_MAX], *slash;
 
 	out[0] = '\0';
-	if (n <= 0)
+	if (mod_exe_dir(dir, sizeof(dir)) < 0 || (slash = strrchr(dir, '/')) == NULL)
 		return;
-	exe[n] = '\0';
-	if ((slash = strrchr(exe, '/')) == NULL)
-		return;
-	*slash = '\0';			/* PREFIX/sbin */
-	if ((slash = strrchr(exe, '/')) == NULL)
-		return;
-	*slash = '\0';			/* PREFIX */
-	if ((size_t)snprintf(out, len, "%s/share/impactd/www", exe) >= len)
+	*slash = '\0';			/* PREFIX, from PREFIX/sbin */
+	if ((size_t)snprintf(out, len, "%s/share/impactd/www", dir) >= len)
 		out[0] = '\0';
 }
 

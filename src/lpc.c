@@ -100,7 +100,7 @@ double lpc_median(double *v, size_t m)
 	return v[want];
 }
 
-/* No window: a lightly damped decay cut at its start is not smeared (the autocorrelation method smears it). */
+/* No window: a lightly damped decay cut at its start is not smeared (autocorrelation smears it). */
 int lpc_burg(const float *x, size_t N, size_t p, const unsigned char *skip, double *a, double *f,
 	     double *b)
 {
@@ -196,7 +196,8 @@ int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double 
 		skip[k] = k < until;
 		skipped += skip[k];
 	}
-	if (skipped > 0 && skipped < fit / 2 && lpc_burg(x + from, fit, p, skip, a, scratch, scratch + fit) < 0)
+	if (skipped > 0 && skipped < fit / 2 &&
+	    lpc_burg(x + from, fit, p, skip, a, scratch, scratch + fit) < 0)
 		return -EDOM;
 	return 0;
 }

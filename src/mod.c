@@ -14,8 +14,7 @@
 
 static pthread_mutex_t mod_lock = PTHREAD_MUTEX_INITIALIZER;
 
-/* The executable's directory into dir [size]: 0, or -ENOENT. */
-static int exe_dir(char *dir, size_t size)
+int mod_exe_dir(char *dir, size_t size)
 {
 	ssize_t n = readlink("/proc/self/exe", dir, size - 1);
 	char *slash;
@@ -37,7 +36,7 @@ int mod_get(const char *name, const char *symbol, const void **out)
 	const void *table = NULL;
 
 	pthread_mutex_lock(&mod_lock);
-	if (exe_dir(dir, sizeof(dir)) < 0) {
+	if (mod_exe_dir(dir, sizeof(dir)) < 0) {
 		pthread_mutex_unlock(&mod_lock);
 		log_err("cannot load the %s part: the executable's directory is unknown", name);
 		return -ELIBACC;

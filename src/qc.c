@@ -132,14 +132,14 @@ size_t qc_order(double fs)
 }
 
 /*
- * Whiten channel x [n]: the predictor of that order on fit_s [s] of the
+ * Whiten channel x [n]: the predictor of that order on QC_FIT_S of the
  * free decay from `from`, and its error in w. 0, or -EDOM.
  */
-static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, double fit_s,
-		  struct wchan *w)
+static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, struct wchan *w)
 {
 	/* cum is the fit's scratch, e its bytes: both written last */
-	if (lpc_fit(x, n, from, (size_t)(fit_s * fs), order, QC_BURST, w->a, w->cum, n + 1, (unsigned char *)w->e) < 0)
+	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), order, QC_BURST, w->a, w->cum, n + 1,
+		    (unsigned char *)w->e) < 0)
 		return -EDOM;
 	lpc_error(x, n, w->a, order, w->e, w->cum);
 	w->p = order;
@@ -159,7 +159,8 @@ static int whiten_spike(const float *x, size_t n, size_t from, double fs, float 
 	size_t p1 = qc_order(fs), p2 = (size_t)lround(QC_LPC2_SPAN * fs), m = (size_t)(QC_FIT2_S * fs);
 	double a1[QC_LPC_ORDER + 1], a2[QCSUB_ORDER + 1];
 
-	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), p1, QC_BURST, a1, w->cum, n + 1, (unsigned char *)w->e) < 0)
+	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), p1, QC_BURST, a1, w->cum, n + 1,
+		    (unsigned char *)w->e) < 0)
 		return -EDOM;
 	memcpy(w->a, a1, sizeof(double) * (p1 + 1));
 	w->p = p1;
@@ -391,8 +392,7 @@ static void modal_test(const float *const *x, const struct wchan *w, size_t nch,
 			xc = g[m].e;
 			g[m].e += len / 2;
 		}
-		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), QC_FIT_S,
-			   &g[m]) < 0 ||
+		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), &g[m]) < 0 ||
 		    !((g[m].noise = lpc_noise(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
 			continue;
 		ch[m] = (struct qcsub_chan){ .e = g[m].e, .cum = g[m].cum, .a = g[m].a, .p = g[m].p,

@@ -2,6 +2,7 @@
  * syncer.c - pushing the stored runs to the central store (see syncer.h).
  */
 #include "syncer.h"
+#include "mod.h"
 #include "log.h"
 #include "thread.h"
 
@@ -37,15 +38,10 @@ struct syncer {
 /* impactctl next to the running impactd (a build tree), or in ../bin (an install), into out. */
 static int find_ctl(char *out, size_t len)
 {
-	char self[PATH_MAX - 32], *slash;
-	ssize_t n = readlink("/proc/self/exe", self, sizeof(self) - 1);
+	char self[PATH_MAX - 32];
 
-	if (n <= 0)
-		return -errno;
-	self[n] = '\0';
-	if ((slash = strrchr(self, '/')) == NULL)
+	if (mod_exe_dir(self, sizeof(self)) < 0)
 		return -ENOENT;
-	*slash = '\0';
 	snprintf(out, len, "%s/impactctl", self);
 	if (access(out, X_OK) == 0)
 		return 0;

@@ -352,8 +352,10 @@ static void test_without_the_part(void **s)
 	fclose(f);
 	assert_int_equal(h_run(check, out, err), 1);
 	text = h_slurp(err);
-	if (!strstr(text, "cannot load the iio part: ") || !strstr(text, "/alone/bin/../lib/impactd/iio.so") ||
-	    !strstr(text, "valid, but a session cannot run with it") || strstr(text, "could not be reached"))
+	if (!strstr(text, "cannot load the iio part: ") ||
+	    !strstr(text, "/alone/bin/../lib/impactd/iio.so") ||
+	    !strstr(text, "valid, but a session cannot run with it") ||
+	    strstr(text, "could not be reached"))
 		fail_msg("--check-config without the part: %s", text);
 	free(text);
 }

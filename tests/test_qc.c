@@ -134,14 +134,15 @@ static void test_double_force_short_gap_and_shoulder(void **s)
 
 /*
  * A wheel-like structure (eleven modes from 390 Hz to 4.7 kHz, two close
- * pairs) struck by half-sine contacts, a second contact `gap` later at
+ * pairs; with heavy > 0, its 4.66 kHz mode damped at that ratio and driven
+ * three times as hard) struck by half-sine contacts, a second contact `gap` later at
  * `amp` times the force, made at four times the rate and brought down
  * through an ADC's anti-alias filter; nch response channels (the drive
  * point, a cross point) with Gaussian noise at `noise` of each channel's
  * peak, into rec.
  */
 static void wheel_hit(struct synth_rng *rng, double fs, int nch, double contact, double gap,
-		      double amp, double noise, size_t pre, float rec[][N])
+		      double amp, double noise, double heavy, size_t pre, float rec[][N])
 {
 	static const double f[] = { 392, 1150, 1158, 1262, 1805, 2180, 2317, 2922, 3691, 3710, 4662 };
 	static const double r[] = { 0.006, 0.005, 0.004, 0.02, 0.018, 0.004, 0.016, 0.015, 0.014,
@@ -157,10 +158,17 @@ static void wheel_hit(struct synth_rng *rng, double fs, int nch, double contact,
 		double peak = 0;
 
 		memset(acc, 0, sizeof(acc));
-		for (size_t m = 0; m < sizeof(f) / sizeof(f[0]); m++)
-			synth_mode(acc, force, 4 * N, 4 * fs, f[m] * (0.98 + 0.04 * synth_uniform(rng)),
-				   0.002 + 0.004 * synth_uniform(rng),
-				   r[m] * (c == 0 ? 1 : (m % 2 ? -0.7 : 0.9)));
+		for (size_t m = 0; m < sizeof(f) / sizeof(f[0]); m++) {
+			double fm = f[m] * (0.98 + 0.04 * synth_uniform(rng));
+			double zeta = 0.002 + 0.004 * synth_uniform(rng), rm = r[m];
+
+			/* the 4.66 kHz mode damped at `heavy`, driven three times as hard */
+			if (heavy > 0 && m == 10) {
+				zeta = heavy;
+				rm *= 3;
+			}
+			synth_mode(acc, force, 4 * N, 4 * fs, fm, zeta, rm * (c == 0 ? 1 : (m % 2 ? -0.7 : 0.9)));
+		}
 		synth_decimate(acc, N, 4, adc);
 		for (int k = 0; k < N; k++)
 			peak = fabs(adc[k]) > peak ? fabs(adc[k]) : peak;
@@ -178,7 +186,7 @@ static bool rebound_caught(const struct qc_second *q, double fs, double tip, dou
 
 /* A grid of hits for one rate and channel count. */
 struct hits {
-	double fs, noise;
+	double fs, noise, heavy;	/* heavy: wheel_hit's */
 	int nch, clean;			/* clean hits per tip */
 	const double *clean_tips, *tips, *gaps, *amps;
 	size_t nclean_tips, ntips, ngaps, namps;
@@ -199,7 +207,7 @@ static int judge_hits(struct synth_rng *rng, const struct hits *h)
 
 	for (size_t ti = 0; ti < h->nclean_tips; ti++)
 		for (int t = 0; t < h->clean; t++) {
-			wheel_hit(rng, h->fs, h->nch, h->clean_tips[ti], 0, 0, h->noise, pre, rec);
+			wheel_hit(rng, h->fs, h->nch, h->clean_tips[ti], 0, 0, h->noise, h->heavy, pre, rec);
 			assert_int_equal(qc_second_impact(xs, (size_t)h->nch, N, pre, h->fs, work, &q), 0);
 			if (q.found) {
 				printf("    clean hit (%.1f kHz, %d ch, tip %g ms, noise %g %%) flagged: ratio %.3f "
@@ -211,8 +219,8 @@ static int judge_hits(struct synth_rng *rng, const struct hits *h)
 	for (size_t ti = 0; ti < h->ntips; ti++)
 		for (size_t gi = 0; gi < h->ngaps; gi++)
 			for (size_t ai = 0; ai < h->namps; ai++) {
-				wheel_hit(rng, h->fs, h->nch, h->tips[ti], h->gaps[gi], h->amps[ai], h->noise, pre,
-					  rec);
+				wheel_hit(rng, h->fs, h->nch, h->tips[ti], h->gaps[gi], h->amps[ai], h->noise,
+					  h->heavy, pre, rec);
 				assert_int_equal(qc_second_impact(xs, (size_t)h->nch, N, pre, h->fs, work, &q), 0);
 				if (!rebound_caught(&q, h->fs, h->tips[ti], h->gaps[gi], h->amps[ai])) {
 					printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f, noise %g %%): "
@@ -244,7 +252,9 @@ static void test_second_impact_synthetic(void **s)
 	synth_seed(&rng, 7);
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++) {
-			struct hits h = { rates[ri], 0.001, nch, 4, clean_tips, tips, gaps, amps, 3, 2, 5, 3 };
+			struct hits h = { .fs = rates[ri], .noise = 0.001, .nch = nch, .clean = 4,
+					  .clean_tips = clean_tips, .tips = tips, .gaps = gaps, .amps = amps,
+					  .nclean_tips = 3, .ntips = 2, .ngaps = 5, .namps = 3 };
 
 			wrong += judge_hits(&rng, &h);
 		}
@@ -274,8 +284,43 @@ static void test_second_impact_noisy(void **s)
 	for (size_t ri = 0; ri < 2; ri++)
 		for (int nch = 1; nch <= 2; nch++)
 			for (size_t ti = 0; ti < 2; ti++) {
-				struct hits h = { rates[ri], 0.01, nch, 3, &tips[ti], &tips[ti], gaps, amps,
-						  1, 1, 4, 3 };
+				struct hits h = { .fs = rates[ri], .noise = 0.01, .nch = nch, .clean = 3,
+						  .clean_tips = &tips[ti], .tips = &tips[ti], .gaps = gaps,
+						  .amps = amps, .nclean_tips = 1, .ntips = 1, .ngaps = 4,
+						  .namps = 3 };
+
+				wrong += judge_hits(&rng, &h);
+			}
+	assert_int_equal(wrong, 0);
+}
+
+/*
+ * A structure with one mode damped at 3 to 5 %, strongly driven: gone 2
+ * to 3 ms after the hit, it weighs little in the 20 ms the predictor is
+ * fitted on, and its ringing at 1 ms was taken for a rebound (28 of these
+ * clean hits, at 1.0 to 1.1 ms, without the second whitening stage of
+ * qc.h). At 51.2 kHz, with it, clean hits of hard, medium and soft
+ * tips at 0.1 to 1 % noise are never flagged, on one and two channels; and
+ * rebounds of a hard tip 1.5 to 4 ms later at 0.5 and 0.8 of the force are
+ * still caught, at their delay and ratio.
+ */
+static void test_second_impact_heavy_mode(void **s)
+{
+	static const double noises[] = { 0.001, 0.003, 0.01 }, clean_tips[] = { 0.0001, 0.00025, 0.0005 };
+	static const double tips[] = { 0.0001 }, gaps[] = { 0.0015, 0.002, 0.004 }, amps[] = { 0.5, 0.8 };
+	struct synth_rng rng;
+	int wrong = 0;
+
+	(void)s;
+	synth_seed(&rng, 13);
+	for (int nch = 1; nch <= 2; nch++)
+		for (size_t ni = 0; ni < 3; ni++)
+			for (int rep = 0; rep < 4; rep++) {
+				struct hits h = { .fs = 51200, .noise = noises[ni], .nch = nch, .clean = 3,
+						  .heavy = 0.03 + 0.02 * synth_uniform(&rng),
+						  .clean_tips = clean_tips, .nclean_tips = 3, .tips = tips,
+						  .ntips = ni == 0 && rep == 0, .gaps = gaps, .ngaps = 3,
+						  .amps = amps, .namps = 2 };
 
 				wrong += judge_hits(&rng, &h);
 			}
@@ -308,7 +353,7 @@ static void test_second_impact_dead_channel(void **s)
 			for (size_t ai = 0; ai < 2; ai++) {
 				double gap = gi < 3 ? gaps[gi] : 0, amp = gi < 3 ? amps[ai] : 0;
 
-				wheel_hit(&rng, fs, 1, tips[ti], gap, amp, 0.001, pre, rec);
+				wheel_hit(&rng, fs, 1, tips[ti], gap, amp, 0.001, 0, pre, rec);
 				for (int k = 0; k < N; k++)
 					rec[1][k] = (float)(1e-3 * synth_gauss(&rng));
 				assert_int_equal(qc_second_impact(xs, 2, N, pre, fs, work, &q), 0);
@@ -394,6 +439,7 @@ int main(void)
 		cmocka_unit_test(test_double_force_short_gap_and_shoulder),
 		cmocka_unit_test(test_second_impact_synthetic),
 		cmocka_unit_test(test_second_impact_noisy),
+		cmocka_unit_test(test_second_impact_heavy_mode),
 		cmocka_unit_test(test_second_impact_dead_channel),
 		cmocka_unit_test(test_second_impact_measured),
 	};
