@@ -32,7 +32,7 @@ int lpc_burg(const float *x, size_t N, size_t p, const unsigned char *skip, doub
  * of it from `from` (x holds p frames before), by lpc_burg, then again
  * without the frames where that fit's error is more than burst deviations
  * out of its noise, and the p frames after each (a second impact inside
- * the window is not free decay). scratch: cap doubles (the fit is cut to
+ * the window is not free decay); burst INFINITY: the first fit only. scratch: cap doubles (the fit is cut to
  * cap / 2 frames); skip: a byte per frame of the fit. 0, or -EDOM.
  */
 int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double burst, double *a,

@@ -53,14 +53,21 @@
  * and after a lag is cleared of what the first impact's modes explain, and
  * what is left is matched against the first impact's response: a rebound
  * makes every mode jump in amplitude and phase, which a clean decay never
- * does. It needs the window before the lag past the first contact, so it
- * takes lags from 3 ms. Where the spike stands far out of the noise (a
- * QC_SUB_AMP rebound would be QC_SUB_Z deviations out, four times the
- * limit) the spike test misses nothing the second would find, and the
- * second is not run. A double hit is either test's; the stored
- * statistics are those of the test that found it, or, when neither did,
- * of the one whose score came closer. What this resolves, tip by tip and
- * noise by noise, is measured in docs/qc-map.md (make qcmap).
+ * does. It needs a window before the lag past the first contact (0.75
+ * ms after its onset), so it takes lags from 1 ms; up to 3 ms that window
+ * is 0.25 to 2 ms long (its power grows with it, in steps of 0.25 ms),
+ * and the long predictor is fitted there on all of the decay, bursts and
+ * all: fitted without them it left a mode damped at 3 to 5 % ringing, a
+ * jump at every short lag (with lags from 1.5 ms, false positives at 51.2
+ * kHz, 1 % noise: 0 -> 4 of 360 clean hits of qcmap). From 3 ms on, where
+ * that mode is gone, the fit leaves the bursts out again. Where the spike
+ * stands far out of the noise (a QC_SUB_AMP rebound would be QC_SUB_Z
+ * deviations out, four times the limit) the second is not run: from 3 ms
+ * on the spike test then misses nothing it would find. A double hit is
+ * either test's; the stored statistics are those of the test that found
+ * it, or, when neither did, of the one whose score came closer. What this
+ * resolves, tip by tip and noise by noise, is measured in docs/qc-map.md
+ * (make qcmap).
  *
  * Invariant: the checks read the raw, unwindowed record, so a force window
  * can never hide a second hit.

@@ -14,8 +14,11 @@
  * x1(t - tau) + noise" against "modes + noise" in white noise: it sees the
  * whole jump of the modes, not only the new contact's spike, so a 0.3
  * rebound at 1 % noise stands 15 to 40 deviations out where the spike
- * alone stands 4 to 6. It needs the window before the lag free of the
- * first contact, so it starts at QCSUB_FROM_S.
+ * alone stands 4 to 6 (with a window before the lag of 2 ms or more;
+ * with 0.5 to 1 ms of it, 6 to 28). It needs the window before
+ * the lag free of the first contact, so it starts at QCSUB_FROM_S, and
+ * searches the lags the caller gives it (qc.c takes two ranges, each
+ * with its own predictor).
  *
  * It does not whiten, find the first impact or decide the verdict (qc.c
  * does), and never allocates. Invariant: no window reaches back to less
@@ -28,10 +31,12 @@
 
 #define QCSUB_SPAN_S 0.0025	/* [s] the long predictor's span: its order is this times fs */
 #define QCSUB_ORDER 48		/* its order at most (40 at QCSUB_DECIMATE_HZ) */
-#define QCSUB_FROM_S 0.003	/* [s] lags from this after the first onset */
-#define QCSUB_SAFE_S 0.001	/* [s] the first contact is over this long after its onset */
+#define QCSUB_FAR_S 0.003	/* [s] lags from this: its fit leaves out ... */
+#define QCSUB_BURST 3.0	/* ... error this many deviations out (lpc_fit) */
+#define QCSUB_FROM_S 0.001	/* [s] lags from this after the first onset */
+#define QCSUB_SAFE_S 0.00075	/* [s] the first contact is over this long after its onset */
 #define QCSUB_WIN_S 0.005	/* [s] a lag's window before it, and the template after */
-#define QCSUB_STEP_S 0.001	/* [s] the window before a lag grows by this (one template each) */
+#define QCSUB_STEP_S 0.00025	/* [s] the window before a lag grows by this (one template each) */
 #define QCSUB_BETA 0.7		/* white noise's share of the window covariance */
 #define QCSUB_ROWS 160		/* a window's rows at most (120 at QCSUB_DECIMATE_HZ) */
 #define QCSUB_NEAR 0.9		/* lags whose bound reaches this of the ratio limit are correlated */
@@ -78,16 +83,17 @@ size_t qcsub_decimate(const float *x, size_t n, float *y, float *tmp, int taps);
 size_t qcsub_order(double fs);
 
 /*
- * Search lags from QCSUB_FROM_S after t0 (the first impact's onset) to the
- * record's end n, over nch channels ch at fs [Hz]. *any: the lag of the
+ * Search lags [lo, hi) frames after t0 (the first impact's onset; lo from
+ * QCSUB_SAFE_S fs on, the window then reaching the record's end n at
+ * most), over nch channels ch at fs [Hz]. *any: the lag of the
  * largest ratio; *pass: the largest ratio whose q, shape and z all exceed
  * lim's (lag -1 when none). Lags whose Cauchy-Schwarz bound stays below
  * lim->q are skipped; *most gets the largest bound seen. Returns 0, or
  * -EDOM when a predictor's window covariance is not positive definite.
  * Any thread; the channels' scratch is its own.
  */
-int qcsub_search(struct qcsub_chan *ch, size_t nch, size_t n, size_t t0, double fs,
-		 const struct qcsub_cand *lim, struct qcsub_cand *pass, struct qcsub_cand *any,
+int qcsub_search(struct qcsub_chan *ch, size_t nch, size_t n, size_t t0, double fs, size_t lo,
+		 size_t hi, const struct qcsub_cand *lim, struct qcsub_cand *pass, struct qcsub_cand *any,
 		 double *most);
 
 #endif

@@ -4,6 +4,7 @@
 #include "lpc.h"
 
 #include <errno.h>
+#include <math.h>
 #include <stddef.h>
 
 #define LPC_BLOCK 64	/* frames of the prediction error held in registers across the taps */
@@ -180,6 +181,8 @@ int lpc_fit(const float *x, size_t n, size_t from, size_t fit, size_t p, double 
 		fit = cap / 2;
 	if (lpc_burg(x + from, fit, p, NULL, a, scratch, scratch + fit) < 0)
 		return -EDOM;
+	if (!isfinite(burst))
+		return 0;	/* one fit, bursts and all */
 	/*
 	 * A second impact inside the fit window is not free decay: where the
 	 * first fit's error bursts out of its noise (burst deviations), and

@@ -132,47 +132,33 @@ size_t qc_order(double fs)
 }
 
 /*
- * Whiten channel x [n]: the predictor of that order on QC_FIT_S of the
- * free decay from `from`, and its error in w. 0, or -EDOM.
+ * Whiten channel x [n] in two stages, as one predictor: p1 taps fitted on
+ * QC_FIT_S of the free decay from `from`, then, when p2 > 0, p2 taps
+ * fitted the same way on the first QC_FIT2_S of the first stage's error
+ * (into scratch [p2 + QC_FIT2_S fs] floats), the two convolved (p1 + p2 <=
+ * QCSUB_ORDER); the error in w. The second stage takes up what a mode
+ * damped at 3 to 5 %, gone a few ms into the fit, left in the first one's
+ * error. 0, or -EDOM when the first stage cannot be fitted.
  */
-static int whiten(const float *x, size_t n, size_t from, double fs, size_t order, struct wchan *w)
+static int whiten(const float *x, size_t n, size_t from, double fs, size_t p1, size_t p2,
+		  double burst, float *scratch, struct wchan *w)
 {
-	/* cum is the fit's scratch, e its bytes: both written last */
-	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), order, QC_BURST, w->a, w->cum, n + 1,
-		    (unsigned char *)w->e) < 0)
-		return -EDOM;
-	lpc_error(x, n, w->a, order, w->e, w->cum);
-	w->p = order;
-	return 0;
-}
+	size_t m = (size_t)(QC_FIT2_S * fs);
+	double a1[QCSUB_ORDER + 1], a2[QCSUB_ORDER + 1];
 
-/*
- * The spike test's whitening of channel x [n], in two stages, as one
- * predictor: qc_order(fs) taps on QC_FIT_S of free decay, then, where it
- * makes QC_LPC2_MIN taps or more, QC_LPC2_SPAN fitted the same way on the
- * first QC_FIT2_S of that predictor's error (into scratch, floats), the
- * two convolved. 0, or -EDOM when the first stage cannot be fitted.
- */
-static int whiten_spike(const float *x, size_t n, size_t from, double fs, float *scratch,
-			struct wchan *w)
-{
-	size_t p1 = qc_order(fs), p2 = (size_t)lround(QC_LPC2_SPAN * fs), m = (size_t)(QC_FIT2_S * fs);
-	double a1[QC_LPC_ORDER + 1], a2[QCSUB_ORDER + 1];
-
-	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), p1, QC_BURST, a1, w->cum, n + 1,
+	/* cum is the fits' scratch, e their bytes: both written last */
+	if (lpc_fit(x, n, from, (size_t)(QC_FIT_S * fs), p1, burst, a1, w->cum, n + 1,
 		    (unsigned char *)w->e) < 0)
 		return -EDOM;
 	memcpy(w->a, a1, sizeof(double) * (p1 + 1));
 	w->p = p1;
-	if (p2 > QCSUB_ORDER - p1)
-		p2 = QCSUB_ORDER - p1;
 	if (m > n - from)
 		m = n - from;
-	if (p2 >= QC_LPC2_MIN) {
+	if (p2 > 0 && p2 <= from) {
 		lpc_error_at(x, from - p2, p2 + m, a1, p1, w->cum);	/* the first stage's error */
 		for (size_t k = 0; k < p2 + m; k++)
 			scratch[k] = (float)w->cum[k];
-		if (lpc_fit(scratch, p2 + m, p2, m, p2, QC_BURST, a2, w->cum, n + 1,
+		if (lpc_fit(scratch, p2 + m, p2, m, p2, burst, a2, w->cum, n + 1,
 			    (unsigned char *)w->e) == 0) {
 			for (size_t k = 0; k <= p1 + p2; k++) {
 				double c = 0;
@@ -186,6 +172,16 @@ static int whiten_spike(const float *x, size_t n, size_t from, double fs, float 
 	}
 	lpc_error(x, n, w->a, w->p, w->e, w->cum);
 	return 0;
+}
+
+/* The spike test's second stage at fs [Hz]: QC_LPC2_SPAN of taps, none below QC_LPC2_MIN. */
+static size_t stage2(double fs, size_t p1)
+{
+	size_t p2 = (size_t)lround(QC_LPC2_SPAN * fs);
+
+	if (p2 < QC_LPC2_MIN)
+		return 0;
+	return p2 > QCSUB_ORDER - p1 ? QCSUB_ORDER - p1 : p2;
 }
 
 /* The sum over the channels of e[k]^2 over the channel's noise: each weighted by its SNR. */
@@ -366,42 +362,91 @@ static int spike_test(struct wchan *w, size_t nch, size_t n, size_t start, doubl
 }
 
 /*
+ * The channels the spike test kept, brought down to the subspace test's
+ * rate into their second half of the work: g[i].e and g[i].cum point into
+ * it, xd[i] at the halved record (n / D frames). Returns how many.
+ */
+static size_t sub_decimate(const float *const *x, const struct wchan *w, size_t nch, size_t n,
+			   double fs, double *work, struct wchan *g, const float **xd)
+{
+	size_t m = 0, per = chan_doubles(n, fs), half = n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX;
+	size_t D = decimation(fs);
+
+	for (size_t c = 0; c < nch; c++) {
+		double *base = work + c * per + half;
+		size_t len = n;
+
+		if (w[c].nt == 0)	/* left out by the spike test */
+			continue;
+		xd[m] = x[c];
+		g[m].e = (float *)base;
+		g[m].cum = base + n / 2 + 1;	/* [long_cum(n, D)] */
+		/* each half-rate stage after the last in the error's room, then the error: n floats */
+		for (size_t d = 1; d < D; d *= 2, len /= 2) {
+			qcsub_decimate(xd[m], len, g[m].e, (float *)g[m].cum,
+				       2 * d < D ? QCSUB_HALFBAND_EARLY : QCSUB_HALFBAND);
+			xd[m] = g[m].e;
+			g[m].e += len / 2;
+		}
+		m++;
+	}
+	return m;
+}
+
+/*
+ * Whiten the m halved channels xd by the long predictor, its fit leaving
+ * out the error's bursts or not (burst: lpc_fit's, INFINITY for none),
+ * into ch; returns how many could be (a silent one is left out).
+ */
+static size_t sub_whiten(struct wchan *g, const float *const *xd, size_t m, size_t n, size_t from,
+			 size_t t0, double fs, double burst, struct qcsub_chan *ch)
+{
+	size_t D = decimation(fs), k = 0;
+	double fd = fs / (double)D;
+
+	for (size_t i = 0; i < m; i++) {
+		if (whiten(xd[i], n / D, from / D, fd, qcsub_order(fd), 0, burst, NULL, &g[i]) < 0 ||
+		    !((g[i].noise = lpc_noise(g[i].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
+			continue;
+		ch[k++] = (struct qcsub_chan){ .e = g[i].e, .cum = g[i].cum, .a = g[i].a, .p = g[i].p,
+					       .noise = g[i].noise, .work = g[i].cum + long_cum(n, D) };
+	}
+	return k;
+}
+
+/*
  * The modal subspace test (qcsub.h) on the channels the spike test kept,
- * each whitened by the long predictor into its second half of the work.
+ * in two ranges of lags. Up to QCSUB_FAR_S the long predictor is fitted
+ * on all of the decay: a mode damped at 3 to 5 % bursts out of the first
+ * fit's error there, and a fit without it would leave it ringing, a jump
+ * at every short lag. From QCSUB_FAR_S, where that mode is gone, the
+ * fit leaves the bursts out (a rebound's own jump among them). The
+ * second range is searched when the first passed nothing.
  */
 static void modal_test(const float *const *x, const struct wchan *w, size_t nch, size_t n,
 		       size_t from, size_t t0, double fs, double *work, struct found *f)
 {
 	struct wchan g[QC_MAX_RESPONSES];
 	struct qcsub_chan ch[QC_MAX_RESPONSES];
-	size_t m = 0, per = chan_doubles(n, fs), half = n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX;
-	size_t D = decimation(fs);
-	for (size_t c = 0; c < nch; c++) {
-		double *base = work + c * per + half;
-		const float *xc = x[c];
-		size_t len = n;
+	const float *xd[QC_MAX_RESPONSES];
+	size_t D = decimation(fs), m = sub_decimate(x, w, nch, n, fs, work, g, xd), k;
+	size_t far = (size_t)(QCSUB_FAR_S * fs) / D;
+	struct found f2 = *f;
 
-		if (w[c].nt == 0)	/* left out by the spike test */
-			continue;
-		g[m].e = (float *)base;
-		g[m].cum = base + n / 2 + 1;	/* [long_cum(n, D)] */
-		/* each half-rate stage after the last in the error's room, then the error: n floats */
-		for (size_t d = 1; d < D; d *= 2, len /= 2) {
-			qcsub_decimate(xc, len, g[m].e, (float *)g[m].cum,
-				       2 * d < D ? QCSUB_HALFBAND_EARLY : QCSUB_HALFBAND);
-			xc = g[m].e;
-			g[m].e += len / 2;
-		}
-		if (whiten(xc, n / D, from / D, fs / (double)D, qcsub_order(fs / (double)D), &g[m]) < 0 ||
-		    !((g[m].noise = lpc_noise(g[m].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
-			continue;
-		ch[m] = (struct qcsub_chan){ .e = g[m].e, .cum = g[m].cum, .a = g[m].a, .p = g[m].p,
-					     .noise = g[m].noise, .work = g[m].cum + long_cum(n, D) };
-		m++;
-	}
-	if (m > 0 && qcsub_search(ch, m, n / D, t0 / D, fs / (double)D, &f->lim, &f->pass, &f->any,
-				  &f->bound) < 0)
+	k = sub_whiten(g, xd, m, n, from, t0, fs, INFINITY, ch);
+	if (k > 0 && qcsub_search(ch, k, n / D, t0 / D, fs / (double)D, (size_t)(QCSUB_FROM_S * fs) / D,
+				  far, &f->lim, &f->pass, &f->any, &f->bound) < 0)
 		f->pass.lag = f->any.lag = -1;
+	if (f->pass.lag < 0) {
+		k = sub_whiten(g, xd, m, n, from, t0, fs, QCSUB_BURST, ch);
+		if (k > 0 && qcsub_search(ch, k, n / D, t0 / D, fs / (double)D, far, n / D, &f2.lim,
+					  &f2.pass, &f2.any, &f2.bound) == 0) {
+			f->pass = f2.pass;
+			if (f2.any.q > f->any.q)
+				f->any = f2.any;
+			f->bound = fmax(f->bound, f2.bound);
+		}
+	}
 	f->pass.lag = f->pass.lag >= 0 ? f->pass.lag * (long)D : -1;	/* in the record's frames */
 	f->any.lag = f->any.lag >= 0 ? f->any.lag * (long)D : -1;
 }
@@ -444,8 +489,9 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		w[c].tv = (float *)(w[c].cum + n + 1);
 		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
 		/* the scratch: the subspace test's room, not in use yet */
-		if (whiten_spike(x[c], n, trig + guard, fs, (float *)(work + c * per + n / 2 + 1 + n + 1 +
-			QC_TEMPLATE_MAX), &w[c]) < 0)
+		if (whiten(x[c], n, trig + guard, fs, qc_order(fs),
+			   stage2(fs, qc_order(fs)), QC_BURST,
+			   (float *)(work + c * per + n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX), &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}
 	for (size_t c = 0; c < nch; c++)	/* each channel's weight in finding the first spike */

@@ -229,6 +229,7 @@ struct search {
 	const struct qcsub_cand *lim;
 	struct qcsub_cand *pass, *any;
 	struct lagc best;	/* any's window, for its shape at the end */
+	long lo, hi;		/* the lags searched: [lo, hi) */
 };
 
 /*
@@ -241,7 +242,7 @@ static void consider(struct search *s, const struct lagc *a, const struct lagc *
 {
 	double C = b->C, W, q, z;
 
-	if (isnan(C))
+	if (isnan(C) || b->lag < s->lo || b->lag >= s->hi)
 		return;
 	if (!isnan(a->C) && !isnan(c->C) && a->E == b->E && c->E == b->E) {
 		double curv = a->C - 2 * C + c->C;
@@ -264,12 +265,12 @@ static void consider(struct search *s, const struct lagc *a, const struct lagc *
 		*s->pass = (struct qcsub_cand){ q, C / sqrt(b->E * W + 1e-300), z, b->lag };
 }
 
-int qcsub_search(struct qcsub_chan *ch, size_t nch, size_t n, size_t t0, double fs,
-		 const struct qcsub_cand *lim, struct qcsub_cand *pass, struct qcsub_cand *any,
+int qcsub_search(struct qcsub_chan *ch, size_t nch, size_t n, size_t t0, double fs, size_t lo,
+		 size_t hi, const struct qcsub_cand *lim, struct qcsub_cand *pass, struct qcsub_cand *any,
 		 double *most)
 {
 	struct side sd[16];
-	struct search st = { ch, sd, nch, lim, pass, any, { NAN, 0, 0, 0, -1 } };
+	struct search st = { ch, sd, nch, lim, pass, any, { NAN, 0, 0, 0, -1 }, 0, 0 };
 	struct lagc l[3] = { { NAN, 0, 0, 0, -1 }, { NAN, 0, 0, 0, -1 }, { NAN, 0, 0, 0, -1 } };
 	size_t p = ch[0].p, A = (size_t)(QCSUB_WIN_S * fs), Bmax, lastB = 0;
 	size_t tsafe = (size_t)ceil(QCSUB_SAFE_S * fs), step = (size_t)(QCSUB_STEP_S * fs);
@@ -290,8 +291,12 @@ int qcsub_search(struct qcsub_chan *ch, size_t nch, size_t n, size_t t0, double 
 			return -EDOM;
 		inv[c] = 1.0 / sd[c].s2;
 	}
-	/* from a frame early: the first lag of the range has both neighbours */
-	for (size_t lag = (size_t)(QCSUB_FROM_S * fs) - 1; t0 + lag + A <= n; lag++) {
+	if (lo <= tsafe)
+		lo = tsafe + 1;
+	st.lo = (long)lo;
+	st.hi = hi < n ? (long)hi : (long)n;
+	/* from a frame early to a frame late: the range's ends have both neighbours */
+	for (size_t lag = lo - 1; lag <= hi && t0 + lag + A <= n; lag++) {
 		size_t B = (lag - tsafe) / step * step;
 		double bound;
 

@@ -190,6 +190,7 @@ struct hits {
 	int nch, clean;			/* clean hits per tip */
 	const double *clean_tips, *tips, *gaps, *amps;
 	size_t nclean_tips, ntips, ngaps, namps;
+	bool quiet;			/* the rebounds missed not printed */
 };
 
 /*
@@ -223,11 +224,13 @@ static int judge_hits(struct synth_rng *rng, const struct hits *h)
 					  h->heavy, pre, rec);
 				assert_int_equal(qc_second_impact(xs, (size_t)h->nch, N, pre, h->fs, work, &q), 0);
 				if (!rebound_caught(&q, h->fs, h->tips[ti], h->gaps[gi], h->amps[ai])) {
+					wrong++;
+					if (h->quiet)
+						continue;
 					printf("    rebound (%.1f kHz, %d ch, tip %g ms, +%g ms, x%.1f, noise %g %%): "
 					       "%s, ratio %.3f at %.3f ms, shape %.2f, z %.1f\n", h->fs / 1e3, h->nch,
 					       h->tips[ti] * 1e3, h->gaps[gi] * 1e3, h->amps[ai], h->noise * 100,
 					       q.found ? "found" : "missed", q.ratio, q.delay_s * 1e3, q.shape, q.z);
-					wrong++;
 				}
 			}
 	return wrong;
@@ -269,8 +272,8 @@ static void test_second_impact_synthetic(void **s)
  * rebounds at 0.3 to 0.8 of the force are all caught, at their delay and
  * ratio, at both rates, on one and two channels; clean hits of the same
  * tips and noise are not flagged. Gaps of 1 to 2 ms at this noise are not
- * resolved for these tips (15 to 90 % in docs/qc-map.md): that target is
- * open, so they are measured by qcmap, not asserted here.
+ * resolved for these tips (30 to 90 % in docs/qc-map.md): that target is
+ * open; test_second_impact_noisy_short counts them at 1.5 and 2 ms.
  */
 static void test_second_impact_noisy(void **s)
 {
@@ -292,6 +295,42 @@ static void test_second_impact_noisy(void **s)
 				wrong += judge_hits(&rng, &h);
 			}
 	assert_int_equal(wrong, 0);
+}
+
+/*
+ * At 1 % noise, 1.5 and 2 ms after a medium or a soft tip, at 0.5 and 0.8
+ * of the force: the spike test alone catches 67 of the 96 here (so did
+ * the subspace test when it took lags from 3 ms only), the modal subspace
+ * test from 1 ms on (a window before the lag of 0.75 to 1.25 ms) 10 more:
+ * 77, each at its delay and ratio; at least 75 asserted, and none of 48
+ * clean hits of those tips flagged. Not every one: what is resolved cell
+ * by cell is measured by qcmap (docs/qc-map.md).
+ */
+static void test_second_impact_noisy_short(void **s)
+{
+	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.0015, 0.002 };
+	static const double amps[] = { 0.5, 0.8 }, tips[] = { 0.00025, 0.0005 };
+	struct synth_rng rng;
+	int missed = 0, flagged = 0;
+
+	(void)s;
+	synth_seed(&rng, 17);
+	for (size_t ri = 0; ri < 2; ri++)
+		for (int nch = 1; nch <= 2; nch++)
+			for (size_t ti = 0; ti < 2; ti++)
+				for (int rep = 0; rep < 3; rep++) {
+					struct hits c = { .fs = rates[ri], .noise = 0.01, .nch = nch, .clean = 2,
+							  .clean_tips = &tips[ti], .nclean_tips = 1 };
+					struct hits h = { .fs = rates[ri], .noise = 0.01, .nch = nch,
+							  .tips = &tips[ti], .gaps = gaps, .amps = amps,
+							  .ntips = 1, .ngaps = 2, .namps = 2, .quiet = true };
+
+					flagged += judge_hits(&rng, &c);
+					missed += judge_hits(&rng, &h);
+				}
+	printf("    %d of 96 rebounds caught, %d of 48 clean hits flagged\n", 96 - missed, flagged);
+	assert_int_equal(flagged, 0);
+	assert_true(96 - missed >= 75);
 }
 
 /*
@@ -439,6 +478,7 @@ int main(void)
 		cmocka_unit_test(test_double_force_short_gap_and_shoulder),
 		cmocka_unit_test(test_second_impact_synthetic),
 		cmocka_unit_test(test_second_impact_noisy),
+		cmocka_unit_test(test_second_impact_noisy_short),
 		cmocka_unit_test(test_second_impact_heavy_mode),
 		cmocka_unit_test(test_second_impact_dead_channel),
 		cmocka_unit_test(test_second_impact_measured),
