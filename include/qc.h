@@ -21,9 +21,13 @@
  * first one's error, and the two act as one (their convolution): the
  * false positives of docs/qc-map.md at 51.2 kHz went from 7 to 0 of 1080.
  * At 25.6 kHz the same span is 8 taps, which biased the ratio of a 0.3
- * rebound 1 ms after a 0.25 ms contact to 0.15 (test_qc): not used there
- * (QC_LPC2_MIN). The predictor annihilates the modes, so each contact
- * stands out of the error as a short spike, the same shape each time.
+ * rebound 1 ms after a 0.25 ms contact to 0.17-0.19 (test_qc), so there
+ * it is used only where it halves the first stage's error or better
+ * (QC_LPC2_GAIN: on qcmap's clean hits at 0.3 % noise, 1.1 to 1.2 on
+ * average, up to 2.4, but up to 9.7 with a damped mode): false positives
+ * at 25.6 kHz 13 -> 6 of 1080, a cell at 1.5 ms lost. The predictor
+ * annihilates the modes, so each contact stands out of the error as a
+ * short spike, the same shape each time.
  * The template is the first 1 ms of error from the first spike (the
  * first, within 1 ms of the trigger, where the channels' error energy
  * over their noise, summed, reaches half its
@@ -99,7 +103,9 @@
 #define QC_FIT_FROM 0.0012	/* [s] after the trigger the predictor's fit starts */
 #define QC_FIT_S 0.02		/* [s] of free decay the predictor is fitted on */
 #define QC_LPC2_SPAN 0.0003125	/* [s] the second stage's span (16 taps at 51.2 kHz) ... */
-#define QC_LPC2_MIN 12		/* ... where it makes this many taps or more ... */
+#define QC_LPC2_MIN 8		/* ... where it makes this many taps or more ... */
+#define QC_LPC2_ALWAYS 12	/* ... and, fewer than this, where it gains ... */
+#define QC_LPC2_GAIN 2.0	/* ... a prediction gain this large (first stage's error energy / its own) ... */
 #define QC_FIT2_S 0.01		/* [s] ... fitted on this much of the first stage's error */
 #define QC_SUB_AMP 0.3		/* the subspace test runs unless a rebound this size ... */
 #define QC_SUB_Z 24.0		/* ... would stand this far out of the spike test's noise */

@@ -132,6 +132,25 @@ size_t qc_order(double fs)
 }
 
 /*
+ * The second stage's prediction gain on the first stage's error y (p2
+ * frames before, m from there) under a2 [p2 + 1]: at least gain (e2:
+ * scratch [m]).
+ */
+static bool gains(const float *y, size_t p2, size_t m, const double *a2, double gain, double *e2)
+{
+	double s1 = 0, s2 = 0;
+
+	if (gain <= 0)
+		return true;
+	lpc_error_at(y, p2, m, a2, p2, e2);
+	for (size_t k = 0; k < m; k++) {
+		s1 += (double)y[p2 + k] * y[p2 + k];
+		s2 += e2[k] * e2[k];
+	}
+	return s1 >= gain * s2;
+}
+
+/*
  * Whiten channel x [n] in two stages, as one predictor: p1 taps fitted on
  * QC_FIT_S of the free decay from `from`, then, when p2 > 0, p2 taps
  * fitted the same way on the first QC_FIT2_S of the first stage's error
@@ -141,7 +160,7 @@ size_t qc_order(double fs)
  * error. 0, or -EDOM when the first stage cannot be fitted.
  */
 static int whiten(const float *x, size_t n, size_t from, double fs, size_t p1, size_t p2,
-		  double burst, float *scratch, struct wchan *w)
+		  double gain, double burst, float *scratch, struct wchan *w)
 {
 	size_t m = (size_t)(QC_FIT2_S * fs);
 	double a1[QCSUB_ORDER + 1], a2[QCSUB_ORDER + 1];
@@ -159,7 +178,7 @@ static int whiten(const float *x, size_t n, size_t from, double fs, size_t p1, s
 		for (size_t k = 0; k < p2 + m; k++)
 			scratch[k] = (float)w->cum[k];
 		if (lpc_fit(scratch, p2 + m, p2, m, p2, burst, a2, w->cum, n + 1,
-			    (unsigned char *)w->e) == 0) {
+			    (unsigned char *)w->e) == 0 && gains(scratch, p2, m, a2, gain, w->cum)) {
 			for (size_t k = 0; k <= p1 + p2; k++) {
 				double c = 0;
 
@@ -405,7 +424,7 @@ static size_t sub_whiten(struct wchan *g, const float *const *xd, size_t m, size
 	double fd = fs / (double)D;
 
 	for (size_t i = 0; i < m; i++) {
-		if (whiten(xd[i], n / D, from / D, fd, qcsub_order(fd), 0, burst, NULL, &g[i]) < 0 ||
+		if (whiten(xd[i], n / D, from / D, fd, qcsub_order(fd), 0, 0, burst, NULL, &g[i]) < 0 ||
 		    !((g[i].noise = lpc_noise(g[i].e, t0 / D + (size_t)(QCSUB_WIN_S * fs) / D, n / D)) > 0))
 			continue;
 		ch[k++] = (struct qcsub_chan){ .e = g[i].e, .cum = g[i].cum, .a = g[i].a, .p = g[i].p,
@@ -490,7 +509,8 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
 		/* the scratch: the subspace test's room, not in use yet */
 		if (whiten(x[c], n, trig + guard, fs, qc_order(fs),
-			   stage2(fs, qc_order(fs)), QC_BURST,
+			   stage2(fs, qc_order(fs)), stage2(fs, qc_order(fs)) < QC_LPC2_ALWAYS ? QC_LPC2_GAIN : 0,
+			   QC_BURST,
 			   (float *)(work + c * per + n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX), &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}
