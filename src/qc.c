@@ -155,9 +155,11 @@ static bool gains(const float *y, size_t p2, size_t m, const double *a2, double 
  * QC_FIT_S of the free decay from `from`, then, when p2 > 0, p2 taps
  * fitted the same way on the first QC_FIT2_S of the first stage's error
  * (into scratch [p2 + QC_FIT2_S fs] floats), the two convolved (p1 + p2 <=
- * QCSUB_ORDER); the error in w. The second stage takes up what a mode
- * damped at 3 to 5 %, gone a few ms into the fit, left in the first one's
- * error. 0, or -EDOM when the first stage cannot be fitted.
+ * QCSUB_ORDER) when its prediction gain there is gain or more (0: always);
+ * both fits leave out the error's bursts beyond `burst` deviations
+ * (lpc_fit; INFINITY: none). The error in w. The second stage takes up
+ * what a mode damped at 3 to 5 %, gone a few ms into the fit, left in the
+ * first one's error. 0, or -EDOM when the first stage cannot be fitted.
  */
 static int whiten(const float *x, size_t n, size_t from, double fs, size_t p1, size_t p2,
 		  double gain, double burst, float *scratch, struct wchan *w)
