@@ -496,6 +496,8 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 {
 	struct wchan w[QC_MAX_RESPONSES];
 	size_t guard = (size_t)(QC_FIT_FROM * fs), start, end, t0, per = chan_doubles(n, fs);
+	size_t p1 = qc_order(fs), p2 = stage2(fs, p1);
+	double gain = p2 < QC_LPC2_ALWAYS ? QC_LPC2_GAIN : 0;	/* a short second stage: where it pays */
 	struct found sf = { { QC_RATIO, QC_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0, 0 };
 	struct found mf = { { QC_RATIO, QCSUB_SHAPE, QC_MIN_Z, 0 }, { 0, 0, 0, -1 }, { 0, 0, 0, -1 }, 0, 0 };
 	struct qc_second ms;
@@ -510,9 +512,7 @@ int qc_second_impact(const float *const *x, size_t nch, size_t n, size_t trig, d
 		w[c].tv = (float *)(w[c].cum + n + 1);
 		w[c].ti = w[c].tv + QC_TEMPLATE_MAX;
 		/* the scratch: the subspace test's room, not in use yet */
-		if (whiten(x[c], n, trig + guard, fs, qc_order(fs),
-			   stage2(fs, qc_order(fs)), stage2(fs, qc_order(fs)) < QC_LPC2_ALWAYS ? QC_LPC2_GAIN : 0,
-			   QC_BURST,
+		if (whiten(x[c], n, trig + guard, fs, p1, p2, gain, QC_BURST,
 			   (float *)(work + c * per + n / 2 + 1 + n + 1 + QC_TEMPLATE_MAX), &w[c]) < 0)
 			return 0;	/* silence: nothing to find */
 	}

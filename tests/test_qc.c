@@ -273,7 +273,7 @@ static void test_second_impact_synthetic(void **s)
  * ratio, at both rates, on one and two channels; clean hits of the same
  * tips and noise are not flagged. Gaps of 1 to 2 ms at this noise are not
  * resolved for these tips (30 to 90 % in docs/qc-map.md): that target is
- * open; test_second_impact_noisy_short counts them at 1.5 and 2 ms.
+ * open; test_second_impact_noisy_short counts them.
  */
 static void test_second_impact_noisy(void **s)
 {
@@ -298,17 +298,17 @@ static void test_second_impact_noisy(void **s)
 }
 
 /*
- * At 1 % noise, 1.5 and 2 ms after a medium or a soft tip, at 0.5 and 0.8
- * of the force: the spike test alone catches 67 of the 96 here (so did
- * the subspace test when it took lags from 3 ms only), the modal subspace
- * test from 1 ms on (a window before the lag of 0.75 to 1.25 ms) 10 more:
- * 77, each at its delay and ratio; at least 75 asserted, and none of 48
- * clean hits of those tips flagged. Not every one: what is resolved cell
- * by cell is measured by qcmap (docs/qc-map.md).
+ * At 1 % noise, 1, 1.5 and 2 ms after a medium or a soft tip, at 0.5 and
+ * 0.8 of the force: with the subspace test from 3 ms only (as it was),
+ * 105 of the 144 are caught; from 1 ms on (a window before the lag of
+ * 0.25 to 1.25 ms) it catches 10 more: 115, each at its delay and ratio;
+ * at least 112 asserted, and none of 48 clean hits of those tips flagged.
+ * Not every one: what is resolved cell by cell is measured by qcmap
+ * (docs/qc-map.md).
  */
 static void test_second_impact_noisy_short(void **s)
 {
-	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.0015, 0.002 };
+	static const double rates[] = { 51200, 25600 }, gaps[] = { 0.001, 0.0015, 0.002 };
 	static const double amps[] = { 0.5, 0.8 }, tips[] = { 0.00025, 0.0005 };
 	struct synth_rng rng;
 	int missed = 0, flagged = 0;
@@ -323,14 +323,14 @@ static void test_second_impact_noisy_short(void **s)
 							  .clean_tips = &tips[ti], .nclean_tips = 1 };
 					struct hits h = { .fs = rates[ri], .noise = 0.01, .nch = nch,
 							  .tips = &tips[ti], .gaps = gaps, .amps = amps,
-							  .ntips = 1, .ngaps = 2, .namps = 2, .quiet = true };
+							  .ntips = 1, .ngaps = 3, .namps = 2, .quiet = true };
 
 					flagged += judge_hits(&rng, &c);
 					missed += judge_hits(&rng, &h);
 				}
-	printf("    %d of 96 rebounds caught, %d of 48 clean hits flagged\n", 96 - missed, flagged);
+	printf("    %d of 144 rebounds caught, %d of 48 clean hits flagged\n", 144 - missed, flagged);
 	assert_int_equal(flagged, 0);
-	assert_true(96 - missed >= 75);
+	assert_true(144 - missed >= 112);
 }
 
 /*
